@@ -1,0 +1,14 @@
+# Warnings and sanitizers travel with targets through one INTERFACE library, never as
+# directory-wide flags, so third-party headers are not judged by our rules.
+add_library(gazecast_warnings INTERFACE)
+add_library(gazecast::warnings ALIAS gazecast_warnings)
+target_compile_options(gazecast_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor -Wcast-align -Wunused
+  -Wno-missing-field-initializers
+  $<$<BOOL:${GAZECAST_WERROR}>:-Werror>)
+
+if(GAZECAST_SANITIZE)
+  string(REPLACE ";" "," _san "${GAZECAST_SANITIZE}")
+  target_compile_options(gazecast_warnings INTERFACE -fsanitize=${_san} -fno-omit-frame-pointer)
+  target_link_options(gazecast_warnings INTERFACE -fsanitize=${_san})
+endif()

@@ -1,0 +1,68 @@
+#include "gazecast/foveation/acuity.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace gazecast::foveation {
+
+const char* to_string(AcuityModel m) {
+  switch (m) {
+    case AcuityModel::linear_mar: return "linear-mar";
+    case AcuityModel::geisler_perry: return "geisler-perry";
+    case AcuityModel::gaussian: return "gaussian";
+  }
+  return "?";
+}
+
+bool parse_acuity_model(std::string_view text, AcuityModel& out) {
+  for (AcuityModel m : {AcuityModel::linear_mar, AcuityModel::geisler_perry, AcuityModel::gaussian}) {
+    if (text == to_string(m)) {
+      out = m;
+      return true;
+    }
+  }
+  return false;
+}
+
+double mar_deg(const AcuityParams& p, double e) {
+  return (p.mar_w0_deg + p.mar_slope * std::max(0.0, e)) / p.user_scale;
+}
+
+double gp_cutoff_cpd(const AcuityParams& p, double e) {
+  return p.user_scale * p.gp_e2_deg * std::log(1.0 / p.gp_ct0) / (p.gp_alpha * (std::max(0.0, e) + p.gp_e2_deg));
+}
+
+double sampling_density(const AcuityParams& p, double e, double pixel_deg) {
+  double d = 1.0;
+  switch (p.model) {
+    case AcuityModel::linear_mar: {
+      // One sample per MAR x MAR patch.
+      double r = pixel_deg / mar_deg(p, e);
+      d = r * r;
+      break;
+    }
+    case AcuityModel::geisler_perry: {
+      // Nyquist: two samples per cycle of the finest visible frequency.
+      double r = 2.0 * gp_cutoff_cpd(p, e) * pixel_deg;
+      d = r * r;
+      break;
+    }
+    case AcuityModel::gaussian: {
+      double radius = p.fovea_radius_deg * p.user_scale;
+      double sigma = p.gaussian_sigma_deg * p.user_scale;
+      double over = std::max(0.0, e - radius);
+      d = std::exp(-over * over / (2.0 * sigma * sigma));
+      break;
+    }
+  }
+  return std::clamp(d, p.density_floor, 1.0);
+}
+
+double step_factor(const AcuityParams& p, double e) {
+  double edge = p.fovea_radius_deg;
+  if (e <= edge) return 1.0;
+  double f = (p.mar_w0_deg + p.mar_slope * e) / (p.mar_w0_deg + p.mar_slope * edge);
+  return std::clamp(f / p.user_scale, 1.0, p.max_step_factor);
+}
+
+}  // namespace gazecast::foveation

@@ -1,0 +1,1 @@
+namespace gazecast::gaze { int module_version() { return 0; } }

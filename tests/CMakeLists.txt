@@ -1,0 +1,33 @@
+include(GoogleTest)
+
+# gazecast_add_test(NAME SOURCES ... LIBS ... LABELS ... [TIMEOUT s])
+# One GoogleTest executable; every TEST in it becomes a CTest test with the given labels
+# (unit, gpu, mpi, integration, interop, fault, slow).
+function(gazecast_add_test name)
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 300)
+  endif()
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main gazecast::warnings)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/support)
+  target_compile_definitions(${name} PRIVATE
+    GAZECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    GAZECAST_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/data"
+    GAZECAST_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+    GAZECAST_MPIRUN="${GAZECAST_MPIRUN}"
+    GAZECAST_FFMPEG_CLI="${GAZECAST_FFMPEG_CLI}"
+    GAZECAST_XVFB="${GAZECAST_XVFB}")
+  gtest_discover_tests(${name}
+    DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+endfunction()
+
+add_subdirectory(common)
+add_subdirectory(foveation)
+add_subdirectory(gaze_sim)
+add_subdirectory(stippling)
+add_subdirectory(renderer)
+add_subdirectory(encoder)
+add_subdirectory(client)

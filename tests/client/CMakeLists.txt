@@ -1,0 +1,1 @@
+# Tests of the client module (label them: unit, gpu, mpi, integration, interop, fault, slow).

@@ -1,0 +1,1 @@
+# Tests of the stippling module (label them: unit, gpu, mpi, integration, interop, fault, slow).
