@@ -1,0 +1,100 @@
+#pragma once
+// The server side of one wall session: a wall frame in, one encoded frame per display node out,
+// with the QP policy of the chosen mode (fixed, foveated, budgeted) applied per macroblock.
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gazecast/common/result.hpp"
+#include "gazecast/encoder/frame.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/encoder/layout.hpp"
+#include "gazecast/foveation/maps.hpp"
+
+namespace gazecast::encoder {
+
+enum class Mode {
+  low,        // every macroblock at QP 51
+  medium,     // QP 31
+  high,       // QP 11
+  foveated,   // best QP inside the foveal regions, hyperbolic fall-off to the worst outside
+  budgeted,   // per-tile base QP chosen under a Mb/s cap (greedy multiple-choice knapsack),
+              // foveal offsets on top
+};
+const char* to_string(Mode m);
+bool parse_mode(std::string_view text, Mode& out);
+inline constexpr Mode kAllModes[] = {Mode::low, Mode::medium, Mode::high, Mode::foveated, Mode::budgeted};
+// The fixed modes' QP (51 / 31 / 11 as in the thesis); foveated and budgeted: the worst QP.
+int fixed_qp(Mode m);
+
+struct BudgetParams {
+  double cap_mbps = 100;  // all nodes together, never to be exceeded over any 1-s window
+  // Base-QP choices per tile, the knapsack's items (worst first).
+  std::vector<int> tile_qps = {51, 41, 31, 21};
+  int tile_px = 128;      // square tiles of this many pixels (a multiple of 16)
+  // Fraction of the per-frame share of the cap that the knapsack may plan for (prediction
+  // errors need the rest).
+  double safety = 0.8;
+};
+
+struct SessionConfig {
+  Mode mode = Mode::foveated;
+  int fps = 60;
+  // foveated and budgeted: QP inside the foveal core and its fall-off to the worst QP.
+  foveation::QpMapParams fovea{.best_qp = 11, .worst_qp = 51, .core_radius = 0.2, .falloff = 0.15};
+  BudgetParams budget;
+  // Passed to every node's encoder (width, height, fps and base_qp are set per node and mode).
+  EncoderConfig encoder;
+};
+Status validate(const SessionConfig& config);
+
+// What one wall frame produced.
+struct WallFrame {
+  std::vector<EncodedFrame> nodes;  // layout order
+  std::size_t total_bits = 0;
+  // budgeted: the base QP chosen per tile of every node (row-major tiles), for reports.
+  std::vector<std::vector<int>> tile_qps;
+  double predicted_bits = 0;  // budgeted: what the knapsack planned for
+};
+
+// Move-only: one H264Encoder per node plus the budget controller's state.
+class WallEncoder {
+ public:
+  static Result<WallEncoder> create(const WallLayout& layout, const SessionConfig& config);
+  WallEncoder(WallEncoder&&) noexcept;
+  WallEncoder& operator=(WallEncoder&&) noexcept;
+  WallEncoder(const WallEncoder&) = delete;
+  WallEncoder& operator=(const WallEncoder&) = delete;
+  ~WallEncoder();
+
+  // Encodes one wall frame (the layout's wall size). `foveal_regions` are in wall pixels
+  // (foveation::foveal_region of each head-tracked user); ignored by the fixed modes.
+  Result<WallFrame> encode(const RgbaView& wall_frame, const std::vector<foveation::PixelRect>& foveal_regions);
+
+  // The QP map node `node` would get for these regions in foveated mode (all worst outside them).
+  foveation::QpMap foveal_qp_map(std::size_t node, const std::vector<foveation::PixelRect>& foveal_regions) const;
+
+  void request_keyframe(std::size_t node);  // one node's client lost its stream
+  void request_keyframe_all();
+  const WallLayout& layout() const;
+  const SessionConfig& config() const;
+
+ private:
+  struct Impl;
+  explicit WallEncoder(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The budget controller on its own (WallEncoder uses it; tests drive it directly).
+// Chooses a base QP per tile by a greedy multiple-choice knapsack: every tile starts at the
+// worst choice, then the upgrade with the best predicted distortion drop per predicted extra
+// bit is taken while the plan fits the frame's budget. Predicted bits of a tile at QP q:
+// k_node * activity(tile) * 2^((q_ref - q) / 6), where activity comes from the source luma and
+// k_node is refitted each frame from the sizes the previous frames really took.
+struct TilePlan {
+  int tiles_x = 0, tiles_y = 0;
+  std::vector<int> qp;  // per tile, row-major
+};
+
+}  // namespace gazecast::encoder
