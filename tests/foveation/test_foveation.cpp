@@ -1,1 +1,202 @@
+// Numbers in these tests were worked out by hand; the derivation sits beside each one.
 #include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gazecast/foveation/acuity.hpp"
+#include "gazecast/foveation/maps.hpp"
+#include "gazecast/foveation/wall.hpp"
+
+namespace fov = gazecast::foveation;
+
+TEST(FoveationDisplay, ThesisMonitorPixelsPerDegree) {
+  // 24" diagonal over hypot(1920, 1080) = 2202.9 px: pitch 0.27673 mm. One pixel at 60 cm
+  // subtends 2*atan(0.138365e-3 / 0.6) = 0.026424 deg, so 37.845 px/deg.
+  auto d = fov::Display::thesis_monitor();
+  EXPECT_NEAR(d.pitch_x_m(), 0.27673e-3, 1e-8);
+  EXPECT_NEAR(d.width_m, 0.53132, 1e-4);
+  EXPECT_NEAR(d.pixels_per_degree(), 37.845, 0.01);
+}
+
+TEST(FoveationDisplay, EccentricityIsTheExactAngle) {
+  auto d = fov::Display::thesis_monitor();
+  double cx = 960, cy = 540;
+  // 100 px right of the centre: atan(100 * 0.27673 mm / 600 mm) = 2.6408 deg.
+  EXPECT_NEAR(d.eccentricity_deg(cx + 100, cy, cx, cy), 2.6408, 1e-3);
+  // Off-axis pair at the right edge: atan(960 p / d) - atan(860 p / d) = 23.884 - 21.637 deg,
+  // smaller than the 2.64 deg the same 100 px make at the centre.
+  double expected = fov::rad_to_deg(std::atan(960 * d.pitch_x_m() / 0.6) - std::atan(860 * d.pitch_x_m() / 0.6));
+  EXPECT_NEAR(d.eccentricity_deg(1920, cy, 1820, cy), expected, 1e-9);
+  EXPECT_NEAR(expected, 2.247, 2e-3);
+}
+
+TEST(FoveationDisplay, EccentricityIsSymmetric) {
+  auto d = fov::Display::thesis_monitor();
+  EXPECT_DOUBLE_EQ(d.eccentricity_deg(10, 20, 500, 700), d.eccentricity_deg(500, 700, 10, 20));
+  // Mirror images about the centre have the same eccentricity from the centre.
+  EXPECT_NEAR(d.eccentricity_deg(960 + 300, 540 - 200, 960, 540), d.eccentricity_deg(960 - 300, 540 + 200, 960, 540),
+              1e-12);
+  EXPECT_DOUBLE_EQ(d.eccentricity_deg(123, 456, 123, 456), 0.0);
+}
+
+TEST(FoveationDisplay, CentredViewMapsOntoDisplay) {
+  auto view = fov::View::centred(fov::Display::thesis_monitor(), 1024, 1024);
+  EXPECT_DOUBLE_EQ(view.origin_x_px, 448);
+  EXPECT_DOUBLE_EQ(view.origin_y_px, 28);
+  // The viewport centre is the display centre: its edge is 512 px away, atan(512 p / 0.6 m).
+  double edge = fov::rad_to_deg(std::atan(512 * view.display.pitch_x_m() / 0.6));
+  EXPECT_NEAR(view.eccentricity_deg(0, 512, 512, 512), edge, 1e-9);
+  EXPECT_NEAR(edge, 13.28, 0.01);
+}
+
+TEST(FoveationAcuity, PublishedConstants) {
+  fov::AcuityParams p;
+  EXPECT_NEAR(fov::mar_deg(p, 0), 1.0 / 48, 1e-12);
+  EXPECT_NEAR(fov::mar_deg(p, 10), 1.0 / 48 + 0.275, 1e-12);
+  // Geisler-Perry at the fovea: e2 ln(64) / (alpha e2) = ln(64) / 0.106 = 39.234 cpd.
+  EXPECT_NEAR(fov::gp_cutoff_cpd(p, 0), 39.234, 1e-3);
+  // A user who sees twice as fine halves the MAR.
+  p.user_scale = 2;
+  EXPECT_NEAR(fov::mar_deg(p, 10), (1.0 / 48 + 0.275) / 2, 1e-12);
+}
+
+TEST(FoveationAcuity, DensityIsMonotoneAndBounded) {
+  const double pixel_deg = fov::Display::thesis_monitor().pixel_angle_deg();
+  for (auto model : {fov::AcuityModel::linear_mar, fov::AcuityModel::geisler_perry, fov::AcuityModel::gaussian}) {
+    fov::AcuityParams p;
+    p.model = model;
+    double previous = 2;
+    for (double e = 0; e <= 40; e += 0.25) {
+      double d = fov::sampling_density(p, e, pixel_deg);
+      EXPECT_LE(d, previous + 1e-15) << fov::to_string(model) << " at " << e;
+      EXPECT_GE(d, p.density_floor);
+      EXPECT_LE(d, 1.0);
+      previous = d;
+    }
+    EXPECT_DOUBLE_EQ(fov::sampling_density(p, 0, pixel_deg), 1.0) << fov::to_string(model);
+  }
+}
+
+TEST(FoveationAcuity, ModelsByHand) {
+  const double px = fov::Display::thesis_monitor().pixel_angle_deg();  // 0.026424 deg
+  fov::AcuityParams p;
+  p.model = fov::AcuityModel::linear_mar;
+  // At 10 deg: (0.026424 / 0.295833)^2 = 0.0079783.
+  EXPECT_NEAR(fov::sampling_density(p, 10, px), 0.0079783, 2e-6);
+  p.model = fov::AcuityModel::geisler_perry;
+  // At 10 deg: fc = 2.3 ln 64 / (0.106 * 12.3) = 7.3366 cpd; (2 fc px)^2 = 0.15034.
+  EXPECT_NEAR(fov::sampling_density(p, 10, px), 0.15034, 1e-4);
+  p.model = fov::AcuityModel::gaussian;
+  // At 3.5 deg: exp(-(1.0)^2 / (2 * 1.0^2)) = 0.60653.
+  EXPECT_NEAR(fov::sampling_density(p, 3.5, px), 0.60653, 1e-5);
+  EXPECT_DOUBLE_EQ(fov::sampling_density(p, 2.5, px), 1.0);
+}
+
+TEST(FoveationAcuity, StepFactorGrowsWithEccentricity) {
+  fov::AcuityParams p;
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 0), 1.0);
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 2.5), 1.0);
+  // At 10 deg: (1/48 + 0.275) / (1/48 + 0.06875) = 0.295833 / 0.089583 = 3.3023.
+  EXPECT_NEAR(fov::step_factor(p, 10), 3.3023, 1e-4);
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 40), p.max_step_factor);
+}
+
+TEST(FoveationMaps, DefaultMaskBudgetMeetsTheThesisFigure) {
+  // The thesis' set-up: fewer than 8% of a 1024^2 viewport's pixels get a ray, and the fovea
+  // (2.5 deg) gets one ray per pixel.
+  auto view = fov::View::centred(fov::Display::thesis_monitor(), 1024, 1024);
+  fov::AcuityParams p;
+  double rays = fov::expected_rays_on_viewport(view, p, 512, 512);
+  EXPECT_LT(rays / (1024.0 * 1024.0), 0.08);
+  EXPECT_GT(rays / (1024.0 * 1024.0), 0.03);
+  EXPECT_NEAR(fov::mean_density_within(view, p, 512, 512, 2.5), 1.0, 1e-9);
+}
+
+TEST(FoveationMaps, DensityMapIsCentredAndSymmetric) {
+  // A 2W x 2H mask for a 256^2 viewport: its corner is 362 px (9.5 deg) from the centre, where
+  // the Gaussian model has reached its floor.
+  auto view = fov::View::centred(fov::Display::thesis_monitor(), 256, 256);
+  fov::AcuityParams p;
+  auto m = fov::density_map(view, p, 512, 512, 256, 256);
+  ASSERT_EQ(m.phi.size(), 512u * 512u);
+  EXPECT_FLOAT_EQ(m.at(256, 256), 1.0f);
+  EXPECT_FLOAT_EQ(m.at(0, 0), static_cast<float>(p.density_floor));
+  for (int i = 0; i < 512; i += 7) {
+    EXPECT_FLOAT_EQ(m.at(i, 200), m.at(511 - i, 200)) << i;  // left-right mirror about the centre
+    EXPECT_FLOAT_EQ(m.at(200, i), m.at(200, 511 - i)) << i;
+  }
+  for (int x = 256; x < 511; ++x) EXPECT_GE(m.at(x, 256), m.at(x + 1, 256));
+}
+
+TEST(FoveationWall, RegionSeenFromOneMetre) {
+  auto wall = fov::Wall::thesis();  // 1800 px/m across, 1820.4 px/m up
+  // Head 1 m in front of (1.5, 1.6): the region spans 1 m * tan(25 deg) = 0.46631 m each way.
+  auto r = fov::foveal_region(wall, {1.5, 1.6, 1.0});
+  EXPECT_NEAR(r.x0, (1.5 - 0.46631) * 1800, 0.1);
+  EXPECT_NEAR(r.x1, (1.5 + 0.46631) * 1800, 0.1);
+  EXPECT_NEAR(r.y0, (2.25 - 1.6 - 0.46631) * 4096 / 2.25, 0.1);
+  EXPECT_NEAR(r.y1, (2.25 - 1.6 + 0.46631) * 4096 / 2.25, 0.1);
+}
+
+TEST(FoveationWall, RegionGrowsWithDistanceAndClipsToTheWall) {
+  auto wall = fov::Wall::thesis();
+  auto near = fov::foveal_region(wall, {3.0, 1.1, 1.0});
+  auto far = fov::foveal_region(wall, {3.0, 1.1, 2.0});
+  EXPECT_NEAR(far.x1 - far.x0, 2 * (near.x1 - near.x0), 0.5);
+  auto huge = fov::foveal_region(wall, {0.2, 1.1, 4.0});  // 1.87 m half-width from x = 0.2 m
+  EXPECT_DOUBLE_EQ(huge.x0, 0.0);
+  EXPECT_DOUBLE_EQ(huge.y0, 0.0);
+  EXPECT_DOUBLE_EQ(huge.y1, 4096.0);
+  EXPECT_TRUE(fov::foveal_region(wall, {3.0, 1.1, -1.0}).empty());  // behind the wall
+  EXPECT_TRUE(fov::foveal_region(wall, {30.0, 1.1, 1.0}).empty());  // beside it, looking at nothing
+}
+
+TEST(FoveationWall, ObliqueViewStretchesTheRegion) {
+  auto wall = fov::Wall::thesis();
+  auto straight = fov::foveal_region(wall, {3.0, 1.1, 1.0});
+  auto oblique = fov::foveal_region(wall, {3.0, 1.1, 1.0}, fov::Vec3{4.0, 1.1, 0.0});
+  EXPECT_GT(oblique.x1 - oblique.x0, straight.x1 - straight.x0);
+  EXPECT_GT(oblique.centre_x(), straight.centre_x());
+}
+
+TEST(FoveationQp, FallOffIsMonotone) {
+  fov::QpMapParams p;
+  EXPECT_EQ(fov::qp_at_normalised_distance(p, 0), p.best_qp);
+  EXPECT_EQ(fov::qp_at_normalised_distance(p, p.core_radius), p.best_qp);
+  EXPECT_EQ(fov::qp_at_normalised_distance(p, 1.0), p.worst_qp);
+  EXPECT_EQ(fov::qp_at_normalised_distance(p, 5.0), p.worst_qp);
+  int previous = p.best_qp;
+  for (double r = 0; r <= 1.0; r += 0.01) {
+    int q = fov::qp_at_normalised_distance(p, r);
+    EXPECT_GE(q, previous);
+    previous = q;
+  }
+  // Hyperbolic: half the quality range is gone well before half the way to the edge.
+  // q(r) = 1/(1 + (r - 0.2)/0.15); q(1) = 0.15789; at r = 0.4: (0.42857 - 0.15789)/0.84211 = 0.3214.
+  EXPECT_EQ(fov::qp_at_normalised_distance(p, 0.4), static_cast<int>(std::lround(51 - 0.3214 * 30)));
+}
+
+TEST(FoveationQp, TwoUsersTakeTheBestOfBoth) {
+  fov::QpMapParams p;
+  // A 320 x 160 frame (20 x 10 macroblocks); two overlapping regions.
+  fov::PixelRect a{0, 0, 192, 160};     // centre (96, 80)
+  fov::PixelRect b{128, 0, 320, 160};   // centre (224, 80)
+  auto only_a = fov::qp_map(320, 160, {a}, p);
+  auto only_b = fov::qp_map(320, 160, {b}, p);
+  auto both = fov::qp_map(320, 160, {a, b}, p);
+  ASSERT_EQ(both.mb_width, 20);
+  ASSERT_EQ(both.mb_height, 10);
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 20; ++x) EXPECT_EQ(both.at(x, y), std::min(only_a.at(x, y), only_b.at(x, y)));
+  EXPECT_EQ(both.at(6, 5), p.best_qp);   // MB centre (104, 88): near a's centre
+  EXPECT_EQ(both.at(13, 5), p.best_qp);  // MB centre (216, 88): near b's centre
+  EXPECT_EQ(only_a.at(19, 0), p.worst_qp);
+  EXPECT_EQ(fov::qp_map(320, 160, {}, p).at(10, 5), p.worst_qp);
+}
+
+TEST(FoveationQp, PartialMacroblocksAreCovered) {
+  auto m = fov::qp_map(1200, 4096, {fov::PixelRect{1100, 4000, 1300, 4200}}, {});
+  EXPECT_EQ(m.mb_width, 75);
+  EXPECT_EQ(m.mb_height, 256);
+  EXPECT_LT(m.at(74, 255), 51);  // MB centre (1192, 4088) is close to the region centre (1200, 4100)
+}

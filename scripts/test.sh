@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it: make sure the packages are there, build (preset ci:
+# Release, warnings are errors) and run every CTest test (labels unit, gpu, mpi, integration,
+# interop, fault, slow). Extra arguments go to ctest, e.g. scripts/test.sh -L unit.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+"$here/setup.sh" --deps-only
+cd "$root"
+# lavapipe and Xvfb want a private runtime folder; no display is assumed (tests start Xvfb).
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d /tmp/gazecast-xdg.XXXXXX)}"
+chmod 700 "$XDG_RUNTIME_DIR"
+unset DISPLAY
+cmake --preset ci >/dev/null
+cmake --build --preset ci -j "$(nproc)"
+ctest --preset ci "$@"
