@@ -1,7 +1,8 @@
 #pragma once
 // The server side of one wall session: a wall frame in, one encoded frame per display node out,
 // with the QP policy of the chosen mode (fixed, foveated, budgeted) applied per macroblock.
-#include <optional>
+#include <cstddef>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -22,6 +23,14 @@ enum class Mode {
   budgeted,   // per-tile base QP chosen under a Mb/s cap (greedy multiple-choice knapsack),
               // foveal offsets on top
 };
+// Budgeted mode, per frame: every tile starts at the worst choice; then the upgrade with the
+// largest predicted distortion drop per predicted extra bit is taken while the plan fits the
+// frame's budget = safety * min(cap / fps, cap - bits of the previous fps-1 frames). Predicted
+// bits of a macroblock at QP q: k_node * (1 + mean |luma gradient|) * 2^((31 - q) / 6), with
+// k_node refitted after every frame from the bits the node really took (separately for IDR and
+// P frames); predicted distortion: min(Qstep(q)^2 / 12, luma variance). Macroblocks inside
+// foveal regions take min(tile QP, foveal QP); if even the all-worst plan does not fit, the
+// foveal best QP is raised step by step.
 const char* to_string(Mode m);
 bool parse_mode(std::string_view text, Mode& out);
 inline constexpr Mode kAllModes[] = {Mode::low, Mode::medium, Mode::high, Mode::foveated, Mode::budgeted};
@@ -56,6 +65,9 @@ struct WallFrame {
   // budgeted: the base QP chosen per tile of every node (row-major tiles), for reports.
   std::vector<std::vector<int>> tile_qps;
   double predicted_bits = 0;  // budgeted: what the knapsack planned for
+  double budget_bits = 0;     // budgeted: the frame's budget the plan had to fit
+  int fovea_best_qp = 0;      // foveated/budgeted: best QP used (budgeted may raise it under a tight cap)
+  double plan_ms = 0;         // budgeted: colour conversion + prediction + knapsack, all nodes
 };
 
 // Move-only: one H264Encoder per node plus the budget controller's state.
@@ -84,17 +96,6 @@ class WallEncoder {
   struct Impl;
   explicit WallEncoder(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
-};
-
-// The budget controller on its own (WallEncoder uses it; tests drive it directly).
-// Chooses a base QP per tile by a greedy multiple-choice knapsack: every tile starts at the
-// worst choice, then the upgrade with the best predicted distortion drop per predicted extra
-// bit is taken while the plan fits the frame's budget. Predicted bits of a tile at QP q:
-// k_node * activity(tile) * 2^((q_ref - q) / 6), where activity comes from the source luma and
-// k_node is refitted each frame from the sizes the previous frames really took.
-struct TilePlan {
-  int tiles_x = 0, tiles_y = 0;
-  std::vector<int> qp;  // per tile, row-major
 };
 
 }  // namespace gazecast::encoder

@@ -1,0 +1,42 @@
+#include "ffmpeg_util.hpp"
+
+#include <cstdarg>
+#include <cstdio>
+#include <mutex>
+#include <string>
+
+extern "C" {
+#include <libavutil/log.h>
+}
+
+#include "gazecast/common/log.hpp"
+
+namespace gazecast::encoder::detail {
+namespace {
+
+void callback(void* avcl, int level, const char* fmt, va_list args) {
+  if (level > AV_LOG_WARNING) return;  // info and chatter stay quiet
+  char line[1024];
+  int print_prefix = 1;
+  va_list copy;
+  va_copy(copy, args);
+  av_log_format_line(avcl, level, fmt, copy, line, sizeof line, &print_prefix);
+  va_end(copy);
+  std::string text(line);
+  while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
+  if (text.empty()) return;
+  if (level <= AV_LOG_ERROR) {
+    log::error("ffmpeg: ", text);
+  } else {
+    log::warn("ffmpeg: ", text);
+  }
+}
+
+}  // namespace
+
+void route_ffmpeg_log() {
+  static std::once_flag once;
+  std::call_once(once, [] { av_log_set_callback(callback); });
+}
+
+}  // namespace gazecast::encoder::detail
