@@ -1,9 +1,25 @@
-# gazecast::client: the powerwall side (RTP receive, reassembly, decode, MPI swap barrier) and
+# gazecast::protocol: the wire protocol shared by server and wall (RTP + H.264 payload, the
+# jitter/reorder buffer, back-channel messages, SDP). No sockets, no threads, no FFmpeg, so it is
+# cheap to test and to fuzz.
+add_library(gazecast_protocol
+  src/rtp.cpp
+  src/h264_rtp.cpp
+  src/assembler.cpp
+  src/back_channel.cpp
+  src/sdp.cpp)
+add_library(gazecast::protocol ALIAS gazecast_protocol)
+target_include_directories(gazecast_protocol PUBLIC include)
+target_link_libraries(gazecast_protocol
+  PUBLIC gazecast::common gazecast::foveation
+  PRIVATE gazecast::warnings)
+
+# gazecast::client: the powerwall side (UDP receive, decode thread, swap barrier, display) and
 # the streaming server; Boost.Asio for sockets, MPI for the wall, GLFW for its windows.
-add_library(gazecast_client src/client.cpp)
+add_library(gazecast_client
+  src/client.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client
-  PUBLIC gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder Boost::headers
-         Threads::Threads
-  PRIVATE MPI::MPI_CXX glfw gazecast::ffmpeg gazecast::warnings)
+  PUBLIC gazecast::protocol gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder
+         Boost::headers Threads::Threads
+  PRIVATE MPI::MPI_CXX glfw gazecast::ffmpeg gazecast::x264 gazecast::warnings)

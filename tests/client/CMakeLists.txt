@@ -1,1 +1,5 @@
-# Tests of the client module (label them: unit, gpu, mpi, integration, interop, fault, slow).
+gazecast_add_test(test_protocol
+  SOURCES test_protocol.cpp
+  LIBS gazecast::protocol
+  LABELS unit
+  TIMEOUT 60)

@@ -1,0 +1,247 @@
+#include "gazecast/client/assembler.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace gazecast::client {
+
+const char* to_string(DropReason r) {
+  switch (r) {
+    case DropReason::incomplete: return "incomplete";
+    case DropReason::missing: return "missing";
+    case DropReason::malformed: return "malformed";
+    case DropReason::overflow: return "overflow";
+  }
+  return "?";
+}
+
+nlohmann::json to_json(const AssemblerStats& s) {
+  return {{"datagrams", s.datagrams},
+          {"bytes", s.bytes},
+          {"packets_accepted", s.packets_accepted},
+          {"garbage", s.garbage},
+          {"foreign_ssrc", s.foreign_ssrc},
+          {"duplicates", s.duplicates},
+          {"late_packets", s.late_packets},
+          {"frames_complete", s.frames_complete},
+          {"frames_dropped", s.frames_dropped},
+          {"dropped_incomplete", s.dropped_incomplete},
+          {"dropped_missing", s.dropped_missing},
+          {"dropped_malformed", s.dropped_malformed},
+          {"dropped_overflow", s.dropped_overflow},
+          {"ssrc_switches", s.ssrc_switches},
+          {"resyncs", s.resyncs}};
+}
+
+namespace {
+constexpr std::int64_t kMaxGapEvents = 4096;
+constexpr int kLateRunResync = 64;
+}  // namespace
+
+FrameAssembler::FrameAssembler(const AssemblerConfig& config) : config_(config) {}
+
+std::optional<std::uint32_t> FrameAssembler::next_expected() const {
+  if (!next_expected_) return std::nullopt;
+  return static_cast<std::uint32_t>(*next_expected_);
+}
+
+void FrameAssembler::reset_stream(std::uint32_t ssrc) {
+  ssrc_ = ssrc;
+  seq_.reset();
+  next_expected_.reset();
+  pending_.clear();
+  candidate_run_ = 0;
+}
+
+void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t now_us) {
+  ++stats_.datagrams;
+  stats_.bytes += datagram.size();
+  auto parsed = parse_rtp(datagram);
+  if (!parsed || parsed->header.payload_type != config_.payload_type || !parsed->header.frame_info ||
+      parsed->payload.empty()) {
+    ++stats_.garbage;
+    poll(now_us);
+    return;
+  }
+  const RtpHeader& h = parsed->header;
+  const FrameInfo& fi = *h.frame_info;
+  if (fi.packet_count == 0 || fi.packet_index >= fi.packet_count || h.marker != (fi.packet_index + 1 == fi.packet_count)) {
+    ++stats_.garbage;
+    poll(now_us);
+    return;
+  }
+  if (!ssrc_) {
+    reset_stream(h.ssrc);
+  } else if (h.ssrc != *ssrc_) {
+    if (h.ssrc == candidate_ssrc_) {
+      ++candidate_run_;
+    } else {
+      candidate_ssrc_ = h.ssrc;
+      candidate_run_ = 1;
+    }
+    if (candidate_run_ < config_.ssrc_switch_packets) {
+      ++stats_.foreign_ssrc;
+      poll(now_us);
+      return;
+    }
+    // A new stream (the server restarted): what is pending of the old one is lost.
+    for (auto& [index, p] : pending_) drop(index, DropReason::incomplete, now_us, &p);
+    pending_.clear();
+    reset_stream(h.ssrc);
+    ++stats_.ssrc_switches;
+  } else {
+    candidate_run_ = 0;
+  }
+
+  const std::int64_t seq = seq_.unwrap(h.sequence);
+  const std::int64_t index = fi.frame_index;
+  if (!next_expected_) next_expected_ = index;
+  if (index < *next_expected_) {
+    ++stats_.late_packets;
+    // Many late packets in a row: the stream went backwards (a restart with the same SSRC, or
+    // a corrupt packet that pushed us ahead). Follow it.
+    if (++late_run_ >= kLateRunResync) {
+      for (auto& [k, old] : pending_) drop(k, DropReason::incomplete, now_us, &old);
+      pending_.clear();
+      next_expected_ = index;
+      late_run_ = 0;
+      ++stats_.resyncs;
+    } else {
+      poll(now_us);
+      return;
+    }
+  }
+  late_run_ = 0;
+  auto it = pending_.find(index);
+  if (it == pending_.end()) {
+    Pending p;
+    p.rtp_timestamp = h.timestamp;
+    p.capture_us = h.capture_time_us.value_or(0);
+    p.packet_count = fi.packet_count;
+    p.base_sequence = seq - fi.packet_index;
+    p.first_packet_us = now_us;
+    it = pending_.emplace(index, std::move(p)).first;
+    // Bounded memory: the oldest pending frames go first.
+    while (pending_.size() > config_.max_pending_frames) {
+      auto oldest = pending_.begin();
+      drop(oldest->first, DropReason::overflow, now_us, &oldest->second);
+      if (*next_expected_ <= oldest->first) next_expected_ = oldest->first + 1;
+      pending_.erase(oldest);
+    }
+    it = pending_.find(index);
+    if (it == pending_.end()) {
+      poll(now_us);
+      return;
+    }
+  }
+  Pending& p = it->second;
+  if (p.rtp_timestamp != h.timestamp || p.packet_count != fi.packet_count || p.base_sequence != seq - fi.packet_index) {
+    ++stats_.garbage;  // claims to belong to this frame but disagrees with its other packets
+    poll(now_us);
+    return;
+  }
+  if (p.packets.count(seq)) {
+    ++stats_.duplicates;
+    poll(now_us);
+    return;
+  }
+  if (p.bytes + parsed->payload.size() > config_.max_frame_bytes) {
+    ++stats_.garbage;
+    poll(now_us);
+    return;
+  }
+  ++stats_.packets_accepted;
+  p.bytes += parsed->payload.size();
+  p.last_packet_us = now_us;
+  p.packets.emplace(seq, Packet{std::vector<std::uint8_t>(parsed->payload.begin(), parsed->payload.end())});
+  poll(now_us);
+}
+
+void FrameAssembler::drop(std::int64_t index, DropReason reason, std::int64_t now_us, const Pending* p) {
+  ++stats_.frames_dropped;
+  switch (reason) {
+    case DropReason::incomplete: ++stats_.dropped_incomplete; break;
+    case DropReason::missing: ++stats_.dropped_missing; break;
+    case DropReason::malformed: ++stats_.dropped_malformed; break;
+    case DropReason::overflow: ++stats_.dropped_overflow; break;
+  }
+  FrameDrop d;
+  d.frame_index = static_cast<std::uint32_t>(index);
+  d.reason = reason;
+  d.at_us = now_us;
+  if (p) {
+    d.packets_received = p->packets.size();
+    d.packets_expected = p->packet_count;
+  }
+  drops_.push_back(d);
+}
+
+void FrameAssembler::release(std::int64_t index, Pending& p) {
+  std::vector<std::span<const std::uint8_t>> payloads;
+  payloads.reserve(p.packets.size());
+  for (const auto& [seq, pkt] : p.packets) payloads.emplace_back(pkt.payload);
+  auto data = depacketize(payloads);
+  if (!data) {
+    drop(index, DropReason::malformed, p.last_packet_us, &p);
+    return;
+  }
+  AssembledFrame f;
+  f.frame_index = static_cast<std::uint32_t>(index);
+  f.rtp_timestamp = p.rtp_timestamp;
+  f.capture_us = p.capture_us;
+  f.first_packet_us = p.first_packet_us;
+  f.complete_us = p.last_packet_us;
+  f.packets = p.packets.size();
+  f.payload_bytes = p.bytes;
+  f.data = std::move(data.value());
+  ++stats_.frames_complete;
+  ready_.push_back(std::move(f));
+}
+
+void FrameAssembler::poll(std::int64_t now_us) {
+  while (!pending_.empty() && next_expected_) {
+    auto it = pending_.begin();
+    const std::int64_t index = it->first;
+    Pending& p = it->second;
+    if (index > *next_expected_) {
+      // Frames between next_expected and this one never sent a packet: wait for stragglers as
+      // long as this frame's own deadline, then count them as missing.
+      if (now_us - p.first_packet_us < config_.deadline_us) break;
+      if (index - *next_expected_ > kMaxGapEvents) {
+        // A jump this large is a restarted or corrupt stream, not loss: one event, no flood.
+        drop(*next_expected_, DropReason::missing, now_us, nullptr);
+      } else {
+        for (std::int64_t k = *next_expected_; k < index; ++k) drop(k, DropReason::missing, now_us, nullptr);
+      }
+      next_expected_ = index;
+      continue;
+    }
+    if (p.complete()) {
+      release(index, p);
+    } else if (now_us - p.first_packet_us >= config_.deadline_us) {
+      drop(index, DropReason::incomplete, now_us, &p);
+    } else {
+      break;
+    }
+    pending_.erase(it);
+    next_expected_ = index + 1;
+  }
+}
+
+std::optional<std::int64_t> FrameAssembler::next_deadline_us() const {
+  if (pending_.empty()) return std::nullopt;
+  return pending_.begin()->second.first_packet_us + config_.deadline_us;
+}
+
+std::vector<AssembledFrame> FrameAssembler::take_frames() {
+  std::vector<AssembledFrame> out;
+  out.swap(ready_);
+  return out;
+}
+
+std::vector<FrameDrop> FrameAssembler::take_drops() {
+  std::vector<FrameDrop> out;
+  out.swap(drops_);
+  return out;
+}
+
+}  // namespace gazecast::client

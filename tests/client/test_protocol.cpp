@@ -1,0 +1,466 @@
+// The wire protocol without sockets: RTP header + extension, H.264 packetisation (single NAL
+// unit and FU-A), the reorder/jitter buffer with wrap-around and deadline drops, back-channel
+// messages, SDP, and garbage input of every kind.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <numeric>
+#include <random>
+
+#include "gazecast/client/assembler.hpp"
+#include "gazecast/client/back_channel.hpp"
+#include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/rtp.hpp"
+#include "gazecast/client/sdp.hpp"
+
+using namespace gazecast::client;
+using Bytes = std::vector<std::uint8_t>;
+
+namespace {
+
+// A fake access unit: NAL units of given sizes, a recognisable byte pattern in each.
+std::vector<Bytes> make_nals(const std::vector<std::size_t>& sizes, std::uint8_t first_type = 5, int seed = 0) {
+  std::vector<Bytes> nals;
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    Bytes n(sizes[i]);
+    n[0] = static_cast<std::uint8_t>(0x60 | (i == 0 ? first_type : 1));  // NRI 3, type
+    for (std::size_t k = 1; k < n.size(); ++k) n[k] = static_cast<std::uint8_t>((k * 7 + i * 13 + seed) | 1);  // no 00 00 runs
+    nals.push_back(std::move(n));
+  }
+  return nals;
+}
+
+Bytes annex_b_of(const std::vector<Bytes>& nals) {
+  Bytes out;
+  for (const auto& n : nals) {
+    out.insert(out.end(), {0, 0, 0, 1});
+    out.insert(out.end(), n.begin(), n.end());
+  }
+  return out;
+}
+
+std::vector<std::span<const std::uint8_t>> spans(const std::vector<Bytes>& v) {
+  return {v.begin(), v.end()};
+}
+
+struct Stream {
+  H264Packetizer packetizer;
+  std::vector<Bytes> frame_annex_b;  // what each frame should decode to
+  explicit Stream(std::uint16_t first_seq = 1000, std::size_t max_payload = 1200)
+      : packetizer(PacketizerConfig{0x1234abcd, first_seq, max_payload}) {}
+  std::vector<Bytes> frame(std::uint32_t index, const std::vector<std::size_t>& sizes) {
+    auto nals = make_nals(sizes, index == 0 ? 5 : 1, static_cast<int>(index));
+    frame_annex_b.push_back(annex_b_of(nals));
+    return packetizer.packetize(spans(nals), 3000u * index + 17, 1'000'000u + index, index);
+  }
+};
+
+}  // namespace
+
+TEST(Rtp, HeaderAndExtensionRoundTrip) {
+  RtpHeader h;
+  h.marker = true;
+  h.sequence = 65535;
+  h.timestamp = 0xfffffff0u;
+  h.ssrc = 0xdeadbeef;
+  h.capture_time_us = 0x0123456789abcdefULL;
+  h.frame_info = FrameInfo{77, 3, 9};
+  Bytes payload = {1, 2, 3, 4, 5};
+  Bytes d;
+  write_rtp(h, payload, d);
+  EXPECT_EQ(d.size(), rtp_header_size(h) + payload.size());
+  EXPECT_EQ(rtp_header_size(h) % 4, 0u);
+  auto p = parse_rtp(d);
+  ASSERT_TRUE(p);
+  EXPECT_TRUE(p->header.marker);
+  EXPECT_EQ(p->header.payload_type, kPayloadTypeH264);
+  EXPECT_EQ(p->header.sequence, 65535);
+  EXPECT_EQ(p->header.timestamp, 0xfffffff0u);
+  EXPECT_EQ(p->header.ssrc, 0xdeadbeefu);
+  ASSERT_TRUE(p->header.capture_time_us);
+  EXPECT_EQ(*p->header.capture_time_us, 0x0123456789abcdefULL);
+  ASSERT_TRUE(p->header.frame_info);
+  EXPECT_EQ(p->header.frame_info->frame_index, 77u);
+  EXPECT_EQ(p->header.frame_info->packet_index, 3);
+  EXPECT_EQ(p->header.frame_info->packet_count, 9);
+  EXPECT_EQ(Bytes(p->payload.begin(), p->payload.end()), payload);
+}
+
+TEST(Rtp, PlainHeaderWithoutExtension) {
+  RtpHeader h;
+  h.sequence = 5;
+  Bytes d;
+  write_rtp(h, Bytes{9}, d);
+  EXPECT_EQ(d.size(), 13u);
+  auto p = parse_rtp(d);
+  ASSERT_TRUE(p);
+  EXPECT_FALSE(p->header.frame_info);
+  EXPECT_FALSE(p->header.capture_time_us);
+}
+
+TEST(Rtp, RejectsMalformedHeaders) {
+  std::string why;
+  EXPECT_FALSE(parse_rtp(Bytes{0x80, 96, 0}, &why));
+  EXPECT_NE(why.find("shorter"), std::string::npos);
+  Bytes v1(20, 0);
+  v1[0] = 0x40;
+  EXPECT_FALSE(parse_rtp(v1, &why));
+  Bytes csrc(12, 0);
+  csrc[0] = 0x8f;  // 15 CSRCs announced, none present
+  EXPECT_FALSE(parse_rtp(csrc, &why));
+  Bytes pad(13, 0);
+  pad[0] = 0xa0;
+  pad[12] = 200;  // padding longer than the packet
+  EXPECT_FALSE(parse_rtp(pad, &why));
+  Bytes ext(16, 0);
+  ext[0] = 0x90;
+  ext[12] = 0xbe;
+  ext[13] = 0xde;
+  ext[15] = 50;  // 50 words of extension, none present
+  EXPECT_FALSE(parse_rtp(ext, &why));
+  Bytes elem(20, 0);
+  elem[0] = 0x90;
+  elem[12] = 0xbe;
+  elem[13] = 0xde;
+  elem[15] = 1;
+  elem[16] = 0x1f;  // id 1, 16 bytes, inside a 4-byte body
+  EXPECT_FALSE(parse_rtp(elem, &why));
+  EXPECT_NE(why.find("element"), std::string::npos);
+}
+
+TEST(Rtp, SequenceUnwrapAcrossWrapAndReorder) {
+  SequenceUnwrapper u;
+  EXPECT_EQ(u.unwrap(65534), 65534);
+  EXPECT_EQ(u.unwrap(65535), 65535);
+  EXPECT_EQ(u.unwrap(1), 65537);      // wrapped, skipped 0
+  EXPECT_EQ(u.unwrap(0), 65536);      // reordered across the wrap
+  EXPECT_EQ(u.unwrap(65533), 65533);  // old packet from before the wrap
+  EXPECT_EQ(u.unwrap(2), 65538);
+  TimestampUnwrapper t;
+  EXPECT_EQ(t.unwrap(0xfffff000u), 0xfffff000LL);
+  EXPECT_EQ(t.unwrap(0x00000400u), 0x100000400LL);
+  EXPECT_EQ(t.unwrap(0xffffff00u), 0xffffff00LL);
+}
+
+TEST(H264Rtp, SplitAnnexB) {
+  Bytes s = {0xff, 0, 0, 1, 0x67, 1, 2, 0, 0, 0, 1, 0x68, 3, 0, 0, 1, 0x65, 4, 5};
+  auto nals = split_annex_b(s);
+  ASSERT_EQ(nals.size(), 3u);
+  EXPECT_EQ(Bytes(nals[0].begin(), nals[0].end()), (Bytes{0x67, 1, 2}));
+  EXPECT_EQ(Bytes(nals[1].begin(), nals[1].end()), (Bytes{0x68, 3}));
+  EXPECT_EQ(Bytes(nals[2].begin(), nals[2].end()), (Bytes{0x65, 4, 5}));
+  EXPECT_TRUE(split_annex_b(Bytes{}).empty());
+  EXPECT_TRUE(split_annex_b(Bytes{0, 0}).empty());
+}
+
+TEST(H264Rtp, SingleNalPacketsWhenSlicesFit) {
+  H264Packetizer p(PacketizerConfig{7, 100, 1200});
+  auto nals = make_nals({20, 8, 1200, 900});
+  auto packets = p.packetize(spans(nals), 90000, 5, 0);
+  ASSERT_EQ(packets.size(), 4u);
+  std::vector<Bytes> payloads;
+  for (std::size_t i = 0; i < packets.size(); ++i) {
+    auto v = parse_rtp(packets[i]);
+    ASSERT_TRUE(v);
+    EXPECT_EQ(v->header.sequence, 100 + i);
+    EXPECT_EQ(v->header.marker, i == 3);
+    EXPECT_EQ(v->header.timestamp, 90000u);
+    EXPECT_EQ(v->payload.size(), nals[i].size());  // a single NAL unit packet is the NAL itself
+    payloads.emplace_back(v->payload.begin(), v->payload.end());
+  }
+  auto f = depacketize(spans(payloads));
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(f->annex_b, annex_b_of(nals));
+  EXPECT_TRUE(f->idr);
+  EXPECT_EQ(p.next_sequence(), 104);
+}
+
+TEST(H264Rtp, FuAFragmentsLargeNals) {
+  H264Packetizer p(PacketizerConfig{7, 65530, 500});
+  auto nals = make_nals({100, 2000, 499, 501});
+  auto packets = p.packetize(spans(nals), 1, 2, 3);
+  // 100 -> 1, 2000 -> ceil(1999/498) = 5 FU-A, 499 -> 1, 501 -> 2 FU-A (500 bytes of budget: 498 data + 2)
+  ASSERT_EQ(packets.size(), 9u);
+  std::vector<Bytes> payloads;
+  int fu = 0;
+  for (const auto& d : packets) {
+    auto v = parse_rtp(d);
+    ASSERT_TRUE(v);
+    EXPECT_LE(v->payload.size(), 500u);
+    if ((v->payload[0] & 0x1f) == kNalFuA) ++fu;
+    payloads.emplace_back(v->payload.begin(), v->payload.end());
+  }
+  EXPECT_EQ(fu, 7);
+  auto first_fu = payloads[1];
+  EXPECT_EQ(first_fu[1] & 0x80, 0x80);  // start
+  EXPECT_EQ(first_fu[1] & 0x1f, 1);     // original type
+  EXPECT_EQ(payloads[5][1] & 0x40, 0x40);  // end
+  auto f = depacketize(spans(payloads));
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(f->annex_b, annex_b_of(nals));
+  EXPECT_EQ(p.next_sequence(), static_cast<std::uint16_t>(65530 + 9));  // wrapped
+}
+
+TEST(H264Rtp, DepacketizeStapA) {
+  Bytes stap = {24, 0, 3, 0x67, 1, 2, 0, 2, 0x68, 3};
+  std::vector<Bytes> payloads = {stap, Bytes{0x65, 9}};
+  auto f = depacketize(spans(payloads));
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(f->parameter_sets);
+  EXPECT_TRUE(f->idr);
+  EXPECT_EQ(f->annex_b, (Bytes{0, 0, 0, 1, 0x67, 1, 2, 0, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 9}));
+}
+
+TEST(H264Rtp, DepacketizeRejectsBrokenPayloads) {
+  auto bad = [](std::vector<Bytes> p) { return !depacketize(spans(p)); };
+  EXPECT_TRUE(bad({Bytes{}}));
+  EXPECT_TRUE(bad({Bytes{0x7c, 0x01, 1}}));                       // FU-A middle without start
+  EXPECT_TRUE(bad({Bytes{0x7c, 0x81, 1}}));                       // FU-A start, never ends
+  EXPECT_TRUE(bad({Bytes{0x7c, 0x81, 1}, Bytes{0x61, 2}}));       // run cut by a single NAL
+  EXPECT_TRUE(bad({Bytes{0x7c, 0x81, 1}, Bytes{0x7c, 0x45, 2}})); // end of another type
+  EXPECT_TRUE(bad({Bytes{0x7c, 0xc1, 1}}));                       // start and end together
+  EXPECT_TRUE(bad({Bytes{24, 0, 9, 1}}));                         // STAP-A size past the end
+  EXPECT_TRUE(bad({Bytes{24, 0}}));                               // STAP-A size field cut
+  EXPECT_TRUE(bad({Bytes{25, 1, 2}}));                            // STAP-B: not mode 1
+  EXPECT_TRUE(bad({Bytes{0x80 | 1, 2}}));                         // forbidden bit
+  EXPECT_TRUE(bad({}));
+}
+
+TEST(Assembler, InOrderFramesComeOutWhole) {
+  Stream s;
+  FrameAssembler a;
+  std::int64_t t = 0;
+  for (std::uint32_t i = 0; i < 5; ++i)
+    for (auto& d : s.frame(i, {30, 1500, 700})) a.push(d, t += 100);
+  auto frames = a.take_frames();
+  ASSERT_EQ(frames.size(), 5u);
+  for (std::uint32_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(frames[i].frame_index, i);
+    EXPECT_EQ(frames[i].rtp_timestamp, 3000u * i + 17);
+    EXPECT_EQ(frames[i].capture_us, 1'000'000u + i);
+    EXPECT_EQ(frames[i].data.annex_b, s.frame_annex_b[i]);
+    EXPECT_LE(frames[i].first_packet_us, frames[i].complete_us);
+  }
+  EXPECT_TRUE(frames[0].data.idr);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  EXPECT_EQ(a.stats().garbage, 0u);
+}
+
+TEST(Assembler, ReordersAcrossFramesAndSequenceWrap) {
+  Stream s(65500);  // sequence numbers wrap inside the run
+  std::vector<Bytes> all;
+  for (std::uint32_t i = 0; i < 12; ++i)
+    for (auto& d : s.frame(i, {40, 2600, 900})) all.push_back(std::move(d));
+  // Reorder within a window of 6 datagrams (frames interleave) but keep the first packet first.
+  std::mt19937 rng(42);
+  for (std::size_t i = 1; i + 6 <= all.size(); i += 6) std::shuffle(all.begin() + i, all.begin() + i + 6, rng);
+  FrameAssembler a;
+  std::int64_t t = 0;
+  for (auto& d : all) a.push(d, t += 50);
+  auto frames = a.take_frames();
+  ASSERT_EQ(frames.size(), 12u);
+  for (std::uint32_t i = 0; i < 12; ++i) {
+    EXPECT_EQ(frames[i].frame_index, i);
+    EXPECT_EQ(frames[i].data.annex_b, s.frame_annex_b[i]) << "frame " << i;
+  }
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+}
+
+TEST(Assembler, DuplicatesAreIgnoredAndCounted) {
+  Stream s;
+  auto f0 = s.frame(0, {100, 100});
+  FrameAssembler a;
+  a.push(f0[0], 1);
+  a.push(f0[0], 2);
+  a.push(f0[1], 3);
+  a.push(f0[1], 4);  // after release: late
+  EXPECT_EQ(a.take_frames().size(), 1u);
+  EXPECT_EQ(a.stats().duplicates, 1u);
+  EXPECT_EQ(a.stats().late_packets, 1u);
+}
+
+TEST(Assembler, IncompleteFrameDroppedAtDeadlineAndCounted) {
+  AssemblerConfig cfg;
+  cfg.deadline_us = 10000;
+  FrameAssembler a(cfg);
+  Stream s;
+  auto f0 = s.frame(0, {100});
+  auto f1 = s.frame(1, {100, 3000});  // 4 packets with max_payload 1200
+  auto f2 = s.frame(2, {100});
+  a.push(f0[0], 0);
+  ASSERT_GE(f1.size(), 3u);
+  a.push(f1[0], 1000);
+  a.push(f1[2], 1100);  // f1[1] lost
+  a.push(f2[0], 2000);  // complete, waits behind frame 1
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].frame_index, 0u);
+  ASSERT_TRUE(a.next_deadline_us());
+  EXPECT_EQ(*a.next_deadline_us(), 11000);
+  a.poll(10999);
+  EXPECT_TRUE(a.take_frames().empty());
+  a.poll(11000);
+  auto drops = a.take_drops();
+  ASSERT_EQ(drops.size(), 1u);
+  EXPECT_EQ(drops[0].frame_index, 1u);
+  EXPECT_EQ(drops[0].reason, DropReason::incomplete);
+  EXPECT_EQ(drops[0].packets_received, 2u);
+  EXPECT_EQ(drops[0].packets_expected, f1.size());
+  out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].frame_index, 2u);
+  // The lost packet arrives too late: counted, no effect.
+  a.push(f1[1], 20000);
+  EXPECT_EQ(a.stats().late_packets, 1u);
+  EXPECT_EQ(a.stats().frames_dropped, 1u);
+  EXPECT_EQ(a.stats().dropped_incomplete, 1u);
+}
+
+TEST(Assembler, WholeFrameMissingIsCountedAfterTheDeadline) {
+  AssemblerConfig cfg;
+  cfg.deadline_us = 5000;
+  FrameAssembler a(cfg);
+  Stream s;
+  auto f0 = s.frame(0, {100});
+  s.frame(1, {100});
+  s.frame(2, {100});
+  auto f3 = s.frame(3, {100});
+  a.push(f0[0], 0);
+  a.push(f3[0], 100);
+  EXPECT_EQ(a.take_frames().size(), 1u);
+  a.poll(5100);
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].frame_index, 3u);
+  EXPECT_EQ(a.stats().dropped_missing, 2u);
+  EXPECT_EQ(a.take_drops().size(), 2u);
+}
+
+TEST(Assembler, LostMarkerPacketStillDropsByDeadline) {
+  AssemblerConfig cfg;
+  cfg.deadline_us = 1000;
+  FrameAssembler a(cfg);
+  Stream s;
+  auto f0 = s.frame(0, {100, 100});
+  a.push(f0[0], 0);
+  a.poll(999);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  a.poll(1000);
+  EXPECT_EQ(a.stats().dropped_incomplete, 1u);
+}
+
+TEST(Assembler, GarbageNeverCrashesAndIsCounted) {
+  FrameAssembler a;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  std::int64_t t = 0;
+  // Random datagrams of every size, some with a valid-looking RTP first byte.
+  for (int i = 0; i < 3000; ++i) {
+    Bytes d(static_cast<std::size_t>(i % 70));
+    for (auto& b : d) b = static_cast<std::uint8_t>(byte(rng));
+    if (!d.empty() && i % 2) d[0] = static_cast<std::uint8_t>(0x80 | (d[0] & 0x3f));
+    a.push(d, t += 10);
+  }
+  // Valid packets with every single byte flipped and every truncation.
+  Stream s;
+  auto f = s.frame(0, {50, 2000});
+  for (const auto& d : f) {
+    for (std::size_t len = 0; len <= d.size(); ++len) a.push(std::span<const std::uint8_t>(d.data(), len), t += 10);
+    for (std::size_t k = 0; k < d.size(); ++k) {
+      Bytes m = d;
+      m[k] ^= static_cast<std::uint8_t>(1 + byte(rng) % 255);
+      a.push(m, t += 10);
+    }
+  }
+  a.poll(t + 10'000'000);
+  EXPECT_GT(a.stats().garbage, 0u);
+  EXPECT_EQ(a.stats().datagrams, a.stats().garbage + a.stats().foreign_ssrc + a.stats().duplicates +
+                                     a.stats().late_packets + a.stats().packets_accepted);
+}
+
+TEST(Assembler, ValidStreamSurvivesInterleavedGarbage) {
+  Stream s;
+  FrameAssembler a;
+  std::mt19937 rng(3);
+  std::int64_t t = 0;
+  for (std::uint32_t i = 0; i < 20; ++i) {
+    for (auto& d : s.frame(i, {60, 1300})) {
+      Bytes junk(static_cast<std::size_t>(rng() % 40));
+      for (auto& b : junk) b = static_cast<std::uint8_t>(rng());
+      a.push(junk, t += 5);
+      a.push(d, t += 5);
+    }
+  }
+  auto frames = a.take_frames();
+  ASSERT_EQ(frames.size(), 20u);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+}
+
+TEST(Assembler, NewSsrcAfterARunIsAdopted) {
+  FrameAssembler a;
+  Stream s1;
+  for (std::uint32_t i = 0; i < 3; ++i)
+    for (auto& d : s1.frame(i, {100})) a.push(d, i);
+  EXPECT_EQ(a.take_frames().size(), 3u);
+  H264Packetizer other(PacketizerConfig{0x99, 5, 1200});
+  auto nals = make_nals({100});
+  std::int64_t t = 100;
+  for (std::uint32_t i = 0; i < 20; ++i)
+    for (auto& d : other.packetize(spans(nals), i * 3000, 0, i)) a.push(d, t++);
+  EXPECT_EQ(a.stats().ssrc_switches, 1u);
+  auto frames = a.take_frames();
+  ASSERT_FALSE(frames.empty());
+  EXPECT_EQ(frames.back().frame_index, 19u);
+}
+
+TEST(BackChannel, RoundTripAndRejects) {
+  FovealRegionsMsg r;
+  r.seq = 42;
+  r.sent_us = 123456789;
+  r.regions = {{10, 20, 110, 220}, {-5, 0, 5.5, 7}};
+  auto bytes = encode(BackChannelMsg{r});
+  auto back = decode_back_channel(bytes);
+  ASSERT_TRUE(back);
+  auto* rr = std::get_if<FovealRegionsMsg>(&*back);
+  ASSERT_TRUE(rr);
+  EXPECT_EQ(rr->seq, 42u);
+  EXPECT_EQ(rr->sent_us, 123456789u);
+  ASSERT_EQ(rr->regions.size(), 2u);
+  EXPECT_DOUBLE_EQ(rr->regions[1].x1, 5.5);
+  KeyframeRequestMsg k{3, 9, 77, true};
+  auto kb = encode(BackChannelMsg{k});
+  auto kback = decode_back_channel(kb);
+  ASSERT_TRUE(kback);
+  auto* kk = std::get_if<KeyframeRequestMsg>(&*kback);
+  ASSERT_TRUE(kk);
+  EXPECT_EQ(kk->node, 3);
+  EXPECT_TRUE(kk->hello);
+  for (std::size_t len = 0; len < bytes.size(); ++len)
+    EXPECT_FALSE(decode_back_channel(std::span<const std::uint8_t>(bytes.data(), len))) << len;
+  Bytes extra = kb;
+  extra.push_back(0);
+  EXPECT_FALSE(decode_back_channel(extra));
+  Bytes wrong = kb;
+  wrong[5] = 99;
+  EXPECT_FALSE(decode_back_channel(wrong));
+  Bytes nan = bytes;
+  nan[4 + 2 + 4 + 8 + 2] = 0x7f;  // x0 of region 0 -> 0x7f.. = NaN/huge
+  nan[4 + 2 + 4 + 8 + 3] = 0xc0;
+  EXPECT_FALSE(decode_back_channel(nan));
+}
+
+TEST(Sdp, NamesPortCodecAndParameterSets) {
+  SdpParams p;
+  p.port = 6000;
+  p.ssrc = 5;
+  p.sps = {0x67, 0x42, 0xc0, 0x1e, 0x11};
+  p.pps = {0x68, 0xce};
+  auto sdp = make_sdp(p);
+  EXPECT_NE(sdp.find("m=video 6000 RTP/AVP 96"), std::string::npos);
+  EXPECT_NE(sdp.find("a=rtpmap:96 H264/90000"), std::string::npos);
+  EXPECT_NE(sdp.find("packetization-mode=1"), std::string::npos);
+  EXPECT_NE(sdp.find("profile-level-id=42C01E"), std::string::npos);
+  EXPECT_NE(sdp.find("sprop-parameter-sets=Z0LAHhE=,aM4="), std::string::npos);
+  EXPECT_EQ(base64(Bytes{'M', 'a', 'n'}), "TWFu");
+  EXPECT_EQ(base64(Bytes{'M', 'a'}), "TWE=");
+}
