@@ -7,6 +7,8 @@
 
 #include "ffmpeg_util.hpp"
 
+#include <x264.h>
+
 extern "C" {
 #include <libavutil/imgutils.h>
 #include <libavutil/opt.h>
@@ -27,9 +29,13 @@ Status validate(const EncoderConfig& c) {
     return Error{"encoder: slice_max_size must be 0 (off) or at least 100 bytes, got " + std::to_string(c.slice_max_size)};
   }
   if (c.keyframe_interval < 1) return Error{"encoder: keyframe_interval must be at least 1"};
-  if (c.preset.empty() || c.preset.find_first_of(":=") != std::string::npos) {
-    return Error{"encoder: preset must be an x264 preset name"};
+  bool known = false;
+  std::string names;
+  for (const char* const* n = x264_preset_names; *n; ++n) {
+    known = known || c.preset == *n;
+    names += std::string(names.empty() ? "" : ", ") + *n;
   }
+  if (!known) return Error{"encoder: unknown x264 preset '" + c.preset + "' (one of " + names + ")"};
   if (c.threads < 0) return Error{"encoder: threads must be >= 0"};
   return ok_status();
 }

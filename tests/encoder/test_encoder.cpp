@@ -1,0 +1,379 @@
+// The encoder module: layout and splitter geometry, the QP map reaching the bitstream (read
+// back with libavcodec's per-macroblock QP export), fixed modes, budgeted cap, bad configs.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "gazecast/encoder/h264_decoder.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/encoder/layout.hpp"
+#include "gazecast/encoder/quality.hpp"
+#include "gazecast/encoder/synthetic.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
+
+using namespace gazecast;
+using namespace gazecast::encoder;
+
+namespace {
+
+const SyntheticScene& scene() {
+  static SyntheticScene s(512, 3);
+  return s;
+}
+
+ImageRGBA8 frame(int w, int h, int index) {
+  ImageRGBA8 img;
+  scene().render(index, 30, w, h, img);
+  return img;
+}
+
+EncoderConfig small_config(int base_qp) {
+  EncoderConfig c;
+  c.width = 320;
+  c.height = 240;
+  c.fps = 30;
+  c.base_qp = base_qp;
+  c.threads = 1;
+  return c;
+}
+
+// Encodes one picture as the first (IDR) frame and returns the decoder's view of it.
+DecodedFrame encode_decode_first(const EncoderConfig& c, const ImageRGBA8& img, const foveation::QpMap* map) {
+  auto enc = H264Encoder::create(c);
+  EXPECT_TRUE(enc.ok()) << (enc.ok() ? "" : enc.error().message);
+  auto f = enc->encode(RgbaView::of(img), map);
+  EXPECT_TRUE(f.ok()) << (f.ok() ? "" : f.error().message);
+  EXPECT_TRUE(f->idr);
+  auto dec = H264Decoder::create();
+  auto pics = dec->decode(f->data.data(), f->data.size());
+  EXPECT_TRUE(pics.ok());
+  std::vector<DecodedFrame> all = std::move(pics).value();
+  std::vector<DecodedFrame> rest = dec->flush().value();
+  for (auto& p : rest) all.push_back(std::move(p));
+  EXPECT_EQ(all.size(), 1u);
+  return std::move(all.at(0));
+}
+
+}  // namespace
+
+TEST(Layout, GridCoversTheWallWithEvenRegions) {
+  WallLayout l = WallLayout::grid(1000, 502, 6.0, 2.25, 3, 2);
+  ASSERT_TRUE(validate(l).ok()) << validate(l).error().message;
+  ASSERT_EQ(l.nodes.size(), 6u);
+  long area = 0;
+  for (const auto& n : l.nodes) {
+    EXPECT_EQ(n.width % 2, 0);
+    EXPECT_EQ(n.height % 2, 0);
+    area += static_cast<long>(n.width) * n.height;
+  }
+  EXPECT_EQ(area, 1000L * 502);
+}
+
+TEST(Layout, ThesisWallIsNineNodesOf1200x4096) {
+  WallLayout l = WallLayout::thesis();
+  ASSERT_EQ(l.nodes.size(), 9u);
+  EXPECT_EQ(l.width_px, 10800);
+  EXPECT_EQ(l.height_px, 4096);
+  for (std::size_t k = 0; k < 9; ++k) {
+    EXPECT_EQ(l.nodes[k].x, static_cast<int>(k) * 1200);
+    EXPECT_EQ(l.nodes[k].width, 1200);
+    EXPECT_EQ(l.nodes[k].height, 4096);
+  }
+}
+
+TEST(Layout, ParsesNodesAndGrid) {
+  auto l = parse_layout(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1,
+      "nodes": [{"name": "left", "x": 0, "y": 0, "width": 32, "height": 32},
+                {"name": "right", "x": 32, "y": 0, "width": 32, "height": 32}]})");
+  ASSERT_TRUE(l.ok()) << l.error().message;
+  EXPECT_EQ(l->nodes[1].name, "right");
+  EXPECT_EQ(l->nodes[1].x, 32);
+  auto g = parse_layout(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1, "columns": 2, "rows": 1})");
+  ASSERT_TRUE(g.ok()) << g.error().message;
+  EXPECT_EQ(g->nodes.size(), 2u);
+}
+
+TEST(Layout, BadConfigsGiveClearErrors) {
+  auto expect_error = [](const char* json, const char* needle) {
+    auto l = parse_layout(json);
+    ASSERT_FALSE(l.ok()) << json;
+    EXPECT_NE(l.error().message.find(needle), std::string::npos) << l.error().message;
+  };
+  expect_error("{not json", "not valid JSON");
+  expect_error(R"({"height": 32, "width_m": 2, "height_m": 1, "columns": 1, "rows": 1})", "missing \"width\"");
+  expect_error(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1,
+      "nodes": [{"x": 0, "y": 0, "width": 33, "height": 32}]})", "even");
+  expect_error(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1,
+      "nodes": [{"x": 40, "y": 0, "width": 32, "height": 32}]})", "leaves the 64x32 wall");
+  expect_error(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1,
+      "nodes": [{"x": 0, "y": 0, "width": 32, "height": 32}, {"x": 16, "y": 0, "width": 32, "height": 32}]})",
+               "overlaps node 0");
+  expect_error(R"({"width": 64, "height": 32, "width_m": 2, "height_m": 1, "nodes": []})", "no nodes");
+  auto missing = load_layout("/nonexistent/wall.json");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().message.find("/nonexistent/wall.json"), std::string::npos);
+}
+
+TEST(Splitter, ViewsPointAtTheirRegions) {
+  WallLayout l = WallLayout::grid(96, 32, 2, 1, 3, 1);
+  ImageRGBA8 img(96, 32);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 96; ++x) img.set(x, y, static_cast<std::uint8_t>(x), static_cast<std::uint8_t>(y), 0);
+  auto views = split_frame(RgbaView::of(img), l);
+  ASSERT_TRUE(views.ok()) << views.error().message;
+  ASSERT_EQ(views->size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    const RgbaView& v = (*views)[k];
+    EXPECT_EQ(v.width, 32);
+    EXPECT_EQ(v.height, 32);
+    EXPECT_EQ(v.stride, 96 * 4);
+    EXPECT_EQ(v.data[0], static_cast<int>(k) * 32);              // x of the first pixel
+    EXPECT_EQ(v.data[5 * v.stride + 1], 5);                        // y of row 5
+  }
+  ImageRGBA8 wrong(90, 32);
+  auto bad = split_frame(RgbaView::of(wrong), l);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("90x32"), std::string::npos);
+}
+
+TEST(Splitter, FovealRegionTranslatesIntoNodeCoordinates) {
+  WallLayout l = WallLayout::grid(96, 32, 2, 1, 3, 1);
+  foveation::PixelRect r{20, 4, 50, 20};
+  EXPECT_TRUE(intersects(l.nodes[0], r));
+  EXPECT_TRUE(intersects(l.nodes[1], r));
+  EXPECT_FALSE(intersects(l.nodes[2], r));
+  auto local = to_node(l.nodes[1], r);
+  EXPECT_DOUBLE_EQ(local.x0, -12);
+  EXPECT_DOUBLE_EQ(local.x1, 18);
+}
+
+TEST(AnnexB, SplitsNalUnitsAtThreeAndFourByteStartCodes) {
+  std::vector<std::uint8_t> d = {0, 0, 0, 1, 0x67, 1, 2, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 4, 5, 6};
+  auto nals = parse_annex_b(d.data(), d.size());
+  ASSERT_EQ(nals.size(), 3u);
+  EXPECT_EQ(nals[0].type, 7);
+  EXPECT_EQ(nals[0].offset, 4u);
+  EXPECT_EQ(nals[0].size, 3u);
+  EXPECT_EQ(nals[1].type, 8);
+  EXPECT_EQ(nals[1].size, 2u);
+  EXPECT_EQ(nals[2].type, 5);
+  EXPECT_EQ(nals[2].size, 4u);
+}
+
+TEST(Encoder, QpMapReachesTheBitstream) {
+  EncoderConfig c = small_config(51);
+  ImageRGBA8 img = frame(c.width, c.height, 0);
+  foveation::QpMapParams p;  // best 21, worst 51, hyperbolic fall-off
+  p.best_qp = 11;
+  foveation::QpMap map = foveation::qp_map(c.width, c.height, {{60, 40, 260, 200}}, p);
+  DecodedFrame d = encode_decode_first(c, img, &map);
+  ASSERT_EQ(d.mb_width, map.mb_width);
+  ASSERT_EQ(d.mb_height, map.mb_height);
+  ASSERT_EQ(d.mb_qp.size(), map.qp.size()) << "decoder exported no per-macroblock QP";
+  EXPECT_EQ(d.picture_type, 'I');
+  // A macroblock without coded residual carries no mb_qp_delta and shows the QP of the one
+  // before it (METHOD.md section 7); such an inherited value is the only excuse for a mismatch.
+  int inherited = 0;
+  for (int i = 0; i < static_cast<int>(map.qp.size()); ++i) {
+    int err = std::abs(d.mb_qp[i] - map.qp[i]);
+    if (err <= 1) continue;
+    bool from_previous = i > 0 && d.mb_qp[i] == d.mb_qp[i - 1];
+    ++inherited;
+    EXPECT_TRUE(from_previous) << "MB " << i % map.mb_width << "," << i / map.mb_width << ": bitstream "
+                               << d.mb_qp[i] << ", map " << map.qp[i];
+  }
+  EXPECT_LE(inherited, static_cast<int>(map.qp.size()) / 50) << "too many macroblocks without residual";
+  // The fovea's centre MB is at the best QP, a corner at the worst.
+  EXPECT_LE(std::abs(d.qp_at(10, 7) - 11), 1);
+  EXPECT_LE(std::abs(d.qp_at(0, 0) - 51), 1);
+}
+
+TEST(Encoder, QpMapAlsoHoldsWithMultipleThreadsAndOnLaterFrames) {
+  EncoderConfig c = small_config(51);
+  c.threads = 2;
+  c.intra_refresh = false;
+  c.keyframe_interval = 4;
+  foveation::QpMapParams p;
+  foveation::QpMap map = foveation::qp_map(c.width, c.height, {{0, 0, 200, 160}}, p);
+  auto enc = H264Encoder::create(c);
+  ASSERT_TRUE(enc.ok());
+  auto dec = H264Decoder::create();
+  std::vector<DecodedFrame> pics;
+  for (int i = 0; i < 5; ++i) {
+    auto f = enc->encode(RgbaView::of(frame(c.width, c.height, i)), &map);
+    ASSERT_TRUE(f.ok());
+    auto got = dec->decode(f->data.data(), f->data.size()).value();
+    for (auto& g : got) pics.push_back(std::move(g));
+  }
+  auto tail = dec->flush().value();
+  for (auto& g : tail) pics.push_back(std::move(g));
+  ASSERT_EQ(pics.size(), 5u);
+  ASSERT_EQ(pics[4].picture_type, 'I');  // keyint 4: frame 4 is the next IDR
+  for (std::size_t i = 0; i < map.qp.size(); ++i) EXPECT_LE(std::abs(pics[4].mb_qp[i] - map.qp[i]), 1) << i;
+}
+
+TEST(Encoder, FixedModesGiveUniformQp) {
+  for (int qp : {51, 31, 11}) {
+    EncoderConfig c = small_config(qp);
+    DecodedFrame d = encode_decode_first(c, frame(c.width, c.height, 0), nullptr);
+    ASSERT_FALSE(d.mb_qp.empty());
+    for (int q : d.mb_qp) ASSERT_EQ(q, qp) << "fixed QP " << qp;
+  }
+}
+
+TEST(Encoder, SlicesFitTheDatagramAndNalsCoverTheFrame) {
+  EncoderConfig c = small_config(11);  // high quality: many slices per frame
+  c.slice_max_size = 600;
+  auto enc = H264Encoder::create(c);
+  ASSERT_TRUE(enc.ok());
+  for (int i = 0; i < 3; ++i) {
+    auto f = enc->encode(RgbaView::of(frame(c.width, c.height, i)));
+    ASSERT_TRUE(f.ok());
+    std::size_t covered = 0;
+    int slices = 0;
+    for (const NalUnit& u : f->nals) {
+      covered += u.size;
+      if (u.type == 1 || u.type == 5) {
+        ++slices;
+        EXPECT_LE(u.size, 600u);
+      }
+    }
+    EXPECT_GT(slices, 1);
+    EXPECT_LE(covered, f->data.size());
+    EXPECT_GE(covered + 4 * f->nals.size(), f->data.size());
+    EXPECT_EQ(f->idr, i == 0);
+  }
+}
+
+TEST(Encoder, KeyframeRequestGivesAnIdrWithHeaders) {
+  EncoderConfig c = small_config(31);
+  auto enc = H264Encoder::create(c);
+  ASSERT_TRUE(enc.ok());
+  for (int i = 0; i < 4; ++i) {
+    if (i == 3) enc->request_keyframe();
+    auto f = enc->encode(RgbaView::of(frame(c.width, c.height, i)));
+    ASSERT_TRUE(f.ok());
+    bool sps = std::any_of(f->nals.begin(), f->nals.end(), [](const NalUnit& u) { return u.type == 7; });
+    EXPECT_EQ(f->idr, i == 0 || i == 3) << i;
+    EXPECT_EQ(sps, i == 0 || i == 3) << i;
+  }
+}
+
+TEST(Encoder, BadConfigsGiveClearErrors) {
+  EncoderConfig c = small_config(31);
+  c.width = 321;
+  auto e = H264Encoder::create(c);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("even"), std::string::npos);
+  c = small_config(60);
+  e = H264Encoder::create(c);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("base_qp"), std::string::npos);
+  c = small_config(31);
+  c.preset = "warpspeed";
+  e = H264Encoder::create(c);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("warpspeed"), std::string::npos);
+
+  auto enc = H264Encoder::create(small_config(31));
+  ASSERT_TRUE(enc.ok());
+  ImageRGBA8 wrong(160, 120);
+  auto f = enc->encode(RgbaView::of(wrong));
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.error().message.find("160x120"), std::string::npos);
+  foveation::QpMap small_map = foveation::qp_map(160, 120, {}, {});
+  auto g = enc->encode(RgbaView::of(frame(320, 240, 0)), &small_map);
+  ASSERT_FALSE(g.ok());
+  EXPECT_NE(g.error().message.find("QP map"), std::string::npos);
+
+  SessionConfig s;
+  s.fovea.best_qp = 52;
+  auto w = WallEncoder::create(WallLayout::grid(320, 240, 2, 1, 2, 1), s);
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.error().message.find("foveal QPs"), std::string::npos);
+}
+
+TEST(WallEncoder, FoveatedMapFollowsTheRegionAcrossNodes) {
+  WallLayout l = WallLayout::grid(320, 240, 2.0, 1.5, 2, 1);
+  SessionConfig s;
+  s.mode = Mode::foveated;
+  s.fps = 30;
+  s.encoder.threads = 1;
+  auto w = WallEncoder::create(l, s);
+  ASSERT_TRUE(w.ok()) << w.error().message;
+  std::vector<foveation::PixelRect> regions = {{80, 40, 240, 200}};  // centred on the node border
+  auto f = w->encode(RgbaView::of(frame(320, 240, 0)), regions);
+  ASSERT_TRUE(f.ok()) << f.error().message;
+  ASSERT_EQ(f->nodes.size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    foveation::QpMap m = w->foveal_qp_map(k, regions);
+    auto dec = H264Decoder::create();
+    auto pics = dec->decode(f->nodes[k].data.data(), f->nodes[k].data.size()).value();
+    auto tail = dec->flush().value();
+    for (auto& p : tail) pics.push_back(std::move(p));
+    ASSERT_EQ(pics.size(), 1u);
+    for (std::size_t i = 0; i < m.qp.size(); ++i) ASSERT_LE(std::abs(pics[0].mb_qp[i] - m.qp[i]), 1) << k << ":" << i;
+  }
+  // Symmetric about the border: node 0's right column mirrors node 1's left column.
+  foveation::QpMap m0 = w->foveal_qp_map(0, regions), m1 = w->foveal_qp_map(1, regions);
+  EXPECT_EQ(m0.at(m0.mb_width - 1, 7), m1.at(0, 7));
+  EXPECT_EQ(m0.at(m0.mb_width - 1, 7), s.fovea.best_qp);
+}
+
+TEST(WallEncoder, BudgetedStaysUnderTheCapOverEveryOneSecondWindow) {
+  WallLayout l = WallLayout::grid(320, 240, 2.0, 1.5, 2, 1);
+  const int fps = 30, frames = 75;
+  // Reference: what fixed low and high take on this sequence.
+  auto run = [&](Mode m, double cap, std::vector<double>* bits, std::vector<int>* best) {
+    SessionConfig s;
+    s.mode = m;
+    s.fps = fps;
+    s.encoder.threads = 1;
+    s.budget.cap_mbps = cap;
+    s.budget.tile_px = 64;
+    auto w = WallEncoder::create(l, s);
+    ASSERT_TRUE(w.ok()) << w.error().message;
+    for (int i = 0; i < frames; ++i) {
+      // A user whose region moves across the wall.
+      double cx = 60 + 200.0 * i / frames;
+      std::vector<foveation::PixelRect> regions = {{cx - 80, 40, cx + 80, 200}};
+      auto f = w->encode(RgbaView::of(frame(320, 240, i)), regions);
+      ASSERT_TRUE(f.ok()) << f.error().message;
+      bits->push_back(static_cast<double>(f->total_bits));
+      if (best) best->push_back(f->fovea_best_qp);
+    }
+  };
+  std::vector<double> low, high, budgeted;
+  run(Mode::low, 1, &low, nullptr);
+  run(Mode::high, 1, &high, nullptr);
+  auto mbps = [&](const std::vector<double>& b) { return std::accumulate(b.begin(), b.end(), 0.0) / b.size() * fps / 1e6; };
+  double cap = mbps(low) + 0.15 * (mbps(high) - mbps(low));
+  std::vector<int> best;
+  run(Mode::budgeted, cap, &budgeted, &best);
+  double worst_window = 0;
+  for (int end = 1; end <= frames; ++end) {
+    int begin = std::max(0, end - fps);
+    double sum = std::accumulate(budgeted.begin() + begin, budgeted.begin() + end, 0.0);
+    worst_window = std::max(worst_window, sum / 1e6);
+  }
+  EXPECT_LE(worst_window, cap) << "low " << mbps(low) << " high " << mbps(high) << " Mb/s";
+  // It spends the budget: clearly above fixed low.
+  EXPECT_GT(mbps(budgeted), mbps(low) * 1.5) << "cap " << cap;
+}
+
+TEST(Quality, IdenticalPicturesArePerfect) {
+  auto yuv = rgba_to_yuv420(RgbaView::of(frame(64, 48, 0)));
+  ASSERT_TRUE(yuv.ok());
+  RegionQuality q = luma_quality(yuv->view(), yuv->view(), {{0, 0, 32, 48}});
+  EXPECT_EQ(q.inside.pixels, 32 * 48);
+  EXPECT_EQ(q.outside.pixels, 32 * 48);
+  EXPECT_DOUBLE_EQ(q.inside.psnr_db(), 99.0);
+  EXPECT_NEAR(q.outside.ssim(), 1.0, 1e-9);
+  Yuv420Image noisy = *yuv;
+  for (std::size_t i = 0; i < noisy.y.size(); i += 2) noisy.y[i] = static_cast<std::uint8_t>(std::min(255, noisy.y[i] + 4));
+  RegionQuality n = luma_quality(yuv->view(), noisy.view(), {});
+  EXPECT_NEAR(n.outside.psnr_db(), 10 * std::log10(255.0 * 255.0 / 8.0), 0.3);  // MSE ~ 16/2
+  EXPECT_LT(n.outside.ssim(), 1.0);
+}
