@@ -1,0 +1,142 @@
+#pragma once
+// The Vulkan compute raycaster.
+//
+// One compute shader casts a *list of rays*. A ray is a continuous pixel position (x, y) in a
+// width x height viewport (pixel (i, j)'s centre is (i + 0.5, j + 0.5)) and a step factor that
+// scales the base step (half the smallest voxel side; foveation::step_factor gives it per ray).
+// The dense frame is the special case "every pixel, factor 1": its rays are generated in the
+// shader from the invocation index (8x8 tiles) and written straight into the output image.
+// A sparse list (issue 8's compacted foveated rays) comes in storage buffers and its colours go
+// out per ray, in list order, to a storage buffer; a later pass (reconstruction) reads them.
+//
+// Frames are recorded into one command buffer. render()/render_rays() own and submit it and
+// wait; record_dense()/record_rays() record into the caller's buffer so a foveated frame can put
+// mask shift, compaction, raycast and reconstruction into one submission. Nothing is read back
+// unless RenderOptions::readback asks for it.
+//
+// Single frame in flight: the renderer's uniform buffer and descriptor set are rewritten by
+// every record call, so wait for a frame before recording the next one.
+#include <vulkan/vulkan.h>
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/result.hpp"
+#include "gazecast/renderer/camera.hpp"
+#include "gazecast/renderer/gpu_resources.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+#include "gazecast/renderer/vulkan_context.hpp"
+
+namespace gazecast::renderer {
+
+struct PhongParams {
+  float ambient = 0.35f;
+  float diffuse = 0.65f;
+  float specular = 0.25f;
+  float shininess = 24.0f;
+};
+
+struct RenderOptions {
+  bool early_termination = true;
+  float termination_alpha = 0.99f;  // a ray stops once its accumulated alpha exceeds this
+  bool empty_space_skipping = true; // skip 16^3 blocks the transfer function makes transparent
+  bool shading = true;              // Phong from central-difference gradients (headlight)
+  PhongParams phong;
+  float step_scale = 1.0f;          // multiplies the base step for every ray
+  std::array<float, 3> background{0, 0, 0};
+  bool readback = false;            // copy the image / ray colours to the host
+  bool timestamps = true;           // per-pass GPU timestamps (when the queue supports them)
+};
+
+// Per-pass GPU times from timestamps (negative when the queue cannot time), and the host's
+// wall time from submit to fence.
+struct FrameStats {
+  double raycast_gpu_ms = -1;
+  double readback_gpu_ms = -1;
+  double frame_gpu_ms = -1;
+  double cpu_ms = -1;
+  std::uint32_t rays = 0;
+};
+
+struct Frame {
+  FrameStats stats;
+  ImageRGBA8 image;                       // dense + readback: colour over the background, A = opacity
+  std::vector<std::uint32_t> ray_colours; // rays + readback: RGBA8 per ray (R in the low byte)
+};
+
+// A ray list on the host, structure of arrays; step_factor empty means 1 for every ray.
+struct RayList {
+  std::vector<float> x, y;
+  std::vector<float> step_factor;
+  std::size_t size() const { return x.size(); }
+  // Every pixel centre of a width x height viewport in row-major order, factor 1.
+  static RayList dense(int width, int height);
+};
+
+// A ray list on the GPU in buffers the caller owns (std430 layouts):
+//   positions:    vec2 per ray (pixel coordinates, 8 bytes each)
+//   step_factors: float per ray, or VK_NULL_HANDLE for factor 1
+//   colours:      uint per ray, written (packUnorm4x8: R in the low byte, A = opacity)
+//   count_buffer: optional. When set, the dispatch is indirect: it holds a
+//                 VkDispatchIndirectCommand (groups of kRaysPerGroup rays, y = z = 1) at offset
+//                 0 followed by the uint ray count at offset 12, as a compaction pass writes it;
+//                 `count` is then only an upper bound (the capacity).
+struct GpuRays {
+  VkBuffer positions = VK_NULL_HANDLE;
+  VkBuffer step_factors = VK_NULL_HANDLE;
+  VkBuffer colours = VK_NULL_HANDLE;
+  std::uint32_t count = 0;
+  VkBuffer count_buffer = VK_NULL_HANDLE;
+  bool write_image = false;  // also store each ray's colour at its pixel of output_image()
+};
+inline constexpr std::uint32_t kRaysPerGroup = 64;
+
+class Renderer {
+ public:
+  static Result<Renderer> create(const VulkanContext& ctx, const Volume& volume, const TransferFunction& tf);
+  Renderer(Renderer&&) noexcept;
+  Renderer& operator=(Renderer&&) noexcept;
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+  ~Renderer();
+
+  Status set_volume(const Volume& volume);
+  // Re-derives which 16^3 blocks are empty under the new transfer function.
+  Status set_transfer_function(const TransferFunction& tf);
+  const TransferFunction& transfer_function() const;
+  const Volume& volume_info() const;  // dims, spacing, range (data released after upload)
+  VkFormat volume_format() const;     // the 3D texture format in use
+  double base_step() const;           // half the smallest voxel side, world units
+  double empty_block_fraction() const;
+
+  // Dense frame: submit, wait, and read back if asked.
+  Result<Frame> render(const Camera& camera, int width, int height, const RenderOptions& options);
+  // A host ray list: uploaded, cast, colours read back if asked.
+  Result<Frame> render_rays(const Camera& camera, int width, int height, const RayList& rays,
+                            const RenderOptions& options);
+
+  // Recording into the caller's command buffer. The output image (RGBA8, storage + transfer
+  // source + sampled) stays in VK_IMAGE_LAYOUT_GENERAL; a barrier after the dispatch makes it
+  // (or the ray colours) visible to later compute and transfer commands.
+  Status resize(int width, int height);
+  Status record_dense(VkCommandBuffer cmd, const Camera& camera, const RenderOptions& options);
+  Status record_rays(VkCommandBuffer cmd, const Camera& camera, int width, int height, const GpuRays& rays,
+                     const RenderOptions& options);
+  // After a recorded frame's submission completed: its pass timings (gpu fields only).
+  FrameStats read_timings() const;
+  const Image& output_image() const;
+  int width() const;
+  int height() const;
+
+ private:
+  struct Impl;
+  explicit Renderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace gazecast::renderer

@@ -1,0 +1,146 @@
+#version 450
+// gazecast raycaster: one invocation per ray, front-to-back compositing through a 3D texture.
+//
+// A ray is a continuous pixel position in a width x height viewport and a step factor. Dense
+// frames generate the rays from the invocation (8x8 pixel tiles per 64-wide group) and write
+// the output image; ray lists come from storage buffers and write one colour per ray.
+// Keep the CPU reference in tests/renderer/reference_raycaster.cpp in step with this file.
+
+layout(local_size_x = 64) in;
+
+const uint kDense = 1u;          // rays = every pixel; write out_image
+const uint kStepFactors = 2u;    // per-ray step factors from `steps`
+const uint kEarlyTerm = 4u;      // stop when alpha exceeds the threshold
+const uint kSkip = 8u;           // empty-space skipping over 16^3 blocks
+const uint kShading = 16u;       // Phong from central differences
+const uint kCountBuffer = 32u;   // ray count from the indirect buffer
+const uint kWriteImage = 64u;    // ray list: also write each ray's pixel of out_image
+const uint kWriteColours = 128u; // ray list: write colours[ray]
+
+layout(std140, binding = 0) uniform Params {
+  vec4 eye;          // xyz
+  vec4 right;        // camera right * tan(fov/2) * aspect
+  vec4 up;           // camera up * tan(fov/2)
+  vec4 forward;      // unit view direction
+  vec4 half_extent;  // xyz: box half size (world); w: base step (half the smallest voxel side)
+  vec4 texel;        // xyz: 1 / dims (one voxel in texture coordinates); w: global step scale
+  vec4 value_map;    // x: scale, y: bias (texture value -> [0, 1]); z: termination alpha
+  vec4 background;   // rgb
+  vec4 phong;        // ambient, diffuse, specular, shininess
+  ivec4 viewport;    // width, height, ray count, flags
+  ivec4 dims;        // voxels per axis; w: block size
+  ivec4 blocks;      // blocks per axis
+} P;
+
+layout(binding = 1) uniform sampler3D volume_tex;
+layout(std430, binding = 2) readonly buffer TransferTable { vec4 tf_table[]; };
+layout(std430, binding = 3) readonly buffer Occupancy { uint occupied[]; };
+layout(std430, binding = 4) readonly buffer RayPositions { vec2 ray_pos[]; };
+layout(std430, binding = 5) readonly buffer RaySteps { float ray_step[]; };
+layout(std430, binding = 6) writeonly buffer RayColours { uint ray_colour[]; };
+layout(rgba8, binding = 7) uniform writeonly image2D out_image;
+layout(std430, binding = 8) readonly buffer RayCount { uint dispatch_x; uint dispatch_y; uint dispatch_z; uint ray_count; };
+
+float scalar(vec3 tc) {
+  return clamp(texture(volume_tex, tc).r * P.value_map.x + P.value_map.y, 0.0, 1.0);
+}
+
+vec4 classify(float s) {
+  float x = s * 255.0;
+  int i = min(int(x), 254);
+  return mix(tf_table[i], tf_table[i + 1], x - float(i));
+}
+
+void main() {
+  uint flags = uint(P.viewport.w);
+  int width = P.viewport.x;
+  int height = P.viewport.y;
+  vec2 ppos;
+  ivec2 pixel;
+  uint ray;
+  if ((flags & kDense) != 0u) {
+    uint lid = gl_LocalInvocationID.x;
+    pixel = ivec2(gl_WorkGroupID.xy * 8u + uvec2(lid & 7u, lid >> 3u));
+    if (pixel.x >= width || pixel.y >= height) return;
+    ppos = vec2(pixel) + 0.5;
+    ray = uint(pixel.y * width + pixel.x);
+  } else {
+    ray = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationID.x;
+    uint count = (flags & kCountBuffer) != 0u ? min(ray_count, uint(P.viewport.z)) : uint(P.viewport.z);
+    if (ray >= count) return;
+    ppos = ray_pos[ray];
+    pixel = ivec2(floor(ppos));
+  }
+  float factor = (flags & kStepFactors) != 0u ? max(ray_step[ray], 1e-3) : 1.0;
+
+  vec2 ndc = vec2(2.0 * ppos.x / float(width) - 1.0, 1.0 - 2.0 * ppos.y / float(height));
+  vec3 dir = normalize(P.forward.xyz + ndc.x * P.right.xyz + ndc.y * P.up.xyz);
+  vec3 eye = P.eye.xyz;
+  vec3 h = P.half_extent.xyz;
+  vec3 safe_dir = mix(dir, vec3(1e-12), lessThan(abs(dir), vec3(1e-12)));
+  vec3 inv = 1.0 / safe_dir;
+  vec3 ta = (-h - eye) * inv;
+  vec3 tb = (h - eye) * inv;
+  vec3 tmin = min(ta, tb);
+  vec3 tmax = max(ta, tb);
+  float t_near = max(max(tmin.x, tmin.y), max(tmin.z, 0.0));
+  float t_far = min(min(tmax.x, tmax.y), tmax.z);
+
+  vec4 acc = vec4(0.0);
+  if (t_far > t_near) {
+    float base = P.half_extent.w;
+    float step_len = base * P.texel.w * factor;
+    float inv_base = 1.0 / base;
+    vec3 inv_size = 1.0 / (2.0 * h);
+    vec3 dims = vec3(P.dims.xyz);
+    int k = 0;
+    float t = t_near;
+    while (t < t_far) {
+      vec3 p = eye + t * dir;
+      vec3 tc = clamp((p + h) * inv_size, vec3(0.0), vec3(1.0));
+      if ((flags & kSkip) != 0u) {
+        ivec3 b = clamp(ivec3(tc * dims) / P.dims.w, ivec3(0), P.blocks.xyz - 1);
+        uint bi = uint((b.z * P.blocks.y + b.y) * P.blocks.x + b.x);
+        if (occupied[bi] == 0u) {
+          // Jump to the first sample position (on this ray's step grid) past the block.
+          vec3 bmin = min(vec3(b * P.dims.w) / dims, vec3(1.0)) * 2.0 * h - h;
+          vec3 bmax = min(vec3((b + 1) * P.dims.w) / dims, vec3(1.0)) * 2.0 * h - h;
+          vec3 ea = (bmin - eye) * inv;
+          vec3 eb = (bmax - eye) * inv;
+          vec3 emax = max(ea, eb);
+          float t_exit = min(min(emax.x, emax.y), emax.z);
+          k = max(int(ceil((t_exit - t_near) / step_len)), k + 1);
+          t = t_near + float(k) * step_len;
+          continue;
+        }
+      }
+      vec4 c = classify(scalar(tc));
+      if (c.a > 0.0) {
+        float seg = min(step_len, t_far - t);
+        float a = c.a >= 1.0 ? 1.0 : 1.0 - exp2(seg * inv_base * log2(1.0 - c.a));
+        vec3 rgb = c.rgb;
+        if ((flags & kShading) != 0u) {
+          vec3 d = P.texel.xyz;
+          vec3 g = vec3(scalar(tc + vec3(d.x, 0, 0)) - scalar(tc - vec3(d.x, 0, 0)),
+                        scalar(tc + vec3(0, d.y, 0)) - scalar(tc - vec3(0, d.y, 0)),
+                        scalar(tc + vec3(0, 0, d.z)) - scalar(tc - vec3(0, 0, d.z)));
+          if (dot(g, g) > 1e-8) {
+            vec3 n = normalize(g / (2.0 * h * d));
+            float ndl = abs(dot(n, dir));
+            rgb = rgb * (P.phong.x + P.phong.y * ndl) + vec3(P.phong.z * pow(ndl, P.phong.w));
+          }
+        }
+        acc.rgb += (1.0 - acc.a) * a * rgb;
+        acc.a += (1.0 - acc.a) * a;
+        if ((flags & kEarlyTerm) != 0u && acc.a > P.value_map.z) break;
+      }
+      k += 1;
+      t = t_near + float(k) * step_len;
+    }
+  }
+  vec4 outc = clamp(vec4(acc.rgb + (1.0 - acc.a) * P.background.rgb, acc.a), 0.0, 1.0);
+  if ((flags & kDense) != 0u || (flags & kWriteImage) != 0u) {
+    if (pixel.x >= 0 && pixel.y >= 0 && pixel.x < width && pixel.y < height) imageStore(out_image, pixel, outc);
+  }
+  if ((flags & kWriteColours) != 0u) ray_colour[ray] = packUnorm4x8(outc);
+}

@@ -1,0 +1,59 @@
+#include "gazecast/renderer/camera.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace gazecast::renderer {
+namespace {
+constexpr float kPi = 3.14159265358979323846f;
+float rad(float d) { return d * kPi / 180.0f; }
+Vec3f normalize(Vec3f v) {
+  float l = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  return {v[0] / l, v[1] / l, v[2] / l};
+}
+Vec3f cross(Vec3f a, Vec3f b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+}  // namespace
+
+Vec3f Camera::eye() const {
+  float az = rad(azimuth_deg), el = rad(elevation_deg);
+  return {target[0] + distance * std::cos(el) * std::sin(az), target[1] + distance * std::sin(el),
+          target[2] + distance * std::cos(el) * std::cos(az)};
+}
+
+void Camera::basis(Vec3f& right, Vec3f& up, Vec3f& forward) const {
+  Vec3f e = eye();
+  forward = normalize({target[0] - e[0], target[1] - e[1], target[2] - e[2]});
+  Vec3f world_up{0, 1, 0};
+  if (std::fabs(forward[1]) > 0.999f) world_up = {0, 0, forward[1] > 0 ? 1.0f : -1.0f};
+  right = normalize(cross(forward, world_up));
+  up = cross(right, forward);
+}
+
+Vec3f Camera::ray_direction(float px, float py, int width, int height) const {
+  Vec3f r, u, f;
+  basis(r, u, f);
+  float tan_half = std::tan(rad(fov_y_deg) * 0.5f);
+  float aspect = static_cast<float>(width) / static_cast<float>(height);
+  float sx = (2.0f * px / static_cast<float>(width) - 1.0f) * tan_half * aspect;
+  float sy = (1.0f - 2.0f * py / static_cast<float>(height)) * tan_half;
+  return normalize({f[0] + sx * r[0] + sy * u[0], f[1] + sx * r[1] + sy * u[1], f[2] + sx * r[2] + sy * u[2]});
+}
+
+Camera frame_box(const std::array<double, 3>& half_extent, float aspect, float azimuth_deg, float elevation_deg,
+                 float fov_y_deg) {
+  Camera c;
+  c.azimuth_deg = azimuth_deg;
+  c.elevation_deg = elevation_deg;
+  c.fov_y_deg = fov_y_deg;
+  float radius = static_cast<float>(std::sqrt(half_extent[0] * half_extent[0] + half_extent[1] * half_extent[1] +
+                                              half_extent[2] * half_extent[2]));
+  float half_v = rad(fov_y_deg) * 0.5f;
+  float half_h = std::atan(std::tan(half_v) * aspect);
+  float half = std::min(half_v, half_h);
+  c.distance = radius / std::sin(half) * 1.05f;
+  return c;
+}
+
+}  // namespace gazecast::renderer
