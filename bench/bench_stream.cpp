@@ -1,17 +1,445 @@
-// Placeholder: the stream benchmark arrives with its issue.
+// gazecast-bench stream: replays a wall session (detailed synthetic content with camera motion,
+// simulated users walking in front of the wall) through every encoding mode and reports
+// throughput, bits per frame, encode time per node and quality in the foveal regions and the
+// periphery. Also times one 1920x1080 region on its own (the 60 fps target).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "benches.hpp"
+#include "gazecast/common/files.hpp"
+#include "gazecast/common/log.hpp"
+#include "gazecast/common/machine.hpp"
+#include "gazecast/common/stats.hpp"
+#include "gazecast/encoder/h264_decoder.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/encoder/layout.hpp"
+#include "gazecast/encoder/quality.hpp"
+#include "gazecast/encoder/synthetic.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
+#include "gazecast/foveation/wall.hpp"
 
 namespace gazecast::bench {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace gazecast::encoder;
+
+struct StreamConfig {
+  std::string wall = "default";  // default | thesis | path to a layout JSON
+  int frames = 120;
+  int fps = 60;
+  int users = 2;
+  std::uint32_t seed = 1;
+  std::vector<std::string> modes = {"low", "medium", "high", "foveated", "budgeted"};
+  double cap_mbps = 0;           // 0: 30 Mb/s per wall megapixel
+  std::string preset = "ultrafast";
+  int threads = 1;               // per node encoder
+  int slice_max_size = 1200;
+  int quality_every = 1;         // decode + compare every k-th frame
+  int speed_frames = 120;        // 1920x1080 timing; 0 skips it
+  int speed_threads = 0;
+  double pan_px_per_s = 240;
+  std::string json_path = "stream.json";
+  std::string csv_path;          // default: beside the JSON
+  std::string plot_path;         // default: beside the JSON
+  std::string dump_dir;          // optional: DIR/<mode>/node<k>.264
+};
+
+// A head-tracked user walking in front of the wall: along it and towards / away from it,
+// 1 to 4 m away, head at about 1.6-1.8 m, looking around a point that drifts near the head.
+struct Walker {
+  double phase_x, phase_z, phase_look, speed;
+  foveation::Vec3 head(double t, const foveation::Wall& w) const {
+    double x = w.width_m * (0.5 + 0.42 * std::sin(speed * t + phase_x));
+    double z = 2.5 + 1.5 * std::sin(0.6 * speed * t + phase_z);
+    double y = std::min(w.height_m, 1.7 + 0.1 * std::sin(phase_x));
+    return {x, y, z};
+  }
+  foveation::Vec3 look_at(double t, const foveation::Wall& w) const {
+    foveation::Vec3 h = head(t, w);
+    return {h.x + 0.6 * std::sin(0.9 * t + phase_look), std::clamp(h.y - 0.3 + 0.3 * std::sin(0.7 * t), 0.0, w.height_m), 0.0};
+  }
+};
+
+std::vector<Walker> make_walkers(int n, std::uint32_t seed) {
+  std::vector<Walker> out;
+  for (int i = 0; i < n; ++i) {
+    double s = seed * 0.37 + i;
+    out.push_back({1.3 * s + 0.2, 2.1 * s, 0.7 * s, 0.35 + 0.1 * i});
+  }
+  return out;
+}
+
+// The central part of a foveal region (the QP map's core), where the fovea proper looks.
+foveation::PixelRect core_of(const foveation::PixelRect& r, double core) {
+  double hw = 0.5 * (r.x1 - r.x0) * core, hh = 0.5 * (r.y1 - r.y0) * core;
+  return {r.centre_x() - hw, r.centre_y() - hh, r.centre_x() + hw, r.centre_y() + hh};
+}
+
+struct ModeRun {
+  Mode mode;
+  std::optional<WallEncoder> encoder;
+  std::vector<H264Decoder> decoders;
+  std::vector<AtomicFileWriter> dumps;
+  std::vector<double> frame_bits;
+  std::vector<double> node_encode_ms;
+  std::vector<double> plan_ms;
+  ErrorSum fovea, region, periphery;
+  std::map<int, long> tile_qp_count;
+  std::vector<int> fovea_best;
+};
+
+double window_max_mbps(const std::vector<double>& bits, int fps, int* windows) {
+  const int n = static_cast<int>(bits.size());
+  if (n == 0) return 0;
+  if (n < fps) {  // shorter than a second: the one partial window, scaled to a second
+    *windows = 0;
+    double sum = 0;
+    for (double b : bits) sum += b;
+    return sum / n * fps / 1e6;
+  }
+  double sum = 0, best = 0;
+  *windows = 0;
+  for (int i = 0; i < n; ++i) {
+    sum += bits[i];
+    if (i >= fps) sum -= bits[i - fps];
+    if (i >= fps - 1) {
+      best = std::max(best, sum);
+      ++*windows;
+    }
+  }
+  return best / 1e6;
+}
+
+nlohmann::json quality_json(const ErrorSum& e) {
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"psnr_db", num(e.psnr_db())}, {"ssim", num(e.ssim())}, {"pixels", e.pixels}};
+}
+
+nlohmann::json speed_test(const StreamConfig& cfg) {
+  const int w = 1920, h = 1080, frames = cfg.speed_frames;
+  SyntheticScene scene(2048, cfg.seed + 11);
+  std::vector<ImageRGBA8> pics(std::min(frames, 30));
+  for (std::size_t i = 0; i < pics.size(); ++i) scene.render(static_cast<int>(i), cfg.fps, w, h, pics[i], cfg.pan_px_per_s);
+  nlohmann::json out = nlohmann::json::array();
+  for (const char* what : {"foveated", "medium"}) {
+    EncoderConfig ec;
+    ec.width = w;
+    ec.height = h;
+    ec.fps = cfg.fps;
+    ec.preset = cfg.preset;
+    ec.threads = cfg.speed_threads;
+    ec.slice_max_size = cfg.slice_max_size;
+    bool foveated = std::string(what) == "foveated";
+    ec.base_qp = foveated ? 51 : 31;
+    auto enc = H264Encoder::create(ec).value();
+    foveation::QpMap map = foveation::qp_map(w, h, {{480, 140, 1440, 940}}, {});
+    std::vector<double> ms;
+    double bits = 0;
+    auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < frames; ++i) {
+      auto f = enc.encode(RgbaView::of(pics[static_cast<std::size_t>(i) % pics.size()]), foveated ? &map : nullptr).value();
+      ms.push_back(f.encode_ms);
+      bits += static_cast<double>(f.bits());
+    }
+    double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    Distribution d = summarize(ms);
+    out.push_back({{"mode", what}, {"width", w}, {"height", h}, {"frames", frames}, {"preset", cfg.preset},
+                   {"threads", cfg.speed_threads}, {"fps", frames / total_s}, {"encode_ms", to_json(d)},
+                   {"avg_mbps_at_fps", bits / frames * cfg.fps / 1e6},
+                   {"note", "RGBA->YUV conversion included; frames pre-rendered (rendering not timed)"}});
+    log::info("speed 1920x1080 ", what, ": ", frames / total_s, " fps, median ", d.median, " ms/frame");
+  }
+  return out;
+}
+
+void write_plot(const StreamConfig& cfg, const std::string& csv, const std::string& png,
+                const std::vector<std::string>& modes, double cap) {
+  std::ostringstream gp;
+  gp << "set terminal pngcairo size 1200,700 noenhanced\n"
+     << "set output '" << png << "'\n"
+     << "set datafile separator ','\n"
+     << "set title 'gazecast-bench stream: throughput of all nodes (1-s sliding window), " << cfg.fps << " fps'\n"
+     << "set xlabel 'time (s)'\nset ylabel 'Mb/s'\nset logscale y\nset grid\nset key outside right\n"
+     << "plot ";
+  for (std::size_t i = 0; i < modes.size(); ++i) {
+    gp << "'" << csv << "' using 2:(strcol(3) eq '" << modes[i] << "' ? $6 : NaN) with lines lw 2 title '" << modes[i] << "', ";
+  }
+  if (cap > 0) gp << cap << " with lines dt 2 lc rgb 'black' title 'budget cap'";
+  gp << "\n";
+  std::string script = png + ".gp";
+  auto st = write_text_atomic(script, gp.str());
+  if (!st) {
+    log::warn("plot: ", st.error().message);
+    return;
+  }
+  std::string cmd = "gnuplot '" + script + "' 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    log::warn("plot: gnuplot failed or is not installed (Debian package gnuplot-nox); script left at ", script);
+  }
+}
+
+int run(const StreamConfig& cfg) {
+  WallLayout layout;
+  std::string wall_note;
+  if (cfg.wall == "default") {
+    layout = WallLayout::grid(1920, 720, 6.0, 2.25, 3, 1);
+    wall_note = "default wall, small enough for this machine: the thesis wall's physical size (6 m x 2.25 m) at "
+                "1920x720 pixels over 3 nodes of 640x720 (the thesis wall: --wall thesis, 10800x4096 over 9 nodes)";
+  } else if (cfg.wall == "thesis") {
+    layout = WallLayout::thesis();
+    wall_note = "thesis wall: 10800x4096 pixels over 9 nodes of 1200x4096, 6 m x 2.25 m";
+  } else {
+    layout = load_layout(cfg.wall).value();
+    wall_note = "layout from " + cfg.wall;
+  }
+  const foveation::Wall wall = layout.wall();
+  const double mpix = static_cast<double>(layout.width_px) * layout.height_px / 1e6;
+  const double cap = cfg.cap_mbps > 0 ? cfg.cap_mbps : 30.0 * mpix;
+  log::info("stream: ", wall_note, "; ", cfg.frames, " frames at ", cfg.fps, " fps, ", cfg.users, " users");
+
+  std::vector<ModeRun> runs;
+  for (const std::string& name : cfg.modes) {
+    ModeRun r;
+    if (!parse_mode(name, r.mode)) throw ErrorException(Error{"unknown mode '" + name + "' (low|medium|high|foveated|budgeted)"});
+    SessionConfig s;
+    s.mode = r.mode;
+    s.fps = cfg.fps;
+    s.budget.cap_mbps = cap;
+    s.encoder.preset = cfg.preset;
+    s.encoder.threads = cfg.threads;
+    s.encoder.slice_max_size = cfg.slice_max_size;
+    r.encoder.emplace(WallEncoder::create(layout, s).value());
+    for (std::size_t k = 0; k < layout.nodes.size(); ++k) {
+      r.decoders.push_back(H264Decoder::create().value());
+      if (!cfg.dump_dir.empty()) {
+        fs::path p = fs::path(cfg.dump_dir) / name / ("node" + std::to_string(k) + ".264");
+        r.dumps.push_back(AtomicFileWriter::open(p).value());
+      }
+    }
+    runs.push_back(std::move(r));
+  }
+  const foveation::QpMapParams fovea = runs.empty() ? foveation::QpMapParams{} : runs[0].encoder->config().fovea;
+
+  SyntheticScene scene(2048, cfg.seed);
+  std::vector<Walker> walkers = make_walkers(cfg.users, cfg.seed);
+  ImageRGBA8 frame;
+  std::ostringstream csv;
+  csv << "frame,t_s,mode,bits,mbps_frame,mbps_window_1s\n";
+  std::vector<std::vector<double>> window_sum(runs.size());
+  std::vector<double> region_area_fraction;
+  for (int i = 0; i < cfg.frames; ++i) {
+    const double t = static_cast<double>(i) / cfg.fps;
+    scene.render(i, cfg.fps, layout.width_px, layout.height_px, frame, cfg.pan_px_per_s);
+    std::vector<foveation::PixelRect> regions;
+    for (const Walker& w : walkers) {
+      foveation::PixelRect r = foveation::foveal_region(wall, w.head(t, wall), w.look_at(t, wall));
+      if (!r.empty()) regions.push_back(r);
+    }
+    double area = 0;
+    for (const auto& r : regions) area += (r.x1 - r.x0) * (r.y1 - r.y0);
+    region_area_fraction.push_back(area / (static_cast<double>(layout.width_px) * layout.height_px));
+    const bool measure = i % std::max(1, cfg.quality_every) == 0;
+    std::vector<Yuv420Image> sources;
+    std::vector<std::vector<foveation::PixelRect>> node_regions(layout.nodes.size()), node_cores(layout.nodes.size());
+    if (measure) {
+      auto views = split_frame(RgbaView::of(frame), layout).value();
+      for (std::size_t k = 0; k < views.size(); ++k) {
+        sources.push_back(rgba_to_yuv420(views[k]).value());
+        for (const auto& r : regions) {
+          if (!intersects(layout.nodes[k], r)) continue;
+          node_regions[k].push_back(to_node(layout.nodes[k], r));
+          node_cores[k].push_back(to_node(layout.nodes[k], core_of(r, fovea.core_radius)));
+        }
+      }
+    }
+    for (std::size_t m = 0; m < runs.size(); ++m) {
+      ModeRun& r = runs[m];
+      WallFrame wf = r.encoder->encode(RgbaView::of(frame), regions).value();
+      r.frame_bits.push_back(static_cast<double>(wf.total_bits));
+      if (r.mode == Mode::budgeted) {
+        r.plan_ms.push_back(wf.plan_ms);
+        for (const auto& node : wf.tile_qps)
+          for (int q : node) ++r.tile_qp_count[q];
+        r.fovea_best.push_back(wf.fovea_best_qp);
+      }
+      for (std::size_t k = 0; k < wf.nodes.size(); ++k) {
+        const EncodedFrame& f = wf.nodes[k];
+        r.node_encode_ms.push_back(f.encode_ms);
+        if (!r.dumps.empty()) r.dumps[k].write(f.data).value();
+        auto pics = r.decoders[k].decode(f.data.data(), f.data.size()).value();
+        if (pics.size() != 1) throw ErrorException(Error{"decoder returned " + std::to_string(pics.size()) + " pictures for one frame"});
+        if (measure) {
+          RegionQuality core = luma_quality(sources[k].view(), pics[0].picture.view(), node_cores[k]);
+          RegionQuality reg = luma_quality(sources[k].view(), pics[0].picture.view(), node_regions[k]);
+          r.fovea.add(core.inside);
+          r.region.add(reg.inside);
+          r.periphery.add(reg.outside);
+        }
+      }
+      // 1-s sliding window (partial at the start).
+      double sum = 0;
+      int from = std::max(0, i - cfg.fps + 1);
+      for (int j = from; j <= i; ++j) sum += r.frame_bits[static_cast<std::size_t>(j)];
+      csv << i << "," << t << "," << to_string(r.mode) << "," << wf.total_bits << ","
+          << wf.total_bits * cfg.fps / 1e6 << "," << sum / 1e6 * cfg.fps / (i - from + 1) << "\n";
+    }
+    if ((i + 1) % std::max(1, cfg.frames / 10) == 0) log::info("stream: frame ", i + 1, "/", cfg.frames);
+  }
+  for (ModeRun& r : runs)
+    for (auto& d : r.dumps) d.commit().value();
+
+  nlohmann::json modes = nlohmann::json::array();
+  std::map<std::string, nlohmann::json> by_name;
+  for (ModeRun& r : runs) {
+    int windows = 0;
+    double total = 0;
+    for (double b : r.frame_bits) total += b;
+    double avg = r.frame_bits.empty() ? 0 : total / r.frame_bits.size() * cfg.fps / 1e6;
+    double max_w = window_max_mbps(r.frame_bits, cfg.fps, &windows);
+    Distribution ems = summarize(r.node_encode_ms);
+    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    nlohmann::json j = {{"mode", to_string(r.mode)},
+                        {"avg_mbps", avg},
+                        {"max_mbps", max_w},
+                        {"one_second_windows", windows},
+                        {"bits_per_frame", to_json(summarize(r.frame_bits))},
+                        {"encode_ms_per_node", to_json(ems)},
+                        {"encode_ms_median", ems.median},
+                        {"foveal_psnr_db", num(r.fovea.psnr_db())},
+                        {"foveal_ssim", num(r.fovea.ssim())},
+                        {"region_psnr_db", num(r.region.psnr_db())},
+                        {"region_ssim", num(r.region.ssim())},
+                        {"peripheral_psnr_db", num(r.periphery.psnr_db())},
+                        {"peripheral_ssim", num(r.periphery.ssim())},
+                        {"quality", {{"fovea", quality_json(r.fovea)}, {"region", quality_json(r.region)},
+                                     {"periphery", quality_json(r.periphery)}}}};
+    if (r.mode == Mode::budgeted) {
+      j["cap_mbps"] = cap;
+      j["cap_held"] = max_w <= cap;
+      j["plan_ms"] = to_json(summarize(r.plan_ms));
+      nlohmann::json hist = nlohmann::json::object();
+      for (auto [q, n] : r.tile_qp_count) hist[std::to_string(q)] = n;
+      j["tile_qp_histogram"] = hist;
+      std::vector<double> fb(r.fovea_best.begin(), r.fovea_best.end());
+      j["fovea_best_qp"] = to_json(summarize(fb));
+    }
+    if (r.mode == Mode::foveated || r.mode == Mode::budgeted) j["fovea_params"] = {
+        {"best_qp", fovea.best_qp}, {"worst_qp", fovea.worst_qp}, {"core_radius", fovea.core_radius}, {"falloff", fovea.falloff}};
+    else j["qp"] = fixed_qp(r.mode);
+    by_name[to_string(r.mode)] = j;
+    modes.push_back(j);
+    log::info("stream ", to_string(r.mode), ": avg ", avg, " Mb/s, max(1 s) ", max_w, " Mb/s, fovea PSNR ",
+              r.fovea.psnr_db(), " dB, periphery PSNR ", r.periphery.psnr_db(), " dB, encode median ", ems.median,
+              " ms/node");
+  }
+
+  nlohmann::json targets = nlohmann::json::object();
+  if (by_name.count("foveated")) {
+    const auto& f = by_name["foveated"];
+    auto ratio = [&](const char* other) -> nlohmann::json {
+      if (!by_name.count(other)) return nullptr;
+      return f["avg_mbps"].get<double>() / by_name[other]["avg_mbps"].get<double>();
+    };
+    targets["foveated_over_medium"] = ratio("medium");
+    targets["foveated_over_high"] = ratio("high");
+    targets["foveated_over_low"] = ratio("low");
+    if (!targets["foveated_over_medium"].is_null()) targets["foveated_over_medium_ok"] = targets["foveated_over_medium"].get<double>() <= 0.14;
+    if (!targets["foveated_over_high"].is_null()) targets["foveated_over_high_ok"] = targets["foveated_over_high"].get<double>() <= 0.04;
+    if (!targets["foveated_over_low"].is_null()) targets["foveated_over_low_ok"] = targets["foveated_over_low"].get<double>() <= 1.5;
+    if (by_name.count("medium") && f["foveal_psnr_db"].is_number() && by_name["medium"]["foveal_psnr_db"].is_number()) {
+      targets["foveal_psnr_vs_medium_db"] = f["foveal_psnr_db"].get<double>() - by_name["medium"]["foveal_psnr_db"].get<double>();
+      targets["foveal_psnr_ok"] = targets["foveal_psnr_vs_medium_db"].get<double>() >= 0;
+    }
+  }
+  if (by_name.count("budgeted")) targets["budget_cap_held"] = by_name["budgeted"]["cap_held"];
+
+  nlohmann::json speed = nullptr;
+  if (cfg.speed_frames > 0) {
+    speed = speed_test(cfg);
+    double fps = speed[0]["fps"].get<double>();
+    targets["encode_1080p_fps"] = fps;
+    targets["encode_1080p_60fps_ok"] = fps >= 60;
+  }
+
+  fs::path json_path(cfg.json_path);
+  std::string csv_path = cfg.csv_path.empty() ? fs::path(json_path).replace_extension(".csv").string() : cfg.csv_path;
+  std::string plot_path = cfg.plot_path.empty() ? fs::path(json_path).replace_extension(".png").string() : cfg.plot_path;
+  double area_mean = 0;
+  for (double a : region_area_fraction) area_mean += a;
+  if (!region_area_fraction.empty()) area_mean /= region_area_fraction.size();
+  nlohmann::json out = {
+      {"benchmark", "stream"},
+      {"machine", to_json(describe_machine())},
+      {"wall", {{"nodes", layout.nodes.size()}, {"width", layout.width_px}, {"height", layout.height_px},
+                {"width_m", layout.width_m}, {"height_m", layout.height_m}, {"note", wall_note},
+                {"layout", to_json(layout)}}},
+      {"content", {{"kind", "synthetic"},
+                   {"description", "SyntheticScene: tileable 2048^2 texture (6-octave value noise, iso-lines, "
+                                   "grid lines, rings, glyph blocks) under a panning (" +
+                                       std::to_string(static_cast<int>(cfg.pan_px_per_s)) +
+                                       " px/s), zooming (0.78-1.22) and turning (+-3 deg) camera"},
+                   {"rendered_volume", "not included: the renderer module had no usable offline readback when this "
+                                       "benchmark was written"}}},
+      {"users", {{"count", cfg.users}, {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
+                 {"mean_region_area_fraction_of_wall", area_mean}}},
+      {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
+                  {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
+                  {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
+                  {"quality_metric", "luma; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
+                                     "of 8x8 windows on a 4-px grid. fovea = central core_radius part of each 50x50 deg "
+                                     "region; region = the whole region; periphery = outside all regions"}}},
+      {"modes", modes},
+      {"targets", targets},
+      {"speed_1080p", speed},
+      {"csv", csv_path},
+      {"plot", plot_path}};
+  write_json_atomic(json_path, out).value();
+  write_text_atomic(csv_path, csv.str()).value();
+  std::vector<std::string> names;
+  for (const auto& r : runs) names.emplace_back(to_string(r.mode));
+  write_plot(cfg, fs::absolute(csv_path).string(), fs::absolute(plot_path).string(), names,
+             by_name.count("budgeted") ? cap : 0);
+  log::info("stream: wrote ", json_path.string(), ", ", csv_path, ", ", plot_path);
+  return 0;
+}
+
+}  // namespace
 
 Body add_stream(CLI::App& app) {
-  auto* cmd = app.add_subcommand("stream", "stream benchmark (not implemented yet)");
-  cmd->allow_extras();
-  return [] {
-    std::fprintf(stderr, "gazecast-bench stream: not implemented yet\n");
-    return 2;
-  };
+  auto cfg = std::make_shared<StreamConfig>();
+  auto* cmd = app.add_subcommand("stream", "foveated H.264 throughput of a wall session, every mode");
+  cmd->add_option("--wall", cfg->wall, "default | thesis (10800x4096, 9 nodes) | layout JSON file")->capture_default_str();
+  cmd->add_option("--frames", cfg->frames, "frames of the session")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--fps", cfg->fps, "frame rate of the session")->check(CLI::Range(1, 240))->capture_default_str();
+  cmd->add_option("--users", cfg->users, "simulated users walking in front of the wall")->check(CLI::Range(0, 8))->capture_default_str();
+  cmd->add_option("--seed", cfg->seed, "content and walker seed")->capture_default_str();
+  cmd->add_option("--modes", cfg->modes, "modes to run")->delimiter(',')->capture_default_str();
+  cmd->add_option("--cap-mbps", cfg->cap_mbps, "budgeted mode's cap, Mb/s (0: 30 per wall megapixel)")->capture_default_str();
+  cmd->add_option("--preset", cfg->preset, "x264 preset")->capture_default_str();
+  cmd->add_option("--threads", cfg->threads, "x264 threads per node (0: auto)")->capture_default_str();
+  cmd->add_option("--slice-max-size", cfg->slice_max_size, "bytes per slice (0: one slice per frame)")->capture_default_str();
+  cmd->add_option("--quality-every", cfg->quality_every, "measure quality on every k-th frame")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--speed-frames", cfg->speed_frames, "frames of the 1920x1080 timing (0: skip)")->capture_default_str();
+  cmd->add_option("--speed-threads", cfg->speed_threads, "x264 threads of the 1920x1080 timing (0: auto)")->capture_default_str();
+  cmd->add_option("--pan", cfg->pan_px_per_s, "camera pan speed, px/s")->capture_default_str();
+  cmd->add_option("--json", cfg->json_path, "report file")->capture_default_str();
+  cmd->add_option("--csv", cfg->csv_path, "per-frame throughput (default: beside the JSON)");
+  cmd->add_option("--plot", cfg->plot_path, "throughput plot PNG (default: beside the JSON)");
+  cmd->add_option("--dump", cfg->dump_dir, "write DIR/<mode>/node<k>.264 (Annex B)");
+  return [cfg] { return run(*cfg); };
 }
 
 }  // namespace gazecast::bench
