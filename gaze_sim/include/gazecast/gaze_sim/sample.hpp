@@ -16,6 +16,8 @@ struct GazeSample {
   double x_px = 0, y_px = 0;     // screen position, pixels, origin top-left
   bool valid = false;            // false: blink, tracking loss, missing value
   std::optional<HeadPosition> head;
+  // When valid is false, x_px/y_px hold what the tracker reported, or NaN when it reported
+  // nothing (a blink, '.' in an EyeLink file, -1 in a Tobii Studio file). Check `valid` first.
 };
 
 struct GazeStream {
@@ -24,6 +26,8 @@ struct GazeStream {
   int screen_width_px = 0;       // as recorded (0 when the file does not say)
   int screen_height_px = 0;
   std::vector<GazeSample> samples;
+  double nominal_rate_hz = 0;    // the rate the file declares (EyeLink RATE, simulator), 0 if none
+  std::int64_t origin_us = 0;    // the recording's own clock at t_us = 0 (tracker timestamps)
 };
 
 // A source of gaze for a live session: a recording played back, the simulator, the mouse or a

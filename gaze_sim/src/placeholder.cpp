@@ -1,1 +1,0 @@
-namespace gazecast::gaze { int module_version() { return 0; } }

@@ -1,0 +1,146 @@
+// Integration: the built gazecast-gaze on the sample recordings, checked through its JSON.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBin = std::string(GAZECAST_BIN_DIR) + "/gazecast-gaze";
+std::string data(const std::string& name) { return std::string(GAZECAST_TEST_DATA_DIR) + "/gaze/" + name; }
+
+struct Run {
+  int code;
+  std::string output;  // stdout and stderr
+};
+
+Run run(const std::string& args) {
+  std::string cmd = kBin + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return {-1, "popen failed"};
+  std::string out;
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+fs::path temp_dir() {
+  auto d = fs::temp_directory_path() / ("gazecast-gaze-cli-" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d;
+}
+
+nlohmann::json summary_json(const std::string& file, const std::string& extra = "") {
+  auto out = temp_dir() / (fs::path(file).filename().string() + ".json");
+  auto r = run("summary " + data(file) + " --json " + out.string() + " " + extra);
+  EXPECT_EQ(r.code, 0) << r.output;
+  std::ifstream in(out);
+  return in ? nlohmann::json::parse(in) : nlohmann::json{};
+}
+
+}  // namespace
+
+TEST(GazeCli, SummaryOfEachSampleRecording) {
+  ASSERT_TRUE(fs::exists(kBin)) << kBin;
+  struct Want {
+    const char* file;
+    std::size_t samples;
+    double rate_hz, valid_fraction, duration_s;
+    const char* extra;
+  };
+  for (const auto& w : {Want{"tobii_pro_lab.tsv", 240, 1200.0, 228.0 / 240, 0.2, ""},
+                        Want{"tobii_studio.tsv", 120, 1e6 / (1983000.0 / 119), 108.0 / 120, 1.983 + 1.983 / 119, ""},
+                        Want{"eyelink_mono.asc", 300, 1000.0, 280.0 / 300, 0.300, ""},
+                        Want{"eyelink_bino.asc", 200, 500.0, 190.0 / 200, 1.398, ""},
+                        Want{"gaze_positions.csv", 200, 200.0, 184.0 / 200, 1.0, "--width 1920 --height 1080"},
+                        Want{"plain.csv", 100, 250.0, 95.0 / 100, 0.4, ""}}) {
+    auto j = summary_json(w.file, w.extra);
+    ASSERT_TRUE(j.contains("samples")) << w.file;
+    EXPECT_EQ(j["samples"].get<std::size_t>(), w.samples) << w.file;
+    EXPECT_NEAR(j["rate_hz"].get<double>(), w.rate_hz, 0.002 * w.rate_hz) << w.file;
+    EXPECT_NEAR(j["valid_fraction"].get<double>(), w.valid_fraction, 1e-9) << w.file;
+    EXPECT_NEAR(j["duration_s"].get<double>(), w.duration_s, 0.002) << w.file;
+    EXPECT_TRUE(j.contains("fixations") && j.contains("saccades")) << w.file;
+  }
+}
+
+TEST(GazeCli, SummaryCountsTheSaccadeInTheEyeLinkFile) {
+  // The monocular sample holds one 11 deg saccade (ESACC in the file) and a blink.
+  auto j = summary_json("eyelink_mono.asc", "--ppd 40");
+  EXPECT_EQ(j["saccades"].get<int>(), 1);
+  EXPECT_EQ(j["fixations"].get<int>(), 2);
+}
+
+TEST(GazeCli, SimulateThenSummaryRoundTrip) {
+  auto out = temp_dir() / "sim.csv";
+  auto r = run("simulate --out " + out.string() + " --duration-s 4 --seed 3 --rate-hz 500 --width 1280 --height 720");
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto json = temp_dir() / "sim.json";
+  auto s = run("summary " + out.string() + " --json " + json.string());
+  ASSERT_EQ(s.code, 0) << s.output;
+  std::ifstream in(json);
+  auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["samples"].get<int>(), 2000);
+  EXPECT_NEAR(j["rate_hz"].get<double>(), 500.0, 1e-6);
+  EXPECT_NEAR(j["duration_s"].get<double>(), 4.0, 1e-6);
+  EXPECT_EQ(j["screen_width_px"].get<int>(), 1280);
+  EXPECT_GT(j["valid_fraction"].get<double>(), 0.85);
+  EXPECT_GT(j["saccades"].get<int>(), 5);
+  // The same seed writes the same bytes.
+  auto again = temp_dir() / "sim2.csv";
+  ASSERT_EQ(run("simulate --out " + again.string() + " --duration-s 4 --seed 3 --rate-hz 500 --width 1280 --height 720").code, 0);
+  std::ifstream a(out), b(again);
+  std::string sa((std::istreambuf_iterator<char>(a)), {}), sb((std::istreambuf_iterator<char>(b)), {});
+  EXPECT_EQ(sa, sb);
+  EXPECT_GT(sa.size(), 20000u);
+}
+
+TEST(GazeCli, WallModeWritesOneFilePerUser) {
+  auto out = temp_dir() / "wall.csv";
+  auto r = run("simulate --mode wall --users 2 --duration-s 2 --rate-hz 60 --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(temp_dir() / "wall-user1.csv"));
+  EXPECT_TRUE(fs::exists(temp_dir() / "wall-user2.csv"));
+  std::ifstream in(temp_dir() / "wall-user1.csv");
+  std::string first, header;
+  std::getline(in, first);
+  std::getline(in, header);
+  EXPECT_EQ(header, "t_us,x_px,y_px,valid,head_x_m,head_y_m,head_z_m");
+}
+
+TEST(GazeCli, BadInputGivesOneClearMessageAndNonZeroExit) {
+  auto garbage = temp_dir() / "garbage.tsv";
+  std::ofstream(garbage) << "just some words\nand more\n";
+  auto r = run("summary " + garbage.string());
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("garbage.tsv:1: not a gaze recording"), std::string::npos) << r.output;
+
+  auto truncated = temp_dir() / "cut.csv";
+  std::ofstream(truncated) << "t_us,x,y,valid\n0,1,2,1\n1000,5\n";
+  auto strict = run("summary --strict " + truncated.string());
+  EXPECT_EQ(strict.code, 1) << strict.output;
+  EXPECT_NE(strict.output.find("cut.csv:3: expected"), std::string::npos) << strict.output;
+  auto lenient = run("summary " + truncated.string());
+  EXPECT_EQ(lenient.code, 0) << lenient.output;
+  EXPECT_NE(lenient.output.find("skipped rows  1"), std::string::npos) << lenient.output;
+
+  auto pupil = run("summary " + data("gaze_positions.csv"));
+  EXPECT_EQ(pupil.code, 1);
+  EXPECT_NE(pupil.output.find("screen size"), std::string::npos) << pupil.output;
+
+  EXPECT_EQ(run("summary /nonexistent/file.tsv").code, 2);  // CLI11 rejects it as usage
+  EXPECT_EQ(run("simulate").code, 2);                         // --out is required
+  EXPECT_EQ(run("frobnicate").code, 2);
+  auto help = run("--help");
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.output.find("summary"), std::string::npos);
+  EXPECT_NE(help.output.find("simulate"), std::string::npos);
+}
