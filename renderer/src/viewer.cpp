@@ -407,6 +407,7 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
     } else if (last && !options.screenshot.empty()) {
       return Error{"viewer: the swapchain images cannot be read back (no TRANSFER_SRC usage); no screenshot"};
     }
+    if (options.on_present) options.on_present(report.frames_presented);
     if (last) break;
   }
   vkDeviceWaitIdle(dev);

@@ -1,1 +1,21 @@
 # Tests of the renderer module (label them: unit, gpu, mpi, integration, interop, fault, slow).
+# Test suites are named renderer_* so `ctest -R renderer` selects them.
+gazecast_add_test(test_renderer_unit
+  SOURCES test_renderer_volume.cpp
+  LIBS gazecast::renderer
+  LABELS unit)
+
+gazecast_add_test(test_renderer_gpu
+  SOURCES test_renderer_gpu.cpp reference_raycaster.cpp
+  LIBS gazecast::renderer
+  LABELS gpu
+  TIMEOUT 600)
+
+gazecast_add_test(test_renderer_window
+  SOURCES test_renderer_window.cpp
+  LIBS gazecast::renderer
+  LABELS integration gpu
+  TIMEOUT 300)
+
+# `cmake --build --target test_renderer` builds all of them.
+add_custom_target(test_renderer DEPENDS test_renderer_unit test_renderer_gpu test_renderer_window)

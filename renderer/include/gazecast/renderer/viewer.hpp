@@ -4,6 +4,7 @@
 // zooms, keys 1-9 pick transfer-function presets, E / S / L toggle early termination, empty-space
 // skipping and shading, Esc quits. The title shows the frame time.
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,9 @@ struct ViewerOptions {
   int max_frames = 0;                  // stop after this many presented frames (0: until closed)
   std::filesystem::path screenshot;    // write the last presented swapchain image here (PNG)
   bool spin = false;                   // turn the camera a little every frame (demos, tests)
+  // Called after each frame was presented and its fence signalled, with the frame count so far
+  // (tests read the X server's framebuffer here while the window is still up).
+  std::function<void(int)> on_present;
   RenderOptions render;
   ContextOptions context;
 };

@@ -1,0 +1,30 @@
+#pragma once
+// A small CPU raycaster that follows shaders/raycast.comp step by step (same camera rays, box
+// intersection, sample positions, trilinear filtering with clamp-to-edge, transfer-function
+// table interpolation, opacity correction, Phong from central differences, compositing). It
+// skips no space and terminates no ray early: it is the ground truth the GPU image is held to.
+#include <array>
+
+#include "gazecast/common/image.hpp"
+#include "gazecast/renderer/camera.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+
+namespace gazecast::renderer::testing {
+
+// Colour over the background and accumulated opacity of one ray, in [0, 1].
+std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf, const Camera& cam, double px,
+                                    double py, int width, int height, const RenderOptions& o, double step_factor = 1.0);
+
+ImageRGBA8 reference_image(const Volume& v, const TransferFunction& tf, const Camera& cam, int width, int height,
+                           const RenderOptions& o);
+
+// Length of the ray through pixel position (px, py) inside the volume box.
+double path_length_in_box(const Volume& v, const Camera& cam, double px, double py, int width, int height);
+
+// PSNR over all four channels, in dB (infinity for identical images).
+double psnr(const ImageRGBA8& a, const ImageRGBA8& b);
+int max_channel_difference(const ImageRGBA8& a, const ImageRGBA8& b);
+
+}  // namespace gazecast::renderer::testing

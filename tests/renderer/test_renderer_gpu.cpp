@@ -1,0 +1,332 @@
+// GPU tests of the raycaster (label gpu): analytic alpha, accelerations that change time and not
+// the image, agreement with the CPU reference, ray lists, transfer-function changes, timestamps.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "gazecast/common/stats.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gpu_fixture.hpp"
+#include "reference_raycaster.hpp"
+
+namespace gr = gazecast::renderer;
+using namespace gazecast::renderer::testing;
+
+namespace {
+
+gr::Camera front_camera(float distance = 2.2f) {
+  gr::Camera c;
+  c.azimuth_deg = 0;
+  c.elevation_deg = 0;
+  c.distance = distance;
+  c.fov_y_deg = 35;
+  return c;
+}
+
+gr::RenderOptions plain(bool readback = true) {
+  gr::RenderOptions o;
+  o.shading = false;
+  o.readback = readback;
+  return o;
+}
+
+// Expected alpha of a uniform box: 1 - (1 - a)^(L / base_step), L the ray's path in the box.
+void expect_uniform_alpha(const gr::Volume& v, const gr::Camera& cam, const gazecast::ImageRGBA8& img, float alpha,
+                          int* inside_count) {
+  double base = 0.5 * v.min_voxel_world();
+  int inside = 0, bad = 0;
+  double worst = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      double len = path_length_in_box(v, cam, x + 0.5, y + 0.5, img.width, img.height);
+      double expected = 1.0 - std::pow(1.0 - alpha, len / base);
+      double got = img.at(x, y)[3] / 255.0;
+      double err = std::fabs(got - expected);
+      worst = std::max(worst, err);
+      if (err > 1.0 / 255.0 + 1e-9) ++bad;
+      if (len > 0) ++inside;
+    }
+  EXPECT_EQ(bad, 0) << "pixels whose alpha is off by more than 1/255 (worst " << worst * 255 << "/255)";
+  *inside_count = inside;
+}
+
+}  // namespace
+
+TEST(renderer_gpu, UniformBoxAlphaMatchesPathLength) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  const float a = 0.02f;
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({1, 1, 1, a}));
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = front_camera();
+  for (bool et : {false, true}) {
+    auto o = plain();
+    o.early_termination = et;
+    auto f = r->render(cam, 128, 128, o);
+    ASSERT_TRUE(f) << f.error().message;
+    int inside = 0;
+    expect_uniform_alpha(v, cam, f->image, a, &inside);
+    EXPECT_GT(inside, 128 * 128 / 4) << "the box should cover a good part of the image";
+    // The central ray crosses the full depth of 1: 64 base steps.
+    double centre = f->image.at(64, 64)[3] / 255.0;
+    EXPECT_NEAR(centre, 1.0 - std::pow(1.0 - a, 64.0), 1.5 / 255.0);
+  }
+}
+
+TEST(renderer_gpu, OpacityCorrectionKeepsAlphaForLongerSteps) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  const float a = 0.03f;
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({1, 1, 1, a}));
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = front_camera();
+  cam.azimuth_deg = 25;  // oblique paths of many lengths
+  cam.elevation_deg = 15;
+  for (float scale : {0.5f, 2.5f, 4.0f}) {
+    auto o = plain();
+    o.step_scale = scale;
+    auto f = r->render(cam, 128, 128, o);
+    ASSERT_TRUE(f) << f.error().message;
+    int inside = 0;
+    SCOPED_TRACE("step scale " + std::to_string(scale));
+    expect_uniform_alpha(v, cam, f->image, a, &inside);
+    EXPECT_GT(inside, 1000);
+  }
+  // Per-ray step factors from a ray list (the foveated path) are corrected the same way.
+  auto rays = gr::RayList::dense(96, 96);
+  rays.step_factor.resize(rays.size());
+  for (std::size_t i = 0; i < rays.size(); ++i) rays.step_factor[i] = 1.0f + static_cast<float>(i % 4);
+  auto f = r->render_rays(cam, 96, 96, rays, plain());
+  ASSERT_TRUE(f) << f.error().message;
+  gazecast::ImageRGBA8 img(96, 96);
+  std::memcpy(img.pixels.data(), f->ray_colours.data(), img.pixels.size());
+  int inside = 0;
+  expect_uniform_alpha(v, cam, img, a, &inside);
+}
+
+TEST(renderer_gpu, AccelerationsChangeTimeNotImage) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  // A ball in empty space: skipping has most of the volume to skip.
+  auto v = gr::make_synthetic(gr::SyntheticKind::sphere, 128);
+  auto tf = gr::preset("default").value();
+  auto r = gr::Renderer::create(*ctx, v, tf);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_GT(r->empty_block_fraction(), 0.5);
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  auto render = [&](bool et, bool ess, std::vector<double>* times) {
+    gr::RenderOptions o;
+    o.early_termination = et;
+    o.empty_space_skipping = ess;
+    o.readback = true;
+    auto f = r->render(cam, 160, 160, o);
+    EXPECT_TRUE(f) << f.error().message;
+    if (times) times->push_back(f->stats.raycast_gpu_ms >= 0 ? f->stats.raycast_gpu_ms : f->stats.cpu_ms);
+    return f->image;
+  };
+  auto reference = render(false, false, nullptr);  // also warms the pipeline up
+  for (auto [et, ess] : {std::pair{true, false}, std::pair{false, true}, std::pair{true, true}}) {
+    auto img = render(et, ess, nullptr);
+    int diff = max_channel_difference(img, reference);
+    SCOPED_TRACE(std::string("early termination ") + (et ? "on" : "off") + ", skipping " + (ess ? "on" : "off"));
+    // Skipping passes over samples of zero opacity only; termination leaves < 1% of light out.
+    EXPECT_LE(diff, ess && !et ? 1 : 4);
+    EXPECT_GE(psnr(img, reference), 45.0);
+    if (diff > 4) save_failure_images("accelerations", img, reference);
+  }
+  // Time: skipping must pay off on this volume (medians of 3 frames).
+  std::vector<double> with, without;
+  for (int i = 0; i < 3; ++i) {
+    render(false, true, &with);
+    render(false, false, &without);
+  }
+  double m_with = gazecast::percentile(with, 50), m_without = gazecast::percentile(without, 50);
+  std::printf("empty-space skipping: %.1f ms with, %.1f ms without\n", m_with, m_without);
+  EXPECT_LT(m_with, m_without);
+
+  // Early termination on an opaque box: rays stop after a few samples.
+  auto u = gr::make_synthetic(gr::SyntheticKind::uniform, 96, 200);
+  auto opaque = gr::Renderer::create(*ctx, u, gr::constant_transfer_function({0.8f, 0.8f, 0.8f, 0.5f}));
+  ASSERT_TRUE(opaque) << opaque.error().message;
+  std::vector<double> et_on, et_off;
+  gazecast::ImageRGBA8 img_on, img_off;
+  for (int i = 0; i < 4; ++i) {
+    for (bool et : {true, false}) {
+      gr::RenderOptions o = plain();
+      o.early_termination = et;
+      auto f = opaque->render(front_camera(), 160, 160, o);
+      ASSERT_TRUE(f) << f.error().message;
+      if (i == 0) continue;  // warm-up
+      (et ? et_on : et_off).push_back(f->stats.raycast_gpu_ms >= 0 ? f->stats.raycast_gpu_ms : f->stats.cpu_ms);
+      (et ? img_on : img_off) = f->image;
+    }
+  }
+  double m_on = gazecast::percentile(et_on, 50), m_off = gazecast::percentile(et_off, 50);
+  std::printf("early termination: %.1f ms on, %.1f ms off\n", m_on, m_off);
+  EXPECT_LT(m_on, m_off);
+  EXPECT_LE(max_channel_difference(img_on, img_off), 4);
+}
+
+TEST(renderer_gpu, AgreesWithCpuReference) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  struct Case {
+    gr::SyntheticKind kind;
+    int size;
+    const char* tf;
+    bool shading;
+  };
+  for (const Case& c : {Case{gr::SyntheticKind::mandelbulb, 64, "default", true},
+                        Case{gr::SyntheticKind::high_frequency, 48, "rainbow", true},
+                        Case{gr::SyntheticKind::gradient, 48, "grayscale", false}}) {
+    auto v = gr::make_synthetic(c.kind, c.size);
+    auto tf = gr::preset(c.tf).value();
+    auto r = gr::Renderer::create(*ctx, v, tf);
+    ASSERT_TRUE(r) << r.error().message;
+    auto cam = gr::frame_box(v.half_extent(), 1.0f, 35.0f, 25.0f);
+    gr::RenderOptions o;
+    o.shading = c.shading;
+    o.readback = true;
+    o.early_termination = false;  // the reference composites every sample
+    auto f = r->render(cam, 128, 128, o);
+    ASSERT_TRUE(f) << f.error().message;
+    auto expected = reference_image(v, tf, cam, 128, 128, o);
+    double p = psnr(f->image, expected);
+    std::printf("%s %d^3, tf %s: PSNR %.1f dB against the CPU reference\n", gr::to_string(c.kind), c.size, c.tf, p);
+    EXPECT_GE(p, 40.0) << gr::to_string(c.kind);
+    if (p < 40.0) save_failure_images(std::string("reference-") + gr::to_string(c.kind), f->image, expected);
+    // The reference must see something, or the comparison proves nothing.
+    int lit = 0;
+    for (std::size_t i = 3; i < expected.pixels.size(); i += 4) lit += expected.pixels[i] > 10;
+    EXPECT_GT(lit, 128 * 128 / 10);
+  }
+}
+
+TEST(renderer_gpu, RayListReproducesDenseImage) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.5f);
+  gr::RenderOptions o;
+  o.readback = true;
+  auto dense = r->render(cam, 120, 80, o);
+  ASSERT_TRUE(dense) << dense.error().message;
+  // Every pixel as a list: the same colours, in row-major order.
+  auto all = r->render_rays(cam, 120, 80, gr::RayList::dense(120, 80), o);
+  ASSERT_TRUE(all) << all.error().message;
+  ASSERT_EQ(all->ray_colours.size(), 120u * 80u);
+  gazecast::ImageRGBA8 img(120, 80);
+  std::memcpy(img.pixels.data(), all->ray_colours.data(), img.pixels.size());
+  EXPECT_EQ(max_channel_difference(img, dense->image), 0);
+  // A sparse, shuffled subset: each ray's colour is its pixel's colour.
+  gr::RayList sparse;
+  for (int i = 0; i < 120 * 80; i += 7) {
+    int j = (i * 37) % (120 * 80);
+    sparse.x.push_back(static_cast<float>(j % 120) + 0.5f);
+    sparse.y.push_back(static_cast<float>(j / 120) + 0.5f);
+  }
+  auto some = r->render_rays(cam, 120, 80, sparse, o);
+  ASSERT_TRUE(some) << some.error().message;
+  ASSERT_EQ(some->ray_colours.size(), sparse.size());
+  int mismatches = 0;
+  for (std::size_t i = 0; i < sparse.size(); ++i) {
+    int x = static_cast<int>(sparse.x[i]), y = static_cast<int>(sparse.y[i]);
+    std::uint32_t want = 0;
+    std::memcpy(&want, dense->image.at(x, y), 4);
+    mismatches += some->ray_colours[i] != want;
+  }
+  EXPECT_EQ(mismatches, 0);
+  EXPECT_EQ(some->stats.rays, sparse.size());
+  // Without readback nothing comes back.
+  o.readback = false;
+  auto quiet = r->render_rays(cam, 120, 80, sparse, o);
+  ASSERT_TRUE(quiet) << quiet.error().message;
+  EXPECT_TRUE(quiet->ray_colours.empty());
+}
+
+TEST(renderer_gpu, TransferFunctionChangeRecomputesSkipping) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::gradient, 64);  // values rise along x
+  gr::TransferFunction high;
+  high.name = "high";
+  high.points = {{0.0f, {0, 0, 0, 0}}, {0.7f, {0, 0, 0, 0}}, {0.75f, {1, 0.5f, 0, 0.1f}}, {1.0f, {1, 1, 1, 0.3f}}};
+  auto r = gr::Renderer::create(*ctx, v, high);
+  ASSERT_TRUE(r) << r.error().message;
+  double empty_high = r->empty_block_fraction();
+  EXPECT_GT(empty_high, 0.4);
+  ASSERT_TRUE(r->set_transfer_function(gr::preset("constant").value()));
+  EXPECT_EQ(r->empty_block_fraction(), 0.0);
+  // After the change, skipping must not hide what the new function shows.
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  gr::RenderOptions on, off;
+  on.readback = off.readback = true;
+  off.empty_space_skipping = false;
+  auto a = r->render(cam, 96, 96, on);
+  auto b = r->render(cam, 96, 96, off);
+  ASSERT_TRUE(a && b);
+  EXPECT_LE(max_channel_difference(a->image, b->image), 1);
+  ASSERT_TRUE(r->set_transfer_function(high));
+  EXPECT_DOUBLE_EQ(r->empty_block_fraction(), empty_high);
+  a = r->render(cam, 96, 96, on);
+  b = r->render(cam, 96, 96, off);
+  ASSERT_TRUE(a && b);
+  EXPECT_LE(max_channel_difference(a->image, b->image), 1);
+}
+
+TEST(renderer_gpu, TimestampsAndFormats) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::sphere, 32);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->volume_format(), VK_FORMAT_R8_UNORM);
+  gr::RenderOptions o;
+  o.readback = true;
+  auto f = r->render(gr::frame_box(v.half_extent(), 1.0f), 64, 64, o);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_GT(f->stats.cpu_ms, 0.0);
+  if (ctx->timestamp_valid_bits() > 0) {
+    EXPECT_GT(f->stats.raycast_gpu_ms, 0.0);
+    EXPECT_GE(f->stats.readback_gpu_ms, 0.0);
+    EXPECT_GE(f->stats.frame_gpu_ms, f->stats.raycast_gpu_ms);
+  }
+  // 16-bit and float volumes upload and render the same picture as the 8-bit one.
+  for (gr::VoxelFormat fmt : {gr::VoxelFormat::u16, gr::VoxelFormat::f32}) {
+    gr::Volume w = v;
+    w.format = fmt;
+    w.data.assign(w.voxel_count() * gr::voxel_bytes(fmt), std::byte{0});
+    for (std::size_t i = 0; i < w.voxel_count(); ++i) {
+      double x = std::to_integer<std::uint8_t>(v.data[i]);
+      if (fmt == gr::VoxelFormat::u16) {
+        auto s = static_cast<std::uint16_t>(x * 100);
+        std::memcpy(w.data.data() + 2 * i, &s, 2);
+      } else {
+        float s = static_cast<float>(x * 0.01 - 1.0);
+        std::memcpy(w.data.data() + 4 * i, &s, 4);
+      }
+    }
+    w.value_min = fmt == gr::VoxelFormat::u16 ? 0 : -1.0;
+    w.value_max = fmt == gr::VoxelFormat::u16 ? 25500 : 1.55;
+    auto r2 = gr::Renderer::create(*ctx, w, gr::preset("default").value());
+    ASSERT_TRUE(r2) << r2.error().message;
+    auto f2 = r2->render(gr::frame_box(v.half_extent(), 1.0f), 64, 64, o);
+    ASSERT_TRUE(f2) << f2.error().message;
+    EXPECT_GE(psnr(f2->image, f->image), 40.0) << gr::to_string(fmt);
+  }
+}
+
+TEST(renderer_gpu, RealMriRenders) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::load_volume("/usr/share/mricron/templates/ch2.nii.gz");
+  ASSERT_TRUE(v) << v.error().message;
+  auto r = gr::Renderer::create(*ctx, *v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  gr::RenderOptions o;
+  o.readback = true;
+  auto f = r->render(gr::frame_box(v->half_extent(), 1.0f), 96, 96, o);
+  ASSERT_TRUE(f) << f.error().message;
+  int lit = 0;
+  for (std::size_t i = 3; i < f->image.pixels.size(); i += 4) lit += f->image.pixels[i] > 128;
+  EXPECT_GT(lit, 96 * 96 / 8) << "the head should cover a good part of the frame";
+}
