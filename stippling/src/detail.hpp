@@ -45,8 +45,8 @@ struct LbgResult {
 };
 
 // Weighted Linde-Buzo-Gray stippling of a w x h density (row-major, values > 0).
-// Border sites are placed on the mask's edge pixels (corners included) at the local spacing
-// sqrt(A_r / Phi) and stay fixed, so the sites' convex hull covers every pixel centre.
+// Border sites are placed on the mask's edge pixels (corners included) at twice the local
+// spacing sqrt(A_r / Phi) and stay fixed, so the sites' convex hull covers every pixel centre.
 LbgResult weighted_lbg(const std::vector<float>& phi, int w, int h, const LbgParams& params,
                        const std::function<void(const LbgIteration&)>& on_iteration);
 

@@ -122,7 +122,10 @@ void raster_cells(const Delaunay& dt, const SiteGraph& g, int w, int h, int thre
 
 double u01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * (1.0 / 9007199254740992.0); }
 
-// Fixed sites on the mask's edge pixels at the local spacing sqrt(A_r / Phi), corners included.
+// Fixed sites on the mask's edge pixels, corners included. A site on the edge owns only half a
+// cell, so border sites sit twice the local spacing sqrt(A_r / Phi) apart; free sites fill in
+// between. (At 1x the outermost rings got ~8% more rays than their share of Phi, at 2x ~4%.)
+constexpr double kBorderSpacing = 2.0;
 std::vector<Site> border_sites(const std::vector<float>& phi, int w, int h, double ray_area) {
   std::vector<std::pair<int, int>> loop;  // perimeter pixels, clockwise from the top-left corner
   for (int x = 0; x < w; ++x) loop.emplace_back(x, 0);
@@ -134,7 +137,7 @@ std::vector<Site> border_sites(const std::vector<float>& phi, int w, int h, doub
   double since = 1e30;
   for (std::size_t i = 0; i < loop.size(); ++i) {
     auto [x, y] = loop[i];
-    double spacing = std::sqrt(ray_area / std::max(1e-9, static_cast<double>(phi[static_cast<std::size_t>(y) * w + x])));
+    double spacing = kBorderSpacing * std::sqrt(ray_area / std::max(1e-9, static_cast<double>(phi[static_cast<std::size_t>(y) * w + x])));
     // Do not crowd the next corner: skip a site closer than half a spacing to it.
     bool near_corner_ahead = false;
     for (std::size_t k = i + 1; k < loop.size() && k <= i + static_cast<std::size_t>(0.5 * spacing); ++k)
