@@ -8,20 +8,19 @@ namespace gazecast::gaze {
 
 namespace {
 
-// Runs of consecutive valid samples no further apart than max_gap_us: [first, last].
-struct Run {
-  std::size_t first, last;
-};
-
-std::vector<Run> valid_runs(const GazeStream& s, std::int64_t max_gap_us) {
-  std::vector<Run> runs;
+// Runs of valid samples in which no two consecutive valid samples are more than max_gap_us
+// apart: short losses (a dropped sample) are bridged, long ones (a blink) end the run.
+std::vector<std::vector<std::size_t>> valid_runs(const GazeStream& s, std::int64_t max_gap_us) {
+  std::vector<std::vector<std::size_t>> runs;
   const auto& v = s.samples;
+  std::size_t prev = 0;
+  bool have_prev = false;
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!v[i].valid) continue;
-    if (!runs.empty() && runs.back().last + 1 == i && v[i].t_us - v[i - 1].t_us <= max_gap_us)
-      runs.back().last = i;
-    else
-      runs.push_back({i, i});
+    if (!have_prev || v[i].t_us - v[prev].t_us > max_gap_us) runs.emplace_back();
+    runs.back().push_back(i);
+    prev = i;
+    have_prev = true;
   }
   return runs;
 }
@@ -35,65 +34,73 @@ IvtResult classify_ivt(const GazeStream& stream, const IvtOptions& o) {
   IvtResult r;
   r.labels.assign(v.size(), Motion::invalid);
   r.velocity_deg_s.assign(v.size(), 0.0);
-  auto runs = valid_runs(stream, o.max_gap_us);
+  const auto runs = valid_runs(stream, o.max_gap_us);
   const std::int64_t half = o.velocity_window_us / 2;
 
   for (const auto& run : runs) {
-    std::size_t lo = run.first, hi = run.first;  // sliding window bounds
-    for (std::size_t i = run.first; i <= run.last; ++i) {
+    const std::size_t n = run.size();
+    std::size_t lo = 0, hi = 0;  // sliding window, positions in `run`
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::size_t i = run[k];
       std::size_t a, b;
       if (o.velocity_window_us <= 0) {
-        a = i > run.first ? i - 1 : i;
-        b = i > run.first ? i : std::min(i + 1, run.last);
+        a = k > 0 ? k - 1 : k;
+        b = k > 0 ? k : std::min(k + 1, n - 1);
       } else {
-        while (v[i].t_us - v[lo].t_us > half) ++lo;
-        if (hi < i) hi = i;
-        while (hi + 1 <= run.last && v[hi + 1].t_us - v[i].t_us <= half) ++hi;
+        while (v[i].t_us - v[run[lo]].t_us > half) ++lo;
+        if (hi < k) hi = k;
+        while (hi + 1 < n && v[run[hi + 1]].t_us - v[i].t_us <= half) ++hi;
         a = lo, b = hi;
         if (a == b) {  // window narrower than the sample interval: use the neighbours
-          a = i > run.first ? i - 1 : i;
-          b = i < run.last ? i + 1 : i;
+          a = k > 0 ? k - 1 : k;
+          b = k + 1 < n ? k + 1 : k;
         }
       }
+      const auto &pa = v[run[a]], &pb = v[run[b]];
       double vel = 0;
-      if (b > a && v[b].t_us > v[a].t_us) {
-        double d_deg = std::hypot(v[b].x_px - v[a].x_px, v[b].y_px - v[a].y_px) / o.pixels_per_degree;
-        vel = d_deg / (static_cast<double>(v[b].t_us - v[a].t_us) / 1e6);
+      if (b > a && pb.t_us > pa.t_us) {
+        double d_deg = std::hypot(pb.x_px - pa.x_px, pb.y_px - pa.y_px) / o.pixels_per_degree;
+        vel = d_deg / (static_cast<double>(pb.t_us - pa.t_us) / 1e6);
       }
       r.velocity_deg_s[i] = vel;
       r.labels[i] = vel > o.velocity_threshold_deg_s ? Motion::saccade : Motion::fixation;
     }
   }
 
-  // Segments: maximal stretches of one label inside one run.
+  // Segments: maximal stretches of one label inside one run (bridged invalid samples inside
+  // a stretch stay labelled invalid but do not split it).
   for (const auto& run : runs) {
-    std::size_t start = run.first;
-    for (std::size_t i = run.first; i <= run.last; ++i) {
-      if (i < run.last && r.labels[i + 1] == r.labels[start]) continue;
+    const std::size_t n = run.size();
+    std::size_t s0 = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (k + 1 < n && r.labels[run[k + 1]] == r.labels[run[s0]]) continue;
       MotionSegment seg;
-      seg.kind = r.labels[start];
-      seg.first = start;
-      seg.last = i;
-      seg.start_us = v[start].t_us;
-      seg.end_us = v[i].t_us;
-      for (std::size_t k = start; k <= i; ++k) seg.peak_velocity_deg_s = std::max(seg.peak_velocity_deg_s, r.velocity_deg_s[k]);
+      seg.kind = r.labels[run[s0]];
+      seg.first = run[s0];
+      seg.last = run[k];
+      seg.start_us = v[seg.first].t_us;
+      seg.end_us = v[seg.last].t_us;
+      double sx = 0, sy = 0;
+      for (std::size_t m = s0; m <= k; ++m) {
+        seg.peak_velocity_deg_s = std::max(seg.peak_velocity_deg_s, r.velocity_deg_s[run[m]]);
+        sx += v[run[m]].x_px, sy += v[run[m]].y_px;
+      }
       if (seg.kind == Motion::fixation) {
-        double sx = 0, sy = 0;
-        for (std::size_t k = start; k <= i; ++k) sx += v[k].x_px, sy += v[k].y_px;
-        double n = static_cast<double>(i - start + 1);
-        seg.x_px = sx / n, seg.y_px = sy / n;
+        const double cnt = static_cast<double>(k - s0 + 1);
+        seg.x_px = sx / cnt, seg.y_px = sy / cnt;
         if (seg.duration_us() >= o.min_fixation_us) {
           r.segments.push_back(seg);
           ++r.fixations;
         }
       } else {
-        std::size_t a = start > run.first ? start - 1 : start, b = i < run.last ? i + 1 : i;
-        seg.x_px = v[b].x_px, seg.y_px = v[b].y_px;
-        seg.amplitude_deg = std::hypot(v[b].x_px - v[a].x_px, v[b].y_px - v[a].y_px) / o.pixels_per_degree;
+        const auto& before = v[run[s0 > 0 ? s0 - 1 : s0]];
+        const auto& after = v[run[k + 1 < n ? k + 1 : k]];
+        seg.x_px = after.x_px, seg.y_px = after.y_px;
+        seg.amplitude_deg = std::hypot(after.x_px - before.x_px, after.y_px - before.y_px) / o.pixels_per_degree;
         r.segments.push_back(seg);
         ++r.saccades;
       }
-      start = i + 1;
+      s0 = k + 1;
     }
   }
   std::sort(r.segments.begin(), r.segments.end(), [](const MotionSegment& x, const MotionSegment& y) { return x.first < y.first; });

@@ -123,7 +123,7 @@ void read_eyelink(const std::vector<Line>& lines, Context& ctx, GazeStream& stre
   }
   if (in_block) {
     std::string msg = ctx.source() + ":" + std::to_string(lines.empty() ? 1 : lines.back().number) +
-                      ": file ends inside the recording block that starts at line " + std::to_string(block_line) +
+                      ": file ends inside the recording block that START opened at line " + std::to_string(block_line) +
                       " (expected END; truncated file?)";
     if (ctx.options().strict) ctx.fail(msg);
     else ctx.warn(msg);

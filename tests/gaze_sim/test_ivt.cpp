@@ -83,16 +83,21 @@ TEST(Ivt, ThresholdDecides) {
 
 TEST(Ivt, InvalidSamplesSplitAndShortFixationsAreDropped) {
   auto s = step_stream();
-  for (int k = 100; k < 150; ++k) s.samples[k].valid = false;  // a 50 ms blink
-  for (int k = 350; k < 400; ++k) s.samples[k].valid = false;  // a lost tail: leaves 140 ms
+  for (int k = 100; k < 190; ++k) s.samples[k].valid = false;  // a 90 ms blink: longer than the 75 ms bridge
+  for (int k = 350; k < 400; ++k) s.samples[k].valid = false;  // a lost tail: leaves 148 ms
+  s.samples[300].valid = false;  // one dropped sample is bridged, not a split
   auto r = gz::classify_ivt(s, {.pixels_per_degree = 30, .velocity_window_us = 0});
   EXPECT_EQ(r.labels[120], gz::Motion::invalid);
+  EXPECT_EQ(r.labels[300], gz::Motion::invalid);
   EXPECT_EQ(r.saccades, 1u);
-  EXPECT_EQ(r.fixations, 2u);  // 0..99 and 201..349; 150..199 (49 ms) is under the 60 ms minimum
+  EXPECT_EQ(r.fixations, 2u);  // 0..99 and 201..349; 190..199 (9 ms) is under the 60 ms minimum
   auto all = gz::classify_ivt(s, {.pixels_per_degree = 30, .velocity_window_us = 0, .min_fixation_us = 0});
   EXPECT_EQ(all.fixations, 3u);
   auto longer = gz::classify_ivt(s, {.pixels_per_degree = 30, .velocity_window_us = 0, .min_fixation_us = 100000});
   EXPECT_EQ(longer.fixations, 1u);  // only 201..349 (148 ms) is at least 100 ms
+  // Without bridging, the dropped sample splits 201..349 into two fixations.
+  auto unbridged = gz::classify_ivt(s, {.pixels_per_degree = 30, .velocity_window_us = 0, .max_gap_us = 1000, .min_fixation_us = 0});
+  EXPECT_EQ(unbridged.fixations, 4u);
 }
 
 TEST(Ivt, PreconditionsFailLoudly) {
@@ -105,7 +110,7 @@ TEST(Ivt, PreconditionsFailLoudly) {
 }
 
 TEST(Ivt, PixelsPerDegreeOfTheThesisDisplay) {
-  // 24" 1080p at 60 cm: about 40.6 px/deg (the thesis' screen).
-  EXPECT_NEAR(gz::pixels_per_degree(1920, 1080, 24.0, 0.6), 40.6, 0.1);
+  // 24" 1080p at 60 cm (the thesis' screen): 0.2767 mm pixels, 1 deg = 10.47 mm -> 37.84 px/deg.
+  EXPECT_NEAR(gz::pixels_per_degree(1920, 1080, 24.0, 0.6), 37.84, 0.01);
   EXPECT_NEAR(gz::pixels_per_degree(1920, 1080, 24.0, 1.2), 2 * gz::pixels_per_degree(1920, 1080, 24.0, 0.6), 0.01);
 }

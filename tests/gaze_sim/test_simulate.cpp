@@ -151,13 +151,18 @@ TEST(Simulate, IvtFindsTheSimulatedSaccades) {
   std::vector<gz::EyeEvent> truth;
   auto s = gz::simulate_viewing(p, 60.0, &truth);
   auto r = gz::classify_ivt(s, {.pixels_per_degree = p.pixels_per_degree});
-  std::size_t real = 0, micro = 0;
-  for (const auto& e : truth) real += e.kind == gz::EyeEventKind::saccade, micro += e.kind == gz::EyeEventKind::microsaccade;
+  std::size_t real = 0, micro = 0, blinks = 0;
+  for (const auto& e : truth) {
+    real += e.kind == gz::EyeEventKind::saccade;
+    micro += e.kind == gz::EyeEventKind::microsaccade;
+    blinks += e.kind == gz::EyeEventKind::blink;
+  }
   ASSERT_GT(real, 150u);
   EXPECT_GT(micro, 20u);
   // Saccades of at least 1 deg are found; microsaccades (0.3 deg) are not counted as saccades.
   EXPECT_NEAR(static_cast<double>(r.saccades), static_cast<double>(real), 0.1 * real);
-  EXPECT_NEAR(static_cast<double>(r.fixations), static_cast<double>(real), 0.15 * real);
+  // One fixation after each saccade, and a blink splits the fixation it falls into.
+  EXPECT_NEAR(static_cast<double>(r.fixations), static_cast<double>(real + blinks), 0.1 * real);
 }
 
 TEST(Simulate, LatencyDelaysWhatTheSamplesShow) {

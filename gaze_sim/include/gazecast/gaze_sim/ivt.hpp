@@ -17,7 +17,9 @@ struct IvtOptions {
   // after it (Tobii's I-VT uses 20 ms) so tracker noise does not read as saccades.
   // 0: between each sample and the one before it.
   std::int64_t velocity_window_us = 20000;
-  std::int64_t max_gap_us = 100000;      // valid samples further apart than this break a run
+  // Losses up to this long (a dropped sample) are bridged; longer ones (a blink) end the
+  // fixation or saccade. 75 ms is Tobii's gap fill-in default.
+  std::int64_t max_gap_us = 75000;
   std::int64_t min_fixation_us = 60000;  // shorter fixations are dropped (not counted)
 };
 

@@ -28,7 +28,7 @@ struct ViewingParams {
   std::uint64_t seed = 1;
   double rate_hz = 1000;
   int width_px = 1920, height_px = 1080;
-  double pixels_per_degree = 40.6;  // 24" 1080p at 60 cm
+  double pixels_per_degree = 37.8;  // 24" 1080p at 60 cm
   double margin_fraction = 0.03;    // targets keep this fraction of the screen from its edges
 
   // Fixations: log-normal durations (skewed: mean above median), never shorter than the minimum.
