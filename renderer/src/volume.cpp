@@ -458,9 +458,10 @@ double mandelbulb_value(double cx, double cy, double cz) {
     z = rp * std::cos(theta) + cz;
   }
   if (i == kIter) return 1.0;
-  // Fractional escape count for smooth shells.
+  // Fractional escape count for smooth shells; points that escape within the first three
+  // iterations are empty space (0), so the fractal sits in air that skipping can pass over.
   double smooth = i + 1 - std::log(std::log(std::max(r, 2.0001))) / std::log(kPower);
-  return std::clamp(smooth / kIter, 0.0, 1.0) * 0.85;
+  return std::clamp((smooth - 3.0) / (kIter - 3.0), 0.0, 1.0) * 0.85;
 }
 
 }  // namespace
@@ -500,7 +501,7 @@ Volume make_synthetic(SyntheticKind kind, int size, std::uint8_t uniform_value) 
               break;
             }
             case SyntheticKind::mandelbulb:
-              put(x, y, z, mandelbulb_value((u - 0.5) * 2.5, (w - 0.5) * 2.5, (s - 0.5) * 2.5));
+              put(x, y, z, mandelbulb_value((u - 0.5) * 2.3, (w - 0.5) * 2.3, (s - 0.5) * 2.3));
               break;
           }
         }
