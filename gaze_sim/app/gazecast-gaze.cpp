@@ -67,8 +67,10 @@ int run_summary(const SummaryConfig& c) {
   std::printf("  format        %s (%s)\n", gz::to_string(rec->report.format), s.format.c_str());
   if (s.screen_width_px > 0) std::printf("  screen        %dx%d px\n", s.screen_width_px, s.screen_height_px);
   std::printf("  samples       %zu (%zu valid, %.1f%%)\n", sum.samples, sum.valid_samples, 100.0 * sum.valid_fraction);
-  std::printf("  rate          %.2f Hz%s\n", sum.rate_hz,
-              s.nominal_rate_hz > 0 ? (" (file says " + std::to_string(s.nominal_rate_hz) + ")").c_str() : "");
+  if (s.nominal_rate_hz > 0)
+    std::printf("  rate          %.2f Hz (the file says %.2f Hz)\n", sum.rate_hz, s.nominal_rate_hz);
+  else
+    std::printf("  rate          %.2f Hz\n", sum.rate_hz);
   std::printf("  duration      %.3f s\n", sum.duration_s);
   std::printf("  I-VT          %zu fixations, %zu saccades (%.0f deg/s, %.2f px/deg)\n", sum.fixations, sum.saccades,
               c.threshold, ppd);

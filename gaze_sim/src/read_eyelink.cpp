@@ -61,6 +61,9 @@ void read_eyelink(const std::vector<Line>& lines, Context& ctx, GazeStream& stre
         }
         if (has_l || has_r) left = has_l, right = has_r;
         if (rate > 0) stream.nominal_rate_hz = rate;
+        if (tok.size() > 1 && tok[1] != "GAZE")
+          ctx.warn(ctx.at(l.number) + "samples are " + std::string(tok[1]) +
+                   ", not GAZE: positions are not screen pixels (convert with edf2asc -sg)");
       } else if (kw == "MSG" || kw == "DISPLAY_COORDS" || kw == "GAZE_COORDS") {
         screen_from_coords(tok, stream);
       }

@@ -322,3 +322,28 @@ TEST(GazeReadersBadInput, GarbageRowsInsideAFile) {
   ASSERT_FALSE(none);
   EXPECT_NE(none.error().find("no gaze samples"), std::string::npos) << none.error();
 }
+
+// Every prefix of every sample file (in steps of 61 bytes): a result or an error, never a crash.
+TEST(GazeReadersBadInput, EveryPrefixIsHandled) {
+  for (const char* f : {"tobii_pro_lab.tsv", "tobii_studio.tsv", "eyelink_mono.asc", "eyelink_bino.asc", "gaze_positions.csv",
+                        "gaze_positions_on_surface_Screen.csv", "plain.csv"}) {
+    const std::string text = slurp(data(f));
+    std::size_t errors = 0, results = 0;
+    for (std::size_t n = 0; n < text.size(); n += 61) {
+      for (bool strict : {false, true}) {
+        gz::ReadOptions o = screen(1920, 1080);
+        o.strict = strict;
+        auto r = gz::parse_recording(std::string_view(text).substr(0, n), f, o);
+        if (r) {
+          ++results;
+          EXPECT_FALSE(r->stream.samples.empty());
+        } else {
+          ++errors;
+          EXPECT_NE(r.error().find(f), std::string::npos) << r.error();
+        }
+      }
+    }
+    EXPECT_GT(results, 0u) << f;
+    EXPECT_GT(errors, 0u) << f;
+  }
+}
