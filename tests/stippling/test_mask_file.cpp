@@ -26,13 +26,13 @@ constexpr std::size_t kHeaderBytes = 220;  // docs/FORMATS.md
 
 }  // namespace
 
-TEST(MaskFile, HeaderSizeMatchesTheDocumentedLayout) {
+TEST(StipplingMaskFile, HeaderSizeMatchesTheDocumentedLayout) {
   auto bytes = st::serialise_sampling_mask(small_mask());
   const auto& m = small_mask();
   EXPECT_EQ(bytes.size(), kHeaderBytes + m.ray_count() * 8 + m.neighbours.size() * 4);
 }
 
-TEST(MaskFile, SaveLoadRoundTrip) {
+TEST(StipplingMaskFile, SaveLoadRoundTrip) {
   const auto& m = small_mask();
   auto path = temp_path("roundtrip.mask");
   ASSERT_TRUE(st::save_sampling_mask(path, m).ok());
@@ -54,7 +54,7 @@ TEST(MaskFile, SaveLoadRoundTrip) {
   std::filesystem::remove(path);
 }
 
-TEST(MaskFile, RejectsEveryFlippedHeaderByteAndPayloadSamples) {
+TEST(StipplingMaskFile, RejectsEveryFlippedHeaderByteAndPayloadSamples) {
   const auto good = st::serialise_sampling_mask(small_mask());
   ASSERT_TRUE(st::parse_sampling_mask(good).ok());
   std::vector<std::size_t> positions;
@@ -72,7 +72,7 @@ TEST(MaskFile, RejectsEveryFlippedHeaderByteAndPayloadSamples) {
   }
 }
 
-TEST(MaskFile, RejectsTruncation) {
+TEST(StipplingMaskFile, RejectsTruncation) {
   const auto good = st::serialise_sampling_mask(small_mask());
   for (std::size_t len : {std::size_t{0}, std::size_t{7}, std::size_t{20}, kHeaderBytes - 1, kHeaderBytes,
                           kHeaderBytes + 5, good.size() / 2, good.size() - 1}) {
@@ -86,7 +86,7 @@ TEST(MaskFile, RejectsTruncation) {
   EXPECT_FALSE(st::parse_sampling_mask(longer).ok());
 }
 
-TEST(MaskFile, TruncatedFileOnDiskIsRejectedWithItsPath) {
+TEST(StipplingMaskFile, TruncatedFileOnDiskIsRejectedWithItsPath) {
   auto path = temp_path("truncated.mask");
   const auto good = st::serialise_sampling_mask(small_mask());
   {
@@ -101,7 +101,7 @@ TEST(MaskFile, TruncatedFileOnDiskIsRejectedWithItsPath) {
   EXPECT_FALSE(st::load_sampling_mask(path).ok());  // missing file
 }
 
-TEST(MaskFile, RejectsWrongVersionAndMagic) {
+TEST(StipplingMaskFile, RejectsWrongVersionAndMagic) {
   auto bad = st::serialise_sampling_mask(small_mask());
   bad[8] = 2;  // version field (u32 at offset 8)
   auto r = st::parse_sampling_mask(bad);
@@ -114,7 +114,7 @@ TEST(MaskFile, RejectsWrongVersionAndMagic) {
   EXPECT_NE(r.error().message.find("magic"), std::string::npos);
 }
 
-TEST(MaskFile, RejectsAMaskForAnotherScreen) {
+TEST(StipplingMaskFile, RejectsAMaskForAnotherScreen) {
   auto bytes = st::serialise_sampling_mask(small_mask());
   auto r = st::parse_sampling_mask(bytes, {1024, 1024});
   ASSERT_FALSE(r.ok());
@@ -122,7 +122,7 @@ TEST(MaskFile, RejectsAMaskForAnotherScreen) {
   EXPECT_TRUE(st::parse_sampling_mask(bytes, {32, 32}).ok());
 }
 
-TEST(MaskFile, RejectsWellFormedFilesWithBrokenContent) {
+TEST(StipplingMaskFile, RejectsWellFormedFilesWithBrokenContent) {
   // Checksums are right (the serialiser does not validate) but the content is garbage.
   auto m = small_mask();
   m.neighbours[5] = (m.neighbours[5] & ~m.index_mask()) | m.index_mask();  // a ray index out of range

@@ -12,7 +12,7 @@ namespace st = gazecast::stippling;
 using st::testing::build_or_die;
 using st::testing::small_config;
 
-TEST(Morton, InterleavesXInEvenBits) {
+TEST(StipplingMorton, InterleavesXInEvenBits) {
   EXPECT_EQ(st::morton_code(0, 0), 0u);
   EXPECT_EQ(st::morton_code(1, 0), 1u);
   EXPECT_EQ(st::morton_code(0, 1), 2u);
@@ -21,7 +21,7 @@ TEST(Morton, InterleavesXInEvenBits) {
   EXPECT_EQ(st::morton_code(0xffff, 0xffff), 0xffffffffu);
 }
 
-TEST(Packing, IndexBitsFitTheRays) {
+TEST(StipplingPacking, IndexBitsFitTheRays) {
   EXPECT_EQ(st::index_bits_for(1), 1);
   EXPECT_EQ(st::index_bits_for(2), 1);
   EXPECT_EQ(st::index_bits_for(3), 2);
@@ -30,7 +30,7 @@ TEST(Packing, IndexBitsFitTheRays) {
   EXPECT_EQ(st::index_bits_for(131073), 18);
 }
 
-TEST(Stipple, WeightsAreNonNegativeSumToOneAndNameValidRays) {
+TEST(StipplingBuild, WeightsAreNonNegativeSumToOneAndNameValidRays) {
   auto out = build_or_die(small_config());
   const auto& m = out.mask;
   ASSERT_GT(m.ray_count(), 100u);
@@ -50,7 +50,7 @@ TEST(Stipple, WeightsAreNonNegativeSumToOneAndNameValidRays) {
   EXPECT_TRUE(st::validate_sampling_mask(m).ok());
 }
 
-TEST(Stipple, NaturalNeighbourCoordinatesReproduceLinearFunctions) {
+TEST(StipplingBuild, NaturalNeighbourCoordinatesReproduceLinearFunctions) {
   auto c = small_config();
   c.max_slots = 16;
   c.max_drop = 0.0;  // keep every neighbour: linear precision is exact only without dropping
@@ -73,7 +73,7 @@ TEST(Stipple, NaturalNeighbourCoordinatesReproduceLinearFunctions) {
   EXPECT_LT(worst, 1e-3);
 }
 
-TEST(Stipple, PixelWithARayInterpolatesOnlyThatRay) {
+TEST(StipplingBuild, PixelWithARayInterpolatesOnlyThatRay) {
   auto out = build_or_die(small_config());
   const auto& m = out.mask;
   for (std::size_t i = 0; i < m.ray_count(); i += 7) {
@@ -83,7 +83,7 @@ TEST(Stipple, PixelWithARayInterpolatesOnlyThatRay) {
   }
 }
 
-TEST(Stipple, RayCountsInEccentricityRingsFollowThePhiIntegral) {
+TEST(StipplingBuild, RayCountsInEccentricityRingsFollowThePhiIntegral) {
   auto c = small_config(128, 128);
   c.acuity.density_floor = 1.0 / 40.0;  // enough rays in the periphery for a 10% statement
   auto out = build_or_die(c);
@@ -105,12 +105,12 @@ TEST(Stipple, RayCountsInEccentricityRingsFollowThePhiIntegral) {
   EXPECT_GE(checked, 4);
 }
 
-TEST(Stipple, FoveaGetsAtLeastOneRayPerOnePointFivePixels) {
+TEST(StipplingBuild, FoveaGetsAtLeastOneRayPerOnePointFivePixels) {
   auto out = build_or_die(small_config());
   EXPECT_GE(out.stats["fovea_rays_per_pixel"].get<double>(), 1.0 / 1.5);
 }
 
-TEST(Stipple, RaysAreInMortonOrderAtPixelCentresOnePerPixel) {
+TEST(StipplingBuild, RaysAreInMortonOrderAtPixelCentresOnePerPixel) {
   auto out = build_or_die(small_config());
   const auto& m = out.mask;
   std::set<std::pair<int, int>> pixels;
@@ -130,7 +130,7 @@ TEST(Stipple, RaysAreInMortonOrderAtPixelCentresOnePerPixel) {
     EXPECT_TRUE(pixels.count(corner)) << corner.first << "," << corner.second;
 }
 
-TEST(Stipple, DenseCentreIsTheMaskCentre) {
+TEST(StipplingBuild, DenseCentreIsTheMaskCentre) {
   auto out = build_or_die(small_config());
   const auto& m = out.mask;
   // Rays per pixel in a 9x9 window at the centre and at the four corners of the mask.
@@ -148,7 +148,7 @@ TEST(Stipple, DenseCentreIsTheMaskCentre) {
     EXPECT_LT(density(x, y), 0.1);
 }
 
-TEST(Stipple, LbgConvergesAndReportsIterations) {
+TEST(StipplingBuild, LbgConvergesAndReportsIterations) {
   auto out = build_or_die(small_config());
   EXPECT_TRUE(out.stats["converged"].get<bool>());
   EXPECT_GE(out.stats["iterations"].get<int>(), 2);
@@ -158,7 +158,7 @@ TEST(Stipple, LbgConvergesAndReportsIterations) {
     EXPECT_TRUE(out.stats.contains(key)) << key;
 }
 
-TEST(Stipple, SameSeedSameBytesAnyThreadCount) {
+TEST(StipplingBuild, SameSeedSameBytesAnyThreadCount) {
   auto c = small_config(48, 40, 11);
   auto a = st::serialise_sampling_mask(build_or_die(c).mask);
   c.threads = 1;
@@ -171,7 +171,7 @@ TEST(Stipple, SameSeedSameBytesAnyThreadCount) {
   EXPECT_NE(a, st::serialise_sampling_mask(build_or_die(c).mask));
 }
 
-TEST(Stipple, RejectsConfigurationsItCannotServe) {
+TEST(StipplingBuild, RejectsConfigurationsItCannotServe) {
   auto c = small_config(2, 2);
   auto r = st::build_sampling_mask(c);
   ASSERT_FALSE(r.ok());
@@ -181,7 +181,7 @@ TEST(Stipple, RejectsConfigurationsItCannotServe) {
   EXPECT_FALSE(st::build_sampling_mask(c).ok());
 }
 
-TEST(Stipple, ExplicitSlotCountRenormalises) {
+TEST(StipplingBuild, ExplicitSlotCountRenormalises) {
   auto c = small_config();
   c.slots = 3;  // fewer than most pixels have: weights renormalised, loss reported
   auto out = build_or_die(c);

@@ -34,7 +34,7 @@ nlohmann::json read_json(const fs::path& p) {
 
 }  // namespace
 
-TEST(StippleCli, BuildsASmallMaskWithStatsAndPreviews) {
+TEST(StipplingCli, BuildsASmallMaskWithStatsAndPreviews) {
   const auto dir = temp_dir("small");
   const std::string args = "--width 64 --height 48 --display-width 256 --display-height 256 --diagonal 28 --seed 5 --quiet";
   ASSERT_EQ(run(args + " --out " + (dir / "m.mask").string() + " --stats " + (dir / "s.json").string() + " --preview " +
@@ -61,7 +61,7 @@ TEST(StippleCli, BuildsASmallMaskWithStatsAndPreviews) {
   fs::remove_all(dir);
 }
 
-TEST(StippleCli, ConfigFileGivesTheSameMaskAsFlags) {
+TEST(StipplingCli, ConfigFileGivesTheSameMaskAsFlags) {
   const auto dir = temp_dir("config");
   {
     std::ofstream cfg(dir / "stipple.toml");
@@ -78,7 +78,7 @@ TEST(StippleCli, ConfigFileGivesTheSameMaskAsFlags) {
   fs::remove_all(dir);
 }
 
-TEST(StippleCli, BadArgumentsExitWithUsageCode) {
+TEST(StipplingCli, BadArgumentsExitWithUsageCode) {
   EXPECT_EQ(run("--width 0 --quiet 2>/dev/null"), 2);
   EXPECT_EQ(run("--no-such-flag 2>/dev/null"), 2);
   EXPECT_EQ(run("--width 64 --height 64 --acuity nonsense --quiet 2>/dev/null"), 1);
