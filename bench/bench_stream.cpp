@@ -51,6 +51,7 @@ struct StreamConfig {
   int speed_frames = 120;        // 1920x1080 timing; 0 skips it
   int speed_threads = 0;
   double pan_px_per_s = 240;
+  foveation::QpMapParams fovea = SessionConfig{}.fovea;
   std::string json_path = "stream.json";
   std::string csv_path;          // default: beside the JSON
   std::string plot_path;         // default: beside the JSON
@@ -82,7 +83,9 @@ std::vector<Walker> make_walkers(int n, std::uint32_t seed) {
   return out;
 }
 
-// The central part of a foveal region (the QP map's core), where the fovea proper looks.
+// The central part of a foveal region where the fovea proper looks: a tenth of the 50 x 50 deg
+// region's half-size, i.e. the central 5 x 5 deg, whatever the QP map's parameters are.
+constexpr double kFoveaFraction = 0.1;
 foveation::PixelRect core_of(const foveation::PixelRect& r, double core) {
   double hw = 0.5 * (r.x1 - r.x0) * core, hh = 0.5 * (r.y1 - r.y0) * core;
   return {r.centre_x() - hw, r.centre_y() - hh, r.centre_x() + hw, r.centre_y() + hh};
@@ -218,6 +221,7 @@ int run(const StreamConfig& cfg) {
     s.mode = r.mode;
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
+    s.fovea = cfg.fovea;
     s.encoder.preset = cfg.preset;
     s.encoder.threads = cfg.threads;
     s.encoder.slice_max_size = cfg.slice_max_size;
@@ -236,8 +240,8 @@ int run(const StreamConfig& cfg) {
   SyntheticScene scene(2048, cfg.seed);
   std::vector<Walker> walkers = make_walkers(cfg.users, cfg.seed);
   ImageRGBA8 frame;
-  std::ostringstream csv;
-  csv << "frame,t_s,mode,bits,mbps_frame,mbps_window_1s\n";
+  // Rows grouped by mode (gnuplot draws each mode's rows as one unbroken line).
+  std::vector<std::ostringstream> csv_rows(runs.size());
   std::vector<std::vector<double>> window_sum(runs.size());
   std::vector<double> region_area_fraction;
   for (int i = 0; i < cfg.frames; ++i) {
@@ -261,7 +265,7 @@ int run(const StreamConfig& cfg) {
         for (const auto& r : regions) {
           if (!intersects(layout.nodes[k], r)) continue;
           node_regions[k].push_back(to_node(layout.nodes[k], r));
-          node_cores[k].push_back(to_node(layout.nodes[k], core_of(r, fovea.core_radius)));
+          node_cores[k].push_back(to_node(layout.nodes[k], core_of(r, kFoveaFraction)));
         }
       }
     }
@@ -293,7 +297,7 @@ int run(const StreamConfig& cfg) {
       double sum = 0;
       int from = std::max(0, i - cfg.fps + 1);
       for (int j = from; j <= i; ++j) sum += r.frame_bits[static_cast<std::size_t>(j)];
-      csv << i << "," << t << "," << to_string(r.mode) << "," << wf.total_bits << ","
+      csv_rows[m] << i << "," << t << "," << to_string(r.mode) << "," << wf.total_bits << ","
           << wf.total_bits * cfg.fps / 1e6 << "," << sum / 1e6 * cfg.fps / (i - from + 1) << "\n";
     }
     if ((i + 1) % std::max(1, cfg.frames / 10) == 0) log::info("stream: frame ", i + 1, "/", cfg.frames);
@@ -399,7 +403,7 @@ int run(const StreamConfig& cfg) {
                   {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
                   {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
                   {"quality_metric", "luma; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
-                                     "of 8x8 windows on a 4-px grid. fovea = central core_radius part of each 50x50 deg "
+                                     "of 8x8 windows on a 4-px grid. fovea = central 5x5 deg (a tenth of the half-size) of each 50x50 deg "
                                      "region; region = the whole region; periphery = outside all regions"}}},
       {"modes", modes},
       {"targets", targets},
@@ -407,7 +411,9 @@ int run(const StreamConfig& cfg) {
       {"csv", csv_path},
       {"plot", plot_path}};
   write_json_atomic(json_path, out).value();
-  write_text_atomic(csv_path, csv.str()).value();
+  std::string csv = "frame,t_s,mode,bits,mbps_frame,mbps_window_1s\n";
+  for (const auto& rows : csv_rows) csv += rows.str();
+  write_text_atomic(csv_path, csv).value();
   std::vector<std::string> names;
   for (const auto& r : runs) names.emplace_back(to_string(r.mode));
   write_plot(cfg, fs::absolute(csv_path).string(), fs::absolute(plot_path).string(), names,
@@ -434,6 +440,9 @@ Body add_stream(CLI::App& app) {
   cmd->add_option("--quality-every", cfg->quality_every, "measure quality on every k-th frame")->check(CLI::PositiveNumber)->capture_default_str();
   cmd->add_option("--speed-frames", cfg->speed_frames, "frames of the 1920x1080 timing (0: skip)")->capture_default_str();
   cmd->add_option("--speed-threads", cfg->speed_threads, "x264 threads of the 1920x1080 timing (0: auto)")->capture_default_str();
+  cmd->add_option("--best-qp", cfg->fovea.best_qp, "foveated/budgeted: QP of the foveal core")->check(CLI::Range(0, 51))->capture_default_str();
+  cmd->add_option("--core-radius", cfg->fovea.core_radius, "foveal core, fraction of the region's half-size")->capture_default_str();
+  cmd->add_option("--falloff", cfg->fovea.falloff, "hyperbolic fall-off constant of the QP map")->capture_default_str();
   cmd->add_option("--pan", cfg->pan_px_per_s, "camera pan speed, px/s")->capture_default_str();
   cmd->add_option("--json", cfg->json_path, "report file")->capture_default_str();
   cmd->add_option("--csv", cfg->csv_path, "per-frame throughput (default: beside the JSON)");

@@ -51,7 +51,9 @@ struct SessionConfig {
   Mode mode = Mode::foveated;
   int fps = 60;
   // foveated and budgeted: QP inside the foveal core and its fall-off to the worst QP.
-  foveation::QpMapParams fovea{.best_qp = 11, .worst_qp = 51, .core_radius = 0.2, .falloff = 0.15};
+  // Defaults tuned with gazecast-bench stream (docs/benchmarks/stream.md): the core is the central
+  // ~5 deg (0.1 of a 50 deg region), steep fall-off; best 28 keeps the fovea above fixed medium.
+  foveation::QpMapParams fovea{.best_qp = 28, .worst_qp = 51, .core_radius = 0.1, .falloff = 0.1};
   BudgetParams budget;
   // Passed to every node's encoder (width, height, fps and base_qp are set per node and mode).
   EncoderConfig encoder;
