@@ -96,7 +96,6 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   const std::int64_t index = fi.frame_index;
   if (!next_expected_) next_expected_ = index;
   if (index < *next_expected_) {
-    ++stats_.late_packets;
     // Many late packets in a row: the stream went backwards (a restart with the same SSRC, or
     // a corrupt packet that pushed us ahead). Follow it.
     if (++late_run_ >= kLateRunResync) {
@@ -106,6 +105,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
       late_run_ = 0;
       ++stats_.resyncs;
     } else {
+      ++stats_.late_packets;
       poll(now_us);
       return;
     }

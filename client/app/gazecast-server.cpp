@@ -1,0 +1,50 @@
+// gazecast-server: streams a wall's frames to its display nodes as RTP/H.264 over UDP.
+#include "gazecast/client/server.hpp"
+#include "gazecast/common/app.hpp"
+#include "gazecast/common/log.hpp"
+
+int main(int argc, char** argv) {
+  using namespace gazecast;
+  client::ServerConfig c;
+  CLI::App app{"gazecast-server: encode every display node's region and stream it as RTP/H.264 (RFC 6184)",
+               "gazecast-server"};
+  add_log_level_option(app);
+  app.add_option("--columns", c.columns, "wall nodes per row")->check(CLI::Range(1, 64));
+  app.add_option("--rows", c.rows, "rows of wall nodes")->check(CLI::Range(1, 64));
+  app.add_option("--nodes", c.columns, "shorthand: a row of N nodes")->check(CLI::Range(1, 64));
+  app.add_option("--node-width", c.node_width, "pixels per node (even)")->check(CLI::Range(16, 8192));
+  app.add_option("--node-height", c.node_height, "pixels per node (even)")->check(CLI::Range(16, 8192));
+  app.add_option("--wall-width-m", c.wall_width_m, "physical wall width")->check(CLI::PositiveNumber);
+  app.add_option("--wall-height-m", c.wall_height_m, "physical wall height")->check(CLI::PositiveNumber);
+  app.add_option("--fps", c.fps, "frame rate")->check(CLI::Range(1, 240));
+  app.add_option("--frames", c.frames, "frames to send (0: until SIGINT)")->check(CLI::NonNegativeNumber);
+  app.add_option("--address", c.address, "node and back-channel address (loopback in tests)");
+  app.add_option("--base-port", c.base_port, "node k listens on base-port + 2k")->check(CLI::Range(1024, 65000));
+  app.add_option("--back-port", c.back_port, "back-channel port of this server")->check(CLI::Range(1024, 65535));
+  app.add_option("--max-payload", c.max_payload, "RTP payload bytes per datagram")->check(CLI::Range(100, 8000));
+  app.add_option("--rate-mbps", c.rate_mbps, "pacing rate")->check(CLI::PositiveNumber);
+  app.add_option("--mode", c.mode, "QP policy: foveated | fixed")->check(CLI::IsMember({"foveated", "fixed"}));
+  app.add_option("--best-qp", c.best_qp, "foveated: QP in the foveal core")->check(CLI::Range(0, 51));
+  app.add_option("--worst-qp", c.worst_qp, "foveated: QP outside every region")->check(CLI::Range(0, 51));
+  app.add_option("--qp", c.fixed_qp, "fixed: QP of every macroblock")->check(CLI::Range(0, 51));
+  bool idr_only = false;
+  app.add_flag("--periodic-idr", idr_only, "an IDR every keyframe interval instead of intra refresh");
+  app.add_option("--keyframe-interval", c.keyframe_interval, "frames per intra refresh / IDR period")->check(CLI::Range(1, 10000));
+  app.add_option("--wait-nodes", c.wait_nodes, "wait for a hello from this many nodes first")->check(CLI::Range(0, 4096));
+  int wait_ms = static_cast<int>(c.wait_timeout.count());
+  app.add_option("--wait-timeout-ms", wait_ms, "how long to wait for them")->check(CLI::Range(1, 600000));
+  app.add_option("--sdp-dir", c.sdp_dir, "write node<k>.sdp here");
+  app.add_option("--report", c.report, "JSON report of the session");
+  return run_app(app, argc, argv, [&] {
+    c.intra_refresh = !idr_only;
+    c.wait_timeout = std::chrono::milliseconds(wait_ms);
+    if (c.best_qp > c.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");
+    log::set_prefix("server");
+    auto r = client::run_server(c);
+    if (!r) {
+      log::error(r.error().message);
+      return kExitFailure;
+    }
+    return kExitOk;
+  });
+}

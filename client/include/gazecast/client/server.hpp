@@ -1,0 +1,50 @@
+#pragma once
+// gazecast-server: produces wall frames (synthetic moving content for now), encodes each
+// node's region, packetises every node's stream as RTP/H.264 and sends it paced over UDP; takes
+// foveal regions and key-frame requests from the back channel. Writes one SDP file per node and
+// a JSON report of every frame (sizes, timings, which foveal regions shaped its QP map).
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gazecast/common/result.hpp"
+
+namespace gazecast::client {
+
+struct ServerConfig {
+  int columns = 3;           // wall = columns x rows nodes of node_width x node_height pixels
+  int rows = 1;
+  int node_width = 320;
+  int node_height = 240;
+  double wall_width_m = 6.0;  // physical wall size (foveal regions)
+  double wall_height_m = 2.25;
+  int fps = 60;
+  std::int64_t frames = 300;  // 0: until stopped
+  std::string address = "127.0.0.1";  // where the nodes listen (loopback only in tests)
+  int base_port = 5004;       // node k listens on base_port + 2k
+  int back_port = 5000;       // the server's back-channel port
+  std::size_t max_payload = 1200;
+  double rate_mbps = 400;     // pacing: token bucket rate...
+  int burst_packets = 8;      // ...and depth
+  // QP policy: "foveated" (best_qp in the foveal core, falling off to worst_qp) or "fixed".
+  std::string mode = "foveated";
+  int best_qp = 22;
+  int worst_qp = 40;
+  int fixed_qp = 30;
+  bool intra_refresh = true;
+  int keyframe_interval = 60;
+  // Wait for a hello from this many nodes before the first frame (0: start at once).
+  int wait_nodes = 0;
+  std::chrono::milliseconds wait_timeout{15000};
+  std::chrono::milliseconds min_idr_gap{40};  // key-frame requests closer than this are merged
+  std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
+  std::filesystem::path report;   // JSON report; empty: none
+};
+
+// Runs the session to its end; the report is also returned.
+Result<nlohmann::json> run_server(const ServerConfig& config);
+
+}  // namespace gazecast::client

@@ -1,0 +1,74 @@
+#include "gazecast/client/mpi_barrier.hpp"
+
+#include <mpi.h>
+
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include "gazecast/common/log.hpp"
+
+namespace gazecast::client {
+
+MpiEnvironment::MpiEnvironment(int& argc, char**& argv) {
+  int provided = 0;
+  if (MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided) != MPI_SUCCESS)
+    throw std::runtime_error("MPI_Init_thread failed");
+}
+MpiEnvironment::~MpiEnvironment() { MPI_Finalize(); }
+
+MpiCommunicator::MpiCommunicator() {
+  auto* c = new MPI_Comm;
+  MPI_Comm_dup(MPI_COMM_WORLD, c);
+  comm_ = c;
+  MPI_Comm_rank(*c, &rank_);
+  MPI_Comm_size(*c, &size_);
+}
+MpiCommunicator::~MpiCommunicator() {
+  auto* c = static_cast<MPI_Comm*>(comm_);
+  MPI_Comm_free(c);
+  delete c;
+}
+
+MpiSwapBarrier::MpiSwapBarrier(MpiCommunicator& comm, std::chrono::milliseconds timeout) : comm_(comm), timeout_(timeout) {}
+
+void MpiSwapBarrier::wait(void* request, const char* what) {
+  auto* req = static_cast<MPI_Request*>(request);
+  const auto start = std::chrono::steady_clock::now();
+  int spins = 0;
+  while (true) {
+    int flag = 0;
+    MPI_Test(req, &flag, MPI_STATUS_IGNORE);
+    if (flag) return;
+    if (++spins > 20) std::this_thread::sleep_for(std::chrono::microseconds(50));
+    if (std::chrono::steady_clock::now() - start > timeout_) {
+      log::error("swap barrier: ", what, " waited more than ", timeout_.count(), " ms for a peer; aborting the job");
+      MPI_Abort(MPI_COMM_WORLD, 3);
+    }
+  }
+}
+
+std::vector<std::int64_t> MpiSwapBarrier::all_min(std::span<const std::int64_t> values) {
+  std::vector<std::int64_t> in(values.begin(), values.end()), out(values.size());
+  MPI_Request req;
+  MPI_Iallreduce(in.data(), out.data(), static_cast<int>(in.size()), MPI_INT64_T, MPI_MIN,
+                 *static_cast<MPI_Comm*>(comm_.native()), &req);
+  wait(&req, "all_min");
+  return out;
+}
+
+std::uint64_t MpiSwapBarrier::all_and(std::uint64_t mask) {
+  std::uint64_t out = 0;
+  MPI_Request req;
+  MPI_Iallreduce(&mask, &out, 1, MPI_UINT64_T, MPI_BAND, *static_cast<MPI_Comm*>(comm_.native()), &req);
+  wait(&req, "all_and");
+  return out;
+}
+
+void MpiSwapBarrier::barrier() {
+  MPI_Request req;
+  MPI_Ibarrier(*static_cast<MPI_Comm*>(comm_.native()), &req);
+  wait(&req, "barrier");
+}
+
+}  // namespace gazecast::client

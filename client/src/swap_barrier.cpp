@@ -1,0 +1,83 @@
+#include "gazecast/client/swap_barrier.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <stdexcept>
+
+namespace gazecast::client {
+
+SwapDecision agree_on_frame(SwapBarrier& b, std::int64_t last_shown, std::span<const std::int64_t> held, bool done,
+                            int max_lag) {
+  std::int64_t newest = -1;
+  for (std::int64_t f : held)
+    if (f > last_shown) newest = std::max(newest, f);
+  const std::int64_t local[2] = {newest, done ? 1 : 0};
+  const auto global = b.all_min(local);
+  const std::int64_t min_newest = global[0];
+  const bool all_done = global[1] == 1;
+  // The window of frames every node can name: starts after the last shown frame, but never
+  // further back than 64 frames below the newest frame all nodes have reached.
+  const std::int64_t base = std::max(last_shown + 1, min_newest - (kSwapWindow - 1));
+  std::uint64_t mask = 0;
+  for (std::int64_t f : held)
+    if (f >= base && f < base + kSwapWindow) mask |= std::uint64_t{1} << (f - base);
+  const std::uint64_t common = b.all_and(mask);
+  SwapDecision d;
+  if (common != 0) {
+    const int newest_bit = 63 - std::countl_zero(common);
+    const int floor_bit = std::max(0, newest_bit - std::max(0, max_lag));
+    const std::uint64_t in_reach = common & ~((std::uint64_t{1} << floor_bit) - 1);
+    d.frame = base + std::countr_zero(in_reach);
+  }
+  d.stop = all_done && common == 0;
+  return d;
+}
+
+class LocalMember final : public SwapBarrier {
+ public:
+  LocalMember(LocalSwapGroup& g, int r) : group_(g), rank_(r) {}
+  int rank() const override { return rank_; }
+  int size() const override { return group_.size_; }
+  std::vector<std::int64_t> all_min(std::span<const std::int64_t> v) override {
+    return group_.reduce({v.begin(), v.end()}, false);
+  }
+  std::uint64_t all_and(std::uint64_t mask) override {
+    return static_cast<std::uint64_t>(group_.reduce({static_cast<std::int64_t>(mask)}, true)[0]);
+  }
+  void barrier() override { group_.reduce({}, false); }
+
+ private:
+  LocalSwapGroup& group_;
+  int rank_;
+};
+
+LocalSwapGroup::LocalSwapGroup(int size) : size_(size) {
+  if (size <= 0) throw std::invalid_argument("LocalSwapGroup: size must be positive");
+  for (int r = 0; r < size; ++r) members_.push_back(std::make_unique<LocalMember>(*this, r));
+}
+LocalSwapGroup::~LocalSwapGroup() = default;
+
+SwapBarrier& LocalSwapGroup::member(int r) { return *members_.at(static_cast<std::size_t>(r)); }
+
+std::vector<std::int64_t> LocalSwapGroup::reduce(std::vector<std::int64_t> values, bool is_and) {
+  std::unique_lock lock(mutex_);
+  const std::uint64_t gen = generation_;
+  if (arrived_ == 0) {
+    acc_ = std::move(values);
+  } else {
+    if (acc_.size() != values.size()) throw std::logic_error("LocalSwapGroup: ranks disagree on the operation");
+    for (std::size_t i = 0; i < acc_.size(); ++i)
+      acc_[i] = is_and ? (acc_[i] & values[i]) : std::min(acc_[i], values[i]);
+  }
+  if (++arrived_ == size_) {
+    result_ = acc_;
+    arrived_ = 0;
+    ++generation_;
+    cv_.notify_all();
+  } else {
+    cv_.wait(lock, [&] { return generation_ != gen; });
+  }
+  return result_;
+}
+
+}  // namespace gazecast::client

@@ -1,0 +1,472 @@
+#include "gazecast/client/wall_node.hpp"
+
+#include <sys/socket.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <random>
+#include <thread>
+#include <variant>
+
+#include <boost/asio.hpp>
+
+#include "gazecast/client/assembler.hpp"
+#include "gazecast/client/back_channel.hpp"
+#include "gazecast/client/clock.hpp"
+#include "gazecast/client/display.hpp"
+#include "gazecast/client/scene.hpp"
+#include "gazecast/client/tile_codec.hpp"
+#include "gazecast/common/files.hpp"
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/log.hpp"
+
+namespace gazecast::client {
+namespace {
+
+namespace asio = boost::asio;
+using udp = asio::ip::udp;
+
+struct LossMarker {
+  std::uint32_t frame_index = 0;
+};
+using DecodeItem = std::variant<AssembledFrame, LossMarker>;
+
+// Receive thread -> decode thread.
+class DecodeQueue {
+ public:
+  void push(DecodeItem item) {
+    {
+      std::lock_guard lock(mutex_);
+      items_.push_back(std::move(item));
+      ++pushed_;
+    }
+    cv_.notify_one();
+  }
+  void close() {
+    {
+      std::lock_guard lock(mutex_);
+      closed_ = true;
+    }
+    cv_.notify_all();
+  }
+  std::optional<DecodeItem> pop() {
+    std::unique_lock lock(mutex_);
+    cv_.wait(lock, [&] { return closed_ || !items_.empty(); });
+    if (items_.empty()) return std::nullopt;
+    DecodeItem item = std::move(items_.front());
+    items_.pop_front();
+    return item;
+  }
+  // The decode thread calls it when it has finished with what pop() gave it.
+  void processed() {
+    std::lock_guard lock(mutex_);
+    ++processed_;
+  }
+  // Everything pushed so far has been decoded (or skipped).
+  bool drained() {
+    std::lock_guard lock(mutex_);
+    return processed_ == pushed_;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<DecodeItem> items_;
+  std::uint64_t pushed_ = 0, processed_ = 0;
+  bool closed_ = false;
+};
+
+// A decoded frame waiting for the swap.
+struct Held {
+  std::uint32_t rtp_timestamp = 0;
+  std::int64_t capture_us = 0, first_packet_us = 0, complete_us = 0, decoded_us = 0;
+  std::optional<Picture> picture;
+  nlohmann::json qp = nullptr;
+};
+
+// Decode thread -> swap loop.
+struct HeldFrames {
+  std::mutex mutex;
+  std::condition_variable cv;
+  std::map<std::int64_t, Held> frames;
+  std::int64_t newest = -1;
+  bool receiver_done = false;
+};
+
+struct SharedFlags {
+  std::atomic<bool> need_keyframe{true};  // a node starts without a picture
+};
+
+class Receiver {
+ public:
+  Receiver(const WallNodeConfig& cfg, DecodeQueue& queue, SharedFlags& flags)
+      : cfg_(cfg), queue_(queue), flags_(flags), socket_(io_), back_(io_), timer_(io_),
+        assembler_(make_assembler_config(cfg)), rng_(cfg.loss_seed * 7919 + static_cast<std::uint64_t>(cfg.node)),
+        server_(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port)) {
+    const udp::endpoint ep(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * cfg.node));
+    socket_.open(ep.protocol());
+    // Root may exceed net.core.rmem_max (SO_RCVBUFFORCE); everyone else gets what the cap allows.
+    int want = cfg.receive_buffer;
+    if (setsockopt(socket_.native_handle(), SOL_SOCKET, SO_RCVBUFFORCE, &want, sizeof want) != 0)
+      socket_.set_option(asio::socket_base::receive_buffer_size(cfg.receive_buffer));
+    asio::socket_base::receive_buffer_size got;
+    socket_.get_option(got);
+    receive_buffer_ = got.value();
+    socket_.bind(ep);
+    back_.open(udp::v4());
+    start_us_ = now_us();
+    receive();
+    tick();
+    thread_ = std::thread([this] { io_.run(); });
+  }
+  ~Receiver() { stop(); }
+
+  void stop() {
+    if (stopped_.exchange(true)) return;
+    asio::post(io_, [this] {
+      boost::system::error_code ec;
+      socket_.close(ec);
+      timer_.cancel();
+    });
+    if (thread_.joinable()) thread_.join();
+    queue_.close();
+  }
+  bool done() const { return done_; }
+  int receive_buffer() const { return receive_buffer_; }
+
+  // After stop(): what the receiver saw.
+  nlohmann::json report() const {
+    nlohmann::json drops = nlohmann::json::array();
+    for (const auto& d : drops_) drops.push_back({d.frame_index, to_string(d.reason), d.at_us, d.packets_received, d.packets_expected});
+    nlohmann::json bursts = nlohmann::json::array();
+    for (const auto& b : bursts_) bursts.push_back({b.first, b.second});
+    return {{"assembler", to_json(assembler_.stats())},
+            {"drops", drops},
+            {"receive_buffer_bytes", receive_buffer_},
+            {"keyframe_requests_sent", keyframe_requests_},
+            {"injected_loss", {{"probability", cfg_.loss}, {"datagrams_dropped", injected_}, {"bursts_us", bursts}}}};
+  }
+
+ private:
+  static AssemblerConfig make_assembler_config(const WallNodeConfig& cfg) {
+    AssemblerConfig a;
+    a.deadline_us = cfg.deadline.count() * 1000;
+    return a;
+  }
+
+  void receive() {
+    socket_.async_receive(asio::buffer(buffer_), [this](boost::system::error_code ec, std::size_t n) {
+      if (ec == asio::error::operation_aborted || !socket_.is_open()) return;
+      const std::int64_t now = now_us();
+      if (!ec) on_datagram(std::span<const std::uint8_t>(buffer_.data(), n), now);
+      receive();
+    });
+  }
+
+  void on_datagram(std::span<const std::uint8_t> d, std::int64_t now) {
+    last_datagram_us_ = now;
+    got_any_ = true;
+    if (cfg_.loss > 0 && std::bernoulli_distribution(cfg_.loss)(rng_)) {
+      ++injected_;
+      if (!in_burst_) burst_start_ = now;
+      in_burst_ = true;
+      return;
+    }
+    if (in_burst_) {
+      bursts_.emplace_back(burst_start_, now);  // the burst ends with the first datagram let through
+      in_burst_ = false;
+    }
+    assembler_.push(d, now);
+    drain();
+  }
+
+  void drain() {
+    for (auto& drop : assembler_.take_drops()) {
+      drops_.push_back(drop);
+      queue_.push(LossMarker{drop.frame_index});
+    }
+    for (auto& f : assembler_.take_frames()) queue_.push(std::move(f));
+    if (cfg_.frames > 0) {
+      auto next = assembler_.next_expected();
+      if (next && static_cast<std::int64_t>(*next) >= cfg_.frames) done_ = true;
+    }
+  }
+
+  void tick() {
+    const std::int64_t now = now_us();
+    assembler_.poll(now);
+    drain();
+    if (flags_.need_keyframe && now - last_request_us_ >= cfg_.keyframe_retry.count() * 1000) {
+      KeyframeRequestMsg m{static_cast<std::uint16_t>(cfg_.node), request_seq_++, static_cast<std::uint64_t>(now),
+                           keyframe_requests_ == 0};
+      boost::system::error_code ec;
+      back_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+      last_request_us_ = now;
+      ++keyframe_requests_;
+    }
+    if (got_any_ && now - last_datagram_us_ > cfg_.idle_timeout.count() * 1000) done_ = true;
+    if (!got_any_ && now - start_us_ > cfg_.start_timeout.count() * 1000) done_ = true;
+    timer_.expires_after(std::chrono::milliseconds(2));
+    timer_.async_wait([this](boost::system::error_code ec) {
+      if (!ec) tick();
+    });
+  }
+
+  const WallNodeConfig& cfg_;
+  DecodeQueue& queue_;
+  SharedFlags& flags_;
+  asio::io_context io_;
+  udp::socket socket_;
+  udp::socket back_;
+  asio::steady_timer timer_;
+  FrameAssembler assembler_;
+  std::mt19937_64 rng_;
+  udp::endpoint server_;
+  std::array<std::uint8_t, 65536> buffer_{};
+  std::thread thread_;
+  std::atomic<bool> stopped_{false};
+  std::atomic<bool> done_{false};
+  int receive_buffer_ = 0;
+  std::int64_t start_us_ = 0, last_datagram_us_ = 0, last_request_us_ = -1'000'000'000;
+  bool got_any_ = false;
+  std::uint32_t request_seq_ = 0;
+  std::uint64_t keyframe_requests_ = 0;
+  std::uint64_t injected_ = 0;
+  bool in_burst_ = false;
+  std::int64_t burst_start_ = 0;
+  std::vector<FrameDrop> drops_;
+  std::vector<std::pair<std::int64_t, std::int64_t>> bursts_;
+};
+
+struct DecoderStats {
+  std::uint64_t decoded = 0, skipped_until_idr = 0, errors = 0, damaged = 0, idr = 0;
+};
+
+nlohmann::json qp_summary(const TileDecoded& d) {
+  if (d.mb_qp.empty()) return nullptr;
+  int qmin = 99, qmax = -1;
+  for (int q : d.mb_qp) {
+    qmin = std::min(qmin, q);
+    qmax = std::max(qmax, q);
+  }
+  // Bounding box of the macroblocks at (near) the best QP: where the fovea sat in this frame.
+  int x0 = d.mb_width, y0 = d.mb_height, x1 = -1, y1 = -1;
+  for (int y = 0; y < d.mb_height; ++y)
+    for (int x = 0; x < d.mb_width; ++x)
+      if (d.mb_qp[static_cast<std::size_t>(y) * d.mb_width + x] <= qmin + 2) {
+        x0 = std::min(x0, x); y0 = std::min(y0, y); x1 = std::max(x1, x); y1 = std::max(y1, y);
+      }
+  return {{"min", qmin}, {"max", qmax}, {"best_mb", {x0, y0, x1 + 1, y1 + 1}}};
+}
+
+void decode_one(const WallNodeConfig& cfg, DecodeItem& item, HeldFrames& held, SharedFlags& flags,
+                TileDecoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty);
+
+void decode_loop(const WallNodeConfig& cfg, DecodeQueue& queue, HeldFrames& held, SharedFlags& flags,
+                 TileDecoder& decoder, DecoderStats& stats, bool keep_pictures) {
+  bool dirty = true;  // no IDR seen yet, or something was lost since the last one
+  while (auto item = queue.pop()) {
+    decode_one(cfg, *item, held, flags, decoder, stats, keep_pictures, dirty);
+    queue.processed();
+  }
+}
+
+void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& held, SharedFlags& flags,
+                TileDecoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty) {
+  auto* item = &item_ref;
+  {
+    if (std::holds_alternative<LossMarker>(*item)) {
+      dirty = true;
+      flags.need_keyframe = true;
+      return;
+    }
+    auto& f = std::get<AssembledFrame>(*item);
+    if (dirty && !f.data.idr) {
+      ++stats.skipped_until_idr;  // its references are gone: showing it would show damage
+      return;
+    }
+    auto pics = decoder.decode(f.data.annex_b);
+    if (!pics) {
+      ++stats.errors;
+      dirty = true;
+      flags.need_keyframe = true;
+      log::warn("node ", cfg.node, ": frame ", f.frame_index, ": ", pics.error().message);
+      return;
+    }
+    for (auto& p : *pics) {
+      if (p.damaged) {
+        ++stats.damaged;
+        dirty = true;
+        flags.need_keyframe = true;
+        continue;
+      }
+      if (f.data.idr) {
+        ++stats.idr;
+        dirty = false;
+        flags.need_keyframe = false;
+      }
+      if (dirty) continue;
+      ++stats.decoded;
+      Held h;
+      h.rtp_timestamp = f.rtp_timestamp;
+      h.capture_us = static_cast<std::int64_t>(f.capture_us);
+      h.first_packet_us = f.first_packet_us;
+      h.complete_us = f.complete_us;
+      h.decoded_us = now_us();
+      if (keep_pictures) h.picture = std::move(p.picture);
+      if (cfg.export_qp) h.qp = qp_summary(p);
+      {
+        std::lock_guard lock(held.mutex);
+        held.frames[f.frame_index] = std::move(h);
+        held.newest = std::max<std::int64_t>(held.newest, f.frame_index);
+      }
+      held.cv.notify_all();
+    }
+  }
+}
+
+}  // namespace
+
+Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& barrier) {
+  auto decoder = TileDecoder::create(cfg.export_qp);
+  if (!decoder) return decoder.error();
+  std::optional<Window> window;
+  if (cfg.window) {
+    auto win = Window::open(cfg.node_width, cfg.node_height, "gazecast node " + std::to_string(cfg.node), cfg.window_x, cfg.window_y);
+    if (!win) return win.error();
+    window.emplace(std::move(win.value()));
+  }
+  const bool keep_pictures = cfg.window || (!cfg.dump_dir.empty() && cfg.dump_every > 0);
+
+  DecodeQueue queue;
+  HeldFrames held;
+  SharedFlags flags;
+  DecoderStats dstats;
+  std::optional<Receiver> receiver;
+  try {
+    receiver.emplace(cfg, queue, flags);
+  } catch (const std::exception& e) {
+    return Error{"node " + std::to_string(cfg.node) + ": receive socket on port " +
+                 std::to_string(cfg.base_port + 2 * cfg.node) + ": " + e.what()};
+  }
+  std::thread decode_thread([&] { decode_loop(cfg, queue, held, flags, *decoder, dstats, keep_pictures); });
+
+  // Head tracking: the tracking node sends the foveal regions of the simulated users.
+  asio::io_context io;
+  udp::socket track_socket(io);
+  track_socket.open(udp::v4());
+  const udp::endpoint server(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
+  const foveation::Wall wall{cfg.wall_width_px, cfg.wall_height_px, cfg.wall_width_m, cfg.wall_height_m};
+  Walkers walkers(wall, cfg.users);
+  std::uint32_t region_seq = 0;
+  nlohmann::json region_sends = nlohmann::json::array();
+  const std::int64_t t0 = now_us();
+  std::int64_t last_track_us = 0;
+  auto track = [&] {
+    const std::int64_t now = now_us();
+    if (now - last_track_us < 1'000'000 / cfg.fps / 2) return;
+    last_track_us = now;
+    FovealRegionsMsg m;
+    m.seq = ++region_seq;
+    m.sent_us = static_cast<std::uint64_t>(now);
+    m.regions = walkers.regions_at((now - t0) / 1e6);
+    boost::system::error_code ec;
+    track_socket.send_to(asio::buffer(encode(BackChannelMsg{m})), server, 0, ec);
+    nlohmann::json rj = nlohmann::json::array();
+    for (const auto& r : m.regions) rj.push_back({r.x0, r.y0, r.x1, r.y1});
+    region_sends.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}});
+  };
+
+  nlohmann::json swaps = nlohmann::json::array();
+  nlohmann::json qps = nlohmann::json::array();
+  std::int64_t last_shown = -1, last_offered = -1;
+  std::int64_t rounds = 0;
+  bool retry_soon = false;
+  const auto period = std::chrono::microseconds(1'000'000 / std::max(1, cfg.fps));
+  while (true) {
+    if (cfg.tracking) track();
+    std::vector<std::int64_t> offer;
+    {
+      std::unique_lock lock(held.mutex);
+      // Enter the next round when there is something new to offer, or after a period at most.
+      // After a round that found no common frame while this node had frames to offer, come
+      // back within a millisecond: the lagging node paces the round, not our timeout.
+      const auto wait = retry_soon ? std::chrono::microseconds(1000) : period;
+      held.cv.wait_for(lock, wait, [&] {
+        return held.newest > last_offered || (held.newest > last_shown && !retry_soon);
+      });
+      // Bounded: a node that cannot swap (a peer is stuck) keeps only the newest frames. Pruned
+      // here, by the thread that offers and looks up, so an offered frame stays until the lookup.
+      while (held.frames.size() > static_cast<std::size_t>(kSwapWindow)) held.frames.erase(held.frames.begin());
+      for (const auto& [index, h] : held.frames)
+        if (index > last_shown) offer.push_back(index);
+      last_offered = std::max(last_offered, held.newest);
+
+    }
+    const bool done = (receiver->done() && queue.drained()) || (window && window->should_close());
+    const std::int64_t round_start = now_us();
+    const SwapDecision d = agree_on_frame(barrier, last_shown, offer, done, cfg.max_lag);
+    ++rounds;
+    log::debug("round ", rounds, " offer ", offer.empty() ? -1 : offer.back(), " (", offer.size(), ") agreed ",
+               d.frame.value_or(-1), " in ", now_us() - round_start, " us");
+    retry_soon = !d.frame && !offer.empty();
+    if (d.frame) {
+      Held h;
+      {
+        std::lock_guard lock(held.mutex);
+        auto it = held.frames.find(*d.frame);
+        if (it == held.frames.end()) {
+          // Cannot happen: a node only offers what it holds, and holds it until shown.
+          log::error("swap: agreed frame ", *d.frame, " is not held (broken invariant)");
+          std::abort();
+        }
+        h = std::move(it->second);
+        held.frames.erase(held.frames.begin(), std::next(it));
+      }
+      std::optional<ImageRGBA8> rgba;
+      if (h.picture) rgba = to_rgba(*h.picture);
+      if (window && rgba) window->draw(*rgba);
+      barrier.barrier();  // everyone has the picture ready: flip together
+      if (window) window->swap();
+      const std::int64_t shown = now_us();
+      swaps.push_back({*d.frame, h.rtp_timestamp, h.capture_us, h.first_packet_us, h.complete_us, h.decoded_us, shown});
+      if (cfg.export_qp) qps.push_back({*d.frame, h.qp});
+      if (rgba && cfg.dump_every > 0 && swaps.size() % static_cast<std::size_t>(cfg.dump_every) == 1) {
+        char name[64];
+        std::snprintf(name, sizeof name, "node%d_frame%06lld.png", cfg.node, static_cast<long long>(*d.frame));
+        auto st = write_png(cfg.dump_dir / name, *rgba);
+        if (!st) log::warn(st.error().message);
+      }
+      last_shown = *d.frame;
+    }
+    if (d.stop) break;
+  }
+  receiver->stop();
+  decode_thread.join();
+
+  nlohmann::json report = receiver->report();
+  report["node"] = cfg.node;
+  report["rank"] = barrier.rank();
+  report["ranks"] = barrier.size();
+  report["frames_expected"] = cfg.frames;
+  report["swap_rounds"] = rounds;
+  report["swaps_columns"] = {"frame", "rtp_timestamp", "capture_us", "first_packet_us", "complete_us", "decoded_us", "display_us"};
+  report["swaps"] = std::move(swaps);
+  report["decoder"] = {{"decoded", dstats.decoded}, {"idr", dstats.idr}, {"skipped_until_idr", dstats.skipped_until_idr},
+                       {"errors", dstats.errors}, {"damaged", dstats.damaged}};
+  report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
+                      {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users}};
+  if (cfg.tracking) report["region_sends"] = std::move(region_sends);
+  if (cfg.export_qp) report["decoded_qp"] = std::move(qps);
+  if (!cfg.report.empty()) {
+    auto st = write_json_atomic(cfg.report, report);
+    if (!st) return st.error();
+  }
+  return report;
+}
+
+}  // namespace gazecast::client
