@@ -336,6 +336,15 @@ TEST(renderer_tf, RejectsBadFilesWithClearMessages) {
   }
 }
 
+TEST(renderer_tf, ShippedExampleFilesLoad) {
+  for (const char* name : {"ct-bone.txt", "mri-warm.json"}) {
+    auto tf = gr::load_transfer_function(fs::path(GAZECAST_SOURCE_DIR) / "renderer" / "transfer_functions" / name);
+    ASSERT_TRUE(tf) << tf.error().message;
+    EXPECT_GE(tf->points.size(), 4u);
+    EXPECT_FLOAT_EQ(tf->evaluate(0.0f)[3], 0.0f) << "background must stay transparent";
+  }
+}
+
 TEST(renderer_camera, RaysAndFraming) {
   gr::Camera c;
   c.azimuth_deg = 0;
