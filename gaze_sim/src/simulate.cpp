@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
 
 namespace gazecast::gaze {
@@ -75,6 +76,8 @@ GazeStream points_as_stream(const std::vector<ScreenPoint>& points, int width_px
 
 ViewingSimulator::ViewingSimulator(const ViewingParams& params)
     : p_(params), rng_(params.seed), noise_rng_(params.seed ^ 0xD1B54A32D192ED03ull), period_us_(1e6 / params.rate_hz), latency_us_(1000.0 * params.latency_ms) {
+  if (!(p_.rate_hz > 0) || p_.width_px <= 0 || p_.height_px <= 0 || !(p_.pixels_per_degree > 0))
+    throw std::invalid_argument("ViewingSimulator: rate, screen size and pixels per degree must be positive");
   const double mx = p_.margin_fraction * p_.width_px, my = p_.margin_fraction * p_.height_px;
   double x = rng_.uniform(mx, p_.width_px - mx), y = rng_.uniform(my, p_.height_px - my);
   // The eye's own clock starts at 0; with latency the first samples show where it was at 0.
@@ -248,7 +251,7 @@ GazeStream simulate_viewing(const ViewingParams& params, double duration_s, std:
   s.screen_width_px = params.width_px;
   s.screen_height_px = params.height_px;
   s.nominal_rate_hz = params.rate_hz;
-  if (!(params.rate_hz > 0) || !(duration_s > 0)) return s;
+  if (!(duration_s > 0)) return s;
   ViewingSimulator sim(params);
   const auto n = static_cast<std::size_t>(std::llround(duration_s * params.rate_hz));
   s.samples.reserve(n);

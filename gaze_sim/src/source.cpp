@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "gazecast/gaze_sim/summary.hpp"
 
 namespace gazecast::gaze {
 
 PlaybackSource::PlaybackSource(GazeStream stream, PlaybackOptions options) : stream_(std::move(stream)), options_(options) {
+  if (options_.clock == PlaybackClock::frame_locked && !(options_.frame_rate_hz > 0))
+    throw std::invalid_argument("PlaybackSource: frame_rate_hz must be positive");
   if (!stream_.samples.empty()) {
     double interval = typical_interval_us(stream_);
     length_us_ = stream_.samples.back().t_us - stream_.samples.front().t_us +
@@ -52,7 +55,10 @@ std::optional<GazeSample> PlaybackSource::sample_at(std::int64_t now_us) {
 }
 
 SimulatedSource::SimulatedSource(const ViewingParams& params, PlaybackClock clock, double frame_rate_hz)
-    : sim_(params), clock_(clock), frame_rate_hz_(frame_rate_hz) {}
+    : sim_(params), clock_(clock), frame_rate_hz_(frame_rate_hz) {
+  if (clock_ == PlaybackClock::frame_locked && !(frame_rate_hz_ > 0))
+    throw std::invalid_argument("SimulatedSource: frame_rate_hz must be positive");
+}
 
 std::optional<GazeSample> SimulatedSource::sample_at(std::int64_t now_us) {
   std::int64_t t, base;

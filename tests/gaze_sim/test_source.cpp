@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <stdexcept>
 
 #include "gazecast/gaze_sim/source.hpp"
 
@@ -88,4 +89,14 @@ TEST(SimulatedSource, MatchesTheOfflineSimulator) {
   EXPECT_EQ(first->t_us, 1000);
   auto later = live.sample_at(1000 + 10100);  // 10.1 ms later: the sample at 10 ms
   EXPECT_EQ(later->t_us, 1000 + 10000);
+}
+
+TEST(Sources, BadParametersFailLoudly) {
+  EXPECT_THROW(gz::PlaybackSource(ten(), {.clock = gz::PlaybackClock::frame_locked, .frame_rate_hz = 0}), std::invalid_argument);
+  gz::ViewingParams p;
+  p.rate_hz = 0;
+  EXPECT_THROW(gz::SimulatedSource{p}, std::invalid_argument);
+  p.rate_hz = 100;
+  p.pixels_per_degree = -1;
+  EXPECT_THROW(gz::simulate_viewing(p, 1.0), std::invalid_argument);
 }

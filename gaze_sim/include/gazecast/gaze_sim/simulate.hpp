@@ -66,6 +66,7 @@ struct EyeEvent {
 };
 
 // Produces the samples of a simulated viewer one by one, for as long as asked.
+// Throws std::invalid_argument unless rate, screen size and pixels per degree are positive.
 class ViewingSimulator {
  public:
   explicit ViewingSimulator(const ViewingParams& params);
