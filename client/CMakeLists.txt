@@ -23,7 +23,8 @@ add_library(gazecast_client
   src/mpi_barrier.cpp
   src/display.cpp
   src/server.cpp
-  src/wall_node.cpp)
+  src/wall_node.cpp
+  src/process.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client

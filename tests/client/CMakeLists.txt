@@ -3,3 +3,29 @@ gazecast_add_test(test_protocol
   LIBS gazecast::protocol
   LABELS unit
   TIMEOUT 60)
+
+gazecast_add_test(test_wall_unit
+  SOURCES test_wall_unit.cpp
+  LIBS gazecast::client
+  LABELS unit
+  TIMEOUT 60)
+
+# Real processes on loopback (gazecast-server, mpirun ... gazecast-wall, ffmpeg).
+gazecast_add_test(test_wall_mpi
+  SOURCES test_wall_mpi.cpp
+  LIBS gazecast::client
+  LABELS mpi
+  TIMEOUT 120)
+add_dependencies(test_wall_mpi gazecast-server gazecast-wall)
+# gazecast_add_test hands its LABELS to gtest_discover_tests unescaped, so only the first of
+# several survives; these tests also carry "integration", set once ctest has discovered them.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/wall_mpi_labels.cmake
+  "if(DEFINED test_wall_mpi_TESTS)\n  set_tests_properties(\${test_wall_mpi_TESTS} PROPERTIES LABELS \"mpi;integration\")\nendif()\n")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/wall_mpi_labels.cmake)
+
+gazecast_add_test(test_wall_interop
+  SOURCES test_wall_interop.cpp
+  LIBS gazecast::client
+  LABELS interop
+  TIMEOUT 60)
+add_dependencies(test_wall_interop gazecast-server)

@@ -1,0 +1,43 @@
+#pragma once
+// Child processes for tests and the wall benchmark (server, mpirun ... gazecast-wall, ffmpeg):
+// started with posix_spawn, output to a file, waited for with a timeout, killed (process group)
+// if they overrun. RAII: a ChildProcess still running on destruction is killed.
+#include <chrono>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gazecast/common/result.hpp"
+
+namespace gazecast::client {
+
+class ChildProcess {
+ public:
+  // argv[0] is the program (a path, or a name looked up in PATH). stdout and stderr go to `log`
+  // (appended; empty: inherited).
+  static Result<ChildProcess> start(const std::vector<std::string>& argv, const std::filesystem::path& log = {});
+  ChildProcess(ChildProcess&& other) noexcept;
+  ChildProcess& operator=(ChildProcess&&) = delete;
+  ChildProcess(const ChildProcess&) = delete;
+  ~ChildProcess();
+
+  // Exit code once it ended (a signal N reads as 128 + N); nullopt if still running at timeout.
+  std::optional<int> wait(std::chrono::milliseconds timeout);
+  bool running();
+  void kill();  // SIGKILL to its process group, then reaps it
+  int pid() const { return pid_; }
+
+ private:
+  explicit ChildProcess(int pid) : pid_(pid) {}
+  int pid_ = -1;
+  std::optional<int> status_;
+};
+
+// The directory of the running executable (to find sibling tools in build/bin).
+std::filesystem::path executable_dir();
+// The mpirun command line prefix gazecast uses on one host: loopback only, root allowed,
+// oversubscription allowed (more ranks than cores).
+std::vector<std::string> mpirun_prefix(const std::string& mpirun, int ranks);
+
+}  // namespace gazecast::client

@@ -1,0 +1,84 @@
+#pragma once
+// Helpers of the process tests: gazecast-server and `mpirun -np N gazecast-wall` on loopback.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <map>
+#include <fstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "gazecast/client/process.hpp"
+
+namespace fs = std::filesystem;
+using gazecast::client::ChildProcess;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+namespace wall_test {
+
+inline const std::string kBin = GAZECAST_BIN_DIR;
+
+// Ports from the test process id, so tests running side by side do not collide.
+inline int back_port() { return 20000 + static_cast<int>((getpid() * 64) % 40000); }
+
+inline fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("gazecast-" + name + "-" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+inline json load(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("missing " + p.string());
+  return json::parse(in);
+}
+
+inline std::string tail(const fs::path& p) {
+  std::ifstream in(p);
+  std::string s((std::istreambuf_iterator<char>(in)), {});
+  return s.size() > 3000 ? s.substr(s.size() - 3000) : s;
+}
+
+struct Session {
+  json server;
+  std::vector<json> ranks;
+};
+
+// Runs a wall of `nodes` ranks against a server for `frames` frames; fails the test on any
+// non-zero exit.
+inline Session run_session(const fs::path& dir, int nodes, int frames, std::vector<std::string> wall_extra = {},
+                    std::vector<std::string> server_extra = {}) {
+  const int bp = back_port();
+  std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
+  for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(bp + 4),
+                        std::string("--back-port"), std::to_string(bp), std::string("--frames"), std::to_string(frames),
+                        std::string("--json-dir"), dir.string()})
+    wall.push_back(a);
+  wall.insert(wall.end(), wall_extra.begin(), wall_extra.end());
+  std::vector<std::string> server = {kBin + "/gazecast-server", "--nodes", std::to_string(nodes), "--frames",
+                                     std::to_string(frames), "--base-port", std::to_string(bp + 4), "--back-port",
+                                     std::to_string(bp), "--wait-nodes", std::to_string(nodes), "--sdp-dir",
+                                     dir.string(), "--report", (dir / "server.json").string()};
+  server.insert(server.end(), server_extra.begin(), server_extra.end());
+  auto w = ChildProcess::start(wall, dir / "wall.log");
+  EXPECT_TRUE(w) << (w ? "" : w.error().message);
+  auto s = ChildProcess::start(server, dir / "server.log");
+  EXPECT_TRUE(s) << (s ? "" : s.error().message);
+  Session out;
+  if (!w || !s) return out;
+  auto src = s->wait(std::chrono::milliseconds(30000 + frames * 50));
+  auto wrc = w->wait(30s);
+  EXPECT_EQ(src, 0) << "server:\n" << tail(dir / "server.log");
+  EXPECT_EQ(wrc, 0) << "wall:\n" << tail(dir / "wall.log");
+  if (src != 0 || wrc != 0) return out;
+  out.server = load(dir / "server.json");
+  for (int r = 0; r < nodes; ++r) out.ranks.push_back(load(dir / ("wall_rank" + std::to_string(r) + ".json")));
+  return out;
+}
+
+}  // namespace wall_test
+

@@ -1,0 +1,82 @@
+// The wall on loopback: `mpirun -np N gazecast-wall` against gazecast-server, lockstep swaps
+// and the foveal back channel end to end.
+#include "session.hpp"
+
+using namespace wall_test;
+
+TEST(WallSession, ThreeNodesSwapInLockstepAndShowNearlyEveryFrame) {
+  constexpr int kFrames = 200;
+  auto dir = fresh_dir("lockstep");
+  Session s = run_session(dir, 3, kFrames);
+  ASSERT_EQ(s.ranks.size(), 3u);
+  EXPECT_EQ(s.server["frames_sent"].get<int>(), kFrames);
+  const auto& ref = s.ranks[0]["swaps"];
+  for (int r = 0; r < 3; ++r) {
+    const auto& swaps = s.ranks[static_cast<std::size_t>(r)]["swaps"];
+    EXPECT_GE(swaps.size(), static_cast<std::size_t>(0.99 * kFrames)) << "rank " << r << ":\n" << tail(dir / "wall.log");
+    ASSERT_EQ(swaps.size(), ref.size()) << "rank " << r << " swapped a different number of times";
+    for (std::size_t i = 0; i < swaps.size(); ++i) {
+      EXPECT_EQ(swaps[i][0], ref[i][0]) << "swap " << i << ": rank " << r << " showed another frame";
+      EXPECT_EQ(swaps[i][1], ref[i][1]) << "swap " << i << ": rank " << r << " showed another RTP timestamp";
+    }
+    // Every stamp in order: capture <= first packet <= complete <= decoded <= display.
+    for (const auto& x : swaps)
+      for (int k = 2; k < 6; ++k) EXPECT_LE(x[k].get<std::int64_t>(), x[k + 1].get<std::int64_t>());
+    EXPECT_EQ(s.ranks[static_cast<std::size_t>(r)]["assembler"]["garbage"].get<int>(), 0);
+  }
+}
+
+TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
+  auto dir = fresh_dir("fovea");
+  // Two walkers: regions change every frame as they move along the wall.
+  Session s = run_session(dir, 2, 150, {"--users", "2", "--export-qp"});
+  ASSERT_EQ(s.ranks.size(), 2u);
+  const auto& frames = s.server["frames"];
+  const auto& log = s.server["regions_log"];
+  ASSERT_GT(log.size(), 50u) << "the tracking rank sent too few region updates";
+  // seq -> regions, from the tracking rank's own record of what it sent.
+  std::map<std::int64_t, json> sent;
+  for (const auto& m : s.ranks[0]["region_sends"]) sent[m["seq"].get<std::int64_t>()] = m["regions"];
+  int checked = 0;
+  for (const auto& l : log) {
+    const std::int64_t first = l["first_frame"].get<std::int64_t>();
+    if (first < 0) continue;  // arrived after the last frame
+    const std::int64_t sent_us = l["sent_us"].get<std::int64_t>();
+    // The last frame captured before the wall sent the change.
+    std::int64_t before = -1;
+    for (const auto& f : frames)
+      if (f["capture_us"].get<std::int64_t>() < sent_us) before = f["index"].get<std::int64_t>();
+    EXPECT_LE(first, before + 2) << "regions seq " << l["seq"] << " sent after frame " << before
+                                 << " first shaped frame " << first;
+    ++checked;
+  }
+  EXPECT_GT(checked, 50);
+  // The QP map of each frame has its best QP where the newest regions' centres are.
+  int maps = 0;
+  for (const auto& f : frames) {
+    const std::int64_t seq = f["regions_seq"].get<std::int64_t>();
+    if (seq < 0 || !sent.count(seq)) continue;
+    for (const auto& r : sent[seq]) {
+      const double cx = 0.5 * (r[0].get<double>() + r[2].get<double>());
+      const double cy = 0.5 * (r[1].get<double>() + r[3].get<double>());
+      const int node = static_cast<int>(cx / 320);
+      if (node < 0 || node > 1 || cy < 0 || cy >= 240) continue;
+      const auto& fovea = f["nodes"][static_cast<std::size_t>(node)]["fovea"];
+      ASSERT_FALSE(fovea.is_null()) << "frame " << f["index"] << ": no fovea on node " << node;
+      const int mx = static_cast<int>((cx - node * 320) / 16), my = static_cast<int>(cy / 16);
+      const auto& mb = fovea["mb"];
+      EXPECT_TRUE(mx >= mb[0].get<int>() && mx < mb[2].get<int>() && my >= mb[1].get<int>() && my < mb[3].get<int>())
+          << "frame " << f["index"] << ": region centre MB (" << mx << "," << my << ") outside the foveal QP box";
+      EXPECT_EQ(fovea["min_qp"].get<int>(), 22);
+      ++maps;
+    }
+  }
+  EXPECT_GT(maps, 100);
+  // And it reached the bitstream: decoded macroblocks at the foveal QP on the wall side.
+  int best = 99;
+  for (const auto& rank : s.ranks)
+    for (const auto& q : rank["decoded_qp"])
+      if (!q[1].is_null()) best = std::min(best, q[1]["min"].get<int>());
+  EXPECT_LE(best, 23);
+}
+

@@ -1,0 +1,193 @@
+// The wall's parts without processes: the local swap barrier and the lockstep rule, and the
+// tile codec end to end through the wire protocol (encode, packetise, reorder, reassemble,
+// decode), including the foveal QP map reaching the bitstream.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+#include <thread>
+
+#include "gazecast/client/assembler.hpp"
+#include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/scene.hpp"
+#include "gazecast/client/swap_barrier.hpp"
+#include "gazecast/client/tile_codec.hpp"
+
+using namespace gazecast;
+using namespace gazecast::client;
+
+TEST(LocalSwapBarrier, ReductionsAgreeAcrossThreads) {
+  constexpr int kRanks = 4;
+  LocalSwapGroup group(kRanks);
+  std::vector<std::vector<std::int64_t>> mins(kRanks);
+  std::vector<std::uint64_t> ands(kRanks);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < kRanks; ++r) {
+    threads.emplace_back([&, r] {
+      SwapBarrier& b = group.member(r);
+      EXPECT_EQ(b.rank(), r);
+      EXPECT_EQ(b.size(), kRanks);
+      const std::int64_t v[2] = {10 + r, 100 - r};
+      mins[r] = b.all_min(v);
+      ands[r] = b.all_and(0xff00ull | (1ull << r) | 1ull);
+      b.barrier();
+    });
+  }
+  for (auto& t : threads) t.join();
+  for (int r = 0; r < kRanks; ++r) {
+    EXPECT_EQ(mins[r], (std::vector<std::int64_t>{10, 97}));
+    EXPECT_EQ(ands[r], 0xff01ull);
+  }
+}
+
+TEST(SwapRule, NewestCommonFrameWithinLagOrNone) {
+  LocalSwapGroup group(3);
+  auto run = [&](std::vector<std::vector<std::int64_t>> held, std::int64_t last_shown, int max_lag) {
+    std::vector<SwapDecision> out(3);
+    std::vector<std::thread> t;
+    for (int r = 0; r < 3; ++r)
+      t.emplace_back([&, r] { out[r] = agree_on_frame(group.member(r), last_shown, held[r], false, max_lag); });
+    for (auto& th : t) th.join();
+    for (int r = 1; r < 3; ++r) EXPECT_EQ(out[r].frame, out[0].frame);
+    return out[0].frame;
+  };
+  EXPECT_EQ(run({{5, 6, 7}, {6, 7}, {7, 8}}, 4, 0), 7);
+  EXPECT_EQ(run({{5, 6, 7}, {5, 6, 7}, {5, 6, 7}}, 4, 2), 5);   // short backlog: in order
+  EXPECT_EQ(run({{5, 6, 7, 8, 9}, {5, 6, 7, 8, 9}, {5, 6, 7, 8, 9}}, 4, 2), 7);  // longer: skip
+  EXPECT_EQ(run({{5}, {6}, {5, 6}}, 4, 2), std::nullopt);         // nothing common: no swap
+  EXPECT_EQ(run({{}, {6}, {6}}, 4, 2), std::nullopt);
+  EXPECT_EQ(run({{3, 4}, {4}, {4}}, 4, 2), std::nullopt);          // already shown
+  // A node far ahead: the window follows the newest frame every node has reached.
+  EXPECT_EQ(run({{200, 201}, {201}, {150, 201}}, 10, 2), 201);
+}
+
+TEST(SwapRule, StopsOnlyWhenEveryNodeIsDone) {
+  LocalSwapGroup group(2);
+  std::vector<SwapDecision> out(2);
+  std::vector<std::int64_t> h0 = {3}, h1 = {3};
+  std::thread a([&] { out[0] = agree_on_frame(group.member(0), 2, h0, true); });
+  std::thread b([&] { out[1] = agree_on_frame(group.member(1), 2, h1, true); });
+  a.join();
+  b.join();
+  EXPECT_EQ(out[0].frame, 3);
+  EXPECT_FALSE(out[0].stop);  // a common frame is still to be shown
+  std::vector<std::int64_t> none;
+  std::thread c([&] { out[0] = agree_on_frame(group.member(0), 3, none, true); });
+  std::thread d([&] { out[1] = agree_on_frame(group.member(1), 3, none, false); });
+  c.join();
+  d.join();
+  EXPECT_FALSE(out[0].stop);
+  EXPECT_FALSE(out[1].stop);
+}
+
+TEST(SwapRule, RandomisedRoundsAlwaysAgreeOnAHeldFrame) {
+  constexpr int kRanks = 4, kRounds = 400;
+  LocalSwapGroup group(kRanks);
+  std::vector<std::vector<std::int64_t>> shown(kRanks);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < kRanks; ++r) {
+    threads.emplace_back([&, r] {
+      std::mt19937 rng(static_cast<unsigned>(r) + 1);
+      std::int64_t last = -1;
+      std::set<std::int64_t> held;
+      for (int round = 0; round < kRounds; ++round) {
+        // Frames arrive in order; each node loses some (10%) and gets 0..2 per round.
+        const int n = static_cast<int>(rng() % 3);
+        for (int k = 0; k < n; ++k) {
+          const std::int64_t f = (held.empty() ? last : *held.rbegin()) + 1;
+          if (rng() % 10) held.insert(f);
+          else held.insert(f + 1);
+        }
+        std::vector<std::int64_t> offer(held.begin(), held.end());
+        auto d = agree_on_frame(group.member(r), last, offer, false);
+        if (d.frame) {
+          EXPECT_TRUE(held.count(*d.frame)) << "rank " << r << " was told to show a frame it lacks";
+          EXPECT_GT(*d.frame, last);
+          last = *d.frame;
+          shown[r].push_back(last);
+          held.erase(held.begin(), held.upper_bound(last));
+        }
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  for (int r = 1; r < kRanks; ++r) EXPECT_EQ(shown[r], shown[0]);
+  EXPECT_GT(shown[0].size(), 10u);
+}
+
+TEST(TileCodec, StreamsThroughTheProtocolAndDecodes) {
+  TileEncoderConfig ec;
+  ec.width = 320;
+  ec.height = 240;
+  ec.base_qp = 30;
+  auto enc = TileEncoder::create(ec);
+  ASSERT_TRUE(enc) << enc.error().message;
+  auto dec = TileDecoder::create(true);
+  ASSERT_TRUE(dec) << dec.error().message;
+  EXPECT_FALSE(enc->sps().empty());
+  EXPECT_FALSE(enc->pps().empty());
+  H264Packetizer pack(PacketizerConfig{0x51, 65500, 1200});
+  FrameAssembler as;
+  Picture pic(320, 240);
+  std::mt19937 rng(1);
+  int decoded = 0;
+  std::int64_t t = 0;
+  for (int f = 0; f < 30; ++f) {
+    draw_synthetic(pic, f, 0, 0, 320, 240);
+    auto e = enc->encode(pic, nullptr);
+    ASSERT_TRUE(e) << e.error().message;
+    EXPECT_EQ(e->idr, f == 0);
+    auto packets = pack.packetize(split_annex_b(e->annex_b), static_cast<std::uint32_t>(f * 1500), 0, static_cast<std::uint32_t>(f));
+    for (const auto& p : packets) EXPECT_LE(p.size(), 1200u + 40u);
+    std::shuffle(packets.begin(), packets.end(), rng);  // reordered on the way
+    for (auto& p : packets) as.push(p, t += 10);
+    for (auto& fr : as.take_frames()) {
+      auto pics = dec->decode(fr.data.annex_b);
+      ASSERT_TRUE(pics) << pics.error().message;
+      for (auto& p : *pics) {
+        ++decoded;
+        EXPECT_FALSE(p.damaged);
+        EXPECT_EQ(p.picture.width, 320);
+        // Lossy but close: mean absolute luma error of a QP 30 picture stays small.
+        double err = 0;
+        for (std::size_t i = 0; i < pic.y.size(); ++i) err += std::abs(int(p.picture.y[i]) - int(pic.y[i]));
+        EXPECT_LT(err / static_cast<double>(pic.y.size()), 6.0);
+      }
+    }
+  }
+  EXPECT_EQ(decoded, 30);  // low delay: one picture per access unit, none held back
+  EXPECT_EQ(as.stats().frames_dropped, 0u);
+}
+
+TEST(TileCodec, FovealQpMapReachesTheBitstream) {
+  TileEncoderConfig ec;
+  ec.width = 320;
+  ec.height = 240;
+  ec.base_qp = 40;
+  ec.intra_refresh = false;
+  ec.keyframe_interval = 1;  // every frame intra: no skipped macroblocks blur the QP table
+  auto enc = TileEncoder::create(ec);
+  ASSERT_TRUE(enc);
+  auto dec = TileDecoder::create(true);
+  ASSERT_TRUE(dec);
+  foveation::QpMapParams qp{.best_qp = 20, .worst_qp = 40, .core_radius = 0.2, .falloff = 0.15};
+  Picture pic(320, 240);
+  draw_synthetic(pic, 3, 0, 0, 320, 240);
+  for (double cx : {80.0, 240.0}) {
+    auto map = foveation::qp_map(320, 240, {{cx - 64, 56, cx + 64, 184}}, qp);
+    auto e = enc->encode(pic, &map);
+    ASSERT_TRUE(e);
+    auto pics = dec->decode(e->annex_b);
+    ASSERT_TRUE(pics);
+    ASSERT_EQ(pics->size(), 1u);
+    const auto& d = (*pics)[0];
+    ASSERT_FALSE(d.mb_qp.empty());
+    auto at = [&](int x, int y) { return d.mb_qp[static_cast<std::size_t>(y) * d.mb_width + x]; };
+    const int cmb = static_cast<int>(cx / 16);
+    EXPECT_LE(at(cmb, 7), 21) << "foveal centre at x=" << cx;
+    const int far = cx < 160 ? d.mb_width - 1 : 0;
+    EXPECT_GE(at(far, 0), 39) << "periphery";
+    EXPECT_GE(at(far, d.mb_height - 1), 39);
+  }
+}
