@@ -1,5 +1,7 @@
 # Tests of the renderer module (label them: unit, gpu, mpi, integration, interop, fault, slow).
-# Test suites are named renderer_* so `ctest -R renderer` selects them.
+# Test suites are named renderer_* so `ctest -R renderer` selects them. One label per target:
+# gazecast_add_test passes LABELS unquoted to the discovered tests, so a second label would be
+# read as a property name.
 gazecast_add_test(test_renderer_unit
   SOURCES test_renderer_volume.cpp
   LIBS gazecast::renderer
@@ -14,8 +16,16 @@ gazecast_add_test(test_renderer_gpu
 gazecast_add_test(test_renderer_window
   SOURCES test_renderer_window.cpp
   LIBS gazecast::renderer
-  LABELS integration gpu
+  LABELS integration
   TIMEOUT 300)
 
 # `cmake --build --target test_renderer` builds all of them.
 add_custom_target(test_renderer DEPENDS test_renderer_unit test_renderer_gpu test_renderer_window)
+
+gazecast_add_test(test_renderer_cli
+  SOURCES test_renderer_cli.cpp
+  LIBS gazecast::common
+  LABELS integration
+  TIMEOUT 300)
+add_dependencies(test_renderer_cli gazecast-render)
+add_dependencies(test_renderer test_renderer_cli)
