@@ -1,5 +1,6 @@
 // gazecast-stipple: builds the sampling mask (ray origins + natural-neighbour weights) for one
 // screen size, display geometry and acuity model, and reports what it built.
+#include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -30,16 +31,27 @@ int run(Config& c) {
   if (!fov::parse_acuity_model(c.acuity_model, c.stipple.acuity.model))
     throw gazecast::ErrorException({"unknown acuity model '" + c.acuity_model + "'"});
   c.stipple.progress = !c.quiet;
+  const auto t_start = std::chrono::steady_clock::now();
+  auto since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
   auto built = st::build_sampling_mask(c.stipple);
   if (!built) throw gazecast::ErrorException(built.error());
   st::StippleOutput& out = built.value();
   auto& s = out.stats;
+  s["build_seconds"] = s["seconds"];
   if (!c.out_path.empty()) {
+    const auto t0 = std::chrono::steady_clock::now();
     if (auto r = st::save_sampling_mask(c.out_path, out.mask); !r) throw gazecast::ErrorException(r.error());
+    s["stage_seconds"]["write"] = since(t0);
   }
   if (!c.preview_dir.empty()) {
+    const auto t0 = std::chrono::steady_clock::now();
     if (auto r = st::write_previews(out, c.preview_dir, c.stipple.threads); !r) throw gazecast::ErrorException(r.error());
+    s["stage_seconds"]["preview"] = since(t0);
   }
+  // `seconds`: everything from the start of the build to the last file but the stats.
+  s["seconds"] = since(t_start);
   if (!c.stats_path.empty()) {
     if (auto r = gazecast::write_json_atomic(c.stats_path, s); !r) throw gazecast::ErrorException(r.error());
   }

@@ -224,6 +224,7 @@ LbgResult weighted_lbg(const std::vector<float>& phi, int w, int h, const LbgPar
     std::vector<Site> next(sites.begin(), sites.begin() + static_cast<std::ptrdiff_t>(res.fixed_sites));
     next.reserve(n + n / 4);
     double err_sum = 0;
+    std::size_t err_n = 0;
     for (std::size_t i = res.fixed_sites; i < n; ++i) {
       if (s.count[i] == 0) {  // no pixel centre in the cell (or a duplicate site): nothing to represent
         ++log.deletes;
@@ -231,6 +232,7 @@ LbgResult weighted_lbg(const std::vector<float>& phi, int w, int h, const LbgPar
       }
       const double tr = static_cast<double>(s.t[i]) / kPhiFixedScale;
       err_sum += std::abs(tr - area) / area;
+      ++err_n;
       const double cx = static_cast<double>(s.sx[i]) / static_cast<double>(s.t[i]) + 0.5;
       const double cy = static_cast<double>(s.sy[i]) / static_cast<double>(s.t[i]) + 0.5;
       if (tr < log.lower) {
@@ -248,8 +250,7 @@ LbgResult weighted_lbg(const std::vector<float>& phi, int w, int h, const LbgPar
         next.push_back({cx, cy});
       }
     }
-    const std::size_t free_sites = n - res.fixed_sites;
-    log.mean_abs_rel_error = free_sites ? err_sum / static_cast<double>(free_sites) : 0.0;
+    log.mean_abs_rel_error = err_n ? err_sum / static_cast<double>(err_n) : 0.0;
     sites = std::move(next);
     log.sites = sites.size();
     log.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

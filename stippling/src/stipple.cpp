@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -115,9 +116,7 @@ void pack(const detail::NeighbourTable& t, SamplingMask& m, int threads) {
       const int kept = std::min<int>(m.slots, std::min<int>(t.count[p], t.cap));
       double sum = 0;
       for (int k = 0; k < kept; ++k) sum += w[k] = std::max(0.0f, t.weight[p * t.cap + k]);
-      if (!(sum > 0)) {  // cannot happen (every pixel has a neighbour); keep the data valid anyway
-        w[0] = sum = 1;
-      }
+      if (!(sum > 0)) continue;  // no neighbour: cannot happen; validate_sampling_mask reports it
       std::uint64_t total = 0;
       for (int k = 0; k < kept; ++k) {
         const double v = w[k] / sum * wmax;
@@ -259,16 +258,16 @@ Result<StippleOutput> build_sampling_mask(const StippleConfig& c) {
   lp.threads = threads;
   detail::LbgResult lbg;
   {
-    ProgressBar bar("LBG    ", c.max_iterations);
-    if (!c.progress) bar.finish();
+    std::optional<ProgressBar> bar;
+    if (c.progress) bar.emplace("LBG    ", c.max_iterations);
     lbg = detail::weighted_lbg(out.phi, mw, mh, lp, [&](const detail::LbgIteration& it) {
-      if (c.progress)
-        bar.update(it.iteration + 1, std::to_string(it.sites) + " rays, +" + std::to_string(it.splits) + " -" +
-                                         std::to_string(it.deletes));
+      if (bar)
+        bar->update(it.iteration + 1, std::to_string(it.sites) + " rays, +" + std::to_string(it.splits) + " -" +
+                                          std::to_string(it.deletes));
       log::debug("stipple: iteration ", it.iteration, ": ", it.sites, " sites, ", it.splits, " splits, ", it.deletes,
                  " deletes, mean |T_r - A_r| / A_r ", it.mean_abs_rel_error, ", ", it.seconds, " s");
     });
-    if (c.progress) bar.finish(lbg.converged ? "converged" : "iteration limit");
+    if (bar) bar->finish(lbg.converged ? "converged" : "iteration limit");
   }
   stage["lbg"] = since(t0);
   log::info("stipple: LBG ", lbg.converged ? "converged" : "stopped at the iteration limit", " after ", lbg.log.size(),
@@ -282,11 +281,12 @@ Result<StippleOutput> build_sampling_mask(const StippleConfig& c) {
   t0 = Clock::now();
   detail::NeighbourTable table;
   {
-    ProgressBar bar("weights", 1.0);
+    std::optional<ProgressBar> bar;
+    if (c.progress) bar.emplace("weights", 1.0);
     table = detail::natural_neighbour_weights(snap.rays, mw, mh, c.max_slots, threads, [&](double f) {
-      if (c.progress) bar.update(f);
+      if (bar) bar->update(f);
     });
-    if (c.progress) bar.finish();
+    if (bar) bar->finish();
   }
   stage["weights"] = since(t0);
   if (table.failed_pixels > 0)
