@@ -39,6 +39,11 @@ enum Binding : std::uint32_t {
 
 constexpr float kPiF = 3.14159265358979323846f;
 
+// Parameter slots: each record call takes the next one, so up to kSlots raycasts can be recorded
+// (in one or several command buffers) before the first of them must have completed.
+constexpr std::uint32_t kSlots = kRecordSlots;
+constexpr std::uint32_t kQueriesPerSlot = 3;  // raycast start, raycast end, readback end
+
 }  // namespace
 
 RayList RayList::dense(int width, int height) {
@@ -72,7 +77,10 @@ struct Renderer::Impl {
   Buffer dummy;
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
-  VkDescriptorSet set = VK_NULL_HANDLE;
+  std::array<VkDescriptorSet, kSlots> sets{};
+  VkDeviceSize param_stride = 256;
+  std::uint32_t slot = 0;       // the slot of the latest record call
+  std::uint32_t next_slot = 0;
   UniquePipelineLayout pipeline_layout;
   UniquePipeline pipeline;
   UniqueQueryPool queries;
@@ -134,7 +142,8 @@ Status Renderer::Impl::create_pipeline() {
                                              {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6},
                                              {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1}};
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-  pi.maxSets = 1;
+  pi.maxSets = kSlots;
+  for (auto& sz : sizes) sz.descriptorCount *= kSlots;
   pi.poolSizeCount = static_cast<std::uint32_t>(sizes.size());
   pi.pPoolSizes = sizes.data();
   VkDescriptorPool p = VK_NULL_HANDLE;
@@ -143,9 +152,11 @@ Status Renderer::Impl::create_pipeline() {
   pool = UniqueDescriptorPool(dev, p);
   VkDescriptorSetAllocateInfo ai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
   ai.descriptorPool = p;
-  ai.descriptorSetCount = 1;
-  ai.pSetLayouts = &layout;
-  r = vkAllocateDescriptorSets(dev, &ai, &set);
+  std::array<VkDescriptorSetLayout, kSlots> layouts;
+  layouts.fill(layout);
+  ai.descriptorSetCount = kSlots;
+  ai.pSetLayouts = layouts.data();
+  r = vkAllocateDescriptorSets(dev, &ai, sets.data());
   if (r != VK_SUCCESS) return vk_error("vkAllocateDescriptorSets", r);
 
   VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
@@ -184,7 +195,7 @@ Status Renderer::Impl::create_pipeline() {
   if (timestamps_ok) {
     VkQueryPoolCreateInfo qi{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
     qi.queryType = VK_QUERY_TYPE_TIMESTAMP;
-    qi.queryCount = 3;
+    qi.queryCount = kQueriesPerSlot * kSlots;
     VkQueryPool q = VK_NULL_HANDLE;
     r = vkCreateQueryPool(dev, &qi, nullptr, &q);
     if (r != VK_SUCCESS) return vk_error("vkCreateQueryPool", r);
@@ -196,7 +207,9 @@ Status Renderer::Impl::create_pipeline() {
   auto d = Buffer::create(*ctx, 64, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, MemoryUse::device);
   if (!d) return d.error();
   dummy = std::move(d).value();
-  auto u = Buffer::create(*ctx, sizeof(Params), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, MemoryUse::upload);
+  VkDeviceSize align = std::max<VkDeviceSize>(ctx->properties().limits.minUniformBufferOffsetAlignment, 16);
+  param_stride = (sizeof(Params) + align - 1) / align * align;
+  auto u = Buffer::create(*ctx, param_stride * kSlots, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, MemoryUse::upload);
   if (!u) return u.error();
   params = std::move(u).value();
 
@@ -400,11 +413,11 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   p.viewport[2] = static_cast<std::int32_t>(ray_count);
   p.viewport[3] = static_cast<std::int32_t>(flags);
   p.dims[3] = kBlockSize;
-  params.write(&p, sizeof(p));
+  params.write(&p, sizeof(p), static_cast<std::size_t>(param_stride * slot));
 }
 
 void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count) {
-  VkDescriptorBufferInfo ubo{params.get(), 0, sizeof(Params)};
+  VkDescriptorBufferInfo ubo{params.get(), param_stride * slot, sizeof(Params)};
   VkDescriptorImageInfo vol{sampler.get(), volume_tex.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   VkDescriptorBufferInfo tab{table.get(), 0, VK_WHOLE_SIZE};
   VkDescriptorBufferInfo occ{occupancy.get(), 0, VK_WHOLE_SIZE};
@@ -416,7 +429,7 @@ void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, 
   std::vector<VkWriteDescriptorSet> w(9, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
   auto fill = [&](std::size_t i, std::uint32_t binding, VkDescriptorType type, const VkDescriptorBufferInfo* b,
                   const VkDescriptorImageInfo* im) {
-    w[i].dstSet = set;
+    w[i].dstSet = sets[slot];
     w[i].dstBinding = binding;
     w[i].descriptorCount = 1;
     w[i].descriptorType = type;
@@ -447,17 +460,17 @@ void Renderer::Impl::record_dispatch(VkCommandBuffer c, const RenderOptions& o, 
                        nullptr, 0, nullptr);
   last_timed = timestamps_ok && o.timestamps;
   if (last_timed) {
-    vkCmdResetQueryPool(c, queries.get(), 0, 3);
-    vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries.get(), 0);
+    vkCmdResetQueryPool(c, queries.get(), kQueriesPerSlot * slot, kQueriesPerSlot);
+    vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries.get(), kQueriesPerSlot * slot);
   }
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
-  vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout.get(), 0, 1, &set, 0, nullptr);
+  vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout.get(), 0, 1, &sets[slot], 0, nullptr);
   if (indirect) {
     vkCmdDispatchIndirect(c, indirect, 0);
   } else if (gx > 0 && gy > 0) {
     vkCmdDispatch(c, gx, gy, 1);
   }
-  if (last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, queries.get(), 1);
+  if (last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, queries.get(), kQueriesPerSlot * slot + 1);
   VkMemoryBarrier after{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   after.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
   after.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
@@ -472,7 +485,7 @@ FrameStats Renderer::Impl::timings() const {
   if (!last_timed) return s;
   std::uint64_t ts[3] = {0, 0, 0};
   std::uint32_t count = last_readback ? 3 : 2;
-  VkResult r = vkGetQueryPoolResults(ctx->device(), queries.get(), 0, count, sizeof(ts), ts, sizeof(std::uint64_t),
+  VkResult r = vkGetQueryPoolResults(ctx->device(), queries.get(), kQueriesPerSlot * slot, count, sizeof(ts), ts, sizeof(std::uint64_t),
                                      VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
   if (r != VK_SUCCESS) return s;
   std::uint32_t bits = ctx->timestamp_valid_bits();
@@ -561,6 +574,8 @@ Status Renderer::resize(int width, int height) { return impl_->ensure_output(wid
 
 Status Renderer::record_dense(VkCommandBuffer cmd, const Camera& camera, const RenderOptions& options) {
   Impl& m = *impl_;
+  m.slot = m.next_slot;
+  m.next_slot = (m.next_slot + 1) % kSlots;
   m.write_params(camera, m.width, m.height, static_cast<std::uint32_t>(m.width * m.height), kDense, options);
   m.bind(VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE);
   m.record_dispatch(cmd, options, (static_cast<std::uint32_t>(m.width) + 7) / 8, (static_cast<std::uint32_t>(m.height) + 7) / 8,
@@ -576,6 +591,8 @@ Status Renderer::record_rays(VkCommandBuffer cmd, const Camera& camera, int widt
   if (rays.write_image && (width != m.width || height != m.height)) {
     if (auto s = m.ensure_output(width, height); !s) return s;
   }
+  m.slot = m.next_slot;
+  m.next_slot = (m.next_slot + 1) % kSlots;
   std::uint32_t flags = 0;
   if (rays.step_factors) flags |= kStepFactors;
   if (rays.count_buffer) flags |= kCountBuffer;
@@ -611,7 +628,7 @@ Result<Frame> Renderer::render(const Camera& camera, int width, int height, cons
       host.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
       vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
                            nullptr);
-      if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, m.queries.get(), 2);
+      if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, m.queries.get(), kQueriesPerSlot * m.slot + 2);
       m.last_readback = true;
     }
   });
@@ -672,7 +689,7 @@ Result<Frame> Renderer::render_rays(const Camera& camera, int width, int height,
       host.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
       vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
                            nullptr);
-      if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, m.queries.get(), 2);
+      if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, m.queries.get(), kQueriesPerSlot * m.slot + 2);
       m.last_readback = true;
     }
   });

@@ -330,3 +330,63 @@ TEST(renderer_gpu, RealMriRenders) {
   for (std::size_t i = 3; i < f->image.pixels.size(); i += 4) lit += f->image.pixels[i] > 128;
   EXPECT_GT(lit, 96 * 96 / 8) << "the head should cover a good part of the frame";
 }
+
+TEST(renderer_gpu, TwoRaycastsRecordedInOneCommandBuffer) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 32);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam_a = gr::frame_box(v.half_extent(), 1.0f, 30.0f);
+  auto cam_b = gr::frame_box(v.half_extent(), 1.0f, 120.0f);
+  gr::RenderOptions o;
+  o.readback = true;
+  auto want_a = r->render(cam_a, 64, 64, o);
+  auto want_b = r->render(cam_b, 64, 64, o);
+  ASSERT_TRUE(want_a && want_b);
+  ASSERT_GT(max_channel_difference(want_a->image, want_b->image), 10) << "the two views should differ";
+
+  // The caller's buffers: a dense ray list for view b, its colours, and the image readback.
+  auto rays = gr::RayList::dense(64, 64);
+  std::vector<float> xy(rays.size() * 2);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    xy[2 * i] = rays.x[i];
+    xy[2 * i + 1] = rays.y[i];
+  }
+  auto pos = gr::Buffer::create(*ctx, xy.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, gr::MemoryUse::upload);
+  auto col = gr::Buffer::create(*ctx, rays.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, gr::MemoryUse::readback);
+  auto img = gr::Buffer::create(*ctx, 64 * 64 * 4, VK_BUFFER_USAGE_TRANSFER_DST_BIT, gr::MemoryUse::readback);
+  ASSERT_TRUE(pos && col && img);
+  pos->write(xy.data(), xy.size() * 4);
+  gr::GpuRays g;
+  g.positions = pos->get();
+  g.colours = col->get();
+  g.count = static_cast<std::uint32_t>(rays.size());
+  ASSERT_TRUE(r->resize(64, 64));
+  o.readback = false;
+  gazecast::Status recorded = gazecast::ok_status();
+  auto s = ctx->submit_and_wait([&](VkCommandBuffer cmd) {
+    recorded = r->record_rays(cmd, cam_b, 64, 64, g, o);
+    if (recorded) recorded = r->record_dense(cmd, cam_a, o);
+    VkBufferImageCopy region{};
+    region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    region.imageExtent = {64, 64, 1};
+    vkCmdCopyImageToBuffer(cmd, r->output_image().get(), VK_IMAGE_LAYOUT_GENERAL, img->get(), 1, &region);
+    VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    host.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_SHADER_WRITE_BIT;
+    host.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                         VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0, nullptr);
+  });
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_TRUE(recorded) << recorded.error().message;
+  img->invalidate();
+  col->invalidate();
+  gazecast::ImageRGBA8 got_a(64, 64), got_b(64, 64);
+  std::memcpy(got_a.pixels.data(), img->mapped(), got_a.pixels.size());
+  std::memcpy(got_b.pixels.data(), col->mapped(), got_b.pixels.size());
+  EXPECT_EQ(max_channel_difference(got_a, want_a->image), 0);
+  EXPECT_EQ(max_channel_difference(got_b, want_b->image), 0);
+  if (ctx->timestamp_valid_bits() > 0) {
+    EXPECT_GT(r->read_timings().raycast_gpu_ms, 0.0);
+  }
+}

@@ -14,8 +14,10 @@
 // mask shift, compaction, raycast and reconstruction into one submission. Nothing is read back
 // unless RenderOptions::readback asks for it.
 //
-// Single frame in flight: the renderer's uniform buffer and descriptor set are rewritten by
-// every record call, so wait for a frame before recording the next one.
+// Each record call takes the next of kRecordSlots parameter slots (uniforms, descriptor set,
+// timestamp queries), so up to kRecordSlots raycasts may be recorded - in one command buffer
+// (say a dense reference and a foveated pass) or in frames in flight - before the oldest must
+// have completed. read_timings() reports the latest record call.
 #include <vulkan/vulkan.h>
 
 #include <array>
@@ -95,6 +97,7 @@ struct GpuRays {
   bool write_image = false;  // also store each ray's colour at its pixel of output_image()
 };
 inline constexpr std::uint32_t kRaysPerGroup = 64;
+inline constexpr std::uint32_t kRecordSlots = 4;
 
 class Renderer {
  public:
@@ -127,7 +130,7 @@ class Renderer {
   Status record_dense(VkCommandBuffer cmd, const Camera& camera, const RenderOptions& options);
   Status record_rays(VkCommandBuffer cmd, const Camera& camera, int width, int height, const GpuRays& rays,
                      const RenderOptions& options);
-  // After a recorded frame's submission completed: its pass timings (gpu fields only).
+  // After the latest record call's submission completed: its pass timings (gpu fields only).
   FrameStats read_timings() const;
   const Image& output_image() const;
   int width() const;
