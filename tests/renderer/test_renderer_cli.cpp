@@ -110,3 +110,18 @@ TEST(renderer_cli, BrokenInputsFailClearly) {
   EXPECT_NE(t.output.find("no-such-preset"), std::string::npos) << t.output;
   fs::remove_all(dir);
 }
+
+TEST(renderer_cli, DeviceSelection) {
+  auto dir = temp_dir("device");
+  // lavapipe (or any CPU implementation) is always installed where the tests run.
+  auto cpu = run("--device cpu --volume synthetic:sphere:16 --width 16 --height 16 --out " + (dir / "c.png").string());
+  EXPECT_EQ(cpu.code, 0) << cpu.output;
+  EXPECT_NE(cpu.output.find("CPU"), std::string::npos) << cpu.output;
+  auto none = run("--device no-such-device --volume synthetic:sphere:16 --out " + (dir / "n.png").string());
+  EXPECT_EQ(none.code, 1) << none.output;
+  EXPECT_NE(none.output.find("no Vulkan device matches --device 'no-such-device'"), std::string::npos) << none.output;
+  EXPECT_NE(none.output.find("devices: [0]"), std::string::npos) << "the message should list the devices";
+  auto list = run("--list-devices");
+  EXPECT_EQ(list.code, 0) << list.output;
+  fs::remove_all(dir);
+}
