@@ -126,6 +126,15 @@ double window_max_mbps(const std::vector<double>& bits, int fps, int* windows) {
   return best / 1e6;
 }
 
+// The machine is shared: timings mean little without the load they ran under.
+std::string load_average() {
+  auto text = read_text_file("/proc/loadavg");
+  if (!text) return "unknown";
+  std::string t = *text;
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  return t;
+}
+
 nlohmann::json quality_json(const ErrorSum& e) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
   return {{"psnr_db", num(e.psnr_db())}, {"ssim", num(e.ssim())}, {"pixels", e.pixels}};
@@ -174,8 +183,8 @@ void write_plot(const StreamConfig& cfg, const std::string& csv, const std::stri
   gp << "set terminal pngcairo size 1200,700 noenhanced\n"
      << "set output '" << png << "'\n"
      << "set datafile separator ','\n"
-     << "set title 'gazecast-bench stream: throughput of all nodes (1-s sliding window), " << cfg.fps << " fps'\n"
-     << "set xlabel 'time (s)'\nset ylabel 'Mb/s'\nset logscale y\nset grid\nset key outside right\n"
+     << "set title 'gazecast-bench stream: throughput of all nodes, " << cfg.fps << " fps, " << cfg.wall << " wall'\n"
+     << "set xlabel 'time (s)'\nset ylabel 'Mb sent in the last second (= Mb/s from t = 1 s)'\nset logscale y\nset grid\nset key outside right\n"
      << "plot ";
   for (std::size_t i = 0; i < modes.size(); ++i) {
     gp << "'" << csv << "' using 2:(strcol(3) eq '" << modes[i] << "' ? $6 : NaN) with lines lw 2 title '" << modes[i] << "', ";
@@ -195,6 +204,7 @@ void write_plot(const StreamConfig& cfg, const std::string& csv, const std::stri
 }
 
 int run(const StreamConfig& cfg) {
+  const std::string load_at_start = load_average();
   WallLayout layout;
   std::string wall_note;
   if (cfg.wall == "default") {
@@ -293,12 +303,12 @@ int run(const StreamConfig& cfg) {
           r.periphery.add(reg.outside);
         }
       }
-      // 1-s sliding window (partial at the start).
+      // Megabits in the last second (the window is partial, and the value a lower bound, before t = 1 s).
       double sum = 0;
       int from = std::max(0, i - cfg.fps + 1);
       for (int j = from; j <= i; ++j) sum += r.frame_bits[static_cast<std::size_t>(j)];
       csv_rows[m] << i << "," << t << "," << to_string(r.mode) << "," << wf.total_bits << ","
-          << wf.total_bits * cfg.fps / 1e6 << "," << sum / 1e6 * cfg.fps / (i - from + 1) << "\n";
+          << wf.total_bits * cfg.fps / 1e6 << "," << sum / 1e6 << "\n";
     }
     if ((i + 1) % std::max(1, cfg.frames / 10) == 0) log::info("stream: frame ", i + 1, "/", cfg.frames);
   }
@@ -387,6 +397,7 @@ int run(const StreamConfig& cfg) {
   nlohmann::json out = {
       {"benchmark", "stream"},
       {"machine", to_json(describe_machine())},
+      {"load_average", {{"start", load_at_start}, {"end", load_average()}}},
       {"wall", {{"nodes", layout.nodes.size()}, {"width", layout.width_px}, {"height", layout.height_px},
                 {"width_m", layout.width_m}, {"height_m", layout.height_m}, {"note", wall_note},
                 {"layout", to_json(layout)}}},
@@ -411,7 +422,7 @@ int run(const StreamConfig& cfg) {
       {"csv", csv_path},
       {"plot", plot_path}};
   write_json_atomic(json_path, out).value();
-  std::string csv = "frame,t_s,mode,bits,mbps_frame,mbps_window_1s\n";
+  std::string csv = "frame,t_s,mode,bits,mbps_frame,mb_last_1s\n";
   for (const auto& rows : csv_rows) csv += rows.str();
   write_text_atomic(csv_path, csv).value();
   std::vector<std::string> names;

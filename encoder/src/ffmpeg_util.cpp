@@ -25,6 +25,15 @@ void callback(void* avcl, int level, const char* fmt, va_list args) {
   std::string text(line);
   while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
   if (text.empty()) return;
+  // libavcodec's H.264 decoder warns on every frame with more than 32 slices (MAX_SLICES: it
+  // keys per-slice reference tables by slice number modulo 32 for deblocking). Our slices all
+  // share one reference list, so the aliasing is harmless; slice-max-size streams of big
+  // regions have hundreds of slices. Said once, at info.
+  if (text.find("Possibly too many slices") != std::string::npos) {
+    static std::once_flag once;
+    std::call_once(once, [&] { log::info("ffmpeg (said once): ", text); });
+    return;
+  }
   if (level <= AV_LOG_ERROR) {
     log::error("ffmpeg: ", text);
   } else {
