@@ -1,17 +1,300 @@
-// Placeholder: the wall benchmark arrives with its issue.
+// gazecast-bench wall: a server and an N-node wall on loopback, as real processes
+// (gazecast-server, mpirun -np N gazecast-wall). Reports the share of frames shown on every
+// node, capture-to-display latency and its stages, throughput, swaps out of sync and the
+// recovery time after injected loss bursts; JSON plus a plot.
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "benches.hpp"
+#include "gazecast/client/process.hpp"
+#include "gazecast/common/app.hpp"
+#include "gazecast/common/files.hpp"
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/log.hpp"
+#include "gazecast/common/machine.hpp"
+#include "gazecast/common/stats.hpp"
 
 namespace gazecast::bench {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using client::ChildProcess;
+
+struct WallBenchConfig {
+  int nodes = 4;
+  int frames = 600;
+  double loss = 0;
+  std::uint64_t loss_seed = 1;
+  int node_width = 320;
+  int node_height = 240;
+  int fps = 60;
+  int deadline_ms = 40;
+  int users = 2;
+  std::string mode = "foveated";
+  int base_port = 0;  // 0: derived from the process id
+  std::string mpirun = "mpirun";
+  std::string json_path = "wall.json";
+  std::string plot_path;  // default: beside the JSON
+  std::string work_dir;   // default: a fresh temporary folder
+  bool window = false;
+};
+
+std::string tail_of(const fs::path& p) {
+  std::ifstream in(p);
+  std::string s((std::istreambuf_iterator<char>(in)), {});
+  return s.size() > 2000 ? s.substr(s.size() - 2000) : s;
+}
+
+Result<json> load_json(const fs::path& p) {
+  auto text = read_text_file(p);
+  if (!text) return text.error();
+  try {
+    return json::parse(*text);
+  } catch (const std::exception& e) {
+    return Error{p.string() + ": " + e.what()};
+  }
+}
+
+// gnuplot when it is there; otherwise a plain scatter drawn by hand (common/image.hpp).
+void plot(const fs::path& png, const fs::path& data, int nodes, const std::vector<std::vector<std::pair<double, double>>>& series) {
+  const fs::path script = data.string() + ".gp";
+  {
+    std::ofstream g(script);
+    g << "set terminal pngcairo size 1000,500\nset output '" << png.string() << "'\n"
+      << "set title 'gazecast wall: capture-to-display latency per shown frame'\n"
+      << "set xlabel 'frame'\nset ylabel 'ms'\nset grid\nset key outside right\n"
+      << "plot ";
+    for (int r = 0; r < nodes; ++r)
+      g << (r ? ", " : "") << "'" << data.string() << "' using 1:" << (r + 2) << " with points pt 7 ps 0.4 title 'node " << r << "'";
+    g << "\n";
+  }
+  auto gp = ChildProcess::start({"gnuplot", script.string()}, data.string() + ".gnuplot.log");
+  if (gp) {
+    auto rc = gp->wait(std::chrono::seconds(30));
+    if (rc && *rc == 0 && fs::exists(png)) return;
+  }
+  log::warn("gnuplot failed; drawing a plain scatter instead");
+  const int w = 1000, h = 500;
+  ImageRGBA8 img(w, h);
+  for (auto& p : img.pixels) p = 255;
+  double xmax = 1, ymax = 1;
+  for (const auto& s : series)
+    for (auto [x, y] : s) {
+      xmax = std::max(xmax, x);
+      ymax = std::max(ymax, y);
+    }
+  for (std::size_t r = 0; r < series.size(); ++r) {
+    std::uint8_t rgb[3];
+    colormap_viridis(series.size() > 1 ? static_cast<double>(r) / (series.size() - 1) : 0.0, rgb);
+    for (auto [x, y] : series[r]) {
+      const int px = static_cast<int>(x / xmax * (w - 1)), py = h - 1 - static_cast<int>(y / ymax * (h - 1));
+      if (px >= 0 && px < w && py >= 0 && py < h) img.set(px, py, rgb[0], rgb[1], rgb[2]);
+    }
+  }
+  auto st = write_png(png, img);
+  if (!st) log::warn(st.error().message);
+}
+
+int run(const WallBenchConfig& c) {
+  const fs::path bin = client::executable_dir();
+  fs::path work = c.work_dir.empty() ? fs::temp_directory_path() / ("gazecast-bench-wall-" + std::to_string(getpid()))
+                                     : fs::path(c.work_dir);
+  std::error_code ec;
+  fs::remove_all(work / "run", ec);
+  fs::create_directories(work / "run");
+  const fs::path run_dir = work / "run";
+  const int back = c.base_port ? c.base_port : 20000 + static_cast<int>((getpid() * 64) % 40000);
+  const int base = back + 4;
+
+  std::vector<std::string> wall = client::mpirun_prefix(c.mpirun, c.nodes);
+  for (const std::string& a :
+       {(bin / "gazecast-wall").string(), std::string("--base-port"), std::to_string(base), std::string("--back-port"),
+        std::to_string(back), std::string("--frames"), std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps),
+        std::string("--deadline-ms"), std::to_string(c.deadline_ms), std::string("--node-width"), std::to_string(c.node_width),
+        std::string("--node-height"), std::to_string(c.node_height), std::string("--users"), std::to_string(c.users),
+        std::string("--loss"), std::to_string(c.loss), std::string("--loss-seed"), std::to_string(c.loss_seed),
+        std::string("--json-dir"), run_dir.string()})
+    wall.push_back(a);
+  if (c.window) wall.push_back("--window");
+  const std::vector<std::string> server = {
+      (bin / "gazecast-server").string(), "--nodes", std::to_string(c.nodes), "--frames", std::to_string(c.frames),
+      "--fps", std::to_string(c.fps), "--node-width", std::to_string(c.node_width), "--node-height",
+      std::to_string(c.node_height), "--mode", c.mode, "--base-port", std::to_string(base), "--back-port",
+      std::to_string(back), "--wait-nodes", std::to_string(c.nodes), "--sdp-dir", run_dir.string(), "--report",
+      (run_dir / "server.json").string()};
+  log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
+            c.fps, " fps, loss ", c.loss, "; logs in ", run_dir.string());
+  auto w = ChildProcess::start(wall, run_dir / "wall.log");
+  if (!w) throw ErrorException(w.error());
+  auto s = ChildProcess::start(server, run_dir / "server.log");
+  if (!s) throw ErrorException(s.error());
+  const auto budget = std::chrono::milliseconds(30000 + static_cast<std::int64_t>(c.frames) * 3000 / c.fps);
+  auto src = s->wait(budget);
+  auto wrc = w->wait(std::chrono::seconds(30));
+  if (src != 0 || wrc != 0) {
+    log::error("server exit ", src ? std::to_string(*src) : "timeout", ", wall exit ", wrc ? std::to_string(*wrc) : "timeout");
+    log::error("server log:\n", tail_of(run_dir / "server.log"), "\nwall log:\n", tail_of(run_dir / "wall.log"));
+    return kExitFailure;
+  }
+  json srv = load_json(run_dir / "server.json").value();
+  std::vector<json> ranks;
+  for (int r = 0; r < c.nodes; ++r) ranks.push_back(load_json(run_dir / ("wall_rank" + std::to_string(r) + ".json")).value());
+
+  const double frames_sent = srv["frames_sent"].get<double>();
+  std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew;
+  double shown_min = 1e300;
+  std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0;
+  double recovery = 0;
+  int bursts = 0, unrecovered = 0;
+  std::vector<std::vector<std::pair<double, double>>> series(static_cast<std::size_t>(c.nodes));
+  std::map<std::int64_t, std::vector<double>> latency_by_frame;
+  for (int r = 0; r < c.nodes; ++r) {
+    const json& j = ranks[static_cast<std::size_t>(r)];
+    const auto& swaps = j["swaps"];
+    shown_min = std::min(shown_min, static_cast<double>(swaps.size()));
+    for (const auto& x : swaps) {
+      const double cap = x[2].get<double>(), first = x[3].get<double>(), done = x[4].get<double>(),
+                   dec = x[5].get<double>(), disp = x[6].get<double>();
+      total.push_back((disp - cap) / 1000);
+      encode_send.push_back((first - cap) / 1000);
+      reassembly.push_back((done - first) / 1000);
+      decode.push_back((dec - done) / 1000);
+      swap_wait.push_back((disp - dec) / 1000);
+      series[static_cast<std::size_t>(r)].emplace_back(x[0].get<double>(), (disp - cap) / 1000);
+      latency_by_frame[x[0].get<std::int64_t>()].push_back((disp - cap) / 1000);
+    }
+    dropped += j["assembler"]["frames_dropped"].get<std::uint64_t>();
+    skipped += j["decoder"]["skipped_until_idr"].get<std::uint64_t>();
+    requests += j["keyframe_requests_sent"].get<std::uint64_t>();
+    injected += j["injected_loss"]["datagrams_dropped"].get<std::uint64_t>();
+    // Recovery: from the end of a loss burst to the first shown frame received after it.
+    for (const auto& b : j["injected_loss"]["bursts_us"]) {
+      const double end = b[1].get<double>();
+      ++bursts;
+      bool found = false;
+      for (const auto& x : swaps) {
+        if (x[3].get<double>() >= end) {
+          recovery = std::max(recovery, (x[6].get<double>() - end) / 1e6);
+          found = true;
+          break;
+        }
+      }
+      if (!found) ++unrecovered;
+    }
+  }
+  // Swaps out of sync: the k-th swap of some rank showed another frame (or RTP timestamp) than
+  // rank 0's k-th swap, or a rank swapped a different number of times.
+  int out_of_sync = 0;
+  const auto& ref = ranks[0]["swaps"];
+  std::size_t max_swaps = 0;
+  for (const auto& j : ranks) max_swaps = std::max(max_swaps, j["swaps"].size());
+  for (std::size_t i = 0; i < max_swaps; ++i) {
+    bool bad = false;
+    double lo = 1e300, hi = -1e300;
+    for (const auto& j : ranks) {
+      const auto& sw = j["swaps"];
+      if (i >= sw.size() || i >= ref.size() || sw[i][0] != ref[i][0] || sw[i][1] != ref[i][1]) {
+        bad = true;
+        continue;
+      }
+      lo = std::min(lo, sw[i][6].get<double>());
+      hi = std::max(hi, sw[i][6].get<double>());
+    }
+    if (bad) ++out_of_sync;
+    else skew.push_back((hi - lo) / 1000);
+  }
+  for (const auto& f : srv["frames"])
+    for (const auto& n : f["nodes"]) server_encode.push_back(n["encode_ms"].get<double>());
+
+  const Distribution lat = summarize(total);
+  json out;
+  out["nodes"] = c.nodes;
+  out["frames"] = frames_sent;
+  out["frames_shown_fraction"] = frames_sent > 0 ? shown_min / frames_sent : 0.0;
+  out["latency_ms"] = {{"p50", lat.median}, {"p95", lat.p95}, {"max", lat.max}};
+  out["avg_mbps"] = srv["avg_mbps"];
+  out["out_of_sync_swaps"] = out_of_sync;
+  out["recovery_s"] = recovery;
+  out["loss"] = c.loss;
+  out["stages_ms"] = {{"capture_to_first_packet", to_json(summarize(encode_send))},
+                      {"server_encode_per_node", to_json(summarize(server_encode))},
+                      {"reassembly", to_json(summarize(reassembly))},
+                      {"decode", to_json(summarize(decode))},
+                      {"decoded_to_display", to_json(summarize(swap_wait))},
+                      {"capture_to_display", to_json(lat)}};
+  out["swap_skew_ms"] = to_json(summarize(skew));
+  out["counts"] = {{"frames_dropped_by_reassembly", dropped}, {"frames_skipped_until_idr", skipped},
+                   {"keyframe_requests", requests}, {"server_idr_frames", srv["idr_frames"]},
+                   {"injected_datagram_drops", injected}, {"loss_bursts", bursts},
+                   {"bursts_without_a_later_frame", unrecovered}};
+  out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
+                   {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"users", c.users},
+                   {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
+                   {"server", srv["config"]}};
+  out["machine"] = to_json(describe_machine());
+  out["definitions"] = {
+      {"frames_shown_fraction", "frames swapped on every node / frames the server sent (lockstep: all nodes show the same set)"},
+      {"latency_ms", "server capture stamp to the node's swap, steady clock shared by all processes, over every node and shown frame"},
+      {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},
+      {"out_of_sync_swaps", "swap indices at which some node showed another frame or RTP timestamp than node 0"},
+      {"recovery_s", "longest time from the end of an injected loss burst to the swap of the first frame whose first packet arrived after it"}};
+
+  const fs::path json_path(c.json_path);
+  const fs::path png = c.plot_path.empty() ? fs::path(json_path).replace_extension(".png") : fs::path(c.plot_path);
+  const fs::path data = run_dir / "latency.dat";
+  {
+    std::ofstream d(data);
+    for (const auto& [frame, v] : latency_by_frame) {
+      if (static_cast<int>(v.size()) != c.nodes) continue;
+      d << frame;
+      for (double x : v) d << ' ' << x;
+      d << '\n';
+    }
+  }
+  if (json_path.has_parent_path()) fs::create_directories(json_path.parent_path());
+  plot(png, data, c.nodes, series);
+  out["plot"] = png.string();
+  auto st = write_json_atomic(json_path, out);
+  if (!st) throw ErrorException(st.error());
+  std::printf("nodes %d, frames %.0f: shown %.4f, latency p50 %.2f / p95 %.2f / max %.2f ms, %.2f Mb/s, out of sync %d, recovery %.3f s\n",
+              c.nodes, frames_sent, out["frames_shown_fraction"].get<double>(), lat.median, lat.p95, lat.max,
+              srv["avg_mbps"].get<double>(), out_of_sync, recovery);
+  if (c.work_dir.empty()) fs::remove_all(work, ec);
+  return kExitOk;
+}
+
+}  // namespace
 
 Body add_wall(CLI::App& app) {
-  auto* cmd = app.add_subcommand("wall", "wall benchmark (not implemented yet)");
-  cmd->allow_extras();
-  return [] {
-    std::fprintf(stderr, "gazecast-bench wall: not implemented yet\n");
-    return 2;
-  };
+  auto cfg = std::make_shared<WallBenchConfig>();
+  auto* cmd = app.add_subcommand("wall", "server + N-node MPI wall on loopback: frames shown, latency, sync, recovery");
+  cmd->add_option("--nodes", cfg->nodes, "display nodes (MPI ranks)")->check(CLI::Range(1, 64));
+  cmd->add_option("--frames", cfg->frames, "frames the server sends")->check(CLI::Range(1, 1000000));
+  cmd->add_option("--json", cfg->json_path, "report");
+  cmd->add_option("--loss", cfg->loss, "drop probability of datagrams on the way to the nodes")->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--loss-seed", cfg->loss_seed, "seed of the injected loss");
+  cmd->add_option("--node-width", cfg->node_width, "pixels per node")->check(CLI::Range(16, 8192));
+  cmd->add_option("--node-height", cfg->node_height, "pixels per node")->check(CLI::Range(16, 8192));
+  cmd->add_option("--fps", cfg->fps, "frame rate")->check(CLI::Range(1, 240));
+  cmd->add_option("--deadline-ms", cfg->deadline_ms, "reassembly deadline")->check(CLI::Range(1, 10000));
+  cmd->add_option("--users", cfg->users, "simulated users")->check(CLI::Range(0, 16));
+  cmd->add_option("--mode", cfg->mode, "foveated | fixed")->check(CLI::IsMember({"foveated", "fixed"}));
+  cmd->add_option("--base-port", cfg->base_port, "back-channel port; nodes from +4 (0: from the pid)")->check(CLI::Range(0, 60000));
+  cmd->add_option("--mpirun", cfg->mpirun, "mpirun to use");
+  cmd->add_option("--plot", cfg->plot_path, "PNG plot (default: beside the JSON)");
+  cmd->add_option("--work-dir", cfg->work_dir, "keep the processes' logs and JSON here");
+  cmd->add_flag("--window", cfg->window, "GLFW windows (needs DISPLAY)");
+  return [cfg] { return run(*cfg); };
 }
 
 }  // namespace gazecast::bench

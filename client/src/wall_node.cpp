@@ -132,6 +132,7 @@ class Receiver {
       socket_.close(ec);
       timer_.cancel();
     });
+    io_.stop();  // a tick that was already due may re-arm its timer: stop regardless
     if (thread_.joinable()) thread_.join();
     queue_.close();
   }
@@ -212,7 +213,7 @@ class Receiver {
     if (!got_any_ && now - start_us_ > cfg_.start_timeout.count() * 1000) done_ = true;
     timer_.expires_after(std::chrono::milliseconds(2));
     timer_.async_wait([this](boost::system::error_code ec) {
-      if (!ec) tick();
+      if (!ec && !stopped_) tick();
     });
   }
 
