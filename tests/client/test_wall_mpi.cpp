@@ -1,5 +1,7 @@
 // The wall on loopback: `mpirun -np N gazecast-wall` against gazecast-server, lockstep swaps
 // and the foveal back channel end to end.
+#include <cstdlib>
+
 #include "session.hpp"
 
 using namespace wall_test;
@@ -80,3 +82,29 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
   EXPECT_LE(best, 23);
 }
 
+
+TEST(WallSession, GlfwWindowsUnderXvfbSwapTogether) {
+  const std::string xvfb = GAZECAST_XVFB;
+  ASSERT_FALSE(xvfb.empty()) << "Xvfb was not found at configure time (apt-get install xvfb)";
+  const int display = 100 + static_cast<int>(getpid() % 400);
+  auto dir = fresh_dir("window");
+  auto x = ChildProcess::start({xvfb, ":" + std::to_string(display), "-screen", "0", "1280x480x24", "-nolisten", "tcp"},
+                               dir / "xvfb.log");
+  ASSERT_TRUE(x) << x.error().message;
+  const std::string socket = "/tmp/.X11-unix/X" + std::to_string(display);
+  for (int i = 0; i < 300 && !fs::exists(socket); ++i) std::this_thread::sleep_for(10ms);
+  ASSERT_TRUE(fs::exists(socket)) << tail(dir / "xvfb.log");
+  setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
+  constexpr int kFrames = 120;
+  Session s = run_session(dir, 2, kFrames, {"--window", "--dump-dir", (dir / "dump").string(), "--dump-every", "60"});
+  x->kill();
+  ASSERT_EQ(s.ranks.size(), 2u);
+  for (const auto& r : s.ranks) {
+    EXPECT_EQ(r["config"]["window"], true);
+    // Window start-up can cost the first frames or two (the backlog is skipped to stay live).
+    EXPECT_GE(r["swaps"].size(), static_cast<std::size_t>(0.95 * kFrames));
+    EXPECT_EQ(r["swaps"].size(), s.ranks[0]["swaps"].size());
+  }
+  EXPECT_TRUE(fs::exists(dir / "dump" / "node0_frame000000.png"));
+  EXPECT_TRUE(fs::exists(dir / "dump" / "node1_frame000000.png"));
+}
