@@ -1,0 +1,135 @@
+#pragma once
+// The foveated frame (issue 8, METHOD.md section 3): a sampling mask (stippling::SamplingMask)
+// in GPU buffers, shifted every frame so its dense centre sits under the gaze.
+//
+// One frame, recorded into one command buffer:
+//   1. compaction (two dispatches): the mask rays whose origins land on screen, in the mask's
+//      Morton order, with a step factor each from the acuity fall-off (foveation::step_factor of
+//      the ray's eccentricity, tabulated); an indirect dispatch command and the ray count; and
+//      for every mask ray its place in the cast list (or "not cast").
+//   2. raycast: Renderer::record_rays with the indirect dispatch; the raycaster's opacity
+//      correction uses each ray's real step (base * factor).
+//   3. reconstruction: every pixel from its natural neighbours' colours with the mask's Sibson
+//      weights (neighbours that were not cast drop out and the weights are renormalised).
+//   4. temporal smoothing: the periphery is the mean of the last n <= 8 reconstructions; the
+//      history restarts when the camera or the transfer function changes and on a saccade.
+// Each pass is timed with GPU timestamps. Nothing is read back unless asked.
+#include <vulkan/vulkan.h>
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/result.hpp"
+#include "gazecast/gaze_sim/ivt.hpp"
+#include "gazecast/gaze_sim/sample.hpp"
+#include "gazecast/renderer/camera.hpp"
+#include "gazecast/renderer/gpu_resources.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/vulkan_context.hpp"
+#include "gazecast/stippling/mask.hpp"
+
+namespace gazecast::renderer {
+
+inline constexpr int kTemporalFrames = 8;
+
+struct FoveatedOptions {
+  RenderOptions render;       // the raycaster's options (render.readback is ignored)
+  bool step_factors = true;   // coarser steps with eccentricity (false: the base step everywhere)
+  bool temporal = true;       // average the periphery over the last kTemporalFrames frames
+  bool sparse_only = false;   // show the cast samples without reconstruction (thesis fig. 6.2h)
+  bool readback = false;      // copy the final image to the host
+  bool count_rays = false;    // copy the number of cast rays to the host (16 bytes)
+  bool timestamps = true;
+};
+
+// What one frame needs besides the camera: the gaze (screen pixels, top-left origin; clamped
+// onto the screen) and whether a saccade happened since the last frame.
+struct GazeInput {
+  double x_px = 0;
+  double y_px = 0;
+  bool saccade = false;
+};
+
+struct FoveatedStats {
+  // GPU times per pass (negative when the queue cannot time).
+  double compact_gpu_ms = -1;
+  double raycast_gpu_ms = -1;
+  double reconstruct_gpu_ms = -1;
+  double temporal_gpu_ms = -1;  // 0 when the pass was not recorded
+  double frame_gpu_ms = -1;     // first to last timestamp of the frame
+  double cpu_ms = -1;           // render(): host time from submit to fence
+  std::uint32_t rays_cast = 0;  // count_rays or readback only
+  int frames_averaged = 1;      // temporal: frames in the periphery's mean (1 = off)
+  int gaze_x = 0, gaze_y = 0;   // the integer gaze the mask was centred on
+};
+
+struct FoveatedFrame {
+  FoveatedStats stats;
+  ImageRGBA8 image;  // readback only: colour over the background, A = opacity
+};
+
+class FoveatedRenderer {
+ public:
+  // The mask must serve a width x height screen (mask.screen_width/height); its view and
+  // acuity give the eccentricity and the step factors. `renderer` must outlive this object.
+  static Result<FoveatedRenderer> create(const VulkanContext& ctx, Renderer& renderer,
+                                         const stippling::SamplingMask& mask);
+  FoveatedRenderer(FoveatedRenderer&&) noexcept;
+  FoveatedRenderer& operator=(FoveatedRenderer&&) noexcept;
+  FoveatedRenderer(const FoveatedRenderer&) = delete;
+  FoveatedRenderer& operator=(const FoveatedRenderer&) = delete;
+  ~FoveatedRenderer();
+
+  int width() const;
+  int height() const;
+  std::size_t mask_rays() const;
+
+  // Records the whole frame into `cmd`. The camera and the renderer's transfer function are
+  // compared with the previous frame's to decide whether the temporal history continues.
+  Status record(VkCommandBuffer cmd, const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options);
+  // After that command buffer completed: pass timings (and the ray count if it was asked for).
+  FoveatedStats read_stats() const;
+  // Records, submits, waits; reads back what the options ask for.
+  Result<FoveatedFrame> render(const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options);
+
+  // Restart the temporal history (a transfer function edit the renderer cannot see, a cut).
+  void reset_history();
+  // The final image (RGBA8, storage + transfer source + sampled, VK_IMAGE_LAYOUT_GENERAL);
+  // after record() a barrier makes it visible to transfer and compute commands.
+  const Image& output_image() const;
+
+ private:
+  struct Impl;
+  explicit FoveatedRenderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The integer gaze the mask is centred on: rounded and clamped onto the screen. The rays the
+// compaction casts for it are stippling::rays_on_screen(mask, gaze[0], gaze[1]), in that order.
+std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x_px, double y_px);
+
+// Online saccade detection with gaze_sim's I-VT over a short sliding window of samples: feed
+// every sample; saccade() is true when the newest valid sample is labelled a saccade, and
+// took_saccade() once per saccade (the frame that should restart the temporal history).
+class SaccadeDetector {
+ public:
+  explicit SaccadeDetector(double pixels_per_degree, double threshold_deg_s = 30.0,
+                           std::int64_t window_us = 100000);
+  void add(const gaze::GazeSample& sample);
+  bool saccade() const { return in_saccade_; }
+  // True once for every saccade onset since the last call.
+  bool took_saccade();
+
+ private:
+  gaze::GazeStream window_;
+  gaze::IvtOptions options_;
+  std::int64_t window_us_;
+  bool in_saccade_ = false;
+  bool pending_ = false;
+};
+
+}  // namespace gazecast::renderer

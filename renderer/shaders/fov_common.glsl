@@ -1,0 +1,22 @@
+// Shared by the foveated passes (compact_count, compact, reconstruct, temporal): the push
+// constants and the display geometry. Keep in step with FoveatedPush in src/foveated.cpp.
+layout(push_constant) uniform Push {
+  ivec4 screen;     // width, height, gaze x, gaze y (integer pixels; the mask centre's screen position)
+  ivec4 mask;       // mask width, mask height, mask rays, neighbour slots
+  uvec4 bits;       // index bits, flags, frames in the history before this one, ring slot written now
+  vec4 geom;        // display: viewport origin - display centre (x, y, pixels), pitch x, pitch y (m)
+  vec4 geom2;       // eye distance (m), fovea radius (deg), step table entries per degree, table size
+  vec4 background;  // rgba of pixels no cast ray reaches
+} pc;
+
+const uint kStepFactors = 1u;  // compaction: per-ray step factor from the acuity table
+const uint kSparse = 2u;       // reconstruction: show only the cast samples
+const uint kInvalid = 0xffffffffu;
+
+vec3 eye_to(vec2 p) { return vec3((p.x + pc.geom.x) * pc.geom.z, (p.y + pc.geom.y) * pc.geom.w, pc.geom2.x); }
+
+// Visual angle (degrees) between screen points p and g, as foveation::View::eccentricity_deg.
+float eccentricity_deg(vec2 p, vec2 g) {
+  vec3 a = eye_to(p), b = eye_to(g);
+  return degrees(atan(length(cross(a, b)), dot(a, b)));
+}

@@ -1,0 +1,559 @@
+#include "gazecast/renderer/foveated.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <span>
+#include <string>
+
+#include "gazecast/foveation/acuity.hpp"
+#include "gazecast/gaze_sim/ivt.hpp"
+#include "gazecast_shaders/compact.spv.h"
+#include "gazecast_shaders/compact_count.spv.h"
+#include "gazecast_shaders/reconstruct.spv.h"
+#include "gazecast_shaders/temporal.spv.h"
+
+namespace gazecast::renderer {
+namespace {
+
+// Keep in step with shaders/fov_common.glsl.
+struct FoveatedPush {
+  std::int32_t screen[4];
+  std::int32_t mask[4];
+  std::uint32_t bits[4];
+  float geom[4];
+  float geom2[4];
+  float background[4];
+};
+static_assert(sizeof(FoveatedPush) <= 128, "push constants must fit the guaranteed 128 bytes");
+
+constexpr std::uint32_t kFlagStepFactors = 1;
+constexpr std::uint32_t kFlagSparse = 2;
+constexpr std::uint32_t kScanGroup = 256;
+constexpr int kStepTableSize = 1024;
+
+enum Binding : std::uint32_t {
+  kMaskPos = 0,
+  kGroupCounts = 1,
+  kOutPos = 2,
+  kOutStep = 3,
+  kRemap = 4,
+  kCount = 5,
+  kStepTable = 6,
+  kNeighbours = 7,
+  kColours = 8,
+  kImage = 9,
+  kRing = 10,
+  kSums = 11,
+  kBindings = 12,
+};
+
+enum Query : std::uint32_t { kQStart, kQCompact, kQRaycast, kQRecon, kQTemporal, kQueries };
+
+bool same_camera(const Camera& a, const Camera& b) {
+  return a.target == b.target && a.distance == b.distance && a.azimuth_deg == b.azimuth_deg &&
+         a.elevation_deg == b.elevation_deg && a.fov_y_deg == b.fov_y_deg;
+}
+
+void compute_barrier(VkCommandBuffer c, VkAccessFlags dst_access, VkPipelineStageFlags dst_stage) {
+  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+  b.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+  b.dstAccessMask = dst_access;
+  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, dst_stage, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+
+}  // namespace
+
+struct FoveatedRenderer::Impl {
+  const VulkanContext* ctx = nullptr;
+  Renderer* renderer = nullptr;
+  int width = 0, height = 0;
+  int mask_width = 0, mask_height = 0;
+  std::uint32_t rays = 0;
+  int slots = 0;
+  int index_bits = 0;
+  foveation::View view;
+  foveation::AcuityParams acuity;
+  float table_per_deg = 1;
+
+  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, colours, ring, sums;
+  Buffer image_readback, count_readback;
+  Image out;
+  UniqueDescriptorSetLayout set_layout;
+  UniqueDescriptorPool pool;
+  VkDescriptorSet set = VK_NULL_HANDLE;
+  UniquePipelineLayout layout;
+  UniquePipeline p_count, p_compact, p_reconstruct, p_temporal;
+  UniqueQueryPool queries;
+  bool timestamps_ok = false;
+  UniqueFence fence;
+  VkCommandBuffer cmd = VK_NULL_HANDLE;
+
+  // Temporal state.
+  int history = 0;      // frames in the ring before this one (0: restart)
+  int ring_slot = 0;    // slot the next frame writes
+  std::optional<Camera> last_camera;
+  std::vector<std::array<float, 4>> last_tf;
+
+  // What the latest record() did.
+  bool last_timed = false;
+  bool last_temporal = false;
+  bool last_readback = false;
+  bool last_count = false;
+  int last_averaged = 1;
+  std::array<int, 2> last_gaze{0, 0};
+
+  ~Impl() {
+    if (cmd && ctx) vkFreeCommandBuffers(ctx->device(), ctx->command_pool(), 1, &cmd);
+  }
+
+  Status create(const stippling::SamplingMask& mask);
+  Status create_pipelines();
+  FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
+};
+
+Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
+  if (mask.screen_width <= 0 || mask.screen_height <= 0 || mask.mask_width != 2 * mask.screen_width ||
+      mask.mask_height != 2 * mask.screen_height) {
+    return Error{"foveated: the mask is not twice its screen in each axis (" + std::to_string(mask.mask_width) + "x" +
+                 std::to_string(mask.mask_height) + " for " + std::to_string(mask.screen_width) + "x" +
+                 std::to_string(mask.screen_height) + ")"};
+  }
+  if (mask.ray_count() == 0 || mask.slots <= 0 ||
+      mask.neighbours.size() != static_cast<std::size_t>(mask.mask_width) * mask.mask_height * mask.slots) {
+    return Error{"foveated: the mask has no rays or its neighbour words do not cover the mask"};
+  }
+  width = mask.screen_width;
+  height = mask.screen_height;
+  mask_width = mask.mask_width;
+  mask_height = mask.mask_height;
+  rays = static_cast<std::uint32_t>(mask.ray_count());
+  slots = mask.slots;
+  index_bits = mask.index_bits;
+  view = mask.view;
+  acuity = mask.acuity;
+
+  const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
+  std::vector<float> pos(2 * static_cast<std::size_t>(rays));
+  for (std::uint32_t i = 0; i < rays; ++i) {
+    pos[2 * i] = mask.ray_x[i];
+    pos[2 * i + 1] = mask.ray_y[i];
+  }
+  auto up = [&](Buffer& b, std::span<const std::byte> bytes) -> Status {
+    auto r = upload_buffer(*ctx, bytes, storage);
+    if (!r) return r.error().wrap("foveated: uploading the mask");
+    b = std::move(r).value();
+    return ok_status();
+  };
+  if (auto s = up(mask_pos, std::as_bytes(std::span<const float>(pos))); !s) return s;
+  if (auto s = up(neighbours, std::as_bytes(std::span<const std::uint32_t>(mask.neighbours))); !s) return s;
+
+  // Step factor against eccentricity, from the foveation library, up to the largest
+  // eccentricity a ray can have (screen corner to opposite screen corner).
+  double max_ecc = view.eccentricity_deg(0, 0, width, height) + 1.0;
+  table_per_deg = static_cast<float>((kStepTableSize - 1) / max_ecc);
+  std::vector<float> table(kStepTableSize);
+  for (int i = 0; i < kStepTableSize; ++i) {
+    table[static_cast<std::size_t>(i)] = static_cast<float>(foveation::step_factor(acuity, i / static_cast<double>(table_per_deg)));
+  }
+  if (auto s = up(step_table, std::as_bytes(std::span<const float>(table))); !s) return s;
+
+  std::uint32_t groups = (rays + kScanGroup - 1) / kScanGroup;
+  auto make = [&](Buffer& b, VkDeviceSize size, VkBufferUsageFlags usage, MemoryUse use) -> Status {
+    auto r = Buffer::create(*ctx, size, usage, use);
+    if (!r) return r.error().wrap("foveated");
+    b = std::move(r).value();
+    return ok_status();
+  };
+  std::size_t pixels = static_cast<std::size_t>(width) * height;
+  if (auto s = make(group_counts, groups * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(out_pos, rays * 8ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(out_step, rays * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(remap, rays * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(count, 16, storage | VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                    MemoryUse::device); !s) return s;
+  if (auto s = make(colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(ring, pixels * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(sums, pixels * 8ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(image_readback, pixels * 4ull, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
+  if (auto s = make(count_readback, 16, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
+
+  Image::Desc d;
+  d.type = VK_IMAGE_TYPE_2D;
+  d.format = VK_FORMAT_R8G8B8A8_UNORM;
+  d.extent = {static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height), 1};
+  d.usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT | VK_IMAGE_USAGE_SAMPLED_BIT;
+  auto img = Image::create(*ctx, d);
+  if (!img) return img.error().wrap("foveated: output image");
+  out = std::move(img).value();
+  VkImage raw = out.get();
+  if (auto s = ctx->submit_and_wait([&](VkCommandBuffer c) {
+        transition_image(c, raw, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_GENERAL, 0,
+                         VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+      });
+      !s) {
+    return s;
+  }
+  if (auto s = create_pipelines(); !s) return s;
+
+  VkDevice dev = ctx->device();
+  VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+  VkFence f = VK_NULL_HANDLE;
+  VkResult r = vkCreateFence(dev, &fi, nullptr, &f);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkCreateFence", r);
+  fence = UniqueFence(dev, f);
+  VkCommandBufferAllocateInfo ca{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+  ca.commandPool = ctx->command_pool();
+  ca.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  ca.commandBufferCount = 1;
+  r = vkAllocateCommandBuffers(dev, &ca, &cmd);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateCommandBuffers", r);
+  return ok_status();
+}
+
+Status FoveatedRenderer::Impl::create_pipelines() {
+  VkDevice dev = ctx->device();
+  std::vector<VkDescriptorSetLayoutBinding> b(kBindings);
+  for (std::uint32_t i = 0; i < kBindings; ++i) {
+    b[i].binding = i;
+    b[i].descriptorType = i == kImage ? VK_DESCRIPTOR_TYPE_STORAGE_IMAGE : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    b[i].descriptorCount = 1;
+    b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+  }
+  VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+  li.bindingCount = kBindings;
+  li.pBindings = b.data();
+  VkDescriptorSetLayout sl = VK_NULL_HANDLE;
+  VkResult r = vkCreateDescriptorSetLayout(dev, &li, nullptr, &sl);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkCreateDescriptorSetLayout", r);
+  set_layout = UniqueDescriptorSetLayout(dev, sl);
+
+  VkDescriptorPoolSize sizes[] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kBindings - 1}, {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1}};
+  VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+  pi.maxSets = 1;
+  pi.poolSizeCount = 2;
+  pi.pPoolSizes = sizes;
+  VkDescriptorPool p = VK_NULL_HANDLE;
+  r = vkCreateDescriptorPool(dev, &pi, nullptr, &p);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkCreateDescriptorPool", r);
+  pool = UniqueDescriptorPool(dev, p);
+  VkDescriptorSetAllocateInfo ai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+  ai.descriptorPool = p;
+  ai.descriptorSetCount = 1;
+  ai.pSetLayouts = &sl;
+  r = vkAllocateDescriptorSets(dev, &ai, &set);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateDescriptorSets", r);
+
+  const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
+                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums};
+  std::vector<VkDescriptorBufferInfo> infos(kBindings);
+  VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
+  std::vector<VkWriteDescriptorSet> writes(kBindings, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
+  for (std::uint32_t i = 0; i < kBindings; ++i) {
+    writes[i].dstSet = set;
+    writes[i].dstBinding = i;
+    writes[i].descriptorCount = 1;
+    writes[i].descriptorType = b[i].descriptorType;
+    if (i == kImage) {
+      writes[i].pImageInfo = &image_info;
+    } else {
+      infos[i] = {bufs[i]->get(), 0, VK_WHOLE_SIZE};
+      writes[i].pBufferInfo = &infos[i];
+    }
+  }
+  vkUpdateDescriptorSets(dev, kBindings, writes.data(), 0, nullptr);
+
+  VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(FoveatedPush)};
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  pli.setLayoutCount = 1;
+  pli.pSetLayouts = &sl;
+  pli.pushConstantRangeCount = 1;
+  pli.pPushConstantRanges = &range;
+  VkPipelineLayout pl = VK_NULL_HANDLE;
+  r = vkCreatePipelineLayout(dev, &pli, nullptr, &pl);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkCreatePipelineLayout", r);
+  layout = UniquePipelineLayout(dev, pl);
+
+  auto pipeline = [&](std::span<const std::uint32_t> spv, const char* name, UniquePipeline& outp) -> Status {
+    auto module = create_shader_module(*ctx, spv);
+    if (!module) return module.error();
+    VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+    ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+    ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+    ci.stage.module = module->get();
+    ci.stage.pName = "main";
+    ci.layout = pl;
+    VkPipeline pipe = VK_NULL_HANDLE;
+    VkResult rr = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &pipe);
+    if (rr != VK_SUCCESS) return vk_error(std::string("foveated: vkCreateComputePipelines (") + name + ")", rr);
+    outp = UniquePipeline(dev, pipe);
+    return ok_status();
+  };
+  if (auto s = pipeline({compact_count_spv, std::size(compact_count_spv)}, "compact_count", p_count); !s) return s;
+  if (auto s = pipeline({compact_spv, std::size(compact_spv)}, "compact", p_compact); !s) return s;
+  if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
+  if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
+
+  timestamps_ok = ctx->timestamp_valid_bits() > 0;
+  if (timestamps_ok) {
+    VkQueryPoolCreateInfo qi{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+    qi.queryType = VK_QUERY_TYPE_TIMESTAMP;
+    qi.queryCount = kQueries;
+    VkQueryPool q = VK_NULL_HANDLE;
+    r = vkCreateQueryPool(dev, &qi, nullptr, &q);
+    if (r != VK_SUCCESS) return vk_error("foveated: vkCreateQueryPool", r);
+    queries = UniqueQueryPool(dev, q);
+  }
+  return ok_status();
+}
+
+FoveatedPush FoveatedRenderer::Impl::push(const GazeInput& g, std::uint32_t flags) const {
+  (void)g;
+  FoveatedPush p{};
+  p.screen[0] = width;
+  p.screen[1] = height;
+  p.screen[2] = last_gaze[0];
+  p.screen[3] = last_gaze[1];
+  p.mask[0] = mask_width;
+  p.mask[1] = mask_height;
+  p.mask[2] = static_cast<std::int32_t>(rays);
+  p.mask[3] = slots;
+  p.bits[0] = static_cast<std::uint32_t>(index_bits);
+  p.bits[1] = flags;
+  p.bits[2] = static_cast<std::uint32_t>(history);
+  p.bits[3] = static_cast<std::uint32_t>(ring_slot);
+  p.geom[0] = static_cast<float>(view.origin_x_px - 0.5 * view.display.width_px);
+  p.geom[1] = static_cast<float>(view.origin_y_px - 0.5 * view.display.height_px);
+  p.geom[2] = static_cast<float>(view.display.pitch_x_m());
+  p.geom[3] = static_cast<float>(view.display.pitch_y_m());
+  p.geom2[0] = static_cast<float>(view.display.distance_m);
+  p.geom2[1] = static_cast<float>(acuity.fovea_radius_deg);
+  p.geom2[2] = table_per_deg;
+  p.geom2[3] = static_cast<float>(kStepTableSize);
+  return p;
+}
+
+FoveatedRenderer::FoveatedRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+FoveatedRenderer::FoveatedRenderer(FoveatedRenderer&&) noexcept = default;
+FoveatedRenderer& FoveatedRenderer::operator=(FoveatedRenderer&&) noexcept = default;
+FoveatedRenderer::~FoveatedRenderer() = default;
+
+Result<FoveatedRenderer> FoveatedRenderer::create(const VulkanContext& ctx, Renderer& renderer,
+                                                  const stippling::SamplingMask& mask) {
+  auto impl = std::make_unique<Impl>();
+  impl->ctx = &ctx;
+  impl->renderer = &renderer;
+  if (auto s = impl->create(mask); !s) return s.error();
+  return FoveatedRenderer(std::move(impl));
+}
+
+int FoveatedRenderer::width() const { return impl_->width; }
+int FoveatedRenderer::height() const { return impl_->height; }
+std::size_t FoveatedRenderer::mask_rays() const { return impl_->rays; }
+const Image& FoveatedRenderer::output_image() const { return impl_->out; }
+void FoveatedRenderer::reset_history() { impl_->history = 0; }
+
+std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x, double y) {
+  auto clampi = [](double v, int hi) {
+    if (!std::isfinite(v)) return hi / 2;
+    return static_cast<int>(std::clamp(std::lround(v), 0L, static_cast<long>(hi)));
+  };
+  return {clampi(x, mask.screen_width), clampi(y, mask.screen_height)};
+}
+
+Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const GazeInput& gaze,
+                                const FoveatedOptions& options) {
+  Impl& m = *impl_;
+  stippling::SamplingMask geometry;
+  geometry.screen_width = m.width;
+  geometry.screen_height = m.height;
+  m.last_gaze = mask_gaze(geometry, gaze.x_px, gaze.y_px);
+
+  // Temporal history: restart on a camera or transfer-function change, a saccade, or when off.
+  auto tf = m.renderer->transfer_function().table();
+  bool changed = !m.last_camera || !same_camera(*m.last_camera, camera) || tf != m.last_tf;
+  m.last_camera = camera;
+  m.last_tf = std::move(tf);
+  bool temporal = options.temporal && !options.sparse_only;
+  if (changed || gaze.saccade || !temporal) m.history = 0;
+
+  std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u);
+  FoveatedPush pc = m.push(gaze, flags);
+  for (int i = 0; i < 3; ++i) pc.background[i] = options.render.background[static_cast<std::size_t>(i)];
+  pc.background[3] = 0.0f;
+
+  m.last_timed = m.timestamps_ok && options.timestamps;
+  VkQueryPool q = m.queries.get();
+  // Earlier readers of our buffers and image (the previous frame's passes, blits, copies).
+  VkMemoryBarrier before{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+  before.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+  before.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
+  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &before, 0,
+                       nullptr, 0, nullptr);
+  if (m.last_timed) {
+    vkCmdResetQueryPool(c, q, 0, kQueries);
+    vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, q, kQStart);
+  }
+  VkPipelineLayout pl = m.layout.get();
+  vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+
+  // 1. Compaction.
+  std::uint32_t groups = (m.rays + kScanGroup - 1) / kScanGroup;
+  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_count.get());
+  vkCmdDispatch(c, groups, 1, 1);
+  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_compact.get());
+  vkCmdDispatch(c, groups, 1, 1);
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCompact);
+  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_INDIRECT_COMMAND_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT,
+                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT);
+
+  // 2. Raycast of the compacted list (indirect).
+  GpuRays gr;
+  gr.positions = m.out_pos.get();
+  gr.step_factors = options.step_factors ? m.out_step.get() : VK_NULL_HANDLE;
+  gr.colours = m.colours.get();
+  gr.count = m.rays;
+  gr.count_buffer = m.count.get();
+  RenderOptions ro = options.render;
+  ro.readback = false;
+  ro.timestamps = options.timestamps;
+  if (auto s = m.renderer->record_rays(c, camera, m.width, m.height, gr, ro); !s) return s;
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
+  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+
+  // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again).
+  vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
+  std::uint32_t tx = (static_cast<std::uint32_t>(m.width) + 7) / 8, ty = (static_cast<std::uint32_t>(m.height) + 7) / 8;
+  vkCmdDispatch(c, tx, ty, 1);
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRecon);
+
+  // 4. Temporal smoothing.
+  m.last_temporal = temporal;
+  if (temporal) {
+    compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_temporal.get());
+    vkCmdDispatch(c, tx, ty, 1);
+    m.last_averaged = std::min(m.history + 1, kTemporalFrames);
+    m.ring_slot = (m.ring_slot + 1) % kTemporalFrames;
+    m.history = std::min(m.history + 1, kTemporalFrames);
+  } else {
+    m.last_averaged = 1;
+  }
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQTemporal);
+  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT,
+                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT);
+
+  m.last_readback = options.readback;
+  m.last_count = options.count_rays || options.readback;
+  if (m.last_readback) {
+    VkBufferImageCopy region{};
+    region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    region.imageExtent = {static_cast<std::uint32_t>(m.width), static_cast<std::uint32_t>(m.height), 1};
+    vkCmdCopyImageToBuffer(c, m.out.get(), VK_IMAGE_LAYOUT_GENERAL, m.image_readback.get(), 1, &region);
+  }
+  if (m.last_count) {
+    VkBufferCopy bc{0, 0, 16};
+    vkCmdCopyBuffer(c, m.count.get(), m.count_readback.get(), 1, &bc);
+  }
+  if (m.last_readback || m.last_count) {
+    VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    host.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    host.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
+                         nullptr);
+  }
+  return ok_status();
+}
+
+FoveatedStats FoveatedRenderer::read_stats() const {
+  const Impl& m = *impl_;
+  FoveatedStats s;
+  s.frames_averaged = m.last_averaged;
+  s.gaze_x = m.last_gaze[0];
+  s.gaze_y = m.last_gaze[1];
+  if (m.last_count) {
+    m.count_readback.invalidate();
+    std::uint32_t words[4];
+    std::memcpy(words, m.count_readback.mapped(), sizeof(words));
+    s.rays_cast = words[3];
+  }
+  if (!m.last_timed) return s;
+  std::uint64_t ts[kQueries] = {};
+  VkResult r = vkGetQueryPoolResults(m.ctx->device(), m.queries.get(), 0, kQueries, sizeof(ts), ts, sizeof(std::uint64_t),
+                                     VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
+  if (r != VK_SUCCESS) return s;
+  std::uint32_t bits = m.ctx->timestamp_valid_bits();
+  std::uint64_t mask = bits >= 64 ? ~0ull : ((1ull << bits) - 1ull);
+  double period = m.ctx->timestamp_period_ns() * 1e-6;
+  auto ms = [&](Query a, Query b) { return static_cast<double>((ts[b] - ts[a]) & mask) * period; };
+  s.compact_gpu_ms = ms(kQStart, kQCompact);
+  s.raycast_gpu_ms = ms(kQCompact, kQRaycast);
+  s.reconstruct_gpu_ms = ms(kQRaycast, kQRecon);
+  s.temporal_gpu_ms = m.last_temporal ? ms(kQRecon, kQTemporal) : 0.0;
+  s.frame_gpu_ms = ms(kQStart, kQTemporal);
+  return s;
+}
+
+Result<FoveatedFrame> FoveatedRenderer::render(const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options) {
+  Impl& m = *impl_;
+  VkDevice dev = m.ctx->device();
+  vkResetCommandBuffer(m.cmd, 0);
+  VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  vkBeginCommandBuffer(m.cmd, &bi);
+  if (auto s = record(m.cmd, camera, gaze, options); !s) {
+    vkEndCommandBuffer(m.cmd);
+    return s.error();
+  }
+  VkResult r = vkEndCommandBuffer(m.cmd);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkEndCommandBuffer", r);
+  VkFence f = m.fence.get();
+  vkResetFences(dev, 1, &f);
+  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  si.commandBufferCount = 1;
+  si.pCommandBuffers = &m.cmd;
+  auto t0 = std::chrono::steady_clock::now();
+  r = vkQueueSubmit(m.ctx->queue(), 1, &si, f);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkQueueSubmit", r);
+  r = vkWaitForFences(dev, 1, &f, VK_TRUE, UINT64_MAX);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkWaitForFences", r);
+  double cpu = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  FoveatedFrame frame;
+  frame.stats = read_stats();
+  frame.stats.cpu_ms = cpu;
+  if (m.last_readback) {
+    m.image_readback.invalidate();
+    frame.image = ImageRGBA8(m.width, m.height);
+    std::memcpy(frame.image.pixels.data(), m.image_readback.mapped(), frame.image.pixels.size());
+  }
+  return frame;
+}
+
+SaccadeDetector::SaccadeDetector(double pixels_per_degree, double threshold_deg_s, std::int64_t window_us)
+    : window_us_(window_us) {
+  options_.pixels_per_degree = pixels_per_degree;
+  options_.velocity_threshold_deg_s = threshold_deg_s;
+  options_.min_fixation_us = 0;
+  window_.format = "live";
+}
+
+void SaccadeDetector::add(const gaze::GazeSample& sample) {
+  auto& s = window_.samples;
+  if (!s.empty() && sample.t_us < s.back().t_us) s.clear();  // clock restarted
+  s.push_back(sample);
+  while (s.size() > 2 && s.front().t_us < sample.t_us - window_us_) s.erase(s.begin());
+  if (!sample.valid) return;
+  auto result = gaze::classify_ivt(window_, options_);
+  bool now = !result.labels.empty() && result.labels.back() == gaze::Motion::saccade;
+  if (now && !in_saccade_) pending_ = true;
+  in_saccade_ = now;
+}
+
+bool SaccadeDetector::took_saccade() { return std::exchange(pending_, false); }
+
+}  // namespace gazecast::renderer

@@ -1,0 +1,15 @@
+# Tests of the foveated frame (issue 8). Suites are named foveated_* so `ctest -R foveated`
+# selects them; one label per target (see tests/renderer/CMakeLists.txt).
+gazecast_add_test(test_foveated_unit
+  SOURCES test_foveated_unit.cpp
+  LIBS gazecast::foveated
+  LABELS unit
+  TIMEOUT 300)
+
+gazecast_add_test(test_foveated_gpu
+  SOURCES test_foveated_gpu.cpp
+  LIBS gazecast::foveated
+  LABELS gpu
+  TIMEOUT 600)
+
+add_custom_target(test_foveated DEPENDS test_foveated_unit test_foveated_gpu)

@@ -1,0 +1,235 @@
+// The foveated frame on the GPU (lavapipe here): compaction, reconstruction, temporal filter.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "../renderer/gpu_fixture.hpp"
+#include "fixtures.hpp"
+#include "gazecast/renderer/foveated.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/stippling/mask.hpp"
+
+namespace gr = gazecast::renderer;
+namespace gs = gazecast::stippling;
+namespace ft = gazecast::foveated_testing;
+using gazecast::ImageRGBA8;
+using gr::testing::shared_context;
+
+namespace {
+
+int max_channel_difference(const ImageRGBA8& a, const ImageRGBA8& b) {
+  int m = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) m = std::max(m, std::abs(int(a.pixels[i]) - int(b.pixels[i])));
+  return m;
+}
+
+// The camera inside the uniform box's front face, so every ray hits it: with an opaque
+// constant transfer function every ray returns exactly the same colour.
+gr::Camera close_camera() {
+  gr::Camera c;
+  c.distance = 0.8f;
+  c.azimuth_deg = 0;
+  c.elevation_deg = 0;
+  return c;
+}
+
+gr::RenderOptions unshaded() {
+  gr::RenderOptions o;
+  o.shading = false;
+  return o;
+}
+
+const std::vector<std::pair<int, int>> kGazes = {{64, 64}, {0, 0}, {128, 0}, {0, 128}, {128, 128}, {17, 99}};
+
+}  // namespace
+
+// Every pixel of a constant-colour scene reconstructs to exactly that colour (integer weights
+// renormalised over the rays that were cast), for gazes anywhere, corners included; the rays
+// cast are exactly the host's on-screen list, and the sparse view shows one sample per ray.
+TEST(foveated_gpu, ConstantColourReconstructsExactlyAndNoRayIsCastOffScreen) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::build_mask(ft::small_config(128, 128));
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 200);
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({1.0f, 0.5f, 0.25f, 1.0f}));
+  ASSERT_TRUE(r) << r.error().message;
+  auto dense = r->render(close_camera(), 128, 128, [] { auto o = unshaded(); o.readback = true; return o; }());
+  ASSERT_TRUE(dense) << dense.error().message;
+  const std::uint8_t* c0 = dense->image.at(0, 0);
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x) ASSERT_EQ(std::memcmp(dense->image.at(x, y), c0, 4), 0) << "scene not constant at " << x << "," << y;
+  ASSERT_GT(c0[3], 0);
+
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  for (auto [gx, gy] : kGazes) {
+    gr::FoveatedOptions o;
+    o.render = unshaded();
+    o.readback = true;
+    auto frame = f->render(close_camera(), {double(gx), double(gy), false}, o);
+    ASSERT_TRUE(frame) << frame.error().message;
+    EXPECT_EQ(frame->stats.rays_cast, gs::rays_on_screen(mask, gx, gy).size()) << "gaze " << gx << "," << gy;
+    EXPECT_LT(frame->stats.rays_cast, mask.ray_count());
+    int wrong = max_channel_difference(frame->image, dense->image);
+    EXPECT_EQ(wrong, 0) << "gaze " << gx << "," << gy;
+    if (wrong) gr::testing::save_failure_images("foveated-constant", frame->image, dense->image);
+
+    // Sparse view: exactly one lit pixel per cast ray, all of them on screen.
+    o.sparse_only = true;
+    auto sparse = f->render(close_camera(), {double(gx), double(gy), false}, o);
+    ASSERT_TRUE(sparse) << sparse.error().message;
+    std::size_t lit = 0;
+    for (int y = 0; y < 128; ++y)
+      for (int x = 0; x < 128; ++x) lit += std::memcmp(sparse->image.at(x, y), c0, 4) == 0;
+    EXPECT_EQ(lit, sparse->stats.rays_cast) << "gaze " << gx << "," << gy;
+  }
+}
+
+// A mask with one ray per pixel (and step factor 1) gives the regular image.
+TEST(foveated_gpu, OneRayPerPixelMaskReproducesTheRegularImage) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::one_ray_per_pixel_mask(128, 128);
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  gr::RenderOptions ro;
+  ro.readback = true;
+  auto dense = r->render(cam, 128, 128, ro);
+  ASSERT_TRUE(dense) << dense.error().message;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {0, 128}}) {
+    gr::FoveatedOptions o;
+    o.readback = true;
+    auto frame = f->render(cam, {double(gx), double(gy), false}, o);
+    ASSERT_TRUE(frame) << frame.error().message;
+    EXPECT_EQ(frame->stats.rays_cast, 128u * 128u);
+    int d = max_channel_difference(frame->image, dense->image);
+    EXPECT_EQ(d, 0) << "gaze " << gx << "," << gy;
+    if (d) gr::testing::save_failure_images("foveated-one-ray-per-pixel", frame->image, dense->image);
+  }
+}
+
+// The raycaster's opacity correction uses each ray's real (foveated) step: a semi-transparent
+// uniform box keeps its opacity when the periphery steps coarser.
+TEST(foveated_gpu, StepFactorsKeepOpacity) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::one_ray_per_pixel_mask(128, 128);
+  mask.acuity = {};  // default fall-off: up to 4x coarser steps in the periphery
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({1, 1, 1, 0.02f}));
+  ASSERT_TRUE(r) << r.error().message;
+  gr::Camera cam;
+  cam.distance = 2.5f;
+  cam.azimuth_deg = 0;
+  cam.elevation_deg = 0;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  gr::FoveatedOptions o;
+  o.render = unshaded();
+  o.render.early_termination = false;
+  o.readback = true;
+  o.temporal = false;
+  o.step_factors = false;
+  auto base = f->render(cam, {0, 0, false}, o);
+  o.step_factors = true;
+  auto coarse = f->render(cam, {0, 0, false}, o);
+  ASSERT_TRUE(base && coarse);
+  // Far corner from the gaze: steps there are coarser, the opacity the same within rounding
+  // and the sampling of the box's exit.
+  double sum = 0;
+  int n = 0;
+  for (int y = 96; y < 128; ++y)
+    for (int x = 96; x < 128; ++x) {
+      sum += std::abs(int(coarse->image.at(x, y)[3]) - int(base->image.at(x, y)[3]));
+      ++n;
+    }
+  EXPECT_LT(sum / n, 3.0);
+}
+
+// Temporal smoothing: the history grows to 8 frames while camera and transfer function stay;
+// it is off (one frame, the image equal to an unsmoothed reconstruction) while the camera
+// moves, and restarts on a saccade or a transfer-function change.
+TEST(foveated_gpu, TemporalFilterIsOffDuringCameraMotion) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::build_mask(ft::small_config(128, 128));
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  gr::FoveatedOptions o;
+  o.readback = true;
+  auto off = o;
+  off.temporal = false;
+
+  // Fixation with small gaze jitter: the periphery is averaged over more and more frames.
+  std::vector<int> averaged;
+  ImageRGBA8 last_smoothed;
+  for (int i = 0; i < 10; ++i) {
+    auto fr = f->render(cam, {60.0 + (i % 3) * 3, 64.0 + (i % 2) * 3, false}, o);
+    ASSERT_TRUE(fr) << fr.error().message;
+    averaged.push_back(fr->stats.frames_averaged);
+    last_smoothed = fr->image;
+  }
+  EXPECT_EQ(averaged.front(), 1);
+  EXPECT_EQ(averaged.back(), gr::kTemporalFrames);
+  auto plain = f->render(cam, {60.0 + (9 % 3) * 3, 64.0 + (9 % 2) * 3, false}, off);
+  ASSERT_TRUE(plain);
+  EXPECT_GT(max_channel_difference(plain->image, last_smoothed), 0) << "averaging changed nothing";
+
+  // Camera motion: every frame a new camera, no averaging, the image unsmoothed.
+  for (int i = 0; i < 4; ++i) {
+    cam.azimuth_deg += 2.0f;
+    auto fr = f->render(cam, {60, 64, false}, o);
+    ASSERT_TRUE(fr);
+    EXPECT_EQ(fr->stats.frames_averaged, 1) << "frame " << i << " of the camera motion";
+    auto ref = f->render(cam, {60, 64, false}, off);
+    ASSERT_TRUE(ref);
+    EXPECT_EQ(max_channel_difference(fr->image, ref->image), 0);
+  }
+  // Still camera again: the history builds up; a saccade restarts it.
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(f->render(cam, {60, 64, false}, o));
+  auto s = f->render(cam, {100, 30, true}, o);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->stats.frames_averaged, 1);
+  auto t = f->render(cam, {100, 30, false}, o);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->stats.frames_averaged, 2);
+  // A transfer-function change restarts it too.
+  ASSERT_TRUE(r->set_transfer_function(gr::preset("bone").value()));
+  auto u = f->render(cam, {100, 30, false}, o);
+  ASSERT_TRUE(u);
+  EXPECT_EQ(u->stats.frames_averaged, 1);
+}
+
+// Each pass is timed; without readback nothing comes back.
+TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::build_mask(ft::small_config(128, 96));
+  auto v = gr::make_synthetic(gr::SyntheticKind::sphere, 32);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r);
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  gr::FoveatedOptions o;
+  auto fr = f->render(gr::frame_box(v.half_extent(), 128.0f / 96.0f), {64, 48, false}, o);
+  ASSERT_TRUE(fr) << fr.error().message;
+  EXPECT_TRUE(fr->image.pixels.empty());
+  EXPECT_EQ(fr->stats.rays_cast, 0u);
+  if (ctx->timestamp_valid_bits() > 0) {
+    EXPECT_GE(fr->stats.compact_gpu_ms, 0);
+    EXPECT_GT(fr->stats.raycast_gpu_ms, 0);
+    EXPECT_GE(fr->stats.reconstruct_gpu_ms, 0);
+    EXPECT_GE(fr->stats.temporal_gpu_ms, 0);
+    EXPECT_GE(fr->stats.frame_gpu_ms, fr->stats.raycast_gpu_ms);
+  }
+  // A mask for another screen size is refused with a message.
+  gs::SamplingMask bad = mask;
+  bad.mask_width = 100;
+  auto b = gr::FoveatedRenderer::create(*ctx, *r, bad);
+  EXPECT_FALSE(b);
+}
