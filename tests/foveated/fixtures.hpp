@@ -60,4 +60,17 @@ inline stippling::SamplingMask one_ray_per_pixel_mask(int w, int h) {
   return m;
 }
 
+// Indices (mask order) of the rays whose origins land on screen for an integer gaze: mask pixel
+// (mx, my) shows on screen pixel (mx - W + gaze_x, my - H + gaze_y). An independent host
+// version of what the compaction pass casts.
+inline std::vector<std::uint32_t> on_screen_rays(const stippling::SamplingMask& m, int gaze_x, int gaze_y) {
+  std::vector<std::uint32_t> out;
+  for (std::size_t i = 0; i < m.ray_count(); ++i) {
+    const int sx = static_cast<int>(m.ray_x[i]) + gaze_x - m.screen_width;
+    const int sy = static_cast<int>(m.ray_y[i]) + gaze_y - m.screen_height;
+    if (sx >= 0 && sy >= 0 && sx < m.screen_width && sy < m.screen_height) out.push_back(static_cast<std::uint32_t>(i));
+  }
+  return out;
+}
+
 }  // namespace gazecast::foveated_testing

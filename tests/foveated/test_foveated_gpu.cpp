@@ -69,7 +69,7 @@ TEST(foveated_gpu, ConstantColourReconstructsExactlyAndNoRayIsCastOffScreen) {
     o.readback = true;
     auto frame = f->render(close_camera(), {double(gx), double(gy), false}, o);
     ASSERT_TRUE(frame) << frame.error().message;
-    EXPECT_EQ(frame->stats.rays_cast, gs::rays_on_screen(mask, gx, gy).size()) << "gaze " << gx << "," << gy;
+    EXPECT_EQ(frame->stats.rays_cast, ft::on_screen_rays(mask, gx, gy).size()) << "gaze " << gx << "," << gy;
     EXPECT_LT(frame->stats.rays_cast, mask.ray_count());
     int wrong = max_channel_difference(frame->image, dense->image);
     EXPECT_EQ(wrong, 0) << "gaze " << gx << "," << gy;

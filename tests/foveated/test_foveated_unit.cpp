@@ -27,8 +27,8 @@ TEST(foveated_unit, GazeIsRoundedAndClampedOntoTheScreen) {
 TEST(foveated_unit, OneRayPerPixelMaskIsValid) {
   auto m = ft::one_ray_per_pixel_mask(32, 16);
   EXPECT_TRUE(gs::validate_sampling_mask(m)) << gs::validate_sampling_mask(m).error().message;
-  EXPECT_EQ(gs::rays_on_screen(m, 0, 0).size(), 32u * 16u);
-  EXPECT_EQ(gs::rays_on_screen(m, 32, 16).size(), 32u * 16u);
+  EXPECT_EQ(ft::on_screen_rays(m, 0, 0).size(), 32u * 16u);
+  EXPECT_EQ(ft::on_screen_rays(m, 32, 16).size(), 32u * 16u);
 }
 
 // For gazes all over the screen (corners included) the rays within the fovea are (almost) one
@@ -40,7 +40,7 @@ TEST(foveated_unit, DensestRaysSitUnderTheGazeAnywhere) {
   const auto& view = mask.view;
   const double fovea = mask.acuity.fovea_radius_deg;
   for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {0, 0}, {w, 0}, {0, h}, {w, h}, {5, 100}, {120, 30}}) {
-    auto on = gs::rays_on_screen(mask, gx, gy);
+    auto on = ft::on_screen_rays(mask, gx, gy);
     std::vector<std::uint8_t> hit(static_cast<std::size_t>(w) * h, 0);
     for (auto i : on) {
       int sx = static_cast<int>(mask.ray_x[i]) + gx - w, sy = static_cast<int>(mask.ray_y[i]) + gy - h;

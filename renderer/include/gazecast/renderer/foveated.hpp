@@ -108,8 +108,9 @@ class FoveatedRenderer {
   std::unique_ptr<Impl> impl_;
 };
 
-// The integer gaze the mask is centred on: rounded and clamped onto the screen. The rays the
-// compaction casts for it are stippling::rays_on_screen(mask, gaze[0], gaze[1]), in that order.
+// The integer gaze the mask is centred on: rounded and clamped onto the screen. The compaction
+// casts, in mask order, the rays whose origin pixel (mx, my) lands on screen pixel
+// (mx - W + gaze_x, my - H + gaze_y).
 std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x_px, double y_px);
 
 // Online saccade detection with gaze_sim's I-VT over a short sliding window of samples: feed
