@@ -153,6 +153,37 @@ int index_bits_for(std::size_t rays) {
   return bits;
 }
 
+std::vector<std::uint32_t> rays_on_screen(const SamplingMask& m, int gaze_x, int gaze_y) {
+  std::vector<std::uint32_t> out;
+  for (std::size_t i = 0; i < m.ray_count(); ++i) {
+    const int sx = static_cast<int>(m.ray_x[i]) + gaze_x - m.screen_width;
+    const int sy = static_cast<int>(m.ray_y[i]) + gaze_y - m.screen_height;
+    if (sx >= 0 && sy >= 0 && sx < m.screen_width && sy < m.screen_height) out.push_back(static_cast<std::uint32_t>(i));
+  }
+  return out;
+}
+
+std::vector<std::uint32_t> rays_read_by_screen(const SamplingMask& m, int gaze_x, int gaze_y) {
+  std::vector<std::uint8_t> used(m.ray_count(), 0);
+  for (std::uint32_t i : rays_on_screen(m, gaze_x, gaze_y)) used[i] = 1;
+  for (int sy = 0; sy < m.screen_height; ++sy) {
+    const int my = sy - gaze_y + m.screen_height;
+    if (my < 0 || my >= m.mask_height) continue;
+    for (int sx = 0; sx < m.screen_width; ++sx) {
+      const int mx = sx - gaze_x + m.screen_width;
+      if (mx < 0 || mx >= m.mask_width) continue;
+      for (int s = 0; s < m.slots; ++s) {
+        const auto nw = m.neighbour(mx, my, s);
+        if (nw.weight > 0) used[nw.index] = 1;
+      }
+    }
+  }
+  std::vector<std::uint32_t> out;
+  for (std::size_t i = 0; i < used.size(); ++i)
+    if (used[i]) out.push_back(static_cast<std::uint32_t>(i));
+  return out;
+}
+
 Status validate_sampling_mask(const SamplingMask& m) {
   auto fail = [](const std::string& what) { return Status(Error{"invalid sampling mask: " + what}); };
   if (m.screen_width <= 0 || m.screen_height <= 0) return fail("screen size must be positive");

@@ -2,6 +2,7 @@
 // one ray per pixel, determinism.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -188,4 +189,34 @@ TEST(StipplingBuild, ExplicitSlotCountRenormalises) {
   EXPECT_EQ(out.mask.slots, 3);
   EXPECT_GT(out.stats["max_dropped_weight"].get<double>(), 0.0);
   EXPECT_TRUE(st::validate_sampling_mask(out.mask).ok());
+}
+
+TEST(StipplingBuild, RaysOnScreenFollowTheGaze) {
+  auto out = build_or_die(small_config());
+  const auto& m = out.mask;
+  const int W = m.screen_width, H = m.screen_height;
+  auto centred = st::rays_on_screen(m, W / 2, H / 2);
+  EXPECT_EQ(centred.size(), out.stats["rays_on_screen"].get<std::size_t>());
+  EXPECT_TRUE(std::is_sorted(centred.begin(), centred.end()));
+  // A gaze at a corner still keeps the dense centre on screen, and every on-screen pixel
+  // reads only rays in the returned set.
+  for (auto [gx, gy] : {std::pair{0, 0}, std::pair{W - 1, H - 1}, std::pair{W - 1, 0}}) {
+    auto on = st::rays_on_screen(m, gx, gy);
+    auto read = st::rays_read_by_screen(m, gx, gy);
+    EXPECT_GE(read.size(), on.size());
+    std::set<std::uint32_t> readable(read.begin(), read.end());
+    for (int sy = 0; sy < H; sy += 5)
+      for (int sx = 0; sx < W; sx += 5)
+        for (int s = 0; s < m.slots; ++s) {
+          auto nw = m.neighbour(sx - gx + W, sy - gy + H, s);
+          if (nw.weight > 0) {
+            EXPECT_TRUE(readable.count(nw.index));
+          }
+        }
+    // The ray under the gaze is on screen (the fovea is dense: every pixel holds a ray).
+    bool found = false;
+    for (std::uint32_t i : on)
+      found |= static_cast<int>(m.ray_x[i]) == W && static_cast<int>(m.ray_y[i]) == H;
+    EXPECT_TRUE(found);
+  }
 }

@@ -70,6 +70,15 @@ struct SamplingMask {
   std::size_t weights_gpu_bytes() const { return neighbours.size() * sizeof(std::uint32_t); }
 };
 
+// For a gaze at whole screen pixel (gaze_x, gaze_y), screen pixel (sx, sy) reads mask pixel
+// (sx - gaze_x + screen_width, sy - gaze_y + screen_height); ray i lands on screen pixel
+// (floor(ray_x[i]) + gaze_x - screen_width, floor(ray_y[i]) + gaze_y - screen_height).
+// Indices (ascending, so still Morton order) of the rays that land on screen for that gaze.
+// A reconstruction also reads off-screen rays that are natural neighbours of on-screen pixels
+// near the screen's edge; rays_read_by_screen lists those too.
+std::vector<std::uint32_t> rays_on_screen(const SamplingMask& mask, int gaze_x, int gaze_y);
+std::vector<std::uint32_t> rays_read_by_screen(const SamplingMask& mask, int gaze_x, int gaze_y);
+
 // Morton (Z-curve) code of a pixel: x in the even bits, y in the odd bits (16 bits each).
 std::uint32_t morton_code(std::uint32_t x, std::uint32_t y);
 
