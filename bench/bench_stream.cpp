@@ -342,7 +342,13 @@ int run(const StreamConfig& cfg) {
                                      {"periphery", quality_json(r.periphery)}}}};
     if (r.mode == Mode::budgeted) {
       j["cap_mbps"] = cap;
-      j["cap_held"] = max_w <= cap;
+      // Only a full 1-s window can hold or break the cap; a shorter run has none.
+      if (windows > 0) {
+        j["cap_held"] = max_w <= cap;
+      } else {
+        j["cap_held"] = nullptr;
+        j["cap_note"] = "run shorter than 1 s: no full window; max_mbps is the partial window's rate";
+      }
       j["plan_ms"] = to_json(summarize(r.plan_ms));
       nlohmann::json hist = nlohmann::json::object();
       for (auto [q, n] : r.tile_qp_count) hist[std::to_string(q)] = n;
