@@ -41,6 +41,7 @@ struct WallBenchConfig {
   int deadline_ms = 40;
   int users = 2;
   std::string mode = "foveated";
+  std::string encoder = "library";
   int base_port = 0;  // 0: derived from the process id
   std::string mpirun = "mpirun";
   std::string json_path = "wall.json";
@@ -105,7 +106,15 @@ void plot(const fs::path& png, const fs::path& data, int nodes, const std::vecto
   if (!st) log::warn(st.error().message);
 }
 
+double load_average() {
+  std::ifstream in("/proc/loadavg");
+  double l = -1;
+  in >> l;
+  return l;
+}
+
 int run(const WallBenchConfig& c) {
+  const double load_before = load_average();
   const fs::path bin = client::executable_dir();
   fs::path work = c.work_dir.empty() ? fs::temp_directory_path() / ("gazecast-bench-wall-" + std::to_string(getpid()))
                                      : fs::path(c.work_dir);
@@ -129,7 +138,7 @@ int run(const WallBenchConfig& c) {
   const std::vector<std::string> server = {
       (bin / "gazecast-server").string(), "--nodes", std::to_string(c.nodes), "--frames", std::to_string(c.frames),
       "--fps", std::to_string(c.fps), "--node-width", std::to_string(c.node_width), "--node-height",
-      std::to_string(c.node_height), "--mode", c.mode, "--base-port", std::to_string(base), "--back-port",
+      std::to_string(c.node_height), "--mode", c.mode, "--encoder", c.encoder, "--base-port", std::to_string(base), "--back-port",
       std::to_string(back), "--wait-nodes", std::to_string(c.nodes), "--sdp-dir", run_dir.string(), "--report",
       (run_dir / "server.json").string()};
   log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
@@ -213,8 +222,11 @@ int run(const WallBenchConfig& c) {
     if (bad) ++out_of_sync;
     else skew.push_back((hi - lo) / 1000);
   }
-  for (const auto& f : srv["frames"])
+  std::vector<double> server_render;
+  for (const auto& f : srv["frames"]) {
+    if (f.contains("render_ms")) server_render.push_back(f["render_ms"].get<double>());
     for (const auto& n : f["nodes"]) server_encode.push_back(n["encode_ms"].get<double>());
+  }
 
   const Distribution lat = summarize(total);
   json out;
@@ -226,7 +238,8 @@ int run(const WallBenchConfig& c) {
   out["out_of_sync_swaps"] = out_of_sync;
   out["recovery_s"] = recovery;
   out["loss"] = c.loss;
-  out["stages_ms"] = {{"capture_to_first_packet", to_json(summarize(encode_send))},
+  out["stages_ms"] = {{"server_render_before_capture", to_json(summarize(server_render))},
+                      {"capture_to_first_packet", to_json(summarize(encode_send))},
                       {"server_encode_per_node", to_json(summarize(server_encode))},
                       {"reassembly", to_json(summarize(reassembly))},
                       {"decode", to_json(summarize(decode))},
@@ -239,12 +252,15 @@ int run(const WallBenchConfig& c) {
                    {"bursts_without_a_later_frame", unrecovered}};
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
                    {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"users", c.users},
-                   {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
+                   {"mode", c.mode}, {"encoder", c.encoder}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
+  // The machine is shared: say how busy it was (1-minute load average before and after).
+  out["machine"]["loadavg_before"] = load_before;
+  out["machine"]["loadavg_after"] = load_average();
   out["definitions"] = {
       {"frames_shown_fraction", "frames swapped on every node / frames the server sent (lockstep: all nodes show the same set)"},
-      {"latency_ms", "server capture stamp to the node's swap, steady clock shared by all processes, over every node and shown frame"},
+      {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
       {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},
       {"out_of_sync_swaps", "swap indices at which some node showed another frame or RTP timestamp than node 0"},
       {"recovery_s", "longest time from the end of an injected loss burst to the swap of the first frame whose first packet arrived after it"}};
@@ -288,7 +304,10 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--fps", cfg->fps, "frame rate")->check(CLI::Range(1, 240));
   cmd->add_option("--deadline-ms", cfg->deadline_ms, "reassembly deadline")->check(CLI::Range(1, 10000));
   cmd->add_option("--users", cfg->users, "simulated users")->check(CLI::Range(0, 16));
-  cmd->add_option("--mode", cfg->mode, "foveated | fixed")->check(CLI::IsMember({"foveated", "fixed"}));
+  cmd->add_option("--mode", cfg->mode, "server QP policy (gazecast-server --mode)")
+      ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
+  cmd->add_option("--encoder", cfg->encoder, "library | adapter (gazecast-server --encoder)")
+      ->check(CLI::IsMember({"library", "adapter"}));
   cmd->add_option("--base-port", cfg->base_port, "back-channel port; nodes from +4 (0: from the pid)")->check(CLI::Range(0, 60000));
   cmd->add_option("--mpirun", cfg->mpirun, "mpirun to use");
   cmd->add_option("--plot", cfg->plot_path, "PNG plot (default: beside the JSON)");

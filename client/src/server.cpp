@@ -15,6 +15,8 @@
 #include "gazecast/client/scene.hpp"
 #include "gazecast/client/sdp.hpp"
 #include "gazecast/client/tile_codec.hpp"
+#include "gazecast/encoder/synthetic.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/log.hpp"
 
@@ -130,15 +132,164 @@ class BackChannelReceiver {
   std::thread thread_;
 };
 
+// One wall frame's worth of encoded node streams, whichever encoder made them.
+struct NodeEncoded {
+  std::vector<std::uint8_t> annex_b;
+  bool idr = false;
+  double encode_ms = 0;
+  std::optional<foveation::QpMap> qp;  // the map the node was encoded with (foveated modes)
+};
+
+class WallSource {
+ public:
+  virtual ~WallSource() = default;
+  // Renders (or replays) frame `index`; the frame counts as captured when this returns.
+  virtual void render(std::int64_t index) = 0;
+  // Encodes every node's region of the rendered frame.
+  virtual Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) = 0;
+  virtual void request_keyframe(int node) = 0;
+};
+
+// gazecast::encoder: WallEncoder on the encoder's detailed synthetic scene (RGBA).
+class LibrarySource final : public WallSource {
+ public:
+  static Result<std::unique_ptr<WallSource>> create(const ServerConfig& c) {
+    encoder::Mode mode;
+    if (c.mode == "fixed") mode = encoder::Mode::medium;
+    else if (!encoder::parse_mode(c.mode, mode)) return Error{"server: unknown mode '" + c.mode + "'"};
+    encoder::WallLayout layout = encoder::WallLayout::grid(c.columns * c.node_width, c.rows * c.node_height,
+                                                           c.wall_width_m, c.wall_height_m, c.columns, c.rows);
+    encoder::SessionConfig sc;
+    sc.mode = mode;
+    sc.fps = c.fps;
+    sc.fovea.best_qp = c.best_qp;
+    sc.fovea.worst_qp = c.worst_qp;
+    sc.budget.cap_mbps = c.budget_mbps;
+    sc.encoder.slice_max_size = static_cast<int>(c.max_payload);
+    sc.encoder.intra_refresh = c.intra_refresh;
+    sc.encoder.keyframe_interval = c.keyframe_interval;
+    sc.encoder.preset = "ultrafast";
+    sc.encoder.threads = 1;  // one process encodes all nodes; frame threads would add latency
+    if (c.mode == "fixed") sc.encoder.base_qp = c.fixed_qp;
+    auto we = encoder::WallEncoder::create(layout, sc);
+    if (!we) return we.error().wrap("encoder library");
+    auto src = std::unique_ptr<LibrarySource>(new LibrarySource(std::move(we.value()), c));
+    return std::unique_ptr<WallSource>(std::move(src));
+  }
+  void render(std::int64_t index) override {
+    scene_.render(static_cast<int>(index), cfg_.fps, frame_.width, frame_.height, frame_);
+  }
+  Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) override {
+    auto wf = wall_.encode(encoder::RgbaView::of(frame_), regions);
+    if (!wf) return wf.error();
+    std::vector<NodeEncoded> out;
+    const bool foveal = cfg_.mode == "foveated" || cfg_.mode == "budgeted";
+    for (std::size_t k = 0; k < wf->nodes.size(); ++k) {
+      auto& e = wf->nodes[k];
+      NodeEncoded n;
+      n.annex_b = std::move(e.data);
+      n.idr = e.idr;
+      n.encode_ms = e.encode_ms;
+      if (foveal) n.qp = wall_.foveal_qp_map(k, regions);
+      out.push_back(std::move(n));
+    }
+    return out;
+  }
+  void request_keyframe(int node) override { wall_.request_keyframe(static_cast<std::size_t>(node)); }
+
+ private:
+  LibrarySource(encoder::WallEncoder we, const ServerConfig& c)
+      : wall_(std::move(we)), cfg_(c), scene_(1024, 1), frame_(c.columns * c.node_width, c.rows * c.node_height) {}
+  encoder::WallEncoder wall_;
+  ServerConfig cfg_;
+  encoder::SyntheticScene scene_;
+  ImageRGBA8 frame_;
+};
+
+// client/tile_codec.hpp: libx264 per node on simple synthetic YUV content.
+class AdapterSource final : public WallSource {
+ public:
+  static Result<std::unique_ptr<WallSource>> create(const ServerConfig& c) {
+    if (c.mode != "foveated" && c.mode != "fixed")
+      return Error{"server: the adapter encoder knows modes 'foveated' and 'fixed' only"};
+    auto src = std::unique_ptr<AdapterSource>(new AdapterSource(c));
+    for (int k = 0; k < c.columns * c.rows; ++k) {
+      TileEncoderConfig ec;
+      ec.width = c.node_width;
+      ec.height = c.node_height;
+      ec.fps = c.fps;
+      ec.base_qp = c.mode == "fixed" ? c.fixed_qp : c.worst_qp;
+      ec.slice_max_size = static_cast<int>(c.max_payload);
+      ec.intra_refresh = c.intra_refresh;
+      ec.keyframe_interval = c.keyframe_interval;
+      auto enc = TileEncoder::create(ec);
+      if (!enc) return enc.error().wrap("node " + std::to_string(k));
+      src->encoders_.push_back(std::move(enc.value()));
+    }
+    return std::unique_ptr<WallSource>(std::move(src));
+  }
+  void render(std::int64_t index) override {
+    for (int k = 0; k < static_cast<int>(pictures_.size()); ++k) {
+      const int x = (k % cfg_.columns) * cfg_.node_width, y = (k / cfg_.columns) * cfg_.node_height;
+      draw_synthetic(pictures_[static_cast<std::size_t>(k)], index, x, y, cfg_.columns * cfg_.node_width,
+                     cfg_.rows * cfg_.node_height);
+    }
+  }
+  Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) override {
+    std::vector<NodeEncoded> out;
+    foveation::QpMapParams qpp;
+    qpp.best_qp = cfg_.best_qp;
+    qpp.worst_qp = cfg_.worst_qp;
+    for (int k = 0; k < static_cast<int>(encoders_.size()); ++k) {
+      const int x = (k % cfg_.columns) * cfg_.node_width, y = (k / cfg_.columns) * cfg_.node_height;
+      NodeEncoded n;
+      if (cfg_.mode == "foveated") {
+        std::vector<foveation::PixelRect> local;
+        for (const auto& r : regions) local.push_back({r.x0 - x, r.y0 - y, r.x1 - x, r.y1 - y});
+        n.qp = foveation::qp_map(cfg_.node_width, cfg_.node_height, local, qpp);
+      }
+      auto e = encoders_[static_cast<std::size_t>(k)].encode(pictures_[static_cast<std::size_t>(k)], n.qp ? &*n.qp : nullptr);
+      if (!e) return e.error();
+      n.annex_b = std::move(e->annex_b);
+      n.idr = e->idr;
+      n.encode_ms = e->encode_ms;
+      out.push_back(std::move(n));
+    }
+    return out;
+  }
+  void request_keyframe(int node) override { encoders_[static_cast<std::size_t>(node)].request_keyframe(); }
+
+ private:
+  explicit AdapterSource(const ServerConfig& c)
+      : cfg_(c), pictures_(static_cast<std::size_t>(c.columns * c.rows), Picture(c.node_width, c.node_height)) {}
+  ServerConfig cfg_;
+  std::vector<TileEncoder> encoders_;
+  std::vector<Picture> pictures_;
+};
+
 struct Node {
-  int x = 0, y = 0;
-  TileEncoder encoder;
   H264Packetizer packetizer;
   udp::endpoint dest;
-  Picture picture;
+  std::uint32_t ssrc = 0;
+  bool sdp_written = false;
   std::int64_t last_idr_us = -1'000'000'000;
   std::uint64_t bytes = 0, packets = 0;
 };
+
+// The bounding box (in macroblocks) of the QP map's macroblocks better than `worst`.
+nlohmann::json fovea_summary(const foveation::QpMap& qp, int worst) {
+  int x0 = qp.mb_width, y0 = qp.mb_height, x1 = -1, y1 = -1, qmin = 99;
+  for (int my = 0; my < qp.mb_height; ++my)
+    for (int mx = 0; mx < qp.mb_width; ++mx) {
+      const int q = qp.at(mx, my);
+      qmin = std::min(qmin, q);
+      if (q < worst) {
+        x0 = std::min(x0, mx); y0 = std::min(y0, my); x1 = std::max(x1, mx); y1 = std::max(y1, my);
+      }
+    }
+  if (x1 < 0) return nullptr;
+  return {{"mb", {x0, y0, x1 + 1, y1 + 1}}, {"min_qp", qmin}};
+}
 
 }  // namespace
 
@@ -147,12 +298,10 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   if (nodes_n <= 0 || cfg.node_width <= 0 || cfg.node_height <= 0 || cfg.node_width % 2 || cfg.node_height % 2)
     return Error{"server: need at least one node of positive even size"};
   if (cfg.fps <= 0) return Error{"server: fps must be positive"};
-  if (cfg.mode != "foveated" && cfg.mode != "fixed") return Error{"server: mode must be 'foveated' or 'fixed'"};
   g_stop = false;
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
-  const foveation::Wall wall{cfg.columns * cfg.node_width, cfg.rows * cfg.node_height, cfg.wall_width_m, cfg.wall_height_m};
   std::random_device rd;
   std::mt19937 rng(rd());
   const std::uint32_t ts0 = rng();
@@ -163,40 +312,35 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   send_socket.bind(udp::endpoint(asio::ip::make_address(cfg.address), 0));
   send_socket.set_option(asio::socket_base::send_buffer_size(4 << 20));
 
+  auto source = cfg.encoder == "adapter" ? AdapterSource::create(cfg) : LibrarySource::create(cfg);
+  if (!source) return source.error();
   std::vector<Node> nodes;
-  const int base_qp = cfg.mode == "fixed" ? cfg.fixed_qp : cfg.worst_qp;
   for (int k = 0; k < nodes_n; ++k) {
-    TileEncoderConfig ec;
-    ec.width = cfg.node_width;
-    ec.height = cfg.node_height;
-    ec.fps = cfg.fps;
-    ec.base_qp = base_qp;
-    ec.slice_max_size = static_cast<int>(cfg.max_payload);
-    ec.intra_refresh = cfg.intra_refresh;
-    ec.keyframe_interval = cfg.keyframe_interval;
-    auto enc = TileEncoder::create(ec);
-    if (!enc) return enc.error().wrap("node " + std::to_string(k));
     PacketizerConfig pc;
     pc.ssrc = rng();
     pc.first_sequence = static_cast<std::uint16_t>(rng());
     pc.max_payload = cfg.max_payload;
-    Node n{(k % cfg.columns) * cfg.node_width, (k / cfg.columns) * cfg.node_height, std::move(enc.value()),
-           H264Packetizer(pc),
-           udp::endpoint(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * k)),
-           Picture(cfg.node_width, cfg.node_height)};
-    if (!cfg.sdp_dir.empty()) {
-      SdpParams sp;
-      sp.session_name = "gazecast node " + std::to_string(k);
-      sp.address = cfg.address;
-      sp.port = cfg.base_port + 2 * k;
-      sp.ssrc = pc.ssrc;
-      sp.sps = n.encoder.sps();
-      sp.pps = n.encoder.pps();
-      auto st = write_text_atomic(cfg.sdp_dir / ("node" + std::to_string(k) + ".sdp"), make_sdp(sp));
-      if (!st) return st.error();
-    }
-    nodes.push_back(std::move(n));
+    nodes.push_back(Node{H264Packetizer(pc),
+                         udp::endpoint(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * k)),
+                         pc.ssrc});
   }
+  // The SDP names SPS and PPS, which the first (IDR) frame carries in-band.
+  auto write_sdp = [&](int k, const std::vector<std::span<const std::uint8_t>>& nals) -> Status {
+    Node& n = nodes[static_cast<std::size_t>(k)];
+    if (cfg.sdp_dir.empty() || n.sdp_written) return ok_status();
+    SdpParams sp;
+    sp.session_name = "gazecast node " + std::to_string(k);
+    sp.address = cfg.address;
+    sp.port = cfg.base_port + 2 * k;
+    sp.ssrc = n.ssrc;
+    for (const auto& nal : nals) {
+      if ((nal[0] & 0x1f) == 7 && sp.sps.empty()) sp.sps.assign(nal.begin(), nal.end());
+      if ((nal[0] & 0x1f) == 8 && sp.pps.empty()) sp.pps.assign(nal.begin(), nal.end());
+    }
+    if (sp.sps.empty() || sp.pps.empty()) return ok_status();  // try again with the next IDR
+    n.sdp_written = true;
+    return write_text_atomic(cfg.sdp_dir / ("node" + std::to_string(k) + ".sdp"), make_sdp(sp));
+  };
 
   BackChannelState state;
   state.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n), false);
@@ -226,9 +370,6 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   log::info("streaming ", nodes_n, " nodes of ", cfg.node_width, "x", cfg.node_height, " at ", cfg.fps, " fps, mode ",
             cfg.mode);
 
-  foveation::QpMapParams qpp;
-  qpp.best_qp = cfg.best_qp;
-  qpp.worst_qp = cfg.worst_qp;
   Pacer pacer(cfg.rate_mbps * 1e6 / 8.0, static_cast<double>(cfg.burst_packets) * (cfg.max_payload + 40));
   nlohmann::json frames_json = nlohmann::json::array();
   const auto start = std::chrono::steady_clock::now();
@@ -238,7 +379,9 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   std::int64_t frame = 0;
   for (; !g_stop && (cfg.frames == 0 || frame < cfg.frames); ++frame) {
     std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * frame));
-    const std::int64_t capture = now_us();
+    const std::int64_t render_start = now_us();
+    (*source)->render(frame);
+    const std::int64_t capture = now_us();  // the rendered frame is captured: latency starts here
     std::vector<foveation::PixelRect> regions;
     std::int64_t regions_seq = -1;
     std::vector<bool> want_key(static_cast<std::size_t>(nodes_n), false);
@@ -256,38 +399,24 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
       }
     }
     const std::uint32_t ts = ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg.fps);
-    nlohmann::json fj = {{"index", frame}, {"capture_us", capture}, {"rtp_timestamp", ts}, {"regions_seq", regions_seq}};
+    nlohmann::json fj = {{"index", frame}, {"capture_us", capture}, {"render_ms", (capture - render_start) / 1000.0}, {"rtp_timestamp", ts}, {"regions_seq", regions_seq}};
     nlohmann::json nj = nlohmann::json::array();
     for (int k = 0; k < nodes_n; ++k) {
       Node& n = nodes[static_cast<std::size_t>(k)];
-      draw_synthetic(n.picture, frame, n.x, n.y, wall.width_px, wall.height_px);
       if (want_key[static_cast<std::size_t>(k)] && capture - n.last_idr_us >= cfg.min_idr_gap.count() * 1000)
-        n.encoder.request_keyframe();
-      std::optional<foveation::QpMap> qp;
-      nlohmann::json fovea = nullptr;
-      if (cfg.mode == "foveated") {
-        std::vector<foveation::PixelRect> local;
-        for (const auto& r : regions)
-          local.push_back({r.x0 - n.x, r.y0 - n.y, r.x1 - n.x, r.y1 - n.y});
-        qp = foveation::qp_map(cfg.node_width, cfg.node_height, local, qpp);
-        int x0 = qp->mb_width, y0 = qp->mb_height, x1 = -1, y1 = -1, qmin = 99;
-        for (int my = 0; my < qp->mb_height; ++my)
-          for (int mx = 0; mx < qp->mb_width; ++mx) {
-            const int q = qp->at(mx, my);
-            qmin = std::min(qmin, q);
-            if (q < cfg.worst_qp) {
-              x0 = std::min(x0, mx); y0 = std::min(y0, my); x1 = std::max(x1, mx); y1 = std::max(y1, my);
-            }
-          }
-        if (x1 >= 0) fovea = {{"mb", {x0, y0, x1 + 1, y1 + 1}}, {"min_qp", qmin}};
-      }
-      auto enc = n.encoder.encode(n.picture, qp ? &*qp : nullptr);
-      if (!enc) return enc.error().wrap("frame " + std::to_string(frame) + ", node " + std::to_string(k));
-      if (enc->idr) {
+        (*source)->request_keyframe(k);
+    }
+    auto encoded = (*source)->encode(regions);
+    if (!encoded) return encoded.error().wrap("frame " + std::to_string(frame));
+    for (int k = 0; k < nodes_n; ++k) {
+      Node& n = nodes[static_cast<std::size_t>(k)];
+      NodeEncoded& e = (*encoded)[static_cast<std::size_t>(k)];
+      if (e.idr) {
         n.last_idr_us = capture;
         ++idr_frames;
       }
-      const auto nals = split_annex_b(enc->annex_b);
+      const auto nals = split_annex_b(e.annex_b);
+      if (auto st = write_sdp(k, nals); !st) return st.error();
       auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture), static_cast<std::uint32_t>(frame));
       std::size_t bytes = 0;
       for (const auto& p : packets) {
@@ -299,8 +428,8 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
       n.bytes += bytes;
       n.packets += packets.size();
       total_bytes += bytes;
-      nj.push_back({{"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", enc->encode_ms}, {"idr", enc->idr},
-                    {"fovea", fovea}});
+      nj.push_back({{"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms}, {"idr", e.idr},
+                    {"fovea", e.qp ? fovea_summary(*e.qp, cfg.worst_qp) : nlohmann::json(nullptr)}});
     }
     fj["sent_us"] = now_us();
     fj["nodes"] = std::move(nj);
@@ -312,7 +441,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   nlohmann::json report;
   report["config"] = {{"columns", cfg.columns}, {"rows", cfg.rows}, {"node_width", cfg.node_width},
                       {"node_height", cfg.node_height}, {"fps", cfg.fps}, {"frames", cfg.frames},
-                      {"mode", cfg.mode}, {"best_qp", cfg.best_qp}, {"worst_qp", cfg.worst_qp},
+                      {"mode", cfg.mode}, {"encoder", cfg.encoder}, {"best_qp", cfg.best_qp}, {"worst_qp", cfg.worst_qp},
                       {"fixed_qp", cfg.fixed_qp}, {"intra_refresh", cfg.intra_refresh},
                       {"keyframe_interval", cfg.keyframe_interval}, {"max_payload", cfg.max_payload},
                       {"rate_mbps", cfg.rate_mbps}, {"base_port", cfg.base_port}, {"back_port", cfg.back_port}};
