@@ -243,6 +243,8 @@ Result<StippleOutput> build_sampling_mask(const StippleConfig& c) {
   out.phi = mask_density(view, c.acuity, mw, mh, threads);
   stage["density"] = since(t0);
   const double phi_total = std::accumulate(out.phi.begin(), out.phi.end(), 0.0);
+  for (float p : out.phi)
+    if (!(p >= 0.0f && p <= 1.0f)) return Error{"the acuity model gave a density outside [0, 1]; check its parameters"};
   const double target = c.target_rays > 0 ? c.target_rays : phi_total;
   if (target < 8 || target > 0.95 * static_cast<double>(npix))
     return Error{"target of " + std::to_string(target) + " rays outside 8..95% of the mask's pixels (at most one ray per pixel)"};
