@@ -3,4 +3,4 @@
 add_executable(gazecast-bench main.cpp bench_render.cpp bench_stream.cpp bench_wall.cpp)
 target_link_libraries(gazecast-bench PRIVATE
   gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::stippling gazecast::renderer
-  gazecast::encoder gazecast::client gazecast::warnings)
+  gazecast::foveated gazecast::encoder gazecast::client gazecast::warnings)
