@@ -40,6 +40,7 @@ struct WallBenchConfig {
   int fps = 60;
   int deadline_ms = 40;
   int users = 2;
+  std::string heads = "gaze_sim";
   std::string mode = "foveated";
   std::string encoder = "library";
   int base_port = 0;  // 0: derived from the process id
@@ -130,7 +131,7 @@ int run(const WallBenchConfig& c) {
        {(bin / "gazecast-wall").string(), std::string("--base-port"), std::to_string(base), std::string("--back-port"),
         std::to_string(back), std::string("--frames"), std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps),
         std::string("--deadline-ms"), std::to_string(c.deadline_ms), std::string("--node-width"), std::to_string(c.node_width),
-        std::string("--node-height"), std::to_string(c.node_height), std::string("--users"), std::to_string(c.users),
+        std::string("--node-height"), std::to_string(c.node_height), std::string("--users"), std::to_string(c.users), std::string("--heads"), c.heads,
         std::string("--loss"), std::to_string(c.loss), std::string("--loss-seed"), std::to_string(c.loss_seed),
         std::string("--json-dir"), run_dir.string()})
     wall.push_back(a);
@@ -251,7 +252,7 @@ int run(const WallBenchConfig& c) {
                    {"injected_datagram_drops", injected}, {"loss_bursts", bursts},
                    {"bursts_without_a_later_frame", unrecovered}};
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
-                   {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"users", c.users},
+                   {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"users", c.users}, {"heads", c.heads},
                    {"mode", c.mode}, {"encoder", c.encoder}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
@@ -304,6 +305,7 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--fps", cfg->fps, "frame rate")->check(CLI::Range(1, 240));
   cmd->add_option("--deadline-ms", cfg->deadline_ms, "reassembly deadline")->check(CLI::Range(1, 10000));
   cmd->add_option("--users", cfg->users, "simulated users")->check(CLI::Range(0, 16));
+  cmd->add_option("--heads", cfg->heads, "walkers | gaze_sim (gazecast-wall --heads)")->check(CLI::IsMember({"walkers", "gaze_sim"}));
   cmd->add_option("--mode", cfg->mode, "server QP policy (gazecast-server --mode)")
       ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
   cmd->add_option("--encoder", cfg->encoder, "library | adapter (gazecast-server --encoder)")

@@ -34,6 +34,9 @@ int main(int argc, char** argv) {
   app.add_option("--wall-height-m", c.wall_height_m, "physical wall height")->check(CLI::PositiveNumber);
   app.add_option("--tracking-rank", tracking_rank, "the rank that tracks heads (-1: none)")->check(CLI::Range(-1, 4096));
   app.add_option("--users", c.users, "simulated users walking in front of the wall")->check(CLI::Range(0, 16));
+  app.add_option("--heads", c.heads, "head tracking: walkers (always moving) | gaze_sim (the gaze module's wall users)")
+      ->check(CLI::IsMember({"walkers", "gaze_sim"}));
+  app.add_option("--heads-seed", c.heads_seed, "seed of the gaze_sim wall users");
   app.add_flag("--window", c.window, "show a GLFW window per rank (needs DISPLAY)");
   app.add_option("--dump-dir", c.dump_dir, "write shown frames as PNG here");
   app.add_option("--dump-every", c.dump_every, "every n-th shown frame")->check(CLI::NonNegativeNumber);

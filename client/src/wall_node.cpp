@@ -23,6 +23,8 @@
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/log.hpp"
+#include "gazecast/foveation/wall.hpp"
+#include "gazecast/gaze_sim/simulate.hpp"
 
 namespace gazecast::client {
 namespace {
@@ -363,6 +365,34 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   const udp::endpoint server(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
   const foveation::Wall wall{cfg.wall_width_px, cfg.wall_height_px, cfg.wall_width_m, cfg.wall_height_m};
   Walkers walkers(wall, cfg.users);
+  std::vector<gaze::GazeStream> sim_users;
+  if (cfg.tracking && cfg.heads == "gaze_sim") {
+    gaze::WallUsersParams wp;
+    wp.wall = {cfg.wall_width_m, cfg.wall_height_m, cfg.wall_width_px, cfg.wall_height_px};
+    wp.users = cfg.users;
+    wp.seed = cfg.heads_seed;
+    wp.rate_hz = cfg.fps;
+    const double duration = cfg.frames > 0 ? cfg.frames / static_cast<double>(cfg.fps) + 30.0 : 600.0;
+    sim_users = gaze::simulate_wall_users(wp, duration);
+  }
+  // The foveal regions of all users at time t (seconds since the node started).
+  auto regions_at = [&](double t) {
+    if (cfg.heads != "gaze_sim") return walkers.regions_at(t);
+    std::vector<foveation::PixelRect> out;
+    for (const auto& user : sim_users) {
+      if (user.samples.empty()) continue;
+      const auto i = std::min(user.samples.size() - 1, static_cast<std::size_t>(std::max(0.0, t * cfg.fps)));
+      const auto& smp = user.samples[i];
+      if (!smp.head) continue;
+      const foveation::Vec3 head{smp.head->x_m, smp.head->y_m, smp.head->z_m};
+      std::optional<foveation::Vec3> look;
+      if (smp.valid)
+        look = foveation::Vec3{smp.x_px / wall.pixels_per_metre_x(), wall.height_m - smp.y_px / wall.pixels_per_metre_y(), 0};
+      auto r = foveation::foveal_region(wall, head, look);
+      if (!r.empty()) out.push_back(r);
+    }
+    return out;
+  };
   std::uint32_t region_seq = 0;
   nlohmann::json region_sends = nlohmann::json::array();
   const std::int64_t t0 = now_us();
@@ -374,7 +404,7 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
     FovealRegionsMsg m;
     m.seq = ++region_seq;
     m.sent_us = static_cast<std::uint64_t>(now);
-    m.regions = walkers.regions_at((now - t0) / 1e6);
+    m.regions = regions_at((now - t0) / 1e6);
     boost::system::error_code ec;
     track_socket.send_to(asio::buffer(encode(BackChannelMsg{m})), server, 0, ec);
     nlohmann::json rj = nlohmann::json::array();
@@ -460,7 +490,8 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   report["decoder"] = {{"decoded", dstats.decoded}, {"idr", dstats.idr}, {"skipped_until_idr", dstats.skipped_until_idr},
                        {"errors", dstats.errors}, {"damaged", dstats.damaged}};
   report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
-                      {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users}};
+                      {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users},
+                      {"heads", cfg.heads}};
   if (cfg.tracking) report["region_sends"] = std::move(region_sends);
   if (cfg.export_qp) report["decoded_qp"] = std::move(qps);
   if (!cfg.report.empty()) {

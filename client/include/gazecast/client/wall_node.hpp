@@ -33,6 +33,10 @@ struct WallNodeConfig {
   // Head tracking (the tracking node only): simulated users in front of a wall of this size.
   bool tracking = false;
   int users = 1;
+  // "walkers": client/scene.hpp (always moving, what the tests use); "gaze_sim": the gaze
+  // module's wall-user simulator (walks, pauses, looks around; head and look-at point).
+  std::string heads = "walkers";
+  std::uint64_t heads_seed = 1;
   int wall_width_px = 960, wall_height_px = 240;
   double wall_width_m = 6.0, wall_height_m = 2.25;
   // Display: a GLFW window, or headless (statistics and optional PNG dumps).
