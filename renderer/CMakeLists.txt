@@ -26,14 +26,15 @@ target_link_libraries(gazecast-render PRIVATE gazecast::renderer gazecast::warni
 add_library(gazecast_foveated
   src/foveated.cpp
   src/foveated_mask.cpp
-  src/foveated_quality.cpp)
+  src/foveated_quality.cpp
+  src/foveated_session.cpp)
 add_library(gazecast::foveated ALIAS gazecast_foveated)
 target_include_directories(gazecast_foveated PUBLIC include)
 target_link_libraries(gazecast_foveated
   PUBLIC gazecast::renderer gazecast::stippling gazecast::gaze_sim gazecast::common
-  PRIVATE gazecast::warnings)
+  PRIVATE glfw gazecast::warnings)
 gazecast_embed_shaders(gazecast_foveated SOURCES
   shaders/compact_count.comp shaders/compact.comp shaders/reconstruct.comp shaders/temporal.comp)
 
 add_executable(gazecast-view app/gazecast-view.cpp)
-target_link_libraries(gazecast-view PRIVATE gazecast::foveated gazecast::gaze_sim glfw gazecast::warnings)
+target_link_libraries(gazecast-view PRIVATE gazecast::foveated gazecast::gaze_sim gazecast::warnings)
