@@ -12,4 +12,4 @@ add_library(gazecast::encoder ALIAS gazecast_encoder)
 target_include_directories(gazecast_encoder PUBLIC include)
 target_link_libraries(gazecast_encoder
   PUBLIC gazecast::common gazecast::foveation
-  PRIVATE gazecast::ffmpeg gazecast::x264 gazecast::warnings)
+  PRIVATE gazecast::ffmpeg gazecast::x264 Threads::Threads gazecast::warnings)

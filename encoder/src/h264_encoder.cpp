@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstring>
 #include <string>
+#include <thread>
 
 #include "ffmpeg_util.hpp"
 
@@ -81,7 +82,10 @@ struct H264Encoder::Impl {
   detail::CodecContextPtr ctx;
   detail::FramePtr frame;
   detail::PacketPtr packet;
-  detail::SwsPtr sws;
+  // RGBA -> YUV in horizontal bands, one libswscale context each; band 0 on the caller's
+  // thread, the others on short-lived threads (the conversion is half the time of an
+  // ultrafast 1080p frame otherwise). Luma is unscaled, so bands change no luma sample.
+  std::vector<detail::SwsPtr> sws;
   int mb_w = 0, mb_h = 0;
   std::int64_t next_pts = 0;
   bool keyframe_requested = false;
@@ -162,14 +166,33 @@ Result<EncodedFrame> H264Encoder::encode(const RgbaView& rgba, const foveation::
   }
   int rc = av_frame_make_writable(s.frame.get());
   if (rc < 0) return Error{"encoder: frame not writable: " + detail::av_error(rc)};
-  if (!s.sws) {
-    s.sws.reset(sws_getContext(rgba.width, rgba.height, AV_PIX_FMT_RGBA, rgba.width, rgba.height, AV_PIX_FMT_YUV420P,
-                               SWS_BILINEAR, nullptr, nullptr, nullptr));
-    if (!s.sws) return Error{"encoder: libswscale has no RGBA -> YUV420P conversion"};
+  const int bands = (s.config.threads == 1 || rgba.height < 64) ? 1 : 2;
+  if (s.sws.size() != static_cast<std::size_t>(bands)) {
+    s.sws.clear();
+    for (int b = 0; b < bands; ++b) {
+      int y0 = (rgba.height * b / bands) & ~1, y1 = b + 1 == bands ? rgba.height : (rgba.height * (b + 1) / bands) & ~1;
+      s.sws.emplace_back(sws_getContext(rgba.width, y1 - y0, AV_PIX_FMT_RGBA, rgba.width, y1 - y0, AV_PIX_FMT_YUV420P,
+                                        SWS_BILINEAR, nullptr, nullptr, nullptr));
+      if (!s.sws.back()) return Error{"encoder: libswscale has no RGBA -> YUV420P conversion"};
+    }
   }
-  const std::uint8_t* src[1] = {rgba.data};
-  int src_stride[1] = {static_cast<int>(rgba.stride)};
-  sws_scale(s.sws.get(), src, src_stride, 0, rgba.height, s.frame->data, s.frame->linesize);
+  AVFrame* f = s.frame.get();
+  auto convert = [&](int b) {
+    int y0 = (rgba.height * b / bands) & ~1, y1 = b + 1 == bands ? rgba.height : (rgba.height * (b + 1) / bands) & ~1;
+    const std::uint8_t* src[1] = {rgba.data + y0 * rgba.stride};
+    int src_stride[1] = {static_cast<int>(rgba.stride)};
+    std::uint8_t* dst[3] = {f->data[0] + static_cast<std::ptrdiff_t>(y0) * f->linesize[0],
+                            f->data[1] + static_cast<std::ptrdiff_t>(y0 / 2) * f->linesize[1],
+                            f->data[2] + static_cast<std::ptrdiff_t>(y0 / 2) * f->linesize[2]};
+    sws_scale(s.sws[static_cast<std::size_t>(b)].get(), src, src_stride, 0, y1 - y0, dst, f->linesize);
+  };
+  if (bands == 1) {
+    convert(0);
+  } else {
+    std::thread other(convert, 1);
+    convert(0);
+    other.join();
+  }
   return s.encode_frame(qp, t0);
 }
 
