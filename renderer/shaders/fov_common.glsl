@@ -2,7 +2,7 @@
 // constants and the display geometry. Keep in step with FoveatedPush in src/foveated.cpp.
 layout(push_constant) uniform Push {
   ivec4 screen;     // width, height, gaze x, gaze y (integer pixels; the mask centre's screen position)
-  ivec4 mask;       // mask width, mask height, mask rays, neighbour slots
+  ivec4 mask;       // mask width, mask height, mask rays, neighbour slots (padded to a multiple of 4)
   uvec4 bits;       // index bits, flags, frames in the history before this one, ring slot written now
   vec4 geom;        // display: viewport origin - display centre (x, y, pixels), pitch x, pitch y (m)
   vec4 geom2;       // eye distance (m), fovea radius (deg), step table entries per degree, table size
@@ -11,7 +11,9 @@ layout(push_constant) uniform Push {
 
 const uint kStepFactors = 1u;  // compaction: per-ray step factor from the acuity table
 const uint kSparse = 2u;       // reconstruction: show only the cast samples
+const uint kToBuffer = 4u;     // reconstruction: write `current` (the temporal pass follows)
 const uint kInvalid = 0xffffffffu;
+const uint kNotCast = 0x00ff00ffu;  // full_colour of a ray that was not cast (magenta, alpha 0)
 
 vec3 eye_to(vec2 p) { return vec3((p.x + pc.geom.x) * pc.geom.z, (p.y + pc.geom.y) * pc.geom.w, pc.geom2.x); }
 

@@ -4,13 +4,15 @@
 // a ring of frames and a running per-pixel sum (16 bits per channel), so each pixel costs one
 // ring read and write whatever n is. Inside the fovea the current frame is shown unchanged;
 // over one degree beyond its edge the mean blends in. The host resets the history (bits.z = 0)
-// while the camera or the transfer function changes and on a saccade.
+// while the camera or the transfer function changes and on a saccade. Reads the reconstruction
+// from `current`, writes the output image.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
 
-layout(rgba8, binding = 9) uniform image2D out_image;
+layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(std430, binding = 10) buffer Ring { uint ring[]; };
 layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
+layout(std430, binding = 12) readonly buffer Current { uint current[]; };
 
 const uint kFrames = 8u;
 
@@ -19,8 +21,8 @@ void main() {
   if (px.x >= pc.screen.x || px.y >= pc.screen.y) return;
   uint pixel = uint(px.y) * uint(pc.screen.x) + uint(px.x);
   uint npix = uint(pc.screen.x) * uint(pc.screen.y);
-  vec4 cur = imageLoad(out_image, px);
-  uvec4 c = uvec4(round(cur * 255.0));
+  uint packed = current[pixel];
+  uvec4 c = uvec4(packed & 255u, (packed >> 8) & 255u, (packed >> 16) & 255u, packed >> 24);
   uint history = pc.bits.z;
   uint slot = pc.bits.w;
   uvec4 sum = c;
@@ -32,13 +34,12 @@ void main() {
       sum -= uvec4(old & 255u, (old >> 8) & 255u, (old >> 16) & 255u, old >> 24);
     }
   }
-  ring[slot * npix + pixel] = c.r | (c.g << 8) | (c.b << 16) | (c.a << 24);
+  ring[slot * npix + pixel] = packed;
   sums[pixel] = uvec2(sum.r | (sum.g << 16), sum.b | (sum.a << 16));
   uint n = min(history + 1u, kFrames);
-  if (n <= 1u) return;
-  float ecc = eccentricity_deg(vec2(px) + 0.5, vec2(pc.screen.zw));
-  float t = clamp(ecc - pc.geom2.y, 0.0, 1.0);
-  if (t <= 0.0) return;
+  vec4 cur = vec4(c) / 255.0;
+  float t = 0.0;
+  if (n > 1u) t = clamp(eccentricity_deg(vec2(px) + 0.5, vec2(pc.screen.zw)) - pc.geom2.y, 0.0, 1.0);
   vec4 mean = vec4((sum + uvec4(n / 2u)) / uvec4(n)) / 255.0;
-  imageStore(out_image, px, mix(cur, mean, t));
+  imageStore(out_image, px, t > 0.0 ? mix(cur, mean, t) : cur);
 }

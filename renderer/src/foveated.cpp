@@ -12,6 +12,7 @@
 #include "gazecast_shaders/compact.spv.h"
 #include "gazecast_shaders/compact_count.spv.h"
 #include "gazecast_shaders/reconstruct.spv.h"
+#include "gazecast_shaders/scatter.spv.h"
 #include "gazecast_shaders/temporal.spv.h"
 
 namespace gazecast::renderer {
@@ -30,7 +31,8 @@ static_assert(sizeof(FoveatedPush) <= 128, "push constants must fit the guarante
 
 constexpr std::uint32_t kFlagStepFactors = 1;
 constexpr std::uint32_t kFlagSparse = 2;
-constexpr std::uint32_t kScanGroup = 256;
+constexpr std::uint32_t kFlagToBuffer = 4;
+constexpr std::uint32_t kScanBlock = 256;  // mask rays per compaction invocation (shaders' kBlock)
 constexpr int kStepTableSize = 1024;
 
 enum Binding : std::uint32_t {
@@ -46,7 +48,9 @@ enum Binding : std::uint32_t {
   kImage = 9,
   kRing = 10,
   kSums = 11,
-  kBindings = 12,
+  kCurrent = 12,
+  kFullColours = 13,
+  kBindings = 14,
 };
 
 enum Query : std::uint32_t { kQStart, kQCompact, kQRaycast, kQRecon, kQTemporal, kQueries };
@@ -77,14 +81,14 @@ struct FoveatedRenderer::Impl {
   foveation::AcuityParams acuity;
   float table_per_deg = 1;
 
-  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, colours, ring, sums;
+  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, colours, ring, sums, current, full_colours;
   Buffer image_readback, count_readback;
   Image out;
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
-  UniquePipeline p_count, p_compact, p_reconstruct, p_temporal;
+  UniquePipeline p_count, p_compact, p_scatter, p_reconstruct, p_temporal;
   UniqueQueryPool queries;
   bool timestamps_ok = false;
   UniqueFence fence;
@@ -147,7 +151,20 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
     return ok_status();
   };
   if (auto s = up(mask_pos, std::as_bytes(std::span<const float>(pos))); !s) return s;
-  if (auto s = up(neighbours, std::as_bytes(std::span<const std::uint32_t>(mask.neighbours))); !s) return s;
+  // Each pixel's used slots first (the sum does not care about their order) and the slots
+  // padded to a multiple of 4, so the shader reads them as uvec4 and stops at an empty quad.
+  const int padded = (mask.slots + 3) / 4 * 4;
+  const std::size_t pixels_on_mask = mask.neighbours.size() / static_cast<std::size_t>(mask.slots);
+  std::vector<std::uint32_t> words(pixels_on_mask * static_cast<std::size_t>(padded), 0u);
+  for (std::size_t p = 0; p < pixels_on_mask; ++p) {
+    const std::uint32_t* in = mask.neighbours.data() + p * static_cast<std::size_t>(mask.slots);
+    std::uint32_t* o = words.data() + p * static_cast<std::size_t>(padded);
+    int k = 0;
+    for (int j = 0; j < mask.slots; ++j)
+      if ((in[j] >> index_bits) != 0) o[k++] = in[j];
+  }
+  slots = padded;
+  if (auto s = up(neighbours, std::as_bytes(std::span<const std::uint32_t>(words))); !s) return s;
 
   // Step factor against eccentricity, from the foveation library, up to the largest
   // eccentricity a ray can have (screen corner to opposite screen corner).
@@ -159,7 +176,7 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
   }
   if (auto s = up(step_table, std::as_bytes(std::span<const float>(table))); !s) return s;
 
-  std::uint32_t groups = (rays + kScanGroup - 1) / kScanGroup;
+  std::uint32_t blocks = (rays + kScanBlock - 1) / kScanBlock;
   auto make = [&](Buffer& b, VkDeviceSize size, VkBufferUsageFlags usage, MemoryUse use) -> Status {
     auto r = Buffer::create(*ctx, size, usage, use);
     if (!r) return r.error().wrap("foveated");
@@ -167,7 +184,7 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
     return ok_status();
   };
   std::size_t pixels = static_cast<std::size_t>(width) * height;
-  if (auto s = make(group_counts, groups * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(group_counts, blocks * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(out_pos, rays * 8ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(out_step, rays * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(remap, rays * 4ull, storage, MemoryUse::device); !s) return s;
@@ -176,6 +193,8 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
   if (auto s = make(colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(ring, pixels * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
   if (auto s = make(sums, pixels * 8ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(current, pixels * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(full_colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(image_readback, pixels * 4ull, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
   if (auto s = make(count_readback, 16, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
 
@@ -246,7 +265,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateDescriptorSets", r);
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
-                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums};
+                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours};
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
   std::vector<VkWriteDescriptorSet> writes(kBindings, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
@@ -292,6 +311,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   };
   if (auto s = pipeline({compact_count_spv, std::size(compact_count_spv)}, "compact_count", p_count); !s) return s;
   if (auto s = pipeline({compact_spv, std::size(compact_spv)}, "compact", p_compact); !s) return s;
+  if (auto s = pipeline({scatter_spv, std::size(scatter_spv)}, "scatter", p_scatter); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
 
@@ -378,7 +398,8 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   bool temporal = options.temporal && !options.sparse_only;
   if (changed || gaze.saccade || !temporal) m.history = 0;
 
-  std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u);
+  std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
+                        (temporal ? kFlagToBuffer : 0u);
   FoveatedPush pc = m.push(gaze, flags);
   for (int i = 0; i < 3; ++i) pc.background[i] = options.render.background[static_cast<std::size_t>(i)];
   pc.background[3] = 0.0f;
@@ -400,7 +421,8 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
 
   // 1. Compaction.
-  std::uint32_t groups = (m.rays + kScanGroup - 1) / kScanGroup;
+  std::uint32_t blocks = (m.rays + kScanBlock - 1) / kScanBlock;
+  std::uint32_t groups = (blocks + 63) / 64;  // 64 invocations per group, one block each
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_count.get());
   vkCmdDispatch(c, groups, 1, 1);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
@@ -424,9 +446,15 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
-  // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again).
+  // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): colours
+  // to mask order, then every pixel from its natural neighbours.
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_scatter.get());
+  std::uint32_t sgroups = (m.rays + 63) / 64;
+  std::uint32_t sx = std::min<std::uint32_t>(sgroups, 65535u);
+  vkCmdDispatch(c, sx, (sgroups + sx - 1) / sx, 1);
+  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
   std::uint32_t tx = (static_cast<std::uint32_t>(m.width) + 7) / 8, ty = (static_cast<std::uint32_t>(m.height) + 7) / 8;
   vkCmdDispatch(c, tx, ty, 1);
