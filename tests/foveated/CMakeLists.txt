@@ -13,3 +13,12 @@ gazecast_add_test(test_foveated_gpu
   TIMEOUT 600)
 
 add_custom_target(test_foveated DEPENDS test_foveated_unit test_foveated_gpu)
+
+# Runs the built gazecast-view from GAZECAST_BIN_DIR (headless sessions, a window under Xvfb).
+gazecast_add_test(test_view_cli
+  SOURCES test_view_cli.cpp
+  LIBS gazecast::common
+  LABELS integration
+  TIMEOUT 300)
+add_dependencies(test_view_cli gazecast-view)
+add_dependencies(test_foveated test_view_cli)
