@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   using namespace gazecast;
   client::MpiEnvironment mpi(argc, argv);
   client::WallNodeConfig c;
-  int node_width = 320, node_height = 240, columns = 0, deadline_ms = 40, idle_ms = 2000, start_ms = 15000;
+  int node_width = 320, node_height = 240, columns = 0, deadline_ms = 40, reorder_ms = 5, idle_ms = 2000, start_ms = 15000;
   int tracking_rank = 0;
   std::filesystem::path json_dir;
   CLI::App app{"gazecast-wall: a display node per MPI rank, synchronised swaps", "gazecast-wall"};
@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   app.add_option("--frames", c.frames, "frames the server sends (0: run until idle)")->check(CLI::NonNegativeNumber);
   app.add_option("--fps", c.fps, "display rate")->check(CLI::Range(1, 240));
   app.add_option("--deadline-ms", deadline_ms, "drop a frame still incomplete after this")->check(CLI::Range(1, 10000));
+  app.add_option("--reorder-ms", reorder_ms, "...or this long after a later frame completed (0: deadline only)")
+      ->check(CLI::Range(0, 10000));
   app.add_option("--idle-timeout-ms", idle_ms, "done after this long without a datagram")->check(CLI::Range(10, 600000));
   app.add_option("--start-timeout-ms", start_ms, "give up if nothing arrives in this time")->check(CLI::Range(10, 600000));
   app.add_option("--max-lag", c.max_lag, "frames of backlog shown in order before skipping")->check(CLI::Range(0, 63));
@@ -56,6 +58,7 @@ int main(int argc, char** argv) {
     c.window_x = (c.node % cols) * node_width;
     c.window_y = (c.node / cols) * node_height;
     c.deadline = std::chrono::milliseconds(deadline_ms);
+    c.reorder_window = std::chrono::milliseconds(reorder_ms);
     c.idle_timeout = std::chrono::milliseconds(idle_ms);
     c.start_timeout = std::chrono::milliseconds(start_ms);
     c.tracking = tracking_rank == comm.rank();

@@ -153,6 +153,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   p.bytes += parsed->payload.size();
   p.last_packet_us = now_us;
   p.packets.emplace(seq, Packet{std::vector<std::uint8_t>(parsed->payload.begin(), parsed->payload.end())});
+  if (p.complete()) p.complete_us = now_us;
   poll(now_us);
 }
 
@@ -197,15 +198,30 @@ void FrameAssembler::release(std::int64_t index, Pending& p) {
   ready_.push_back(std::move(f));
 }
 
+std::optional<std::int64_t> FrameAssembler::later_complete_since() const {
+  std::optional<std::int64_t> best;
+  for (auto it = std::next(pending_.begin()); it != pending_.end(); ++it)
+    if (it->second.complete_us >= 0 && (!best || it->second.complete_us < *best)) best = it->second.complete_us;
+  return best;
+}
+
 void FrameAssembler::poll(std::int64_t now_us) {
   while (!pending_.empty() && next_expected_) {
     auto it = pending_.begin();
     const std::int64_t index = it->first;
     Pending& p = it->second;
+    // A later frame complete for a while: what the head frame lacks is lost, not late.
+    auto overtaken = [&] {
+      if (config_.reorder_window_us <= 0) return false;
+      std::optional<std::int64_t> since;
+      if (index > *next_expected_ && p.complete_us >= 0) since = p.complete_us;  // the gap is before `p`
+      else since = later_complete_since();
+      return since && now_us - *since >= config_.reorder_window_us;
+    };
     if (index > *next_expected_) {
       // Frames between next_expected and this one never sent a packet: wait for stragglers as
-      // long as this frame's own deadline, then count them as missing.
-      if (now_us - p.first_packet_us < config_.deadline_us) break;
+      // long as this frame's own deadline (or the reorder window), then count them as missing.
+      if (now_us - p.first_packet_us < config_.deadline_us && !overtaken()) break;
       if (index - *next_expected_ > kMaxGapEvents) {
         // A jump this large is a restarted or corrupt stream, not loss: one event, no flood.
         drop(*next_expected_, DropReason::missing, now_us, nullptr);
@@ -217,7 +233,7 @@ void FrameAssembler::poll(std::int64_t now_us) {
     }
     if (p.complete()) {
       release(index, p);
-    } else if (now_us - p.first_packet_us >= config_.deadline_us) {
+    } else if (now_us - p.first_packet_us >= config_.deadline_us || overtaken()) {
       drop(index, DropReason::incomplete, now_us, &p);
     } else {
       break;
@@ -229,7 +245,10 @@ void FrameAssembler::poll(std::int64_t now_us) {
 
 std::optional<std::int64_t> FrameAssembler::next_deadline_us() const {
   if (pending_.empty()) return std::nullopt;
-  return pending_.begin()->second.first_packet_us + config_.deadline_us;
+  std::int64_t t = pending_.begin()->second.first_packet_us + config_.deadline_us;
+  if (config_.reorder_window_us > 0)
+    if (auto since = later_complete_since()) t = std::min(t, *since + config_.reorder_window_us);
+  return t;
 }
 
 std::vector<AssembledFrame> FrameAssembler::take_frames() {

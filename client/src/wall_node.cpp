@@ -101,6 +101,7 @@ struct HeldFrames {
 
 struct SharedFlags {
   std::atomic<bool> need_keyframe{true};  // a node starts without a picture
+  std::atomic<bool> request_now{true};    // a new loss: ask at once, not at the next retry
 };
 
 class Receiver {
@@ -158,6 +159,7 @@ class Receiver {
   static AssemblerConfig make_assembler_config(const WallNodeConfig& cfg) {
     AssemblerConfig a;
     a.deadline_us = cfg.deadline.count() * 1000;
+    a.reorder_window_us = cfg.reorder_window.count() * 1000;
     return a;
   }
 
@@ -203,7 +205,8 @@ class Receiver {
     const std::int64_t now = now_us();
     assembler_.poll(now);
     drain();
-    if (flags_.need_keyframe && now - last_request_us_ >= cfg_.keyframe_retry.count() * 1000) {
+    if (flags_.need_keyframe &&
+        (flags_.request_now.exchange(false) || now - last_request_us_ >= cfg_.keyframe_retry.count() * 1000)) {
       KeyframeRequestMsg m{static_cast<std::uint16_t>(cfg_.node), request_seq_++, static_cast<std::uint64_t>(now),
                            keyframe_requests_ == 0};
       boost::system::error_code ec;
@@ -285,6 +288,7 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
     if (std::holds_alternative<LossMarker>(*item)) {
       dirty = true;
       flags.need_keyframe = true;
+      flags.request_now = true;  // perhaps the very IDR we waited for: ask again at once
       return;
     }
     auto& f = std::get<AssembledFrame>(*item);
@@ -489,7 +493,7 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   report["swaps"] = std::move(swaps);
   report["decoder"] = {{"decoded", dstats.decoded}, {"idr", dstats.idr}, {"skipped_until_idr", dstats.skipped_until_idr},
                        {"errors", dstats.errors}, {"damaged", dstats.damaged}};
-  report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
+  report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"reorder_window_ms", cfg.reorder_window.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
                       {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users},
                       {"heads", cfg.heads}};
   if (cfg.tracking) report["region_sends"] = std::move(region_sends);

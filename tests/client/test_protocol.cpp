@@ -282,6 +282,7 @@ TEST(Assembler, DuplicatesAreIgnoredAndCounted) {
 TEST(Assembler, IncompleteFrameDroppedAtDeadlineAndCounted) {
   AssemblerConfig cfg;
   cfg.deadline_us = 10000;
+  cfg.reorder_window_us = 0;  // the deadline alone
   FrameAssembler a(cfg);
   Stream s;
   auto f0 = s.frame(0, {100});
@@ -314,6 +315,38 @@ TEST(Assembler, IncompleteFrameDroppedAtDeadlineAndCounted) {
   EXPECT_EQ(a.stats().late_packets, 1u);
   EXPECT_EQ(a.stats().frames_dropped, 1u);
   EXPECT_EQ(a.stats().dropped_incomplete, 1u);
+}
+
+TEST(Assembler, OvertakenIncompleteFrameDroppedAfterTheReorderWindow) {
+  AssemblerConfig cfg;
+  cfg.deadline_us = 40000;
+  cfg.reorder_window_us = 3000;
+  FrameAssembler a(cfg);
+  Stream s;
+  auto f0 = s.frame(0, {100, 100});
+  auto f1 = s.frame(1, {100});
+  a.push(f0[0], 0);  // f0[1] lost
+  a.push(f1[0], 1000);
+  ASSERT_TRUE(a.next_deadline_us());
+  EXPECT_EQ(*a.next_deadline_us(), 4000);  // frame 1 complete at 1000 + window
+  a.poll(3999);
+  EXPECT_TRUE(a.take_frames().empty());
+  a.push(f0[1], 2500);  // a straggler within the window still completes frame 0
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  // Now really lost: frame 2 incomplete, frame 3 complete; dropped 3 ms later, not 40.
+  auto f2 = s.frame(2, {100, 100});
+  auto f3 = s.frame(3, {100});
+  a.push(f2[0], 10000);
+  a.push(f3[0], 11000);
+  a.poll(13999);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  a.poll(14000);
+  EXPECT_EQ(a.stats().dropped_incomplete, 1u);
+  out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].frame_index, 3u);
 }
 
 TEST(Assembler, WholeFrameMissingIsCountedAfterTheDeadline) {

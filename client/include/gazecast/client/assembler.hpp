@@ -20,6 +20,10 @@ namespace gazecast::client {
 
 struct AssemblerConfig {
   std::int64_t deadline_us = 40000;     // incomplete this long after its first packet: dropped
+  // Dropped earlier when a later frame has been complete for this long: the missing packets
+  // are not merely reordered (they would have come by then), so waiting for the deadline only
+  // delays the frames behind it. 0: wait for the deadline only.
+  std::int64_t reorder_window_us = 5000;
   std::uint8_t payload_type = kPayloadTypeH264;
   std::size_t max_pending_frames = 128;  // frames held at once; beyond, the oldest is dropped
   std::size_t max_frame_bytes = 8u << 20;
@@ -100,6 +104,7 @@ class FrameAssembler {
     std::int64_t base_sequence = 0;  // extended sequence number of packet 0
     std::int64_t first_packet_us = 0;
     std::int64_t last_packet_us = 0;
+    std::int64_t complete_us = -1;  // when the last missing packet arrived (-1: not complete)
     std::size_t bytes = 0;
     std::map<std::int64_t, Packet> packets;  // by extended sequence number
     bool complete() const { return packets.size() == packet_count; }
@@ -108,6 +113,8 @@ class FrameAssembler {
   void drop(std::int64_t index, DropReason reason, std::int64_t now_us, const Pending* p);
   void release(std::int64_t index, Pending& p);
   void reset_stream(std::uint32_t ssrc);
+  // The earliest completion time of a pending frame after the head one (nullopt: none).
+  std::optional<std::int64_t> later_complete_since() const;
 
   AssemblerConfig config_;
   AssemblerStats stats_;

@@ -45,7 +45,9 @@ struct ServerConfig {
   // Wait for a hello from this many nodes before the first frame (0: start at once).
   int wait_nodes = 0;
   std::chrono::milliseconds wait_timeout{15000};
-  std::chrono::milliseconds min_idr_gap{40};  // key-frame requests closer than this are merged
+  // Key-frame requests for a node less than this after its last IDR are merged into it (several
+  // requests for one loss); a bit under one frame, so a request after a lost IDR is honoured.
+  std::chrono::milliseconds min_idr_gap{12};
   std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
   std::filesystem::path report;   // JSON report; empty: none
 };

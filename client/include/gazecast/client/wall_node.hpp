@@ -24,9 +24,10 @@ struct WallNodeConfig {
   std::int64_t frames = 0;             // frames the server sends (0: until idle)
   int fps = 60;                        // display pace; also the swap wait
   std::chrono::milliseconds deadline{40};       // incomplete frames dropped after this
+  std::chrono::milliseconds reorder_window{5};  // ...or this long after a later frame completed
   std::chrono::milliseconds idle_timeout{2000};  // no datagram this long after the first: done
   std::chrono::milliseconds start_timeout{15000};
-  std::chrono::milliseconds keyframe_retry{100};
+  std::chrono::milliseconds keyframe_retry{50};
   int max_lag = 2;                     // swap rule: backlog shown in order up to this (swap_barrier.hpp)
   double loss = 0;                     // injected drop probability of incoming datagrams
   std::uint64_t loss_seed = 1;
