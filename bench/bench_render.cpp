@@ -159,12 +159,14 @@ Status write_plots(const fs::path& dir, const std::string& csv_sets, const std::
      << "set title 'Foveated vs regular raycasting: speedup per data set (min, p5, median, p95, max)'\n"
      << "set ylabel 'speedup (regular / foveated frame time)'\n"
      << "set style fill solid 0.5\nset boxwidth 0.5\nset grid ytics\nset xtics rotate by -20\nset yrange [0:*]\n"
+     << "set xrange [-0.6:" << (static_cast<double>(series.size()) - 0.4) << "]\n"
      << "plot '" << csv_sets << "' skip 1 using 0:5:3:7:6:xtic(1) with candlesticks whiskerbars lc rgb '#3366aa' "
         "title 'p5-p95 box, min-max whiskers', '' skip 1 using 0:5:5:5:5 with candlesticks lc rgb 'black' lw 2 "
         "title 'median'\n"
      << "set output '" << (dir / "quality.png").string() << "'\n"
      << "set title 'Foveated image vs regular: PSNR by eccentricity from the gaze'\n"
      << "set xlabel 'eccentricity (deg, ring centre)'\nset ylabel 'PSNR (dB)'\nset xtics norotate\nset yrange [*:*]\n"
+     << "set xrange [*:*]\n"
      << "set key outside right\nplot ";
   for (std::size_t i = 0; i < series.size(); ++i) {
     gp << (i ? ", " : "") << "'" << csv_rings << "' skip 1 using ($3==" << i << "?$4:1/0):5 with linespoints title '"
