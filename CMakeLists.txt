@@ -17,6 +17,7 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 option(GAZECAST_WERROR "Treat compiler warnings as errors" OFF)
 option(GAZECAST_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(GAZECAST_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang; preset fuzz)" OFF)
 set(GAZECAST_SANITIZE "" CACHE STRING "Sanitizers: empty, 'address;undefined' or 'thread'")
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
@@ -31,6 +32,9 @@ add_subdirectory(renderer)
 add_subdirectory(encoder)
 add_subdirectory(client)
 add_subdirectory(bench)
+if(GAZECAST_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(GAZECAST_BUILD_TESTS)
   enable_testing()

@@ -3,8 +3,10 @@
 add_library(gazecast_warnings INTERFACE)
 add_library(gazecast::warnings ALIAS gazecast_warnings)
 target_compile_options(gazecast_warnings INTERFACE
-  -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor -Wcast-align -Wunused
+  -Wall -Wextra -Wpedantic -Wnon-virtual-dtor -Wcast-align -Wunused
   -Wno-missing-field-initializers
+  # clang (the fuzz preset) has no -Wshadow=local; its nearest is -Wshadow-uncaptured-local.
+  $<IF:$<CXX_COMPILER_ID:GNU>,-Wshadow=local,-Wshadow-uncaptured-local>
   # GCC 12 reports impossible memcpy overlaps inside std::string at -O2/-O3 (GCC bug 105329).
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>
   $<$<BOOL:${GAZECAST_WERROR}>:-Werror>)
