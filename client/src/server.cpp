@@ -65,7 +65,7 @@ struct BackChannelState {
   std::mutex mutex;
   std::optional<FovealRegionsMsg> regions;  // the newest set
   std::vector<RegionLog> region_log;
-  std::vector<bool> keyframe_wanted;
+  std::vector<std::int64_t> keyframe_wanted;  // newest request's sent_us per node, -1: none
   std::vector<bool> hello;
   std::uint64_t keyframe_requests = 0;
   std::uint64_t garbage = 0;
@@ -112,7 +112,8 @@ class BackChannelReceiver {
     } else if (auto* k = std::get_if<KeyframeRequestMsg>(&*msg)) {
       if (k->node < nodes_) {
         ++state_.keyframe_requests;
-        state_.keyframe_wanted[k->node] = true;
+        auto& w = state_.keyframe_wanted[k->node];
+        w = std::max(w, static_cast<std::int64_t>(k->sent_us));
         if (k->hello && !state_.hello[k->node]) {
           state_.hello[k->node] = true;
           log::info("node ", k->node, " said hello");
@@ -343,7 +344,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   };
 
   BackChannelState state;
-  state.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n), false);
+  state.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n), -1);
   state.hello.assign(static_cast<std::size_t>(nodes_n), false);
   std::optional<BackChannelReceiver> back;
   try {
@@ -384,7 +385,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     const std::int64_t capture = now_us();  // the rendered frame is captured: latency starts here
     std::vector<foveation::PixelRect> regions;
     std::int64_t regions_seq = -1;
-    std::vector<bool> want_key(static_cast<std::size_t>(nodes_n), false);
+    std::vector<std::int64_t> want_key(static_cast<std::size_t>(nodes_n), -1);
     {
       std::lock_guard lock(state.mutex);
       if (state.regions) {
@@ -395,7 +396,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
       }
       for (int k = 0; k < nodes_n; ++k) {
         want_key[static_cast<std::size_t>(k)] = state.keyframe_wanted[static_cast<std::size_t>(k)];
-        state.keyframe_wanted[static_cast<std::size_t>(k)] = false;
+        state.keyframe_wanted[static_cast<std::size_t>(k)] = -1;
       }
     }
     const std::uint32_t ts = ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg.fps);
@@ -403,7 +404,11 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     nlohmann::json nj = nlohmann::json::array();
     for (int k = 0; k < nodes_n; ++k) {
       Node& n = nodes[static_cast<std::size_t>(k)];
-      if (want_key[static_cast<std::size_t>(k)] && capture - n.last_idr_us >= cfg.min_idr_gap.count() * 1000)
+      // A request sent before this node's last IDR was captured is answered by that IDR (all
+      // stamps are one host's steady clock); after max_idr_wait any request is honoured, so a
+      // node whose clock differs still recovers.
+      const std::int64_t asked = want_key[static_cast<std::size_t>(k)];
+      if (asked >= 0 && (asked > n.last_idr_us || capture - n.last_idr_us >= cfg.max_idr_wait.count() * 1000))
         (*source)->request_keyframe(k);
     }
     auto encoded = (*source)->encode(regions);

@@ -45,9 +45,9 @@ struct ServerConfig {
   // Wait for a hello from this many nodes before the first frame (0: start at once).
   int wait_nodes = 0;
   std::chrono::milliseconds wait_timeout{15000};
-  // Key-frame requests for a node less than this after its last IDR are merged into it (several
-  // requests for one loss); a bit under one frame, so a request after a lost IDR is honoured.
-  std::chrono::milliseconds min_idr_gap{12};
+  // Key-frame requests: one sent before the node's last IDR was captured is answered by it
+  // (docs/PROTOCOL.md); any request is honoured once the last IDR is this old.
+  std::chrono::milliseconds max_idr_wait{100};
   std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
   std::filesystem::path report;   // JSON report; empty: none
 };

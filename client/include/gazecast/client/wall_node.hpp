@@ -28,7 +28,7 @@ struct WallNodeConfig {
   std::chrono::milliseconds idle_timeout{2000};  // no datagram this long after the first: done
   std::chrono::milliseconds start_timeout{15000};
   std::chrono::milliseconds keyframe_retry{50};
-  int max_lag = 2;                     // swap rule: backlog shown in order up to this (swap_barrier.hpp)
+  int max_lag = 6;                     // swap rule: backlog shown in order up to this (swap_barrier.hpp)
   double loss = 0;                     // injected drop probability of incoming datagrams
   std::uint64_t loss_seed = 1;
   // Head tracking (the tracking node only): simulated users in front of a wall of this size.
