@@ -52,8 +52,9 @@ struct SessionConfig {
   int fps = 60;
   // foveated and budgeted: QP inside the foveal core and its fall-off to the worst QP.
   // Defaults tuned with gazecast-bench stream (docs/benchmarks/stream.md): the core is the central
-  // ~5 deg (0.1 of a 50 deg region), steep fall-off; best 28 keeps the fovea above fixed medium.
-  foveation::QpMapParams fovea{.best_qp = 28, .worst_qp = 51, .core_radius = 0.1, .falloff = 0.1};
+  // ~5 deg (0.1 of a 50 deg region), steep fall-off; best 29 keeps the central 5 deg above fixed
+  // medium while the whole stream stays under 1.5x fixed low, also in short (20-frame) runs.
+  foveation::QpMapParams fovea{.best_qp = 29, .worst_qp = 51, .core_radius = 0.1, .falloff = 0.08};
   BudgetParams budget;
   // Passed to every node's encoder (width, height, fps and base_qp are set per node and mode).
   EncoderConfig encoder;
