@@ -66,7 +66,8 @@ for t in "${targets[@]}"; do
   # libFuzzer's own count ("Done N runs in S second(s)") and its rate over the whole run.
   done_runs=$(sed -n 's/^Done \([0-9]*\) runs in.*/\1/p' "$log" | tail -1)
   secs=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.1f", b - a }')
-  rate=$(sed -n 's/^stat::average_exec_per_sec: *\([0-9]*\)/\1/p' "$log" | tail -1)
+  # Executions per wall-clock second, start-up and corpus loading included.
+  rate=$(awk -v n="${done_runs:-0}" -v s="$secs" 'BEGIN { if (s > 0) printf "%d", n / s; else print "-" }')
   printf '%-20s %10s %8s %10s\n' "$t" "${done_runs:--}" "$secs" "${rate:--}"
   if ((rc != 0)) || [[ -z "$done_runs" ]]; then
     failed+=("$t")

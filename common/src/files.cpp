@@ -24,19 +24,33 @@ fs::path temporary_beside(const fs::path& target) {
 }  // namespace
 
 Result<std::vector<std::uint8_t>> read_file(const fs::path& path) {
+  // A directory opens as a stream on Linux and then throws from the first read (libstdc++).
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return Error{path.string() + ": is a directory, not a file"};
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error{path.string() + ": cannot open (" + errno_text() + ")"};
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) return Error{path.string() + ": read error"};
-  return bytes;
+  try {
+    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) return Error{path.string() + ": read error"};
+    return bytes;
+  } catch (const std::ios_base::failure& e) {
+    return Error{path.string() + ": read error (" + e.what() + ")"};
+  }
 }
 
 Result<std::string> read_text_file(const fs::path& path) {
+  // A directory opens as a stream on Linux and then throws from the first read (libstdc++).
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return Error{path.string() + ": is a directory, not a file"};
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error{path.string() + ": cannot open (" + errno_text() + ")"};
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) return Error{path.string() + ": read error"};
-  return text;
+  try {
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) return Error{path.string() + ": read error"};
+    return text;
+  } catch (const std::ios_base::failure& e) {
+    return Error{path.string() + ": read error (" + e.what() + ")"};
+  }
 }
 
 AtomicFileWriter::AtomicFileWriter(fs::path target, fs::path tmp, int fd)

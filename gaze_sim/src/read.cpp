@@ -223,6 +223,13 @@ GazeResult<Recording> parse_recording(std::string_view text, const std::string& 
   if (rec.report.reordered)
     std::stable_sort(s.samples.begin(), s.samples.end(), [](const GazeSample& a, const GazeSample& b) { return a.t_us < b.t_us; });
   s.origin_us = s.samples.front().t_us;
+  // Times are kept relative to the first sample; a file whose clock spans more than int64
+  // microseconds (a corrupted timestamp) cannot be represented that way.
+  std::int64_t span = 0;
+  if (__builtin_sub_overflow(s.samples.back().t_us, s.origin_us, &span))
+    return GazeResult<Recording>::failure(source + ": timestamps from " + std::to_string(s.origin_us) + " to " +
+                                          std::to_string(s.samples.back().t_us) +
+                                          " span more than a 64-bit microsecond clock holds (corrupted time column?)");
   for (auto& g : s.samples) g.t_us -= s.origin_us;
   return rec;
 }

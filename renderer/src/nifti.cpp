@@ -32,7 +32,7 @@ Result<std::vector<std::uint8_t>> read_maybe_gzip(const fs::path& path) {
   if (!f) return Error{path.string() + ": cannot open"};
   gzbuffer(f, 1 << 17);
   std::vector<std::uint8_t> out;
-  std::vector<std::uint8_t> chunk(1 << 20);
+  std::vector<std::uint8_t> chunk(1 << 16);  // small files are common (and fuzzed): no 1 MiB per call
   for (;;) {
     int n = gzread(f, chunk.data(), static_cast<unsigned>(chunk.size()));
     if (n < 0) {
@@ -121,6 +121,10 @@ Result<Volume> load_nifti(const fs::path& path) {
   float inter = get<float>(b, 116, swap);
   if (!std::isfinite(vox_offset) || vox_offset < 348) {
     return Error{where + ": malformed NIfTI header: vox_offset " + std::to_string(vox_offset) + " < 348"};
+  }
+  if (static_cast<double>(vox_offset) > static_cast<double>(b.size())) {
+    return Error{where + ": malformed NIfTI header: vox_offset " + std::to_string(vox_offset) + " is past the end of the " +
+                 std::to_string(b.size()) + "-byte file"};
   }
   std::size_t width = 0;
   switch (datatype) {

@@ -302,7 +302,7 @@ Result<SamplingMask> parse_sampling_mask(std::span<const std::uint8_t> bytes, co
   const auto payload_bytes = r.get<std::uint64_t>();
   const auto payload_crc = r.get<std::uint32_t>();
 
-  if (m.mask_width != 2 * m.screen_width || m.mask_height != 2 * m.screen_height || m.mask_width <= 0 ||
+  if (m.mask_width != 2LL * m.screen_width || m.mask_height != 2LL * m.screen_height || m.mask_width <= 0 ||
       m.mask_height <= 0 || m.mask_width > 65535 || m.mask_height > 65535 || m.slots < 1 || m.slots > kMaxSlots ||
       ray_count == 0)
     return Error{"corrupted header: inconsistent sizes"};
