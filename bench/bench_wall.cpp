@@ -123,7 +123,8 @@ int run(const WallBenchConfig& c) {
   fs::remove_all(work / "run", ec);
   fs::create_directories(work / "run");
   const fs::path run_dir = work / "run";
-  const int back = c.base_port ? c.base_port : 20000 + static_cast<int>((getpid() * 64) % 40000);
+  // Below Linux's ephemeral range (32768-60999), where automatic ports of other sockets live.
+  const int back = c.base_port ? c.base_port : 20000 + static_cast<int>((getpid() * 16) % 12000);
   const int base = back + 4;
 
   std::vector<std::string> wall = client::mpirun_prefix(c.mpirun, c.nodes);

@@ -78,8 +78,7 @@ class BackChannelReceiver {
       : state_(state), socket_(io_), nodes_(nodes) {
     const udp::endpoint ep(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
     socket_.open(ep.protocol());
-    socket_.set_option(udp::socket::reuse_address(true));
-    socket_.bind(ep);
+    socket_.bind(ep);  // no SO_REUSEADDR: a second server on this port must fail, not share it
     receive();
     thread_ = std::thread([this] { io_.run(); });
   }

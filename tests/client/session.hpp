@@ -22,7 +22,9 @@ namespace wall_test {
 inline const std::string kBin = GAZECAST_BIN_DIR;
 
 // Ports from the test process id, so tests running side by side do not collide.
-inline int back_port() { return 20000 + static_cast<int>((getpid() * 64) % 40000); }
+// Below Linux's ephemeral range (32768-60999), where other sockets' automatic ports would
+// collide; 16 ports per test process.
+inline int back_port() { return 20000 + static_cast<int>((getpid() * 16) % 12000); }
 
 inline fs::path fresh_dir(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("gazecast-" + name + "-" + std::to_string(getpid()));
