@@ -403,11 +403,12 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     nlohmann::json nj = nlohmann::json::array();
     for (int k = 0; k < nodes_n; ++k) {
       Node& n = nodes[static_cast<std::size_t>(k)];
-      // A request sent before this node's last IDR was captured is answered by that IDR (all
+      // A request sent before this node's last IDR was sent is answered by that IDR (all
       // stamps are one host's steady clock); after max_idr_wait any request is honoured, so a
       // node whose clock differs still recovers.
       const std::int64_t asked = want_key[static_cast<std::size_t>(k)];
-      if (asked >= 0 && (asked > n.last_idr_us || capture - n.last_idr_us >= cfg.max_idr_wait.count() * 1000))
+      // Frame 0 is an IDR anyway (requests before it are the nodes' hellos).
+      if (frame > 0 && asked >= 0 && (asked > n.last_idr_us || capture - n.last_idr_us >= cfg.max_idr_wait.count() * 1000))
         (*source)->request_keyframe(k);
     }
     auto encoded = (*source)->encode(regions);
@@ -415,10 +416,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     for (int k = 0; k < nodes_n; ++k) {
       Node& n = nodes[static_cast<std::size_t>(k)];
       NodeEncoded& e = (*encoded)[static_cast<std::size_t>(k)];
-      if (e.idr) {
-        n.last_idr_us = capture;
-        ++idr_frames;
-      }
+      if (e.idr) ++idr_frames;
       const auto nals = split_annex_b(e.annex_b);
       if (auto st = write_sdp(k, nals); !st) return st.error();
       auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture), static_cast<std::uint32_t>(frame));
@@ -429,6 +427,9 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
         send_socket.send_to(asio::buffer(p), n.dest, 0, ec);  // a node not listening is not our error
         bytes += p.size();
       }
+      // A node cannot have reacted to an IDR before its last packet left: requests sent until
+      // then are answered by it.
+      if (e.idr) n.last_idr_us = now_us();
       n.bytes += bytes;
       n.packets += packets.size();
       total_bytes += bytes;

@@ -45,7 +45,7 @@ struct ServerConfig {
   // Wait for a hello from this many nodes before the first frame (0: start at once).
   int wait_nodes = 0;
   std::chrono::milliseconds wait_timeout{15000};
-  // Key-frame requests: one sent before the node's last IDR was captured is answered by it
+  // Key-frame requests: one sent before the node's last IDR was sent is answered by it
   // (docs/PROTOCOL.md); any request is honoured once the last IDR is this old.
   std::chrono::milliseconds max_idr_wait{100};
   std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
