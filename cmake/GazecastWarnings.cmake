@@ -9,6 +9,10 @@ target_compile_options(gazecast_warnings INTERFACE
   $<IF:$<CXX_COMPILER_ID:GNU>,-Wshadow=local,-Wshadow-uncaptured-local>
   # GCC 12 reports impossible memcpy overlaps inside std::string at -O2/-O3 (GCC bug 105329).
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>
+  # GCC 12 at -O3 also "sees" uninitialised members when a std::variant holding vectors is
+  # moved (the ci preset's Release build); they stay visible as warnings, not errors.
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=uninitialized>
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=maybe-uninitialized>
   $<$<BOOL:${GAZECAST_WERROR}>:-Werror>)
 
 if(GAZECAST_SANITIZE)
