@@ -1,5 +1,6 @@
-// gazecast-bench stream: replays a wall session (detailed synthetic content with camera motion,
-// simulated users walking in front of the wall) through every encoding mode and reports
+// gazecast-bench stream: replays a wall session (a detailed synthetic scene with camera motion, or
+// a rendered volume sequence: the renderer's raycast of a volume under an orbiting camera; and
+// gaze_sim's head-tracked users walking in front of the wall) through every encoding mode and reports
 // throughput, bits per frame, encode time per node and quality in the foveal regions and the
 // periphery. Also times one 1920x1080 region on its own (the 60 fps target).
 #include <algorithm>
@@ -29,6 +30,12 @@
 #include "gazecast/encoder/synthetic.hpp"
 #include "gazecast/encoder/wall_encoder.hpp"
 #include "gazecast/foveation/wall.hpp"
+#include "gazecast/gaze_sim/simulate.hpp"
+#include "gazecast/renderer/camera.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+#include "gazecast/renderer/vulkan_context.hpp"
 
 namespace gazecast::bench {
 namespace {
@@ -51,6 +58,13 @@ struct StreamConfig {
   int speed_frames = 120;        // 1920x1080 timing; 0 skips it
   int speed_threads = 0;
   double pan_px_per_s = 240;
+  std::string content = "synthetic";  // synthetic | volume
+  std::string content_volume = renderer::kDefaultVolume;  // volume file or synthetic:<kind>[:<size>]
+  std::string content_tf = "default";  // transfer function preset or file
+  int volume_frames = 12;              // distinct rendered frames (played forwards and backwards)
+  double orbit_deg_per_s = 30;         // camera orbit speed of the volume sequence
+  double zoom = 2.0;                   // camera distance = frame_box's / zoom (1: the whole box in view)
+  std::string vk_device = "auto";      // Vulkan device: auto | gpu | cpu | <index> | <name substring>
   foveation::QpMapParams fovea = SessionConfig{}.fovea;
   std::string json_path = "stream.json";
   std::string csv_path;          // default: beside the JSON
@@ -58,30 +72,96 @@ struct StreamConfig {
   std::string dump_dir;          // optional: DIR/<mode>/node<k>.264
 };
 
-// A head-tracked user walking in front of the wall: along it and towards / away from it,
-// 1 to 4 m away, head at about 1.6-1.8 m, looking around a point that drifts near the head.
-struct Walker {
-  double phase_x, phase_z, phase_look, speed;
-  foveation::Vec3 head(double t, const foveation::Wall& w) const {
-    double x = w.width_m * (0.5 + 0.42 * std::sin(speed * t + phase_x));
-    double z = 2.5 + 1.5 * std::sin(0.6 * speed * t + phase_z);
-    double y = std::min(w.height_m, 1.7 + 0.1 * std::sin(phase_x));
-    return {x, y, z};
-  }
-  foveation::Vec3 look_at(double t, const foveation::Wall& w) const {
-    foveation::Vec3 h = head(t, w);
-    return {h.x + 0.6 * std::sin(0.9 * t + phase_look), std::clamp(h.y - 0.3 + 0.3 * std::sin(0.7 * t), 0.0, w.height_m), 0.0};
-  }
-};
+// The users: gaze_sim's head-tracked wall users (one place for simulated users), sampled once per
+// frame. Each sample carries the head (wall frame, metres) and the wall pixel looked at; a look
+// off the wall is kept (its region is clipped to the wall, or empty).
+std::vector<gaze::GazeStream> simulate_users(const WallLayout& layout, int users, std::uint32_t seed, int fps,
+                                             int frames) {
+  gaze::WallUsersParams p;
+  p.wall = {layout.width_m, layout.height_m, layout.width_px, layout.height_px};
+  p.users = users;
+  p.seed = seed;
+  p.rate_hz = fps;
+  return gaze::simulate_wall_users(p, (frames + 1.0) / fps);
+}
 
-std::vector<Walker> make_walkers(int n, std::uint32_t seed) {
-  std::vector<Walker> out;
-  for (int i = 0; i < n; ++i) {
-    double s = seed * 0.37 + i;
-    out.push_back({1.3 * s + 0.2, 2.1 * s, 0.7 * s, 0.35 + 0.1 * i});
+std::vector<foveation::PixelRect> regions_at(const std::vector<gaze::GazeStream>& users, const foveation::Wall& wall,
+                                             int frame) {
+  std::vector<foveation::PixelRect> out;
+  for (const auto& user : users) {
+    if (user.samples.empty()) continue;
+    const auto& s = user.samples[std::min(user.samples.size() - 1, static_cast<std::size_t>(frame))];
+    if (!s.head) continue;
+    const foveation::Vec3 head{s.head->x_m, s.head->y_m, s.head->z_m};
+    const foveation::Vec3 look{s.x_px / wall.pixels_per_metre_x(), wall.height_m - s.y_px / wall.pixels_per_metre_y(), 0};
+    foveation::PixelRect r = foveation::foveal_region(wall, head, look);
+    if (!r.empty()) out.push_back(r);
   }
   return out;
 }
+
+// A rendered volume sequence: the renderer's dense raycast of the whole wall frame (RGBA8
+// readback) under a camera orbiting the volume. Rendering costs far more than encoding on a CPU
+// Vulkan device, so `count` distinct frames are rendered once, at consecutive orbit steps of
+// orbit_deg_per_s / fps, and played forwards and backwards (0, 1, .., n-1, n-2, .., 1, 0, ..):
+// every encoded frame differs from the previous one by one camera step, as at 60 rendered fps.
+struct VolumeSequence {
+  std::vector<ImageRGBA8> frames;
+  nlohmann::json info;
+
+  static VolumeSequence render(const StreamConfig& cfg, int width, int height) {
+    VolumeSequence seq;
+    const int count = std::max(1, std::min(cfg.volume_frames, cfg.frames));
+    renderer::ContextOptions co;
+    co.device = cfg.vk_device;
+    auto ctx = renderer::VulkanContext::create(co).value();
+    auto vol = renderer::load_volume(cfg.content_volume).value();
+    auto tf = renderer::transfer_function_from_spec(cfg.content_tf).value();
+    const auto dims = vol.dims;
+    const auto half = vol.half_extent();
+    const std::string vol_name = vol.name;
+    auto rnd = renderer::Renderer::create(ctx, vol, tf).value();
+    const float aspect = static_cast<float>(width) / static_cast<float>(height);
+    const float step_deg = static_cast<float>(cfg.orbit_deg_per_s / cfg.fps);
+    renderer::RenderOptions ro;
+    ro.readback = true;
+    std::vector<double> ms;
+    for (int k = 0; k < count; ++k) {
+      renderer::Camera cam = renderer::frame_box(half, aspect, 30.0f + step_deg * static_cast<float>(k), 20.0f);
+      cam.distance /= static_cast<float>(cfg.zoom);
+      auto t0 = std::chrono::steady_clock::now();
+      renderer::Frame f = rnd.render(cam, width, height, ro).value();
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      seq.frames.push_back(std::move(f.image));
+      log::info("stream: rendered volume frame ", k + 1, "/", count, " in ", ms.back(), " ms");
+    }
+    seq.info = {{"kind", "volume"},
+                {"description", "rendered volume sequence: gazecast::renderer dense raycast (early termination, "
+                                "empty-space skipping, Phong shading, black background) of the whole wall frame "
+                                "under a camera orbiting the volume (frame_box's distance / zoom, elevation 20 deg, "
+                                "azimuth from 30 deg at " + std::to_string(cfg.orbit_deg_per_s) + " deg/s); " + std::to_string(count) +
+                                " distinct frames rendered once and played forwards and backwards, so consecutive "
+                                "frames always differ by one camera step"},
+                {"volume", cfg.content_volume},
+                {"volume_name", vol_name},
+                {"dims", {dims[0], dims[1], dims[2]}},
+                {"transfer_function", cfg.content_tf},
+                {"vulkan_device", ctx.info().name},
+                {"distinct_frames", count},
+                {"orbit_deg_per_s", cfg.orbit_deg_per_s},
+                {"zoom", cfg.zoom},
+                {"render_ms", to_json(summarize(ms))}};
+    return seq;
+  }
+  // Session frame i: ping-pong over the rendered frames.
+  const ImageRGBA8& at(int i) const {
+    const int n = static_cast<int>(frames.size());
+    if (n == 1) return frames[0];
+    const int period = 2 * (n - 1);
+    const int k = i % period;
+    return frames[static_cast<std::size_t>(k < n ? k : period - k)];
+  }
+};
 
 // The central part of a foveal region where the fovea proper looks: a tenth of the 50 x 50 deg
 // region's half-size, i.e. the central 5 x 5 deg, whatever the QP map's parameters are.
@@ -221,7 +301,9 @@ int run(const StreamConfig& cfg) {
   const foveation::Wall wall = layout.wall();
   const double mpix = static_cast<double>(layout.width_px) * layout.height_px / 1e6;
   const double cap = cfg.cap_mbps > 0 ? cfg.cap_mbps : 30.0 * mpix;
-  log::info("stream: ", wall_note, "; ", cfg.frames, " frames at ", cfg.fps, " fps, ", cfg.users, " users");
+  if (cfg.content != "synthetic" && cfg.content != "volume")
+    throw ErrorException(Error{"unknown content '" + cfg.content + "' (synthetic|volume)"});
+  log::info("stream: ", cfg.content, " content, ", wall_note, "; ", cfg.frames, " frames at ", cfg.fps, " fps, ", cfg.users, " users");
 
   std::vector<ModeRun> runs;
   for (const std::string& name : cfg.modes) {
@@ -247,21 +329,21 @@ int run(const StreamConfig& cfg) {
   }
   const foveation::QpMapParams fovea = runs.empty() ? foveation::QpMapParams{} : runs[0].encoder->config().fovea;
 
+  const bool volume_content = cfg.content == "volume";
+  std::optional<VolumeSequence> volume;
+  if (volume_content) volume.emplace(VolumeSequence::render(cfg, layout.width_px, layout.height_px));
   SyntheticScene scene(2048, cfg.seed);
-  std::vector<Walker> walkers = make_walkers(cfg.users, cfg.seed);
-  ImageRGBA8 frame;
+  const std::vector<gaze::GazeStream> users = simulate_users(layout, cfg.users, cfg.seed, cfg.fps, cfg.frames);
+  ImageRGBA8 synthetic_frame;
   // Rows grouped by mode (gnuplot draws each mode's rows as one unbroken line).
   std::vector<std::ostringstream> csv_rows(runs.size());
   std::vector<std::vector<double>> window_sum(runs.size());
   std::vector<double> region_area_fraction;
   for (int i = 0; i < cfg.frames; ++i) {
     const double t = static_cast<double>(i) / cfg.fps;
-    scene.render(i, cfg.fps, layout.width_px, layout.height_px, frame, cfg.pan_px_per_s);
-    std::vector<foveation::PixelRect> regions;
-    for (const Walker& w : walkers) {
-      foveation::PixelRect r = foveation::foveal_region(wall, w.head(t, wall), w.look_at(t, wall));
-      if (!r.empty()) regions.push_back(r);
-    }
+    if (!volume_content) scene.render(i, cfg.fps, layout.width_px, layout.height_px, synthetic_frame, cfg.pan_px_per_s);
+    const ImageRGBA8& frame = volume_content ? volume->at(i) : synthetic_frame;
+    const std::vector<foveation::PixelRect> regions = regions_at(users, wall, i);
     double area = 0;
     for (const auto& r : regions) area += (r.x1 - r.x0) * (r.y1 - r.y0);
     region_area_fraction.push_back(area / (static_cast<double>(layout.width_px) * layout.height_px));
@@ -400,6 +482,13 @@ int run(const StreamConfig& cfg) {
   double area_mean = 0;
   for (double a : region_area_fraction) area_mean += a;
   if (!region_area_fraction.empty()) area_mean /= region_area_fraction.size();
+  nlohmann::json content = volume_content
+      ? volume->info
+      : nlohmann::json{{"kind", "synthetic"},
+                       {"description", "SyntheticScene: tileable 2048^2 texture (6-octave value noise, iso-lines, "
+                                       "grid lines, rings, glyph blocks) under a panning (" +
+                                           std::to_string(static_cast<int>(cfg.pan_px_per_s)) +
+                                           " px/s), zooming (0.78-1.22) and turning (+-3 deg) camera"}};
   nlohmann::json out = {
       {"benchmark", "stream"},
       {"machine", to_json(describe_machine())},
@@ -407,14 +496,9 @@ int run(const StreamConfig& cfg) {
       {"wall", {{"nodes", layout.nodes.size()}, {"width", layout.width_px}, {"height", layout.height_px},
                 {"width_m", layout.width_m}, {"height_m", layout.height_m}, {"note", wall_note},
                 {"layout", to_json(layout)}}},
-      {"content", {{"kind", "synthetic"},
-                   {"description", "SyntheticScene: tileable 2048^2 texture (6-octave value noise, iso-lines, "
-                                   "grid lines, rings, glyph blocks) under a panning (" +
-                                       std::to_string(static_cast<int>(cfg.pan_px_per_s)) +
-                                       " px/s), zooming (0.78-1.22) and turning (+-3 deg) camera"},
-                   {"rendered_volume", "not included: the renderer module had no usable offline readback when this "
-                                       "benchmark was written"}}},
-      {"users", {{"count", cfg.users}, {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
+      {"content", content},
+      {"users", {{"count", cfg.users}, {"model", "gaze_sim::simulate_wall_users (seed = --seed, one sample per frame)"},
+                 {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
                  {"mean_region_area_fraction_of_wall", area_mean}}},
       {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
                   {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
@@ -461,6 +545,16 @@ Body add_stream(CLI::App& app) {
   cmd->add_option("--core-radius", cfg->fovea.core_radius, "foveal core, fraction of the region's half-size")->capture_default_str();
   cmd->add_option("--falloff", cfg->fovea.falloff, "hyperbolic fall-off constant of the QP map")->capture_default_str();
   cmd->add_option("--pan", cfg->pan_px_per_s, "camera pan speed, px/s")->capture_default_str();
+  cmd->add_option("--content", cfg->content, "content: synthetic (detailed synthetic scene) | volume (rendered volume sequence)")
+      ->check(CLI::IsMember({"synthetic", "volume"}))->capture_default_str();
+  cmd->add_option("--content-volume", cfg->content_volume, "volume content: volume file or synthetic:<kind>[:<size>]")->capture_default_str();
+  cmd->add_option("--content-tf", cfg->content_tf, "volume content: transfer function preset or file")->capture_default_str();
+  cmd->add_option("--volume-frames", cfg->volume_frames, "volume content: distinct frames rendered (played forwards and backwards)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--orbit", cfg->orbit_deg_per_s, "volume content: camera orbit speed, deg/s")->capture_default_str();
+  cmd->add_option("--zoom", cfg->zoom, "volume content: camera distance = the whole-box framing's / zoom")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--device", cfg->vk_device, "volume content: Vulkan device (auto | gpu | cpu | index | name)")->capture_default_str();
   cmd->add_option("--json", cfg->json_path, "report file")->capture_default_str();
   cmd->add_option("--csv", cfg->csv_path, "per-frame throughput (default: beside the JSON)");
   cmd->add_option("--plot", cfg->plot_path, "throughput plot PNG (default: beside the JSON)");
