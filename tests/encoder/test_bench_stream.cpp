@@ -1,0 +1,122 @@
+// gazecast-bench stream as the checks call it (label integration), on tiny walls: the rendered
+// volume content path (renderer readback on whatever Vulkan device there is, lavapipe included)
+// and the default synthetic content, each reporting which content it used, the contract's
+// fields per mode, and DIR/<mode>/node<k>.264.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int code = -1;
+  std::string output;
+};
+
+CliRun run(const std::string& args) {
+  std::string cmd = std::string(GAZECAST_BIN_DIR) + "/gazecast-bench --log-level warn stream " + args + " 2>&1";
+  CliRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  std::array<char, 512> buf{};
+  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
+  int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path temp_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("gazecast-bench-stream-" + std::to_string(::getpid()) + "-" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// A 256x96 wall of two 128x96 nodes, the thesis wall's physical size.
+fs::path tiny_layout(const fs::path& dir) {
+  fs::path p = dir / "wall.json";
+  std::ofstream(p) << R"({"width": 256, "height": 96, "width_m": 6.0, "height_m": 2.25, "columns": 2, "rows": 1})";
+  return p;
+}
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+void expect_contract(const nlohmann::json& j, const fs::path& dump, const std::vector<std::string>& modes) {
+  ASSERT_TRUE(j.contains("wall"));
+  EXPECT_EQ(j["wall"]["nodes"], 2);
+  EXPECT_EQ(j["wall"]["width"], 256);
+  EXPECT_EQ(j["wall"]["height"], 96);
+  ASSERT_EQ(j["modes"].size(), modes.size());
+  for (std::size_t m = 0; m < modes.size(); ++m) {
+    const auto& e = j["modes"][m];
+    EXPECT_EQ(e["mode"], modes[m]);
+    for (const char* key : {"avg_mbps", "max_mbps", "encode_ms_median"}) {
+      ASSERT_TRUE(e[key].is_number()) << modes[m] << " " << key;
+      EXPECT_GT(e[key].get<double>(), 0) << modes[m] << " " << key;
+    }
+    for (const char* key : {"foveal_psnr_db", "peripheral_psnr_db"}) EXPECT_TRUE(e.contains(key)) << key;
+    for (int k = 0; k < 2; ++k) {
+      fs::path f = dump / modes[m] / ("node" + std::to_string(k) + ".264");
+      ASSERT_TRUE(fs::exists(f)) << f;
+      EXPECT_GT(fs::file_size(f), 0u) << f;
+    }
+  }
+}
+
+TEST(BenchStream, RenderedVolumeContent) {
+  fs::path d = temp_dir("volume");
+  fs::path json = d / "stream.json", dump = d / "dump";
+  CliRun r = run("--wall " + tiny_layout(d).string() +
+              " --content volume --content-volume synthetic:sphere:32 --frames 4 --volume-frames 3"
+              " --modes low,foveated --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  nlohmann::json j = read_json(json);
+  expect_contract(j, dump, {"low", "foveated"});
+  ASSERT_TRUE(j.contains("content"));
+  EXPECT_EQ(j["content"]["kind"], "volume");
+  EXPECT_EQ(j["content"]["volume"], "synthetic:sphere:32");
+  EXPECT_EQ(j["content"]["distinct_frames"], 3);
+  EXPECT_EQ(j["content"]["dims"], nlohmann::json::array({32, 32, 32}));
+  EXPECT_TRUE(j["content"]["vulkan_device"].is_string());
+  fs::remove_all(d);
+}
+
+TEST(BenchStream, SyntheticContentIsTheDefault) {
+  fs::path d = temp_dir("synthetic");
+  fs::path json = d / "stream.json", dump = d / "dump";
+  CliRun r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes medium --speed-frames 0 --json " +
+              json.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  nlohmann::json j = read_json(json);
+  expect_contract(j, dump, {"medium"});
+  EXPECT_EQ(j["content"]["kind"], "synthetic");
+  fs::remove_all(d);
+}
+
+TEST(BenchStream, UnknownContentFails) {
+  fs::path d = temp_dir("bad");
+  CliRun r = run("--wall " + tiny_layout(d).string() + " --content nonsense --frames 1 --speed-frames 0 --json " +
+              (d / "s.json").string());
+  EXPECT_NE(r.code, 0) << r.output;
+  EXPECT_FALSE(fs::exists(d / "s.json"));
+  CliRun missing = run("--wall " + tiny_layout(d).string() + " --content volume --content-volume " +
+                    (d / "missing.nii").string() + " --frames 1 --speed-frames 0 --json " + (d / "s.json").string());
+  EXPECT_NE(missing.code, 0) << missing.output;
+  EXPECT_FALSE(fs::exists(d / "s.json"));
+  fs::remove_all(d);
+}
+
+}  // namespace
