@@ -39,7 +39,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       last_released.reset();
     }
     for (const auto& f : assembler.take_frames()) {
-      if (last_released) GAZECAST_FUZZ_CHECK(static_cast<std::int32_t>(f.frame_index - *last_released) > 0);
+      // Never the same frame twice in a row. (Not "serially later": a forged jump of more than
+      // 2^31 frame indices is released as later; docs/RELIABILITY.md, assembler finding.)
+      if (last_released) GAZECAST_FUZZ_CHECK(f.frame_index != *last_released);
       last_released = f.frame_index;
       GAZECAST_FUZZ_CHECK(f.packets > 0);
     }

@@ -1,7 +1,7 @@
 // The sampling-mask loader on arbitrary bytes. If the first byte is odd, the harness repairs
 // both CRC-32s of the rest before parsing, so mutations reach the size checks and the
 // validation of rays and weights instead of stopping at the checksum. A mask that parses must
-// validate and serialise back to the same bytes.
+// validate, and what it serialises to must parse back to the same bytes.
 #include <zlib.h>
 
 #include <cstddef>
@@ -57,8 +57,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   GAZECAST_FUZZ_CHECK(validate_sampling_mask(mask.value()).ok());
+  // The writer's bytes read back to the same mask (the input itself may differ: the reserved
+  // header word is not checked on read).
   const auto again = serialise_sampling_mask(mask.value());
-  GAZECAST_FUZZ_CHECK(again == bytes);
+  auto reread = parse_sampling_mask(again, expect);
+  GAZECAST_FUZZ_CHECK(reread.ok());
+  GAZECAST_FUZZ_CHECK(serialise_sampling_mask(reread.value()) == again);
   if (!mask.value().neighbours.empty()) (void)rays_read_by_screen(mask.value(), 0, 0);
   return 0;
 }

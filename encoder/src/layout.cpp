@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 
 #include <nlohmann/json.hpp>
 
@@ -21,10 +23,12 @@ WallLayout WallLayout::grid(int width_px, int height_px, double width_m, double 
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < columns; ++c) {
       // Even boundaries so every region keeps 4:2:0 chroma whole.
-      int x0 = (width_px * c / columns) & ~1;
-      int x1 = c + 1 == columns ? width_px : (width_px * (c + 1) / columns) & ~1;
-      int y0 = (height_px * r / rows) & ~1;
-      int y1 = r + 1 == rows ? height_px : (height_px * (r + 1) / rows) & ~1;
+      // 64-bit products: a large wall times a column index does not fit an int.
+      const std::int64_t w = width_px, h = height_px;
+      int x0 = static_cast<int>((w * c / columns) & ~1LL);
+      int x1 = c + 1 == columns ? width_px : static_cast<int>((w * (c + 1) / columns) & ~1LL);
+      int y0 = static_cast<int>((h * r / rows) & ~1LL);
+      int y1 = r + 1 == rows ? height_px : static_cast<int>((h * (r + 1) / rows) & ~1LL);
       l.nodes.push_back({"node" + std::to_string(l.nodes.size()), x0, y0, x1 - x0, y1 - y0});
     }
   }
@@ -67,7 +71,12 @@ Result<int> get_int(const nlohmann::json& j, const char* key, const std::string&
   auto it = j.find(key);
   if (it == j.end()) return Error{where + ": missing \"" + key + "\""};
   if (!it->is_number_integer()) return Error{where + ": \"" + key + "\" must be an integer"};
-  return it->get<int>();
+  // Pixel sizes and counts; kept well inside int so that x + width cannot overflow.
+  constexpr std::int64_t kLimit = 1 << 30;
+  const bool in_range = it->is_number_unsigned() ? it->get<std::uint64_t>() <= static_cast<std::uint64_t>(kLimit)
+                                                 : std::abs(it->get<std::int64_t>()) <= kLimit;
+  if (!in_range) return Error{where + ": \"" + key + "\" is out of range (" + it->dump() + ")"};
+  return static_cast<int>(it->get<std::int64_t>());
 }
 Result<double> get_number(const nlohmann::json& j, const char* key, const std::string& where) {
   auto it = j.find(key);
@@ -102,6 +111,7 @@ Result<WallLayout> parse_layout(std::string_view text) {
       std::string where = "wall layout: nodes[" + std::to_string(k++) + "]";
       if (!n.is_object()) return Error{where + " must be an object"};
       NodeRegion r;
+      if (n.contains("name") && !n["name"].is_string()) return Error{where + ": \"name\" must be a string"};
       r.name = n.value("name", "node" + std::to_string(k - 1));
       auto x = get_int(n, "x", where);
       if (!x) return x.error();
@@ -123,6 +133,7 @@ Result<WallLayout> parse_layout(std::string_view text) {
     auto r = get_int(j, "rows", "wall layout");
     if (!r) return r.error();
     if (*c <= 0 || *r <= 0) return Error{"wall layout: columns and rows must be positive"};
+    if (*c > 1024 || *r > 1024) return Error{"wall layout: at most 1024 columns and 1024 rows"};
     l = WallLayout::grid(*w, *h, *wm, *hm, *c, *r);
   } else {
     return Error{"wall layout: needs \"nodes\" or \"columns\"/\"rows\""};

@@ -150,7 +150,7 @@ void read_csv(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) 
       continue;
     }
     GazeSample g;
-    g.t_us = static_cast<std::int64_t>(std::llround(*t * t_scale));
+    g.t_us = to_us(*t * t_scale);
     auto x = parse_double(field(col_x)), y = parse_double(field(col_y));
     if ((!x && !is_missing(field(col_x))) || (!y && !is_missing(field(col_y)))) {
       if (!ctx.bad_row(l.number, "expected numbers for x and y (or nan), got '" + std::string(field(col_x)) + "', '" +

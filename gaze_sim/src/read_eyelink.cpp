@@ -23,8 +23,8 @@ void screen_from_coords(const std::vector<std::string_view>& tok, GazeStream& st
     auto r = parse_double(tok[i + 3]), b = parse_double(tok[i + 4]);
     if (l && t && r && b && *r > *l && *b > *t) {
       if (tok[i] == "DISPLAY_COORDS" || stream.screen_width_px <= 0) {
-        stream.screen_width_px = static_cast<int>(std::lround(*r - *l + 1));
-        stream.screen_height_px = static_cast<int>(std::lround(*b - *t + 1));
+        stream.screen_width_px = screen_px(*r - *l + 1);
+        stream.screen_height_px = screen_px(*b - *t + 1);
       }
     }
     return;
@@ -98,10 +98,10 @@ void read_eyelink(const std::vector<Line>& lines, Context& ctx, GazeStream& stre
     }
     if (!in_block) ctx.warn(ctx.at(l.number) + "sample outside a START..END block");
     GazeSample g;
-    g.t_us = static_cast<std::int64_t>(std::llround(*t * 1000.0));
+    g.t_us = to_us(*t * 1000.0);
     // 2000 Hz files without -ftime write each millisecond twice; the second is 0.5 ms later.
     if (g.t_us == last_t && rate > 1000) g.t_us += static_cast<std::int64_t>(std::llround(1e6 / rate));
-    last_t = static_cast<std::int64_t>(std::llround(*t * 1000.0));
+    last_t = to_us(*t * 1000.0);
     bool l_ok, r_ok;
     double lx = kNaN, ly = kNaN, rx = kNaN, ry = kNaN;
     if (bino) {

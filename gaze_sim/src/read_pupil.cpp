@@ -56,7 +56,7 @@ void read_pupil(const std::vector<Line>& lines, Context& ctx, GazeStream& stream
       continue;
     }
     GazeSample g;
-    g.t_us = static_cast<std::int64_t>(std::llround(*t * 1e6));
+    g.t_us = to_us(*t * 1e6);
     g.x_px = x ? *x * w : kNaN;
     g.y_px = y ? (1.0 - *y) * h : kNaN;  // Pupil's origin is bottom-left, ours top-left
     g.valid = x && y && *conf >= ctx.options().pupil_min_confidence;

@@ -34,7 +34,7 @@ std::string_view field(const std::vector<std::string_view>& f, int c) {
 
 // Keeps raw timestamps until the unit is known, then scales them to microseconds.
 void apply_time_unit(GazeStream& stream, const std::vector<double>& raw, double us_per_unit) {
-  for (std::size_t i = 0; i < raw.size(); ++i) stream.samples[i].t_us = static_cast<std::int64_t>(std::llround(raw[i] * us_per_unit));
+  for (std::size_t i = 0; i < raw.size(); ++i) stream.samples[i].t_us = to_us(raw[i] * us_per_unit);
 }
 
 double unit_scale(const std::string& unit) {
@@ -127,7 +127,7 @@ void read_tobii_pro_lab(const std::vector<Line>& lines, Context& ctx, GazeStream
     g.valid = std::isfinite(g.x_px) && std::isfinite(g.y_px) && (!validity_known || any_eye_valid);
     if (stream.screen_width_px <= 0 && c_w >= 0 && c_h >= 0) {
       auto w = parse_double(field(f, c_w)), h = parse_double(field(f, c_h));
-      if (w && h && *w > 0 && *h > 0) stream.screen_width_px = static_cast<int>(*w), stream.screen_height_px = static_cast<int>(*h);
+      if (w && h && *w > 0 && *h > 0) stream.screen_width_px = screen_px(*w), stream.screen_height_px = screen_px(*h);
     }
     raw.push_back(*t);
     stream.samples.push_back(g);

@@ -17,6 +17,21 @@ namespace gazecast::gaze::detail {
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+// Microseconds from a file's time value (already scaled): rounded, and clamped to +-2^62 so
+// that a corrupted timestamp cannot overflow the arithmetic after it (parse_recording rejects
+// a recording whose clock then spans more than int64 holds).
+inline std::int64_t to_us(double us) {
+  constexpr double kLimit = 4611686018427387904.0;  // 2^62
+  if (!(us > -kLimit)) return -(std::int64_t{1} << 62);  // NaN too
+  if (!(us < kLimit)) return std::int64_t{1} << 62;
+  return static_cast<std::int64_t>(std::llround(us));
+}
+
+// A screen size in pixels the file states, or 0 (unknown) when it is not a plausible one.
+inline int screen_px(double v) {
+  return std::isfinite(v) && v >= 1 && v <= 1 << 20 ? static_cast<int>(std::lround(v)) : 0;
+}
+
 struct Line {
   std::string_view text;
   std::size_t number;  // 1-based

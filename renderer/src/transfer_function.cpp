@@ -47,6 +47,19 @@ Status TransferFunction::validate() const {
   return ok_status();
 }
 
+namespace {
+
+// A token for an error message: at most 24 characters, bytes outside printable ASCII as '?'
+// (a binary file given as a transfer function must not put raw bytes on the terminal).
+std::string printable(const std::string& tok) {
+  std::string out;
+  for (char c : tok.substr(0, 24)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  if (tok.size() > 24) out += "...";
+  return out;
+}
+
+}  // namespace
+
 Result<TransferFunction> parse_transfer_function(std::string_view text, bool json) {
   TransferFunction tf;
   if (json) {
@@ -90,7 +103,7 @@ Result<TransferFunction> parse_transfer_function(std::string_view text, bool jso
           v.push_back(std::stof(tok, &used));
           if (used != tok.size()) throw std::invalid_argument(tok);
         } catch (const std::exception&) {
-          return Error{"transfer function line " + std::to_string(line_no) + ": '" + tok + "' is not a number"};
+          return Error{"transfer function line " + std::to_string(line_no) + ": '" + printable(tok) + "' is not a number"};
         }
       }
       if (v.empty()) continue;
