@@ -14,3 +14,5 @@ unset DISPLAY
 cmake --preset ci >/dev/null
 cmake --build --preset ci -j "$(nproc)"
 ctest --preset ci "$@"
+# A short libFuzzer run of every harness (fuzz/, clang + ASan/UBSan, build-fuzz/); a finding fails CI.
+"$here/fuzz.sh" --short

@@ -12,8 +12,12 @@ int main(int argc, char** argv) {
   app.add_option("--columns", c.columns, "wall nodes per row")->check(CLI::Range(1, 64));
   app.add_option("--rows", c.rows, "rows of wall nodes")->check(CLI::Range(1, 64));
   app.add_option("--nodes", c.columns, "shorthand: a row of N nodes")->check(CLI::Range(1, 64));
-  app.add_option("--node-width", c.node_width, "pixels per node (even)")->check(CLI::Range(16, 8192));
-  app.add_option("--node-height", c.node_height, "pixels per node (even)")->check(CLI::Range(16, 8192));
+  // Odd sizes would only fail later, in the encoder, without naming the option.
+  const CLI::Validator even(
+      [](std::string& v) { return (v.empty() || (v.back() - '0') % 2 == 0) ? std::string() : "value " + v + " is odd (YUV 4:2:0 needs even sizes)"; },
+      "EVEN");
+  app.add_option("--node-width", c.node_width, "pixels per node (even)")->check(CLI::Range(16, 8192))->check(even);
+  app.add_option("--node-height", c.node_height, "pixels per node (even)")->check(CLI::Range(16, 8192))->check(even);
   app.add_option("--wall-width-m", c.wall_width_m, "physical wall width")->check(CLI::PositiveNumber);
   app.add_option("--wall-height-m", c.wall_height_m, "physical wall height")->check(CLI::PositiveNumber);
   app.add_option("--fps", c.fps, "frame rate")->check(CLI::Range(1, 240));
