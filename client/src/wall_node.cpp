@@ -10,7 +10,6 @@
 #include <mutex>
 #include <random>
 #include <thread>
-#include <variant>
 
 #include <boost/asio.hpp>
 
@@ -32,10 +31,13 @@ namespace {
 namespace asio = boost::asio;
 using udp = asio::ip::udp;
 
-struct LossMarker {
-  std::uint32_t frame_index = 0;
+// A frame for the decoder, or the news that one was lost. (A plain struct, not a variant: GCC 12
+// at -O3 reports false maybe-uninitialized warnings when a variant holding vectors is moved.)
+struct DecodeItem {
+  bool loss = false;
+  std::uint32_t lost_frame = 0;
+  AssembledFrame frame;
 };
-using DecodeItem = std::variant<AssembledFrame, LossMarker>;
 
 // Receive thread -> decode thread.
 class DecodeQueue {
@@ -192,9 +194,16 @@ class Receiver {
   void drain() {
     for (auto& drop : assembler_.take_drops()) {
       drops_.push_back(drop);
-      queue_.push(LossMarker{drop.frame_index});
+      DecodeItem item;
+      item.loss = true;
+      item.lost_frame = drop.frame_index;
+      queue_.push(std::move(item));
     }
-    for (auto& f : assembler_.take_frames()) queue_.push(std::move(f));
+    for (auto& f : assembler_.take_frames()) {
+      DecodeItem item;
+      item.frame = std::move(f);
+      queue_.push(std::move(item));
+    }
     if (cfg_.frames > 0) {
       auto next = assembler_.next_expected();
       if (next && static_cast<std::int64_t>(*next) >= cfg_.frames) done_ = true;
@@ -285,13 +294,13 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
                 TileDecoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty) {
   auto* item = &item_ref;
   {
-    if (std::holds_alternative<LossMarker>(*item)) {
+    if (item->loss) {
       dirty = true;
       flags.need_keyframe = true;
       flags.request_now = true;  // perhaps the very IDR we waited for: ask again at once
       return;
     }
-    auto& f = std::get<AssembledFrame>(*item);
+    auto& f = item->frame;
     if (dirty && !f.data.idr) {
       ++stats.skipped_until_idr;  // its references are gone: showing it would show damage
       return;
