@@ -60,12 +60,13 @@ struct RenderBenchConfig {
   std::string mask_cache; // default: renderer::default_mask_cache_dir()
   bool temporal = true;
   bool plots = true;
+  int max_slots = 0;      // 0: every natural neighbour the mask stores
 };
 
 // Two synthetic volumes (a fractal with empty space around it; dense high-frequency detail, the
 // hard case for sparse sampling) and the real MRI from mricron-data.
 std::vector<std::string> default_sets() {
-  std::vector<std::string> sets = {"synthetic:mandelbulb:256", "synthetic:high_frequency:128"};
+  std::vector<std::string> sets = {"synthetic:mandelbulb:256", "synthetic:highfreq:128"};
   for (const char* f : {"/usr/share/mricron/templates/ch2better.nii.gz", "/usr/share/mricron/templates/ch2.nii.gz"}) {
     std::error_code ec;
     if (fs::exists(f, ec)) {
@@ -160,7 +161,7 @@ Status write_plots(const fs::path& dir, const std::string& csv_sets, const std::
      << "set ylabel 'speedup (regular / foveated frame time)'\n"
      << "set style fill solid 0.5\nset boxwidth 0.5\nset grid ytics\nset xtics rotate by -20\nset yrange [0:*]\n"
      << "set xrange [-0.6:" << (static_cast<double>(series.size()) - 0.4) << "]\n"
-     << "plot '" << csv_sets << "' skip 1 using 0:5:3:7:6:xtic(1) with candlesticks whiskerbars lc rgb '#3366aa' "
+     << "plot '" << csv_sets << "' skip 1 using 0:5:3:7:6:xtic(2) with candlesticks whiskerbars lc rgb '#3366aa' "
         "title 'p5-p95 box, min-max whiskers', '' skip 1 using 0:5:5:5:5 with candlesticks lc rgb 'black' lw 2 "
         "title 'median'\n"
      << "set output '" << (dir / "quality.png").string() << "'\n"
@@ -241,7 +242,7 @@ int run(const RenderBenchConfig& cfg) {
       log::info("render bench: ", label, " (", vol.dims[0], "x", vol.dims[1], "x", vol.dims[2], " ", to_string(vol.format),
                 ")");
       auto renderer = gr::Renderer::create(ctx, vol, tf).value();
-      auto fov = gr::FoveatedRenderer::create(ctx, renderer, mask).value();
+      auto fov = gr::FoveatedRenderer::create(ctx, renderer, mask, cfg.max_slots).value();
       gr::RenderOptions ro;  // early termination and empty-space skipping on (defaults)
       ro.early_termination = true;
       ro.empty_space_skipping = true;
@@ -439,6 +440,7 @@ int run(const RenderBenchConfig& cfg) {
       {"frames", cfg.frames},
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
+      {"max_slots", cfg.max_slots},
       {"early_termination", true},
       {"empty_space_skipping", true},
       {"shading", true},
@@ -477,7 +479,7 @@ Body add_render(CLI::App& app) {
   auto cfg = std::make_shared<RenderBenchConfig>();
   cmd->add_option("--resolution", cfg->resolutions, "WIDTHxHEIGHT, repeatable (default: 512x512 and 1024x1024)");
   cmd->add_option("--volume", cfg->volumes,
-                  "volume file or synthetic:<kind>[:<size>], repeatable (default: mandelbulb:256, high_frequency:128, "
+                  "volume file or synthetic:<kind>[:<size>], repeatable (default: mandelbulb:256, highfreq:128, "
                   "mricron ch2better)");
   cmd->add_option("--tf", cfg->tf, "transfer function preset or file")->capture_default_str();
   cmd->add_option("--cameras", cfg->cameras, "random cameras per data set")->capture_default_str()->check(CLI::Range(1, 100000));
@@ -491,6 +493,8 @@ Body add_render(CLI::App& app) {
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
   cmd->add_flag("!--no-temporal", cfg->temporal, "foveated frames without temporal smoothing");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNGs");
+  cmd->add_option("--max-slots", cfg->max_slots, "natural neighbours kept per pixel (0: all the mask stores)")
+      ->capture_default_str()->check(CLI::Range(0, 64));
   return [cfg] { return run(*cfg); };
 }
 
