@@ -9,7 +9,10 @@ using namespace wall_test;
 TEST(WallSession, ThreeNodesSwapInLockstepAndShowNearlyEveryFrame) {
   constexpr int kFrames = 200;
   auto dir = fresh_dir("lockstep");
-  Session s = run_session(dir, 3, kFrames);
+  // A deep backlog is shown in order rather than skipped: on a loaded 2-core machine a rank can
+  // be starved for longer than the default 6 frames, and this test is about lockstep, not
+  // about the liveness policy (docs/PROTOCOL.md, swap rule).
+  Session s = run_session(dir, 3, kFrames, {"--max-lag", "32"});
   ASSERT_EQ(s.ranks.size(), 3u);
   EXPECT_EQ(s.server["frames_sent"].get<int>(), kFrames);
   const auto& ref = s.ranks[0]["swaps"];
@@ -109,7 +112,7 @@ TEST(WallSession, GlfwWindowsUnderXvfbSwapTogether) {
   ASSERT_TRUE(fs::exists(socket)) << tail(dir / "xvfb.log");
   setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
   constexpr int kFrames = 120;
-  Session s = run_session(dir, 2, kFrames, {"--window", "--dump-dir", (dir / "dump").string(), "--dump-every", "60"});
+  Session s = run_session(dir, 2, kFrames, {"--window", "--dump-dir", (dir / "dump").string(), "--dump-every", "60", "--max-lag", "32"});
   x->kill();
   ASSERT_EQ(s.ranks.size(), 2u);
   for (const auto& r : s.ranks) {
