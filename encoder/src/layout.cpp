@@ -106,6 +106,7 @@ Result<WallLayout> parse_layout(std::string_view text) {
     l.height_px = *h;
     l.width_m = *wm;
     l.height_m = *hm;
+    if (j["nodes"].size() > 4096) return Error{"wall layout: at most 4096 nodes"};
     int k = 0;
     for (const auto& n : j["nodes"]) {
       std::string where = "wall layout: nodes[" + std::to_string(k++) + "]";
@@ -133,7 +134,8 @@ Result<WallLayout> parse_layout(std::string_view text) {
     auto r = get_int(j, "rows", "wall layout");
     if (!r) return r.error();
     if (*c <= 0 || *r <= 0) return Error{"wall layout: columns and rows must be positive"};
-    if (*c > 1024 || *r > 1024) return Error{"wall layout: at most 1024 columns and 1024 rows"};
+    // validate() compares every pair of nodes; a wall has tens of nodes, not millions.
+    if (static_cast<std::int64_t>(*c) * *r > 4096) return Error{"wall layout: at most 4096 nodes (columns x rows)"};
     l = WallLayout::grid(*w, *h, *wm, *hm, *c, *r);
   } else {
     return Error{"wall layout: needs \"nodes\" or \"columns\"/\"rows\""};
