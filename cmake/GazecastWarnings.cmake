@@ -13,6 +13,9 @@ target_compile_options(gazecast_warnings INTERFACE
   # moved (the ci preset's Release build); they stay visible as warnings, not errors.
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=uninitialized>
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=maybe-uninitialized>
+  # Same family: out-of-bounds memcpy "seen" inside inlined std::copy (GCC bugs 105651, 106199).
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=array-bounds>
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-error=stringop-overflow>
   $<$<BOOL:${GAZECAST_WERROR}>:-Werror>)
 
 if(GAZECAST_SANITIZE)
