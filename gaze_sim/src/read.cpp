@@ -108,8 +108,8 @@ void read_csv(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) 
         auto key = tok.substr(0, eq);
         auto val = parse_double(tok.substr(eq + 1));
         if (!val) continue;
-        if (key == "screen_width_px") stream.screen_width_px = static_cast<int>(*val);
-        if (key == "screen_height_px") stream.screen_height_px = static_cast<int>(*val);
+        if (key == "screen_width_px") stream.screen_width_px = screen_px(*val);
+        if (key == "screen_height_px") stream.screen_height_px = screen_px(*val);
         if (key == "rate_hz") stream.nominal_rate_hz = *val;
       }
       continue;
