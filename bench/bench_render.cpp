@@ -60,7 +60,6 @@ struct RenderBenchConfig {
   std::string mask_cache; // default: renderer::default_mask_cache_dir()
   bool temporal = true;
   bool plots = true;
-  int max_slots = 0;      // 0: every natural neighbour the mask stores
 };
 
 // Two synthetic volumes (a fractal with empty space around it; dense high-frequency detail, the
@@ -242,7 +241,7 @@ int run(const RenderBenchConfig& cfg) {
       log::info("render bench: ", label, " (", vol.dims[0], "x", vol.dims[1], "x", vol.dims[2], " ", to_string(vol.format),
                 ")");
       auto renderer = gr::Renderer::create(ctx, vol, tf).value();
-      auto fov = gr::FoveatedRenderer::create(ctx, renderer, mask, cfg.max_slots).value();
+      auto fov = gr::FoveatedRenderer::create(ctx, renderer, mask).value();
       gr::RenderOptions ro;  // early termination and empty-space skipping on (defaults)
       ro.early_termination = true;
       ro.empty_space_skipping = true;
@@ -440,7 +439,6 @@ int run(const RenderBenchConfig& cfg) {
       {"frames", cfg.frames},
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
-      {"max_slots", cfg.max_slots},
       {"early_termination", true},
       {"empty_space_skipping", true},
       {"shading", true},
@@ -493,8 +491,6 @@ Body add_render(CLI::App& app) {
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
   cmd->add_flag("!--no-temporal", cfg->temporal, "foveated frames without temporal smoothing");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNGs");
-  cmd->add_option("--max-slots", cfg->max_slots, "natural neighbours kept per pixel (0: all the mask stores)")
-      ->capture_default_str()->check(CLI::Range(0, 64));
   return [cfg] { return run(*cfg); };
 }
 

@@ -112,12 +112,12 @@ struct FoveatedRenderer::Impl {
     if (cmd && ctx) vkFreeCommandBuffers(ctx->device(), ctx->command_pool(), 1, &cmd);
   }
 
-  Status create(const stippling::SamplingMask& mask, int max_slots);
+  Status create(const stippling::SamplingMask& mask);
   Status create_pipelines();
   FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
 };
 
-Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int max_slots) {
+Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
   if (mask.screen_width <= 0 || mask.screen_height <= 0 || mask.mask_width != 2 * mask.screen_width ||
       mask.mask_height != 2 * mask.screen_height) {
     return Error{"foveated: the mask is not twice its screen in each axis (" + std::to_string(mask.mask_width) + "x" +
@@ -151,37 +151,17 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
     return ok_status();
   };
   if (auto s = up(mask_pos, std::as_bytes(std::span<const float>(pos))); !s) return s;
-  // Each pixel's used slots first, largest weight first (the sum does not care about their
-  // order), at most `kept` of them (renormalised to the full weight when some are dropped), and
-  // the slots padded to a multiple of 4, so the shader reads them as uvec4 and stops at an
-  // empty quad.
-  const int kept = max_slots > 0 ? std::min(max_slots, mask.slots) : mask.slots;
-  const int padded = (kept + 3) / 4 * 4;
-  const std::uint32_t imask = mask.index_mask();
-  const std::uint64_t wfull = (std::uint64_t{1} << mask.weight_bits) - 1;
+  // Each pixel's used slots first (the sum does not care about their order) and the slots
+  // padded to a multiple of 4, so the shader reads them as uvec4 and stops at an empty quad.
+  const int padded = (mask.slots + 3) / 4 * 4;
   const std::size_t pixels_on_mask = mask.neighbours.size() / static_cast<std::size_t>(mask.slots);
   std::vector<std::uint32_t> words(pixels_on_mask * static_cast<std::size_t>(padded), 0u);
-  std::vector<std::uint32_t> used;
   for (std::size_t p = 0; p < pixels_on_mask; ++p) {
     const std::uint32_t* in = mask.neighbours.data() + p * static_cast<std::size_t>(mask.slots);
-    used.clear();
-    for (int j = 0; j < mask.slots; ++j)
-      if ((in[j] >> index_bits) != 0) used.push_back(in[j]);
-    std::stable_sort(used.begin(), used.end(), [&](std::uint32_t a, std::uint32_t b) { return (a >> index_bits) > (b >> index_bits); });
     std::uint32_t* o = words.data() + p * static_cast<std::size_t>(padded);
-    if (static_cast<int>(used.size()) <= kept) {
-      std::copy(used.begin(), used.end(), o);
-      continue;
-    }
-    std::uint64_t total = 0;
-    for (int k = 0; k < kept; ++k) total += used[static_cast<std::size_t>(k)] >> index_bits;
-    std::uint64_t given = 0;
-    for (int k = 0; k < kept; ++k) {
-      std::uint64_t w = (used[static_cast<std::size_t>(k)] >> index_bits) * wfull / total;
-      if (k == kept - 1) w = wfull - given;  // exact sum
-      given += w;
-      o[k] = static_cast<std::uint32_t>(w << index_bits) | (used[static_cast<std::size_t>(k)] & imask);
-    }
+    int k = 0;
+    for (int j = 0; j < mask.slots; ++j)
+      if ((in[j] >> index_bits) != 0) o[k++] = in[j];
   }
   slots = padded;
   if (auto s = up(neighbours, std::as_bytes(std::span<const std::uint32_t>(words))); !s) return s;
@@ -380,11 +360,11 @@ FoveatedRenderer& FoveatedRenderer::operator=(FoveatedRenderer&&) noexcept = def
 FoveatedRenderer::~FoveatedRenderer() = default;
 
 Result<FoveatedRenderer> FoveatedRenderer::create(const VulkanContext& ctx, Renderer& renderer,
-                                                  const stippling::SamplingMask& mask, int max_slots) {
+                                                  const stippling::SamplingMask& mask) {
   auto impl = std::make_unique<Impl>();
   impl->ctx = &ctx;
   impl->renderer = &renderer;
-  if (auto s = impl->create(mask, max_slots); !s) return s.error();
+  if (auto s = impl->create(mask); !s) return s.error();
   return FoveatedRenderer(std::move(impl));
 }
 

@@ -76,10 +76,8 @@ class FoveatedRenderer {
  public:
   // The mask must serve a width x height screen (mask.screen_width/height); its view and
   // acuity give the eccentricity and the step factors. `renderer` must outlive this object.
-  // max_slots > 0 keeps only that many natural neighbours per pixel (the largest weights,
-  // renormalised): fewer colour reads in the reconstruction for a little peripheral accuracy.
   static Result<FoveatedRenderer> create(const VulkanContext& ctx, Renderer& renderer,
-                                         const stippling::SamplingMask& mask, int max_slots = 0);
+                                         const stippling::SamplingMask& mask);
   FoveatedRenderer(FoveatedRenderer&&) noexcept;
   FoveatedRenderer& operator=(FoveatedRenderer&&) noexcept;
   FoveatedRenderer(const FoveatedRenderer&) = delete;
