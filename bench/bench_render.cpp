@@ -200,13 +200,20 @@ int run(const RenderBenchConfig& cfg) {
   fs::path csv_path = cfg.csv_path.empty() ? base_dir / (json_path.stem().string() + ".csv") : fs::path(cfg.csv_path);
   fs::path out_dir = cfg.out_dir.empty() ? base_dir / (json_path.stem().string() + "-images") : fs::path(cfg.out_dir);
   fs::path cache = cfg.mask_cache.empty() ? gr::default_mask_cache_dir() : fs::path(cfg.mask_cache);
-  fs::create_directories(out_dir);
+  // Fail on a missing volume file before the mask build (seconds to minutes) and before any
+  // output folder exists, so a typo costs nothing and leaves nothing behind.
+  for (const auto& spec : sets) {
+    if (spec.rfind("synthetic:", 0) != 0 && !fs::is_regular_file(spec)) {
+      throw ErrorException(Error{"--volume: " + spec + ": no such file"});
+    }
+  }
 
   gr::ContextOptions co;
   co.device = cfg.device;
   auto ctx = gr::VulkanContext::create(co).value();
   log::info("render bench: device ", ctx.info().name);
   auto tf = gr::transfer_function_from_spec(cfg.tf).value();
+  fs::create_directories(out_dir);
 
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream csv;
