@@ -14,5 +14,8 @@ unset DISPLAY
 cmake --preset ci >/dev/null
 cmake --build --preset ci -j "$(nproc)"
 ctest --preset ci "$@"
-# A short libFuzzer run of every harness (fuzz/, clang + ASan/UBSan, build-fuzz/); a finding fails CI.
-"$here/fuzz.sh" --short
+# The whole suite (no arguments, as CI runs it) ends with a short libFuzzer run of every harness
+# (fuzz/, clang + ASan/UBSan, build-fuzz/); a finding fails CI. A ctest slice skips it.
+if (($# == 0)); then
+  "$here/fuzz.sh" --short
+fi
