@@ -3,11 +3,9 @@
 // and the default synthetic content, each reporting which content it used, the contract's
 // fields per mode, and DIR/<mode>/node<k>.264.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <array>
-#include <cstdio>
+#include "gazecast_test/cli.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -18,29 +16,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct CliRun {
-  int code = -1;
-  std::string output;
-};
+using gazecast::test::CommandResult;
 
-CliRun run(const std::string& args) {
-  std::string cmd = std::string(GAZECAST_BIN_DIR) + "/gazecast-bench --log-level warn stream " + args + " 2>&1";
-  CliRun r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return r;
-  std::array<char, 512> buf{};
-  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
-  int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+CommandResult run(const std::string& args) {
+  return gazecast::test::run_command(std::string(GAZECAST_BIN_DIR) + "/gazecast-bench --log-level warn stream " + args);
 }
 
-fs::path temp_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("gazecast-bench-stream-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path temp_dir(const std::string& name) { return gazecast::test::scratch_dir("gazecast-bench-stream", name); }
 
 // A 256x96 wall of two 128x96 nodes, the thesis wall's physical size.
 fs::path tiny_layout(const fs::path& dir) {
@@ -79,7 +61,7 @@ void expect_contract(const nlohmann::json& j, const fs::path& dump, const std::v
 TEST(BenchStream, RenderedVolumeContent) {
   fs::path d = temp_dir("volume");
   fs::path json = d / "stream.json", dump = d / "dump";
-  CliRun r = run("--wall " + tiny_layout(d).string() +
+  CommandResult r = run("--wall " + tiny_layout(d).string() +
               " --content volume --content-volume synthetic:sphere:32 --frames 4 --volume-frames 3"
               " --modes low,foveated --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
   ASSERT_EQ(r.code, 0) << r.output;
@@ -97,7 +79,7 @@ TEST(BenchStream, RenderedVolumeContent) {
 TEST(BenchStream, SyntheticContentIsTheDefault) {
   fs::path d = temp_dir("synthetic");
   fs::path json = d / "stream.json", dump = d / "dump";
-  CliRun r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes medium --speed-frames 0 --json " +
+  CommandResult r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes medium --speed-frames 0 --json " +
               json.string() + " --dump " + dump.string());
   ASSERT_EQ(r.code, 0) << r.output;
   nlohmann::json j = read_json(json);
@@ -108,11 +90,11 @@ TEST(BenchStream, SyntheticContentIsTheDefault) {
 
 TEST(BenchStream, UnknownContentFails) {
   fs::path d = temp_dir("bad");
-  CliRun r = run("--wall " + tiny_layout(d).string() + " --content nonsense --frames 1 --speed-frames 0 --json " +
+  CommandResult r = run("--wall " + tiny_layout(d).string() + " --content nonsense --frames 1 --speed-frames 0 --json " +
               (d / "s.json").string());
   EXPECT_NE(r.code, 0) << r.output;
   EXPECT_FALSE(fs::exists(d / "s.json"));
-  CliRun missing = run("--wall " + tiny_layout(d).string() + " --content volume --content-volume " +
+  CommandResult missing = run("--wall " + tiny_layout(d).string() + " --content volume --content-volume " +
                     (d / "missing.nii").string() + " --frames 1 --speed-frames 0 --json " + (d / "s.json").string());
   EXPECT_NE(missing.code, 0) << missing.output;
   EXPECT_FALSE(fs::exists(d / "s.json"));

@@ -2,11 +2,9 @@
 // `--volume FILE --width W --height H --out IMAGE.png` on real and descriptor-based volumes, and
 // a clear non-zero exit for a broken file.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <array>
-#include <cstdio>
+#include "gazecast_test/cli.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -17,29 +15,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Run {
-  int code = -1;
-  std::string output;
-};
+using gazecast::test::CommandResult;
 
-Run run(const std::string& args) {
-  std::string cmd = std::string(GAZECAST_BIN_DIR) + "/gazecast-render " + args + " 2>&1";
-  Run r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return r;
-  std::array<char, 512> buf{};
-  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
-  int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+CommandResult run(const std::string& args) {
+  return gazecast::test::run_command(std::string(GAZECAST_BIN_DIR) + "/gazecast-render " + args);
 }
 
-fs::path temp_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("gazecast-cli-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path temp_dir(const std::string& name) { return gazecast::test::scratch_dir("gazecast-cli", name); }
 
 // Fraction of pixels that are not the background, and whether the image has more than one colour.
 double coverage(const gazecast::ImageRGBA8& img) {
