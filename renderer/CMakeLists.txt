@@ -10,7 +10,8 @@ add_library(gazecast_renderer
   src/transfer_function.cpp
   src/camera.cpp
   src/renderer.cpp
-  src/viewer.cpp)
+  src/viewer.cpp
+  src/window_swapchain.cpp)
 add_library(gazecast::renderer ALIAS gazecast_renderer)
 target_include_directories(gazecast_renderer PUBLIC include)
 target_link_libraries(gazecast_renderer

@@ -1,5 +1,7 @@
 #include "gazecast/renderer/viewer.hpp"
 
+#include "window_swapchain.hpp"
+
 #define GLFW_INCLUDE_NONE
 #define GLFW_INCLUDE_VULKAN
 #include <GLFW/glfw3.h>
@@ -16,50 +18,11 @@
 namespace gazecast::renderer {
 namespace {
 
-struct GlfwSession {
-  bool ok = false;
-  GlfwSession() {
-    glfwSetErrorCallback([](int code, const char* msg) { log::warn("glfw: ", msg, " (", code, ")"); });
-    ok = glfwInit() == GLFW_TRUE;
-  }
-  ~GlfwSession() {
-    if (ok) glfwTerminate();
-  }
-  GlfwSession(const GlfwSession&) = delete;
-  GlfwSession& operator=(const GlfwSession&) = delete;
-};
-
-struct Window {
-  GLFWwindow* w = nullptr;
-  ~Window() {
-    if (w) glfwDestroyWindow(w);
-  }
-};
-
-struct Surface {
-  VkInstance instance = VK_NULL_HANDLE;
-  VkSurfaceKHR s = VK_NULL_HANDLE;
-  ~Surface() {
-    if (s) vkDestroySurfaceKHR(instance, s, nullptr);
-  }
-};
-
-struct Swapchain {
-  VkDevice device = VK_NULL_HANDLE;
-  VkSwapchainKHR sc = VK_NULL_HANDLE;
-  VkFormat format = VK_FORMAT_UNDEFINED;
-  VkExtent2D extent{};
-  bool can_read = false;
-  std::vector<VkImage> images;
-  std::vector<UniqueSemaphore> rendered;  // one per image: signalled by the frame, waited by present
-  void destroy() {
-    rendered.clear();
-    if (sc) vkDestroySwapchainKHR(device, sc, nullptr);
-    sc = VK_NULL_HANDLE;
-    images.clear();
-  }
-  ~Swapchain() { destroy(); }
-};
+using detail::create_swapchain;
+using detail::GlfwSession;
+using detail::Surface;
+using detail::Swapchain;
+using detail::Window;
 
 // Input state shared with the GLFW callbacks.
 struct Controls {
@@ -72,89 +35,6 @@ struct Controls {
   bool changed = true;
 };
 
-Status create_swapchain(const VulkanContext& ctx, VkSurfaceKHR surface, GLFWwindow* window, Swapchain& out) {
-  VkPhysicalDevice pd = ctx.physical_device();
-  VkSurfaceCapabilitiesKHR caps{};
-  VkResult r = vkGetPhysicalDeviceSurfaceCapabilitiesKHR(pd, surface, &caps);
-  if (r != VK_SUCCESS) return vk_error("vkGetPhysicalDeviceSurfaceCapabilitiesKHR", r);
-  if (!(caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_DST_BIT)) {
-    return Error{"viewer: swapchain images cannot be transfer destinations on this device"};
-  }
-  std::uint32_t n = 0;
-  vkGetPhysicalDeviceSurfaceFormatsKHR(pd, surface, &n, nullptr);
-  std::vector<VkSurfaceFormatKHR> formats(n);
-  vkGetPhysicalDeviceSurfaceFormatsKHR(pd, surface, &n, formats.data());
-  if (formats.empty()) return Error{"viewer: the surface offers no formats"};
-  VkSurfaceFormatKHR chosen = formats[0];
-  for (const auto& f : formats) {
-    if ((f.format == VK_FORMAT_B8G8R8A8_UNORM || f.format == VK_FORMAT_R8G8B8A8_UNORM) &&
-        ctx.supports_optimal_features(f.format, VK_FORMAT_FEATURE_BLIT_DST_BIT)) {
-      chosen = f;
-      break;
-    }
-  }
-  if (!ctx.supports_optimal_features(chosen.format, VK_FORMAT_FEATURE_BLIT_DST_BIT)) {
-    return Error{"viewer: no swapchain format can be a blit destination"};
-  }
-  vkGetPhysicalDeviceSurfacePresentModesKHR(pd, surface, &n, nullptr);
-  std::vector<VkPresentModeKHR> modes(n);
-  vkGetPhysicalDeviceSurfacePresentModesKHR(pd, surface, &n, modes.data());
-  VkPresentModeKHR mode = VK_PRESENT_MODE_FIFO_KHR;  // always available
-  for (VkPresentModeKHR m : {VK_PRESENT_MODE_MAILBOX_KHR, VK_PRESENT_MODE_IMMEDIATE_KHR}) {
-    if (std::find(modes.begin(), modes.end(), m) != modes.end()) {
-      mode = m;
-      break;
-    }
-  }
-  VkExtent2D extent = caps.currentExtent;
-  if (extent.width == 0xFFFFFFFFu) {
-    int w = 0, h = 0;
-    glfwGetFramebufferSize(window, &w, &h);
-    extent = {std::clamp(static_cast<std::uint32_t>(w), caps.minImageExtent.width, caps.maxImageExtent.width),
-              std::clamp(static_cast<std::uint32_t>(h), caps.minImageExtent.height, caps.maxImageExtent.height)};
-  }
-  if (extent.width == 0 || extent.height == 0) return Error{"viewer: the window has no area"};
-  std::uint32_t count = caps.minImageCount + 1;
-  if (caps.maxImageCount > 0) count = std::min(count, caps.maxImageCount);
-  out.can_read = caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
-  VkSwapchainCreateInfoKHR ci{VK_STRUCTURE_TYPE_SWAPCHAIN_CREATE_INFO_KHR};
-  ci.surface = surface;
-  ci.minImageCount = count;
-  ci.imageFormat = chosen.format;
-  ci.imageColorSpace = chosen.colorSpace;
-  ci.imageExtent = extent;
-  ci.imageArrayLayers = 1;
-  ci.imageUsage = VK_IMAGE_USAGE_TRANSFER_DST_BIT | (out.can_read ? VK_IMAGE_USAGE_TRANSFER_SRC_BIT : 0);
-  ci.imageSharingMode = VK_SHARING_MODE_EXCLUSIVE;
-  ci.preTransform = caps.currentTransform;
-  ci.compositeAlpha = (caps.supportedCompositeAlpha & VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR)
-                          ? VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR
-                          : static_cast<VkCompositeAlphaFlagBitsKHR>(caps.supportedCompositeAlpha & -caps.supportedCompositeAlpha);
-  ci.presentMode = mode;
-  ci.clipped = VK_TRUE;
-  ci.oldSwapchain = out.sc;
-  VkSwapchainKHR sc = VK_NULL_HANDLE;
-  r = vkCreateSwapchainKHR(ctx.device(), &ci, nullptr, &sc);
-  if (r != VK_SUCCESS) return vk_error("vkCreateSwapchainKHR", r);
-  out.destroy();
-  out.device = ctx.device();
-  out.sc = sc;
-  out.format = chosen.format;
-  out.extent = extent;
-  vkGetSwapchainImagesKHR(ctx.device(), sc, &n, nullptr);
-  out.images.resize(n);
-  vkGetSwapchainImagesKHR(ctx.device(), sc, &n, out.images.data());
-  for (std::uint32_t i = 0; i < n; ++i) {
-    VkSemaphoreCreateInfo si{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
-    VkSemaphore s = VK_NULL_HANDLE;
-    r = vkCreateSemaphore(ctx.device(), &si, nullptr, &s);
-    if (r != VK_SUCCESS) return vk_error("vkCreateSemaphore", r);
-    out.rendered.emplace_back(ctx.device(), s);
-  }
-  log::info("viewer: swapchain ", extent.width, "x", extent.height, ", ", n, " images, present mode ",
-            mode == VK_PRESENT_MODE_MAILBOX_KHR ? "mailbox" : mode == VK_PRESENT_MODE_IMMEDIATE_KHR ? "immediate" : "fifo");
-  return ok_status();
-}
 
 Controls* controls_of(GLFWwindow* w) { return static_cast<Controls*>(glfwGetWindowUserPointer(w)); }
 
@@ -237,7 +117,7 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
 
   // Declared after the renderer's context so it is destroyed before it.
   Swapchain swapchain;
-  if (auto s = create_swapchain(*ctx, surface.s, window.w, swapchain); !s) return s.error();
+  if (auto s = create_swapchain(*ctx, surface.s, window.w, swapchain, "viewer", true); !s) return s.error();
 
   Controls controls;
   controls.camera = camera;
@@ -297,7 +177,7 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
     if (need_recreate || static_cast<std::uint32_t>(fw) != swapchain.extent.width ||
         static_cast<std::uint32_t>(fh) != swapchain.extent.height) {
       vkDeviceWaitIdle(dev);
-      if (auto s = create_swapchain(*ctx, surface.s, window.w, swapchain); !s) return s.error();
+      if (auto s = create_swapchain(*ctx, surface.s, window.w, swapchain, "viewer", true); !s) return s.error();
       need_recreate = false;
     }
     int w = static_cast<int>(swapchain.extent.width), h = static_cast<int>(swapchain.extent.height);
