@@ -3,11 +3,17 @@ include(GoogleTest)
 # gazecast_add_test(NAME SOURCES ... LIBS ... LABELS ... [TIMEOUT s])
 # One GoogleTest executable; every TEST in it becomes a CTest test with the given labels
 # (unit, gpu, mpi, integration, interop, fault, slow).
+# Sanitized builds run several times slower (ASan + UBSan at -O0, TSan's shadow memory), so the
+# asan/tsan configure presets scale every test's TIMEOUT; CTest 3.25 has no timeout multiplier of
+# its own, and a preset's execution.timeout does not override a test's TIMEOUT property.
+set(GAZECAST_TEST_TIMEOUT_SCALE 1 CACHE STRING "Factor on every test's TIMEOUT (sanitizer presets)")
+
 function(gazecast_add_test name)
   cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
+  math(EXPR T_TIMEOUT "${T_TIMEOUT} * ${GAZECAST_TEST_TIMEOUT_SCALE}")
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main gazecast::warnings)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/support)
