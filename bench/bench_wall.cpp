@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,8 @@ struct WallBenchConfig {
   int node_height = 240;
   int fps = 60;
   int deadline_ms = 40;
+  int nack_requests = 4;        // gazecast-wall --nack-requests (0: no retransmission)
+  bool compare_no_nack = false;  // also run the same session without NACK, report both
   int users = 2;
   std::string heads = "gaze_sim";
   std::string mode = "foveated";
@@ -114,7 +117,8 @@ double load_average() {
   return l;
 }
 
-int run(const WallBenchConfig& c) {
+// One session: server + wall, then the report. nullopt when a process failed (logged).
+std::optional<json> run_session(const WallBenchConfig& c) {
   const double load_before = load_average();
   const fs::path bin = client::executable_dir();
   fs::path work = c.work_dir.empty() ? fs::temp_directory_path() / ("gazecast-bench-wall-" + std::to_string(getpid()))
@@ -131,7 +135,7 @@ int run(const WallBenchConfig& c) {
   for (const std::string& a :
        {(bin / "gazecast-wall").string(), std::string("--base-port"), std::to_string(base), std::string("--back-port"),
         std::to_string(back), std::string("--frames"), std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps),
-        std::string("--deadline-ms"), std::to_string(c.deadline_ms), std::string("--node-width"), std::to_string(c.node_width),
+        std::string("--deadline-ms"), std::to_string(c.deadline_ms), std::string("--nack-requests"), std::to_string(c.nack_requests), std::string("--node-width"), std::to_string(c.node_width),
         std::string("--node-height"), std::to_string(c.node_height), std::string("--users"), std::to_string(c.users), std::string("--heads"), c.heads,
         std::string("--loss"), std::to_string(c.loss), std::string("--loss-seed"), std::to_string(c.loss_seed),
         std::string("--json-dir"), run_dir.string()})
@@ -155,7 +159,7 @@ int run(const WallBenchConfig& c) {
   if (src != 0 || wrc != 0) {
     log::error("server exit ", src ? std::to_string(*src) : "timeout", ", wall exit ", wrc ? std::to_string(*wrc) : "timeout");
     log::error("server log:\n", tail_of(run_dir / "server.log"), "\nwall log:\n", tail_of(run_dir / "wall.log"));
-    return kExitFailure;
+    return std::nullopt;
   }
   json srv = load_json(run_dir / "server.json").value();
   std::vector<json> ranks;
@@ -164,11 +168,10 @@ int run(const WallBenchConfig& c) {
   const double frames_sent = srv["frames_sent"].get<double>();
   std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew;
   double shown_min = 1e300;
-  std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0;
+  std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0, nacked = 0, nack_recovered = 0;
   double recovery = 0;
   int bursts = 0, unrecovered = 0;
   std::vector<std::vector<std::pair<double, double>>> series(static_cast<std::size_t>(c.nodes));
-  std::map<std::int64_t, std::vector<double>> latency_by_frame;
   for (int r = 0; r < c.nodes; ++r) {
     const json& j = ranks[static_cast<std::size_t>(r)];
     const auto& swaps = j["swaps"];
@@ -182,12 +185,13 @@ int run(const WallBenchConfig& c) {
       decode.push_back((dec - done) / 1000);
       swap_wait.push_back((disp - dec) / 1000);
       series[static_cast<std::size_t>(r)].emplace_back(x[0].get<double>(), (disp - cap) / 1000);
-      latency_by_frame[x[0].get<std::int64_t>()].push_back((disp - cap) / 1000);
     }
     dropped += j["assembler"]["frames_dropped"].get<std::uint64_t>();
     skipped += j["decoder"]["skipped_until_idr"].get<std::uint64_t>();
     requests += j["keyframe_requests_sent"].get<std::uint64_t>();
     injected += j["injected_loss"]["datagrams_dropped"].get<std::uint64_t>();
+    nacked += j["assembler"]["nacked_packets"].get<std::uint64_t>();
+    nack_recovered += j["assembler"]["nack_recovered"].get<std::uint64_t>();
     // Recovery: from the end of a loss burst to the first shown frame received after it.
     for (const auto& b : j["injected_loss"]["bursts_us"]) {
       const double end = b[1].get<double>();
@@ -251,9 +255,10 @@ int run(const WallBenchConfig& c) {
   out["counts"] = {{"frames_dropped_by_reassembly", dropped}, {"frames_skipped_until_idr", skipped},
                    {"keyframe_requests", requests}, {"server_idr_frames", srv["idr_frames"]},
                    {"injected_datagram_drops", injected}, {"loss_bursts", bursts},
-                   {"bursts_without_a_later_frame", unrecovered}};
+                   {"bursts_without_a_later_frame", unrecovered}, {"packets_nacked", nacked},
+                   {"nacked_packets_recovered", nack_recovered}, {"server_retransmitted", srv["retransmission"]["retransmitted"]}};
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
-                   {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"users", c.users}, {"heads", c.heads},
+                   {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"nack_requests", c.nack_requests}, {"users", c.users}, {"heads", c.heads},
                    {"mode", c.mode}, {"encoder", c.encoder}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
@@ -267,12 +272,38 @@ int run(const WallBenchConfig& c) {
       {"out_of_sync_swaps", "swap indices at which some node showed another frame or RTP timestamp than node 0"},
       {"recovery_s", "longest time from the end of an injected loss burst to the swap of the first frame whose first packet arrived after it"}};
 
+  if (c.work_dir.empty()) fs::remove_all(work, ec);
+  out["latency_series"] = std::move(series);  // taken out again by the caller (for the plot)
+  return out;
+}
+
+int run(const WallBenchConfig& c) {
+  auto main_run = run_session(c);
+  if (!main_run) return kExitFailure;
+  json out = std::move(*main_run);
+  if (c.compare_no_nack) {
+    // The same session without retransmission, right after, on the same machine.
+    WallBenchConfig off = c;
+    off.nack_requests = 0;
+    if (!c.work_dir.empty()) off.work_dir = (fs::path(c.work_dir) / "without_nack").string();
+    auto other = run_session(off);
+    if (!other) return kExitFailure;
+    other->erase("latency_series");
+    other->erase("machine");
+    out["without_nack"] = std::move(*other);
+  }
+  const auto series = out["latency_series"].get<std::vector<std::vector<std::pair<double, double>>>>();
+  out.erase("latency_series");
   const fs::path json_path(c.json_path);
   const fs::path png = c.plot_path.empty() ? fs::path(json_path).replace_extension(".png") : fs::path(c.plot_path);
-  const fs::path data = run_dir / "latency.dat";
+  const fs::path data = fs::path(json_path.string() + ".latency.dat");
   {
+    // Frames shown on every node, one column per node.
+    std::map<std::int64_t, std::vector<double>> by_frame;
+    for (const auto& s : series)
+      for (auto [frame, ms] : s) by_frame[static_cast<std::int64_t>(frame)].push_back(ms);
     std::ofstream d(data);
-    for (const auto& [frame, v] : latency_by_frame) {
+    for (const auto& [frame, v] : by_frame) {
       if (static_cast<int>(v.size()) != c.nodes) continue;
       d << frame;
       for (double x : v) d << ' ' << x;
@@ -281,13 +312,21 @@ int run(const WallBenchConfig& c) {
   }
   if (json_path.has_parent_path()) fs::create_directories(json_path.parent_path());
   plot(png, data, c.nodes, series);
+  std::error_code ec;
+  fs::remove(data, ec);
+  fs::remove(data.string() + ".gp", ec);
+  fs::remove(data.string() + ".gnuplot.log", ec);
   out["plot"] = png.string();
   auto st = write_json_atomic(json_path, out);
   if (!st) throw ErrorException(st.error());
-  std::printf("nodes %d, frames %.0f: shown %.4f, latency p50 %.2f / p95 %.2f / max %.2f ms, %.2f Mb/s, out of sync %d, recovery %.3f s\n",
-              c.nodes, frames_sent, out["frames_shown_fraction"].get<double>(), lat.median, lat.p95, lat.max,
-              srv["avg_mbps"].get<double>(), out_of_sync, recovery);
-  if (c.work_dir.empty()) fs::remove_all(work, ec);
+  auto line = [&](const char* what, const json& r) {
+    std::printf("%snodes %d, frames %.0f: shown %.4f, latency p50 %.2f / p95 %.2f / max %.2f ms, %.2f Mb/s, out of sync %d, recovery %.3f s\n",
+                what, c.nodes, r["frames"].get<double>(), r["frames_shown_fraction"].get<double>(),
+                r["latency_ms"]["p50"].get<double>(), r["latency_ms"]["p95"].get<double>(), r["latency_ms"]["max"].get<double>(),
+                r["avg_mbps"].get<double>(), r["out_of_sync_swaps"].get<int>(), r["recovery_s"].get<double>());
+  };
+  line(c.compare_no_nack ? "with NACK:    " : "", out);
+  if (c.compare_no_nack) line("without NACK: ", out["without_nack"]);
   return kExitOk;
 }
 
@@ -305,6 +344,9 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--node-height", cfg->node_height, "pixels per node")->check(CLI::Range(16, 8192));
   cmd->add_option("--fps", cfg->fps, "frame rate")->check(CLI::Range(1, 240));
   cmd->add_option("--deadline-ms", cfg->deadline_ms, "reassembly deadline")->check(CLI::Range(1, 10000));
+  cmd->add_option("--nack-requests", cfg->nack_requests, "retransmission requests per missing packet (0: no NACK)")
+      ->check(CLI::Range(0, 16));
+  cmd->add_flag("--compare-no-nack", cfg->compare_no_nack, "also run the same session without NACK right after; both in the report");
   cmd->add_option("--users", cfg->users, "simulated users")->check(CLI::Range(0, 16));
   cmd->add_option("--heads", cfg->heads, "walkers | gaze_sim (gazecast-wall --heads)")->check(CLI::IsMember({"walkers", "gaze_sim"}));
   cmd->add_option("--mode", cfg->mode, "server QP policy (gazecast-server --mode)")

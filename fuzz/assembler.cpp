@@ -1,7 +1,8 @@
 // The reorder/reassembly buffer on an arbitrary datagram sequence. Input: records of
 // [u16 big-endian length][u8 arrival step in 0.25 ms units][length bytes], the last record
-// taking what is left. Checks the buffer's accounting: every frame it releases is in order,
-// between restarts of the stream, and no more packets are accepted than were pushed.
+// taking what is left. Checks the buffer's accounting: every frame it releases is serially later
+// than the one before, between restarts of the stream, no more packets are accepted than were
+// pushed, and NACKs are only asked for a bounded number of times.
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -31,6 +32,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::optional<std::uint32_t> last_released;
   std::uint64_t pushed = 0;
   std::uint64_t restarts = 0;
+  std::uint64_t nacks = 0;
   auto check_frames = [&] {
     // Frame order holds within one stream; a resync or an SSRC switch starts a new one.
     const auto& st = assembler.stats();
@@ -39,9 +41,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       last_released.reset();
     }
     for (const auto& f : assembler.take_frames()) {
-      // Never the same frame twice in a row. (Not "serially later": a forged jump of more than
-      // 2^31 frame indices is released as later; docs/RELIABILITY.md, assembler finding.)
-      if (last_released) GAZECAST_FUZZ_CHECK(f.frame_index != *last_released);
+      // Each frame serially later than the one before (RFC 1982 on 32 bits): a forged index
+      // 2^31 or more ahead is old, not new (docs/RELIABILITY.md, assembler finding).
+      if (last_released) GAZECAST_FUZZ_CHECK(static_cast<std::int32_t>(f.frame_index - *last_released) > 0);
       last_released = f.frame_index;
       GAZECAST_FUZZ_CHECK(f.packets > 0);
     }
@@ -62,6 +64,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     ++pushed;
     at += len;
     check_frames();
+    nacks += assembler.take_nacks(now_us).size();
     if (auto d = assembler.next_deadline_us()) GAZECAST_FUZZ_CHECK(*d > now_us - 10'000'000'000LL);
   }
   assembler.poll(now_us + 1'000'000);
@@ -69,6 +72,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const auto& s = assembler.stats();
   GAZECAST_FUZZ_CHECK(s.datagrams == pushed);
   GAZECAST_FUZZ_CHECK(s.packets_accepted <= s.datagrams);
+  GAZECAST_FUZZ_CHECK(s.nack_requests == nacks);
+  GAZECAST_FUZZ_CHECK(s.nack_recovered <= s.nacked_packets && s.nacked_packets <= s.nack_requests);
+  GAZECAST_FUZZ_CHECK(s.corrupt <= s.garbage);
   GAZECAST_FUZZ_CHECK(s.frames_dropped == s.dropped_incomplete + s.dropped_missing + s.dropped_malformed + s.dropped_overflow);
   (void)to_json(s);
   return 0;

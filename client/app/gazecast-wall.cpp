@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   using namespace gazecast;
   client::MpiEnvironment mpi(argc, argv);
   client::WallNodeConfig c;
-  int node_width = 320, node_height = 240, columns = 0, deadline_ms = 40, reorder_ms = 5, idle_ms = 2000, start_ms = 15000;
+  int node_width = 320, node_height = 240, columns = 0, deadline_ms = 40, reorder_ms = 5, idle_ms = 2000, start_ms = 15000, outage_ms = 250;
   int tracking_rank = 0;
   std::filesystem::path json_dir;
   CLI::App app{"gazecast-wall: a display node per MPI rank, synchronised swaps", "gazecast-wall"};
@@ -26,6 +26,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 10000));
   app.add_option("--idle-timeout-ms", idle_ms, "done after this long without a datagram")->check(CLI::Range(10, 600000));
   app.add_option("--start-timeout-ms", start_ms, "give up if nothing arrives in this time")->check(CLI::Range(10, 600000));
+  app.add_option("--nack-requests", c.nack_requests, "retransmission requests per missing packet (0: no NACK)")
+      ->check(CLI::Range(0, 16));
+  app.add_option("--outage-ms", outage_ms, "report a silence this long as a server outage")->check(CLI::Range(1, 600000));
   app.add_option("--max-lag", c.max_lag, "frames of backlog shown in order before skipping")->check(CLI::Range(0, 63));
   app.add_option("--loss", c.loss, "injected drop probability of incoming datagrams")->check(CLI::Range(0.0, 1.0));
   app.add_option("--loss-seed", c.loss_seed, "seed of the injected loss");
@@ -61,13 +64,11 @@ int main(int argc, char** argv) {
     c.reorder_window = std::chrono::milliseconds(reorder_ms);
     c.idle_timeout = std::chrono::milliseconds(idle_ms);
     c.start_timeout = std::chrono::milliseconds(start_ms);
+    c.outage_after = std::chrono::milliseconds(outage_ms);
     c.tracking = tracking_rank == comm.rank();
     if (!json_dir.empty()) c.report = json_dir / ("wall_rank" + std::to_string(comm.rank()) + ".json");
     auto r = client::run_wall_node(c, barrier);
-    if (!r) {
-      log::error(r.error().message);
-      return kExitFailure;
-    }
+    if (!r) throw ErrorException(r.error());  // run_app: one "gazecast-wall: error: ..." line, exit 1
     const auto& swaps = (*r)["swaps"];
     log::info("shown ", swaps.size(), " frames; dropped ", (*r)["assembler"]["frames_dropped"].get<std::uint64_t>());
     return kExitOk;

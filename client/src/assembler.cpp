@@ -19,6 +19,7 @@ nlohmann::json to_json(const AssemblerStats& s) {
           {"bytes", s.bytes},
           {"packets_accepted", s.packets_accepted},
           {"garbage", s.garbage},
+          {"corrupt", s.corrupt},
           {"foreign_ssrc", s.foreign_ssrc},
           {"duplicates", s.duplicates},
           {"late_packets", s.late_packets},
@@ -29,12 +30,18 @@ nlohmann::json to_json(const AssemblerStats& s) {
           {"dropped_malformed", s.dropped_malformed},
           {"dropped_overflow", s.dropped_overflow},
           {"ssrc_switches", s.ssrc_switches},
-          {"resyncs", s.resyncs}};
+          {"resyncs", s.resyncs},
+          {"nack_requests", s.nack_requests},
+          {"nacked_packets", s.nacked_packets},
+          {"nack_recovered", s.nack_recovered}};
 }
 
 namespace {
 constexpr std::int64_t kMaxGapEvents = 4096;
 constexpr int kLateRunResync = 64;
+// At most this many sequence numbers become "missing" at once: a larger jump is a restart or a
+// forged packet, and asking for thousands of packets would only flood the back channel.
+constexpr std::int64_t kMaxMissingSpan = 512;
 }  // namespace
 
 FrameAssembler::FrameAssembler(const AssemblerConfig& config) : config_(config) {}
@@ -49,7 +56,61 @@ void FrameAssembler::reset_stream(std::uint32_t ssrc) {
   seq_.reset();
   next_expected_.reset();
   pending_.clear();
+  missing_.clear();
+  highest_known_seq_.reset();
   candidate_run_ = 0;
+}
+
+std::int64_t FrameAssembler::extend_frame_index(std::uint32_t index) const {
+  if (!next_expected_) return index;
+  const auto delta = static_cast<std::int32_t>(index - static_cast<std::uint32_t>(*next_expected_));
+  return *next_expected_ + delta;
+}
+
+void FrameAssembler::note_seen(std::int64_t seq) {
+  auto it = missing_.find(seq);
+  if (it == missing_.end()) return;
+  if (it->second.requests > 0) ++stats_.nack_recovered;
+  missing_.erase(it);
+}
+
+void FrameAssembler::note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq,
+                                   std::int64_t now_us) {
+  // Joining a stream: what came before this packet's frame is not ours to ask for.
+  if (!highest_known_seq_) highest_known_seq_ = frame_first_seq - 1;
+  const std::int64_t top = std::max(seq, frame_last_seq);
+  if (top <= *highest_known_seq_) return;
+  const std::int64_t from = std::max(*highest_known_seq_ + 1, top - kMaxMissingSpan + 1);
+  for (std::int64_t s = from; s <= top; ++s)
+    if (s != seq) missing_.emplace(s, Missing{now_us, 0, 0});
+  highest_known_seq_ = top;
+}
+
+void FrameAssembler::forget_missing_through(std::int64_t seq) {
+  missing_.erase(missing_.begin(), missing_.upper_bound(seq));
+}
+
+std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
+  std::vector<std::uint16_t> out;
+  if (config_.nack_max_requests <= 0) return out;
+  for (auto it = missing_.begin(); it != missing_.end();) {
+    Missing& m = it->second;
+    if (now_us - m.noticed_us > config_.deadline_us) {  // its frame is past saving
+      it = missing_.erase(it);
+      continue;
+    }
+    const bool due = m.requests == 0 ? now_us - m.noticed_us >= config_.nack_delay_us
+                                     : now_us - m.last_request_us >= config_.nack_retry_us;
+    if (due && m.requests < config_.nack_max_requests) {
+      if (m.requests == 0) ++stats_.nacked_packets;
+      ++m.requests;
+      ++stats_.nack_requests;
+      m.last_request_us = now_us;
+      out.push_back(static_cast<std::uint16_t>(it->first & 0xffff));
+    }
+    ++it;
+  }
+  return out;
 }
 
 void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t now_us) {
@@ -66,6 +127,13 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   const FrameInfo& fi = *h.frame_info;
   if (fi.packet_count == 0 || fi.packet_index >= fi.packet_count || h.marker != (fi.packet_index + 1 == fi.packet_count)) {
     ++stats_.garbage;
+    poll(now_us);
+    return;
+  }
+  if (!payload_intact(*parsed)) {
+    // Cut short or rewritten on the way: as good as lost (and asked for again like a loss).
+    ++stats_.garbage;
+    ++stats_.corrupt;
     poll(now_us);
     return;
   }
@@ -93,7 +161,8 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   }
 
   const std::int64_t seq = seq_.unwrap(h.sequence);
-  const std::int64_t index = fi.frame_index;
+  note_seen(seq);
+  const std::int64_t index = extend_frame_index(fi.frame_index);
   if (!next_expected_) next_expected_ = index;
   if (index < *next_expected_) {
     // Many late packets in a row: the stream went backwards (a restart with the same SSRC, or
@@ -150,6 +219,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
     return;
   }
   ++stats_.packets_accepted;
+  note_accepted(seq, p.base_sequence, p.base_sequence + p.packet_count - 1, now_us);
   p.bytes += parsed->payload.size();
   p.last_packet_us = now_us;
   p.packets.emplace(seq, Packet{std::vector<std::uint8_t>(parsed->payload.begin(), parsed->payload.end())});
@@ -172,11 +242,13 @@ void FrameAssembler::drop(std::int64_t index, DropReason reason, std::int64_t no
   if (p) {
     d.packets_received = p->packets.size();
     d.packets_expected = p->packet_count;
+    forget_missing_through(p->base_sequence + p->packet_count - 1);
   }
   drops_.push_back(d);
 }
 
 void FrameAssembler::release(std::int64_t index, Pending& p) {
+  forget_missing_through(p.base_sequence + p.packet_count - 1);
   std::vector<std::span<const std::uint8_t>> payloads;
   payloads.reserve(p.packets.size());
   for (const auto& [seq, pkt] : p.packets) payloads.emplace_back(pkt.payload);
@@ -193,6 +265,7 @@ void FrameAssembler::release(std::int64_t index, Pending& p) {
   f.complete_us = p.last_packet_us;
   f.packets = p.packets.size();
   f.payload_bytes = p.bytes;
+  f.stream = stats_.ssrc_switches + stats_.resyncs;
   f.data = std::move(data.value());
   ++stats_.frames_complete;
   ready_.push_back(std::move(f));

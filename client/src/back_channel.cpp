@@ -1,5 +1,6 @@
 #include "gazecast/client/back_channel.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -7,7 +8,7 @@
 namespace gazecast::client {
 namespace {
 
-enum : std::uint8_t { kTypeRegions = 1, kTypeKeyframe = 2, kTypeBye = 3 };
+enum : std::uint8_t { kTypeRegions = 1, kTypeKeyframe = 2, kTypeBye = 3, kTypeNack = 4 };
 
 struct Writer {
   std::vector<std::uint8_t> out;
@@ -46,6 +47,40 @@ std::nullopt_t fail(std::string* error, const char* what) {
 
 }  // namespace
 
+std::vector<NackEntry> pack_nacks(std::vector<std::uint16_t> seqs) {
+  // Sorted in wrap-around order: relative to the first number asked for, so 65535, 0, 1 stay
+  // together in one entry.
+  std::vector<NackEntry> out;
+  if (seqs.empty()) return out;
+  const std::uint16_t origin = seqs.front();
+  std::sort(seqs.begin(), seqs.end(), [origin](std::uint16_t a, std::uint16_t b) {
+    return static_cast<std::uint16_t>(a - origin) < static_cast<std::uint16_t>(b - origin);
+  });
+  for (std::uint16_t s : seqs) {
+    if (!out.empty()) {
+      const auto d = static_cast<std::uint16_t>(s - out.back().pid);
+      if (d == 0) continue;
+      if (d <= 16) {
+        out.back().blp = static_cast<std::uint16_t>(out.back().blp | (1u << (d - 1)));
+        continue;
+      }
+    }
+    if (out.size() == kMaxNackEntries) break;
+    out.push_back({s, 0});
+  }
+  return out;
+}
+
+std::vector<std::uint16_t> unpack_nacks(const std::vector<NackEntry>& entries) {
+  std::vector<std::uint16_t> out;
+  for (const auto& e : entries) {
+    out.push_back(e.pid);
+    for (int i = 0; i < 16; ++i)
+      if (e.blp & (1u << i)) out.push_back(static_cast<std::uint16_t>(e.pid + i + 1));
+  }
+  return out;
+}
+
 std::vector<std::uint8_t> encode(const BackChannelMsg& msg) {
   Writer w;
   if (const auto* r = std::get_if<FovealRegionsMsg>(&msg)) {
@@ -71,6 +106,17 @@ std::vector<std::uint8_t> encode(const BackChannelMsg& msg) {
     header(w, kTypeBye);
     w.u16(b->node);
     w.u64(b->sent_us);
+  } else if (const auto* n = std::get_if<NackMsg>(&msg)) {
+    header(w, kTypeNack);
+    w.u16(n->node);
+    w.u32(n->ssrc);
+    w.u64(n->sent_us);
+    const std::size_t count = std::min(n->entries.size(), kMaxNackEntries);
+    w.u16(static_cast<std::uint16_t>(count));
+    for (std::size_t i = 0; i < count; ++i) {
+      w.u16(n->entries[i].pid);
+      w.u16(n->entries[i].blp);
+    }
   }
   return w.out;
 }
@@ -117,6 +163,23 @@ std::optional<BackChannelMsg> decode_back_channel(std::span<const std::uint8_t> 
       m.node = r.u16();
       m.sent_us = r.u64();
       if (!r.ok || r.pos != d.size()) return fail(error, "bad bye length");
+      return m;
+    }
+    case kTypeNack: {
+      NackMsg m;
+      m.node = r.u16();
+      m.ssrc = r.u32();
+      m.sent_us = r.u64();
+      const std::size_t n = r.u16();
+      if (!r.ok) return fail(error, "truncated NACK");
+      if (n == 0 || n > kMaxNackEntries) return fail(error, "NACK entry count out of range");
+      if (d.size() - r.pos != n * 4) return fail(error, "bad NACK length");
+      for (std::size_t i = 0; i < n; ++i) {
+        NackEntry e;
+        e.pid = r.u16();
+        e.blp = r.u16();
+        m.entries.push_back(e);
+      }
       return m;
     }
     default:

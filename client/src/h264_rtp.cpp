@@ -40,6 +40,12 @@ std::vector<std::span<const std::uint8_t>> split_annex_b(std::span<const std::ui
   return nals;
 }
 
+std::uint32_t access_unit_crc(std::span<const std::uint8_t> annex_b) {
+  std::vector<std::uint8_t> joined;
+  for (auto nal : split_annex_b(annex_b)) joined.insert(joined.end(), nal.begin(), nal.end());
+  return crc32(joined);
+}
+
 H264Packetizer::H264Packetizer(const PacketizerConfig& config) : config_(config), sequence_(config.first_sequence) {
   if (config_.max_payload < 16) throw std::invalid_argument("H264Packetizer: max_payload below 16 bytes");
 }
@@ -86,6 +92,7 @@ std::vector<std::vector<std::uint8_t>> H264Packetizer::packetize(std::span<const
     h.ssrc = config_.ssrc;
     h.capture_time_us = capture_time_us;
     h.frame_info = FrameInfo{frame_index, static_cast<std::uint16_t>(i), static_cast<std::uint16_t>(payloads.size())};
+    h.payload_crc = crc32(payloads[i]);
     std::vector<std::uint8_t> d;
     write_rtp(h, payloads[i], d);
     out.push_back(std::move(d));

@@ -1,5 +1,7 @@
 #include "gazecast/client/rtp.hpp"
 
+#include <array>
+
 namespace gazecast::client {
 namespace {
 
@@ -25,6 +27,7 @@ std::size_t extension_body_size(const RtpHeader& h) {
   std::size_t n = 0;
   if (h.capture_time_us) n += 1 + 8;
   if (h.frame_info) n += 1 + 8;
+  if (h.payload_crc) n += 1 + 4;
   return (n + 3) / 4 * 4;  // padded to 32-bit words
 }
 
@@ -61,6 +64,10 @@ void write_rtp(const RtpHeader& h, std::span<const std::uint8_t> payload, std::v
       put32(out, h.frame_info->frame_index);
       put16(out, h.frame_info->packet_index);
       put16(out, h.frame_info->packet_count);
+    }
+    if (h.payload_crc) {
+      out.push_back(static_cast<std::uint8_t>((kExtPayloadCrc << 4) | (4 - 1)));
+      put32(out, *h.payload_crc);
     }
     while (out.size() - start < ext) out.push_back(0);  // padding bytes (id 0)
   }
@@ -115,6 +122,7 @@ std::optional<RtpPacketView> parse_rtp(std::span<const std::uint8_t> d, std::str
           f.packet_count = get16(&d[i + 6]);
           v.header.frame_info = f;
         }
+        if (id == kExtPayloadCrc && len == 4) v.header.payload_crc = get32(&d[i]);
         i += len;
       }
     }  // other profiles (two-byte, vendor) are skipped whole
@@ -122,6 +130,25 @@ std::optional<RtpPacketView> parse_rtp(std::span<const std::uint8_t> d, std::str
   }
   v.payload = d.subspan(pos, end - pos);
   return v;
+}
+
+std::uint32_t crc32(std::span<const std::uint8_t> bytes) {
+  static const auto table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (std::uint8_t b : bytes) c = table[(c ^ b) & 0xff] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+bool payload_intact(const RtpPacketView& packet) {
+  return !packet.header.payload_crc || *packet.header.payload_crc == crc32(packet.payload);
 }
 
 std::int64_t SequenceUnwrapper::unwrap(std::uint16_t s) {

@@ -52,6 +52,7 @@ std::string make_sdp(const SdpParams& p) {
   s += fmtp + "\r\n";
   s += "a=extmap:" + std::to_string(kExtCaptureTime) + " " + kExtCaptureTimeUri + "\r\n";
   s += "a=extmap:" + std::to_string(kExtFrameInfo) + " " + kExtFrameInfoUri + "\r\n";
+  s += "a=extmap:" + std::to_string(kExtPayloadCrc) + " " + kExtPayloadCrcUri + "\r\n";
   s += "a=ssrc:" + std::to_string(p.ssrc) + " cname:gazecast\r\n";
   s += "a=recvonly\r\n";
   return s;

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <csignal>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <random>
 #include <thread>
@@ -12,6 +13,7 @@
 #include "gazecast/client/back_channel.hpp"
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/retransmit.hpp"
 #include "gazecast/client/scene.hpp"
 #include "gazecast/client/sdp.hpp"
 #include "gazecast/client/tile_codec.hpp"
@@ -70,12 +72,27 @@ struct BackChannelState {
   std::uint64_t keyframe_requests = 0;
   std::uint64_t garbage = 0;
   int byes = 0;
+  // Retransmission (NACK) counters.
+  std::uint64_t nack_messages = 0;
+  std::uint64_t nack_sequences = 0;      // sequence numbers asked for
+  std::uint64_t retransmitted = 0;       // of which: found in the history and sent again
+  std::uint64_t retransmit_unknown = 0;  // of which: no longer (or never) in the history
+  std::uint64_t nack_other_ssrc = 0;     // NACK messages for a stream this server did not send
+};
+
+// One node's stream as the retransmitter sees it: where it goes and what was sent on it. The
+// frame loop writes the history, the back-channel thread reads it.
+struct StreamMemory {
+  udp::endpoint dest;
+  std::uint32_t ssrc = 0;
+  std::mutex mutex;
+  RetransmitHistory history;
 };
 
 class BackChannelReceiver {
  public:
-  BackChannelReceiver(const ServerConfig& cfg, BackChannelState& state, int nodes)
-      : state_(state), socket_(io_), nodes_(nodes) {
+  BackChannelReceiver(const ServerConfig& cfg, BackChannelState& state, std::vector<std::unique_ptr<StreamMemory>>& streams)
+      : state_(state), socket_(io_), nodes_(static_cast<int>(streams.size())), streams_(streams) {
     const udp::endpoint ep(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
     socket_.open(ep.protocol());
     socket_.bind(ep);  // no SO_REUSEADDR: a second server on this port must fail, not share it
@@ -120,6 +137,33 @@ class BackChannelReceiver {
       }
     } else if (std::get_if<ByeMsg>(&*msg)) {
       ++state_.byes;
+    } else if (auto* n = std::get_if<NackMsg>(&*msg)) {
+      retransmit(*n);
+    }
+  }
+
+  // Answers a NACK at once from the history, on this socket (this thread owns it); the frame
+  // loop's pacing is not waited for: a retransmission is a few datagrams, and late is useless.
+  // Called with state_.mutex held.
+  void retransmit(const NackMsg& n) {
+    ++state_.nack_messages;
+    if (n.node >= nodes_) return;
+    StreamMemory& m = *streams_[n.node];
+    if (n.ssrc != m.ssrc) {
+      ++state_.nack_other_ssrc;  // a node still asking about a previous server's stream
+      return;
+    }
+    std::lock_guard lock(m.mutex);
+    for (std::uint16_t seq : unpack_nacks(n.entries)) {
+      ++state_.nack_sequences;
+      auto d = m.history.find(seq);
+      if (d.empty()) {
+        ++state_.retransmit_unknown;
+        continue;
+      }
+      boost::system::error_code ec;
+      socket_.send_to(asio::buffer(d.data(), d.size()), m.dest, 0, ec);
+      ++state_.retransmitted;
     }
   }
 
@@ -129,6 +173,7 @@ class BackChannelReceiver {
   udp::endpoint from_;
   std::array<std::uint8_t, 2048> buffer_{};
   int nodes_;
+  std::vector<std::unique_ptr<StreamMemory>>& streams_;
   std::thread thread_;
 };
 
@@ -345,9 +390,15 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   BackChannelState state;
   state.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n), -1);
   state.hello.assign(static_cast<std::size_t>(nodes_n), false);
+  std::vector<std::unique_ptr<StreamMemory>> streams;
+  for (const Node& n : nodes) {
+    streams.push_back(std::make_unique<StreamMemory>());
+    streams.back()->dest = n.dest;
+    streams.back()->ssrc = n.ssrc;
+  }
   std::optional<BackChannelReceiver> back;
   try {
-    back.emplace(cfg, state, nodes_n);
+    back.emplace(cfg, state, streams);
   } catch (const std::exception& e) {
     return Error{"server: back channel on " + cfg.address + ":" + std::to_string(cfg.back_port) + ": " + e.what()};
   }
@@ -421,6 +472,11 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
       if (auto st = write_sdp(k, nals); !st) return st.error();
       auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture), static_cast<std::uint32_t>(frame));
       std::size_t bytes = 0;
+      {
+        StreamMemory& m = *streams[static_cast<std::size_t>(k)];
+        std::lock_guard lock(m.mutex);
+        for (const auto& p : packets) m.history.remember(static_cast<std::uint16_t>((p[2] << 8) | p[3]), p);
+      }
       for (const auto& p : packets) {
         pacer.wait_for(p.size() + 28);
         boost::system::error_code ec;
@@ -433,7 +489,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
       n.bytes += bytes;
       n.packets += packets.size();
       total_bytes += bytes;
-      nj.push_back({{"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms}, {"idr", e.idr},
+      nj.push_back({{"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms}, {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
                     {"fovea", e.qp ? fovea_summary(*e.qp, cfg.worst_qp) : nlohmann::json(nullptr)}});
     }
     fj["sent_us"] = now_us();
@@ -459,6 +515,9 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     std::lock_guard lock(state.mutex);
     report["keyframe_requests"] = state.keyframe_requests;
     report["back_channel_garbage"] = state.garbage;
+    report["retransmission"] = {{"nack_messages", state.nack_messages}, {"sequences_asked", state.nack_sequences},
+                                {"retransmitted", state.retransmitted}, {"not_in_history", state.retransmit_unknown},
+                                {"other_ssrc", state.nack_other_ssrc}};
     nlohmann::json rl = nlohmann::json::array();
     for (const auto& l : state.region_log)
       rl.push_back({{"seq", l.seq}, {"sent_us", l.sent_us}, {"recv_us", l.recv_us}, {"first_frame", l.first_frame}});

@@ -2,6 +2,7 @@
 
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <condition_variable>
@@ -142,6 +143,7 @@ class Receiver {
     queue_.close();
   }
   bool done() const { return done_; }
+  bool got_any() const { return got_any_; }
   int receive_buffer() const { return receive_buffer_; }
 
   // After stop(): what the receiver saw.
@@ -150,10 +152,16 @@ class Receiver {
     for (const auto& d : drops_) drops.push_back({d.frame_index, to_string(d.reason), d.at_us, d.packets_received, d.packets_expected});
     nlohmann::json bursts = nlohmann::json::array();
     for (const auto& b : bursts_) bursts.push_back({b.first, b.second});
+    nlohmann::json outages = nlohmann::json::array();
+    for (const auto& [from, to] : outages_)
+      outages.push_back({{"from_us", from}, {"to_us", to < 0 ? nlohmann::json(nullptr) : nlohmann::json(to)},
+                         {"ms", to < 0 ? nlohmann::json(nullptr) : nlohmann::json((to - from) / 1000.0)}});
     return {{"assembler", to_json(assembler_.stats())},
+            {"outages", outages},
             {"drops", drops},
             {"receive_buffer_bytes", receive_buffer_},
             {"keyframe_requests_sent", keyframe_requests_},
+            {"nack_messages_sent", nack_messages_},
             {"injected_loss", {{"probability", cfg_.loss}, {"datagrams_dropped", injected_}, {"bursts_us", bursts}}}};
   }
 
@@ -162,6 +170,9 @@ class Receiver {
     AssemblerConfig a;
     a.deadline_us = cfg.deadline.count() * 1000;
     a.reorder_window_us = cfg.reorder_window.count() * 1000;
+    a.nack_max_requests = cfg.nack_requests;
+    a.nack_delay_us = cfg.nack_delay.count() * 1000;
+    a.nack_retry_us = cfg.nack_retry.count() * 1000;
     return a;
   }
 
@@ -175,6 +186,7 @@ class Receiver {
   }
 
   void on_datagram(std::span<const std::uint8_t> d, std::int64_t now) {
+    if (in_outage_) end_outage(now);
     last_datagram_us_ = now;
     got_any_ = true;
     if (cfg_.loss > 0 && std::bernoulli_distribution(cfg_.loss)(rng_)) {
@@ -189,6 +201,20 @@ class Receiver {
     }
     assembler_.push(d, now);
     drain();
+    send_nacks(now);
+  }
+
+  // Asks the server again for what the assembler misses (RFC 4585 generic NACK entries).
+  void send_nacks(std::int64_t now) {
+    std::vector<std::uint16_t> seqs = assembler_.take_nacks(now);
+    while (!seqs.empty()) {
+      NackMsg m{static_cast<std::uint16_t>(cfg_.node), assembler_.ssrc(), static_cast<std::uint64_t>(now), pack_nacks(seqs)};
+      const auto asked = unpack_nacks(m.entries);
+      std::erase_if(seqs, [&](std::uint16_t s) { return std::find(asked.begin(), asked.end(), s) != asked.end(); });
+      boost::system::error_code ec;
+      back_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+      ++nack_messages_;
+    }
   }
 
   void drain() {
@@ -200,6 +226,15 @@ class Receiver {
       queue_.push(std::move(item));
     }
     for (auto& f : assembler_.take_frames()) {
+      if (f.stream != stream_) {
+        // A new stream (restarted server): its first frames may have gone by before the
+        // assembler adopted it, so nothing may be decoded before its next IDR.
+        stream_ = f.stream;
+        DecodeItem lost;
+        lost.loss = true;
+        lost.lost_frame = f.frame_index;
+        queue_.push(std::move(lost));
+      }
       DecodeItem item;
       item.frame = std::move(f);
       queue_.push(std::move(item));
@@ -210,10 +245,26 @@ class Receiver {
     }
   }
 
+  // The server went quiet mid-stream (killed, restarting, network down). The end of a
+  // finished stream looks the same until the idle timeout; the report tells them apart
+  // (an outage still open at the end with frames_expected not reached).
+  void begin_outage(std::int64_t now) {
+    in_outage_ = true;
+    outages_.push_back({last_datagram_us_, -1});
+    log::warn("node ", cfg_.node, ": no datagram from the server for ", (now - last_datagram_us_) / 1000,
+              " ms; keeping the last picture");
+  }
+  void end_outage(std::int64_t now) {
+    in_outage_ = false;
+    outages_.back().second = now;
+    log::warn("node ", cfg_.node, ": stream back after ", (now - outages_.back().first) / 1000, " ms without data");
+  }
+
   void tick() {
     const std::int64_t now = now_us();
     assembler_.poll(now);
     drain();
+    send_nacks(now);
     if (flags_.need_keyframe &&
         (flags_.request_now.exchange(false) || now - last_request_us_ >= cfg_.keyframe_retry.count() * 1000)) {
       KeyframeRequestMsg m{static_cast<std::uint16_t>(cfg_.node), request_seq_++, static_cast<std::uint64_t>(now),
@@ -223,6 +274,7 @@ class Receiver {
       last_request_us_ = now;
       ++keyframe_requests_;
     }
+    if (got_any_ && !in_outage_ && !done_ && now - last_datagram_us_ > cfg_.outage_after.count() * 1000) begin_outage(now);
     if (got_any_ && now - last_datagram_us_ > cfg_.idle_timeout.count() * 1000) done_ = true;
     if (!got_any_ && now - start_us_ > cfg_.start_timeout.count() * 1000) done_ = true;
     timer_.expires_after(std::chrono::milliseconds(2));
@@ -250,15 +302,22 @@ class Receiver {
   bool got_any_ = false;
   std::uint32_t request_seq_ = 0;
   std::uint64_t keyframe_requests_ = 0;
+  std::uint64_t nack_messages_ = 0;
   std::uint64_t injected_ = 0;
   bool in_burst_ = false;
   std::int64_t burst_start_ = 0;
   std::vector<FrameDrop> drops_;
   std::vector<std::pair<std::int64_t, std::int64_t>> bursts_;
+  bool in_outage_ = false;
+  std::vector<std::pair<std::int64_t, std::int64_t>> outages_;  // [last datagram, first again] (-1: open)
+  std::uint64_t stream_ = 0;
 };
 
 struct DecoderStats {
   std::uint64_t decoded = 0, skipped_until_idr = 0, errors = 0, damaged = 0, idr = 0;
+  // Every frame handed to the decoder: [key, frame index, access-unit CRC, idr], so a test can
+  // check each shown frame's bitstream and its reference chain against the server's report.
+  nlohmann::json fed = nlohmann::json::array();
 };
 
 nlohmann::json qp_summary(const TileDecoded& d) {
@@ -305,6 +364,8 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
       ++stats.skipped_until_idr;  // its references are gone: showing it would show damage
       return;
     }
+    stats.fed.push_back({static_cast<std::int64_t>(f.stream << 32) + f.frame_index, f.frame_index,
+                         access_unit_crc(f.data.annex_b), f.data.idr});
     auto pics = decoder.decode(f.data.annex_b);
     if (!pics) {
       ++stats.errors;
@@ -335,10 +396,13 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
       h.decoded_us = now_us();
       if (keep_pictures) h.picture = std::move(p.picture);
       if (cfg.export_qp) h.qp = qp_summary(p);
+      // A restarted server counts frames from 0 again: the stream number keeps the key rising,
+      // so the swap rule (which never goes back) takes the new stream's frames.
+      const std::int64_t key = static_cast<std::int64_t>(f.stream << 32) + f.frame_index;
       {
         std::lock_guard lock(held.mutex);
-        held.frames[f.frame_index] = std::move(h);
-        held.newest = std::max<std::int64_t>(held.newest, f.frame_index);
+        held.frames[key] = std::move(h);
+        held.newest = std::max<std::int64_t>(held.newest, key);
       }
       held.cv.notify_all();
     }
@@ -491,6 +555,10 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   }
   receiver->stop();
   decode_thread.join();
+  if (!receiver->got_any())
+    return Error{"node " + std::to_string(cfg.node) + ": no stream arrived on " + cfg.address + ":" +
+                 std::to_string(cfg.base_port + 2 * cfg.node) + " within " + std::to_string(cfg.start_timeout.count()) +
+                 " ms (is gazecast-server running and sending to this port?)"};
 
   nlohmann::json report = receiver->report();
   report["node"] = cfg.node;
@@ -502,7 +570,9 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   report["swaps"] = std::move(swaps);
   report["decoder"] = {{"decoded", dstats.decoded}, {"idr", dstats.idr}, {"skipped_until_idr", dstats.skipped_until_idr},
                        {"errors", dstats.errors}, {"damaged", dstats.damaged}};
-  report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"reorder_window_ms", cfg.reorder_window.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
+  report["decoder_fed_columns"] = {"key", "frame", "crc", "idr"};
+  report["decoder_fed"] = std::move(dstats.fed);
+  report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"nack_requests", cfg.nack_requests}, {"reorder_window_ms", cfg.reorder_window.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
                       {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users},
                       {"heads", cfg.heads}};
   if (cfg.tracking) report["region_sends"] = std::move(region_sends);

@@ -4,12 +4,15 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 #include <numeric>
 #include <random>
 
 #include "gazecast/client/assembler.hpp"
 #include "gazecast/client/back_channel.hpp"
 #include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/retransmit.hpp"
 #include "gazecast/client/rtp.hpp"
 #include "gazecast/client/sdp.hpp"
 
@@ -496,4 +499,219 @@ TEST(Sdp, NamesPortCodecAndParameterSets) {
   EXPECT_NE(sdp.find("sprop-parameter-sets=Z0LAHhE=,aM4="), std::string::npos);
   EXPECT_EQ(base64(Bytes{'M', 'a', 'n'}), "TWFu");
   EXPECT_EQ(base64(Bytes{'M', 'a'}), "TWE=");
+}
+
+// --- Hardening (issue 6): payload CRC, serial frame indices, NACK bookkeeping, history ---
+
+TEST(Rtp, PayloadCrcCatchesCutAndRewrittenPayloads) {
+  Stream s;
+  auto f = s.frame(0, {300});
+  ASSERT_EQ(f.size(), 1u);
+  auto v = parse_rtp(f[0]);
+  ASSERT_TRUE(v);
+  ASSERT_TRUE(v->header.payload_crc);
+  EXPECT_TRUE(payload_intact(*v));
+  EXPECT_EQ(crc32(Bytes{'1', '2', '3', '4', '5', '6', '7', '8', '9'}), 0xCBF43926u);  // the standard check value
+  Bytes cut(f[0].begin(), f[0].end() - 100);
+  auto vc = parse_rtp(cut);
+  ASSERT_TRUE(vc);  // still parses as RTP: only the CRC tells
+  EXPECT_FALSE(payload_intact(*vc));
+  FrameAssembler a;
+  a.push(cut, 1);
+  Bytes flipped = f[0];
+  flipped.back() ^= 0x40;
+  a.push(flipped, 2);
+  EXPECT_EQ(a.stats().corrupt, 2u);
+  EXPECT_EQ(a.stats().garbage, 2u);
+  EXPECT_TRUE(a.take_frames().empty());
+  a.push(f[0], 3);  // the intact datagram (a retransmission) completes the frame
+  EXPECT_EQ(a.take_frames().size(), 1u);
+}
+
+TEST(Assembler, FrameIndexMoreThanHalfTheSpaceAheadIsOldNotNew) {
+  // fuzz/corpus/assembler/finding-serial-jump in short: frame 5 released, then a frame claiming
+  // index 5 + 2^31 + 1 must not be released after it (as a serial number it lies behind).
+  Stream s;
+  FrameAssembler a;
+  for (std::uint32_t i = 0; i <= 5; ++i)
+    for (auto& d : s.frame(i, {50})) a.push(d, 100 * i);
+  ASSERT_EQ(a.take_frames().size(), 6u);
+  H264Packetizer forged(PacketizerConfig{0x1234abcd, s.packetizer.next_sequence(), 1200});
+  auto nals = make_nals({50}, 1);
+  auto bad = forged.packetize(spans(nals), 1, 1, 5u + 0x80000001u);
+  for (auto& d : bad) a.push(d, 1000);
+  a.poll(1'000'000);
+  EXPECT_TRUE(a.take_frames().empty());
+  EXPECT_EQ(a.stats().late_packets, bad.size());
+  // And the real stream goes on.
+  for (auto& d : s.frame(6, {50})) a.push(d, 2'000'000);
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].frame_index, 6u);
+}
+
+TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
+  // The fuzz input format of fuzz/assembler.cpp: a config byte, then records of
+  // [u16 length][u8 arrival step, 0.25 ms][bytes].
+  std::ifstream in(GAZECAST_SOURCE_DIR "/fuzz/corpus/assembler/finding-serial-jump", std::ios::binary);
+  ASSERT_TRUE(in);
+  Bytes data((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_GT(data.size(), 1u);
+  AssemblerConfig cfg;
+  const std::uint8_t c = data[0];
+  cfg.max_pending_frames = 1 + (c & 0x0f);
+  cfg.max_frame_bytes = (c & 0x10) ? 4096 : (8u << 20);
+  cfg.reorder_window_us = (c & 0x20) ? 0 : 5000;
+  cfg.ssrc_switch_packets = (c & 0x40) ? 2 : 16;
+  FrameAssembler a(cfg);
+  std::int64_t now = 1'000'000;
+  std::optional<std::uint32_t> last;
+  std::uint64_t restarts = 0;
+  std::size_t at = 1, released = 0;
+  auto check = [&] {
+    if (a.stats().resyncs + a.stats().ssrc_switches != restarts) {
+      restarts = a.stats().resyncs + a.stats().ssrc_switches;
+      last.reset();
+    }
+    for (const auto& f : a.take_frames()) {
+      if (last) {
+        EXPECT_GT(static_cast<std::int32_t>(f.frame_index - *last), 0) << f.frame_index << " after " << *last;
+      }
+      last = f.frame_index;
+      ++released;
+    }
+  };
+  while (at < data.size()) {
+    std::size_t len = data.size() - at;
+    std::uint8_t step = 0;
+    if (data.size() - at >= 3) {
+      len = std::min<std::size_t>((static_cast<std::size_t>(data[at]) << 8) | data[at + 1], data.size() - at - 3);
+      step = data[at + 2];
+      at += 3;
+    }
+    now += step * 250;
+    a.push(std::span<const std::uint8_t>(data.data() + at, len), now);
+    at += len;
+    check();
+  }
+  a.poll(now + 1'000'000);
+  check();
+  EXPECT_GT(released, 0u);
+}
+
+TEST(Assembler, AsksForAMissingPacketAfterTheDelayThenRetriesAndStops) {
+  AssemblerConfig cfg;
+  cfg.nack_delay_us = 2000;
+  cfg.nack_retry_us = 8000;
+  cfg.nack_max_requests = 3;
+  cfg.deadline_us = 40000;
+  cfg.reorder_window_us = 0;
+  FrameAssembler a(cfg);
+  Stream s(65534);  // the missing packet's number wraps
+  auto f0 = s.frame(0, {100, 100, 100});
+  a.push(f0[0], 0);
+  a.push(f0[2], 100);  // f0[1] (sequence 65535) missing
+  EXPECT_TRUE(a.take_nacks(1000).empty());  // could still be reordering
+  EXPECT_EQ(a.take_nacks(2100), (std::vector<std::uint16_t>{65535}));
+  EXPECT_TRUE(a.take_nacks(5000).empty());  // asked; wait for the retry interval
+  EXPECT_EQ(a.take_nacks(10100), (std::vector<std::uint16_t>{65535}));
+  EXPECT_EQ(a.take_nacks(18100), (std::vector<std::uint16_t>{65535}));
+  EXPECT_TRUE(a.take_nacks(26100).empty());  // three requests was the limit
+  EXPECT_EQ(a.stats().nack_requests, 3u);
+  EXPECT_EQ(a.stats().nacked_packets, 1u);
+  a.push(f0[1], 27000);  // the retransmission
+  EXPECT_EQ(a.stats().nack_recovered, 1u);
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].data.annex_b, s.frame_annex_b[0]);
+}
+
+TEST(Assembler, AsksForALostTailAndForAWholeLostFrame) {
+  AssemblerConfig cfg;
+  cfg.reorder_window_us = 0;
+  FrameAssembler a(cfg);
+  Stream s(100);
+  auto f0 = s.frame(0, {100, 100});  // 100, 101
+  auto f1 = s.frame(1, {100, 100});  // 102, 103: all lost
+  auto f2 = s.frame(2, {100});       // 104
+  a.push(f0[0], 0);  // 101 (the marker packet) never comes: the packet count says it is due
+  auto n = a.take_nacks(3000);
+  EXPECT_EQ(n, (std::vector<std::uint16_t>{101}));
+  a.push(f2[0], 16000);  // the gap 102-103 shows when frame 2 arrives
+  EXPECT_EQ(a.take_nacks(17000), (std::vector<std::uint16_t>{101}));  // 101's retry; 102-103 just noticed
+  n = a.take_nacks(18000);
+  EXPECT_EQ(n, (std::vector<std::uint16_t>{102, 103}));
+  for (auto& d : f1) a.push(d, 18500);
+  a.push(f0[1], 18600);
+  EXPECT_EQ(a.take_frames().size(), 3u);
+  EXPECT_EQ(a.stats().nack_recovered, 3u);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+}
+
+TEST(Assembler, NoNacksWhenTurnedOffOrPastTheDeadline) {
+  AssemblerConfig off;
+  off.nack_max_requests = 0;
+  FrameAssembler a(off);
+  Stream s;
+  auto f0 = s.frame(0, {100, 100, 100});
+  a.push(f0[0], 0);
+  a.push(f0[2], 10);
+  EXPECT_TRUE(a.take_nacks(5000).empty());
+  AssemblerConfig on;
+  on.deadline_us = 10000;
+  FrameAssembler b(on);
+  b.push(f0[0], 0);
+  b.push(f0[2], 10);
+  EXPECT_TRUE(b.take_nacks(20000).empty());  // its frame is past saving: not asked for
+  EXPECT_EQ(b.stats().nack_requests, 0u);
+}
+
+TEST(BackChannel, NackRoundTripPacksRunsAcrossTheWrap) {
+  const std::vector<std::uint16_t> seqs = {65530, 65535, 0, 3, 40, 41, 7};
+  auto entries = pack_nacks(seqs);
+  // 65530 covers 65535 (+5), 0 (+6), 3 (+9), 7 (+13); 40 covers 41.
+  ASSERT_EQ(entries.size(), 2u);
+  EXPECT_EQ(entries[0], (NackEntry{65530, static_cast<std::uint16_t>((1u << 4) | (1u << 5) | (1u << 8) | (1u << 12))}));
+  EXPECT_EQ(entries[1], (NackEntry{40, 1}));
+  auto back = unpack_nacks(entries);
+  std::vector<std::uint16_t> want = seqs, got = back;
+  std::sort(want.begin(), want.end());
+  std::sort(got.begin(), got.end());
+  EXPECT_EQ(got, want);
+  NackMsg m{2, 0xdeadbeef, 99, entries};
+  auto bytes = encode(BackChannelMsg{m});
+  auto d = decode_back_channel(bytes);
+  ASSERT_TRUE(d);
+  auto* n = std::get_if<NackMsg>(&*d);
+  ASSERT_TRUE(n);
+  EXPECT_EQ(n->node, 2);
+  EXPECT_EQ(n->ssrc, 0xdeadbeefu);
+  EXPECT_EQ(n->entries, entries);
+  for (std::size_t len = 0; len < bytes.size(); ++len)
+    EXPECT_FALSE(decode_back_channel(std::span<const std::uint8_t>(bytes.data(), len))) << len;
+  Bytes extra = bytes;
+  extra.push_back(0);
+  EXPECT_FALSE(decode_back_channel(extra));
+  NackMsg empty{2, 1, 1, {}};
+  EXPECT_FALSE(decode_back_channel(encode(BackChannelMsg{empty})));  // zero entries: rejected
+  // More than fit in one message: the first kMaxNackEntries entries, the caller sends the rest.
+  std::vector<std::uint16_t> many;
+  for (int i = 0; i < 200; ++i) many.push_back(static_cast<std::uint16_t>(i * 100));
+  EXPECT_EQ(pack_nacks(many).size(), kMaxNackEntries);
+}
+
+TEST(RetransmitHistory, FindsRecentDatagramsAcrossTheWrapAndForgetsOldOnes) {
+  RetransmitHistory h(8);
+  for (int i = 0; i < 20; ++i) {
+    const auto seq = static_cast<std::uint16_t>(65530 + i);
+    h.remember(seq, Bytes{static_cast<std::uint8_t>(i)});
+  }
+  // The last 8 remembered: i = 12..19, sequence numbers 6..13 after the wrap.
+  for (int i = 12; i < 20; ++i) {
+    auto d = h.find(static_cast<std::uint16_t>(65530 + i));
+    ASSERT_EQ(d.size(), 1u) << i;
+    EXPECT_EQ(d[0], i);
+  }
+  EXPECT_TRUE(h.find(static_cast<std::uint16_t>(65530 + 11)).empty());
+  EXPECT_TRUE(h.find(500).empty());
 }

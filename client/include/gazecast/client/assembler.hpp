@@ -29,6 +29,14 @@ struct AssemblerConfig {
   std::size_t max_frame_bytes = 8u << 20;
   // A new SSRC (a restarted server) is adopted after this many consecutive valid packets.
   int ssrc_switch_packets = 16;
+  // Retransmission requests (generic NACK, RFC 4585 6.2.1; docs/PROTOCOL.md): a packet known to
+  // be missing (a gap in the sequence numbers, or a frame's packet count says more are due) is
+  // asked for once it has been missing `nack_delay_us` (what reordering on a LAN may take), then
+  // again every `nack_retry_us`, at most `nack_max_requests` times, and never after its frame's
+  // deadline. 0 requests: take_nacks() never returns anything.
+  int nack_max_requests = 4;
+  std::int64_t nack_delay_us = 2000;
+  std::int64_t nack_retry_us = 8000;
 };
 
 struct AssembledFrame {
@@ -39,6 +47,9 @@ struct AssembledFrame {
   std::int64_t complete_us = 0;        // arrival of the packet that completed it
   std::size_t packets = 0;
   std::size_t payload_bytes = 0;
+  // How many times the stream restarted (new SSRC, or followed backwards) before this frame:
+  // frame indices start again with a restarted server, so (stream, frame_index) is the key.
+  std::uint64_t stream = 0;
   DepacketizedFrame data;
 };
 
@@ -58,6 +69,7 @@ struct AssemblerStats {
   std::uint64_t bytes = 0;
   std::uint64_t packets_accepted = 0;
   std::uint64_t garbage = 0;             // not RTP, wrong payload type, no frame info, inconsistent
+  std::uint64_t corrupt = 0;             // of which: payload does not match its CRC (cut short, rewritten)
   std::uint64_t foreign_ssrc = 0;        // another stream's packets (before a switch)
   std::uint64_t duplicates = 0;
   std::uint64_t late_packets = 0;        // for a frame already released or dropped
@@ -69,6 +81,9 @@ struct AssemblerStats {
   std::uint64_t dropped_overflow = 0;
   std::uint64_t ssrc_switches = 0;
   std::uint64_t resyncs = 0;             // the stream jumped back; followed it
+  std::uint64_t nack_requests = 0;       // sequence numbers asked for (each retry counts)
+  std::uint64_t nacked_packets = 0;      // distinct sequence numbers asked for at least once
+  std::uint64_t nack_recovered = 0;      // of which: arrived afterwards
 };
 nlohmann::json to_json(const AssemblerStats& s);
 
@@ -85,6 +100,10 @@ class FrameAssembler {
   // Frames released since the last call, in frame order.
   std::vector<AssembledFrame> take_frames();
   std::vector<FrameDrop> take_drops();
+  // Sequence numbers (the 16 bits on the wire) to ask the sender for now; marks them asked.
+  std::vector<std::uint16_t> take_nacks(std::int64_t now_us);
+  // The SSRC of the stream being assembled (0 before the first packet).
+  std::uint32_t ssrc() const { return ssrc_.value_or(0); }
 
   // When poll() next has something to decide (the oldest pending frame's deadline); nullopt
   // when nothing is pending.
@@ -110,6 +129,18 @@ class FrameAssembler {
     bool complete() const { return packets.size() == packet_count; }
   };
 
+  struct Missing {
+    std::int64_t noticed_us = 0;
+    std::int64_t last_request_us = 0;
+    int requests = 0;
+  };
+  // Bookkeeping of what has not arrived (for take_nacks).
+  void note_seen(std::int64_t seq);
+  void note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq, std::int64_t now_us);
+  void forget_missing_through(std::int64_t seq);
+  // The frame index on the wire extended to 64 bits as a serial number (RFC 1982) around the
+  // next expected index, so a forged index 2^31 ahead reads as old, not as far in the future.
+  std::int64_t extend_frame_index(std::uint32_t index) const;
   void drop(std::int64_t index, DropReason reason, std::int64_t now_us, const Pending* p);
   void release(std::int64_t index, Pending& p);
   void reset_stream(std::uint32_t ssrc);
@@ -125,6 +156,8 @@ class FrameAssembler {
   SequenceUnwrapper seq_;
   std::optional<std::int64_t> next_expected_;  // frame index
   std::map<std::int64_t, Pending> pending_;    // by frame index
+  std::map<std::int64_t, Missing> missing_;    // by extended sequence number
+  std::optional<std::int64_t> highest_known_seq_;  // highest sequence number known to exist
   std::vector<AssembledFrame> ready_;
   std::vector<FrameDrop> drops_;
 };

@@ -35,7 +35,26 @@ struct ByeMsg {
   std::uint64_t sent_us = 0;
 };
 
-using BackChannelMsg = std::variant<FovealRegionsMsg, KeyframeRequestMsg, ByeMsg>;
+// Generic NACK (RFC 4585 6.2.1 semantics, in our framing): each entry names a lost packet `pid`
+// and, in the bitmask `blp`, which of the 16 packets after it are lost too (bit i: pid + i + 1).
+inline constexpr std::size_t kMaxNackEntries = 64;
+struct NackEntry {
+  std::uint16_t pid = 0;
+  std::uint16_t blp = 0;
+  bool operator==(const NackEntry&) const = default;
+};
+struct NackMsg {
+  std::uint16_t node = 0;
+  std::uint32_t ssrc = 0;  // the stream the sequence numbers belong to
+  std::uint64_t sent_us = 0;
+  std::vector<NackEntry> entries;
+};
+// Packs sequence numbers into as few entries as RFC 4585 allows (at most kMaxNackEntries; the
+// rest is left for the next message) and unpacks them again.
+std::vector<NackEntry> pack_nacks(std::vector<std::uint16_t> sequences);
+std::vector<std::uint16_t> unpack_nacks(const std::vector<NackEntry>& entries);
+
+using BackChannelMsg = std::variant<FovealRegionsMsg, KeyframeRequestMsg, ByeMsg, NackMsg>;
 
 std::vector<std::uint8_t> encode(const BackChannelMsg& msg);
 std::optional<BackChannelMsg> decode_back_channel(std::span<const std::uint8_t> datagram, std::string* error = nullptr);

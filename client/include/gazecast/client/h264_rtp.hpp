@@ -21,6 +21,11 @@ inline constexpr std::uint8_t kNalFuA = 28;
 // codes. Bytes before the first start code are ignored.
 std::vector<std::span<const std::uint8_t>> split_annex_b(std::span<const std::uint8_t> stream);
 
+// CRC-32 of an access unit's NAL units (start codes left out, so 3- and 4-byte start codes give
+// the same value): the server reports it per frame and node, the wall per decoded frame, and a
+// test compares them to prove a shown frame's bitstream arrived intact.
+std::uint32_t access_unit_crc(std::span<const std::uint8_t> annex_b);
+
 struct PacketizerConfig {
   std::uint32_t ssrc = 0;
   std::uint16_t first_sequence = 0;

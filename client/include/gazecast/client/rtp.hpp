@@ -17,8 +17,10 @@ inline constexpr std::uint32_t kRtpClock = 90000;      // H.264 video clock (RFC
 inline constexpr std::size_t kRtpFixedHeader = 12;
 inline constexpr std::uint8_t kExtCaptureTime = 1;     // extmap id: capture time, 8 bytes
 inline constexpr std::uint8_t kExtFrameInfo = 2;       // extmap id: frame info, 8 bytes
+inline constexpr std::uint8_t kExtPayloadCrc = 3;      // extmap id: CRC-32 of the payload, 4 bytes
 inline constexpr const char* kExtCaptureTimeUri = "urn:gazecast:rtp-hdrext:capture-time-us";
 inline constexpr const char* kExtFrameInfoUri = "urn:gazecast:rtp-hdrext:frame-info";
+inline constexpr const char* kExtPayloadCrcUri = "urn:gazecast:rtp-hdrext:payload-crc32";
 
 // Where a packet sits in its frame: the server's frame counter (the same on every node's
 // stream) and the packet's index among the frame's `packet_count` packets.
@@ -37,6 +39,10 @@ struct RtpHeader {
   // From the one-byte header extension (absent when the packet carries none).
   std::optional<std::uint64_t> capture_time_us;  // steady_clock microseconds at the server
   std::optional<FrameInfo> frame_info;
+  // CRC-32 of the payload as the sender wrote it. UDP's checksum does not cover a datagram that
+  // a middlebox (or our fault relay) cut short or rewrote and re-sent, and RTP has no length
+  // field, so without it a truncated slice would reach the decoder as a "complete" frame.
+  std::optional<std::uint32_t> payload_crc;
 };
 
 // A parsed datagram: the header and a view of the payload inside the caller's buffer.
@@ -49,6 +55,11 @@ struct RtpPacketView {
 void write_rtp(const RtpHeader& header, std::span<const std::uint8_t> payload, std::vector<std::uint8_t>& out);
 // Bytes write_rtp puts before the payload for this header.
 std::size_t rtp_header_size(const RtpHeader& header);
+
+// CRC-32 (IEEE 802.3, the zlib polynomial) of `bytes`.
+std::uint32_t crc32(std::span<const std::uint8_t> bytes);
+// False when the packet carries a payload CRC that its payload does not match.
+bool payload_intact(const RtpPacketView& packet);
 
 // Parses one datagram. Errors name what was wrong (too short, version, CSRC/extension/padding
 // lengths past the end, malformed extension elements).

@@ -26,8 +26,16 @@ struct WallNodeConfig {
   std::chrono::milliseconds deadline{40};       // incomplete frames dropped after this
   std::chrono::milliseconds reorder_window{5};  // ...or this long after a later frame completed
   std::chrono::milliseconds idle_timeout{2000};  // no datagram this long after the first: done
-  std::chrono::milliseconds start_timeout{15000};
+  std::chrono::milliseconds start_timeout{15000};  // nothing arrived this long: an error
+  // A silence this long in the middle of the stream is reported as an outage of the server (log
+  // and JSON); the node keeps its last picture and takes the stream again when it comes back.
+  std::chrono::milliseconds outage_after{250};
   std::chrono::milliseconds keyframe_retry{50};
+  // Retransmission requests (NACK) per missing packet; 0: none, a loss costs its frame and the
+  // frames until the next IDR (docs/PROTOCOL.md).
+  int nack_requests = 4;
+  std::chrono::milliseconds nack_delay{2};
+  std::chrono::milliseconds nack_retry{8};
   int max_lag = 6;                     // swap rule: backlog shown in order up to this (swap_barrier.hpp)
   double loss = 0;                     // injected drop probability of incoming datagrams
   std::uint64_t loss_seed = 1;
@@ -50,7 +58,9 @@ struct WallNodeConfig {
   std::filesystem::path report;        // JSON report of this node
 };
 
-// Runs until every node is done (stream end or idle) and returns this node's report.
+// Runs until every node is done (stream end or idle) and returns this node's report. An error
+// when no datagram arrived within the start timeout (no server: a clear failure, not a report
+// of zero frames).
 Result<nlohmann::json> run_wall_node(const WallNodeConfig& config, SwapBarrier& barrier);
 
 }  // namespace gazecast::client
