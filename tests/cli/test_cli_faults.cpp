@@ -138,6 +138,10 @@ TEST_F(CliFaults, Server) {
 TEST_F(CliFaults, Wall) {
   expect_clean_failure("gazecast-wall", "--bogus", "--bogus");
   expect_clean_failure("gazecast-wall", "--loss 2 --json-dir jd", "--loss", {"jd"});
+  // No server: nothing arrives within the start timeout. An error naming the port, no report.
+  std::filesystem::create_directories(dir_ / "jd");
+  expect_clean_failure("gazecast-wall", "--base-port 29990 --start-timeout-ms 300 --json-dir jd", "29990",
+                       {"jd/wall_rank0.json"});
 }
 
 TEST_F(CliFaults, Bench) {
