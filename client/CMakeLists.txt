@@ -24,7 +24,8 @@ add_library(gazecast_client
   src/display.cpp
   src/server.cpp
   src/wall_node.cpp
-  src/process.cpp)
+  src/process.cpp
+  src/relay.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client
@@ -36,3 +37,5 @@ add_executable(gazecast-server app/gazecast-server.cpp)
 target_link_libraries(gazecast-server PRIVATE gazecast::client gazecast::common gazecast::warnings)
 add_executable(gazecast-wall app/gazecast-wall.cpp)
 target_link_libraries(gazecast-wall PRIVATE gazecast::client gazecast::common gazecast::warnings)
+add_executable(gazecast-relay app/gazecast-relay.cpp)
+target_link_libraries(gazecast-relay PRIVATE gazecast::client gazecast::common gazecast::warnings)

@@ -158,6 +158,7 @@ class Receiver {
                          {"ms", to < 0 ? nlohmann::json(nullptr) : nlohmann::json((to - from) / 1000.0)}});
     return {{"assembler", to_json(assembler_.stats())},
             {"outages", outages},
+            {"first_datagram_us", got_any_ ? nlohmann::json(first_datagram_us_) : nlohmann::json(nullptr)},
             {"drops", drops},
             {"receive_buffer_bytes", receive_buffer_},
             {"keyframe_requests_sent", keyframe_requests_},
@@ -187,6 +188,7 @@ class Receiver {
 
   void on_datagram(std::span<const std::uint8_t> d, std::int64_t now) {
     if (in_outage_) end_outage(now);
+    if (!got_any_) first_datagram_us_ = now;
     last_datagram_us_ = now;
     got_any_ = true;
     if (cfg_.loss > 0 && std::bernoulli_distribution(cfg_.loss)(rng_)) {
@@ -298,7 +300,7 @@ class Receiver {
   std::atomic<bool> stopped_{false};
   std::atomic<bool> done_{false};
   int receive_buffer_ = 0;
-  std::int64_t start_us_ = 0, last_datagram_us_ = 0, last_request_us_ = -1'000'000'000;
+  std::int64_t start_us_ = 0, first_datagram_us_ = 0, last_datagram_us_ = 0, last_request_us_ = -1'000'000'000;
   bool got_any_ = false;
   std::uint32_t request_seq_ = 0;
   std::uint64_t keyframe_requests_ = 0;

@@ -29,3 +29,12 @@ gazecast_add_test(test_wall_interop
   LABELS interop
   TIMEOUT 60)
 add_dependencies(test_wall_interop gazecast-server)
+
+# Network and peer faults: server -> gazecast-relay -> mpirun gazecast-wall, killed and
+# restarted peers (real processes and sockets on loopback).
+gazecast_add_test(test_wall_faults
+  SOURCES test_wall_faults.cpp
+  LIBS gazecast::client
+  LABELS fault
+  TIMEOUT 120)
+add_dependencies(test_wall_faults gazecast-server gazecast-wall gazecast-relay)
