@@ -86,6 +86,16 @@ void FrameAssembler::note_accepted(std::int64_t seq, std::int64_t frame_first_se
   highest_known_seq_ = top;
 }
 
+// Still to be asked for, or asked for less than a retry interval ago (its answer may be on the way).
+bool FrameAssembler::awaiting_retransmission(std::int64_t below_seq, std::int64_t now_us) const {
+  if (config_.nack_max_requests <= 0) return false;
+  for (auto it = missing_.begin(); it != missing_.end() && it->first < below_seq; ++it)
+    if (now_us - it->second.noticed_us <= config_.deadline_us &&
+        (it->second.requests < config_.nack_max_requests || now_us - it->second.last_request_us < config_.nack_retry_us))
+      return true;
+  return false;
+}
+
 void FrameAssembler::forget_missing_through(std::int64_t seq) {
   missing_.erase(missing_.begin(), missing_.upper_bound(seq));
 }
@@ -286,6 +296,10 @@ void FrameAssembler::poll(std::int64_t now_us) {
     // A later frame complete for a while: what the head frame lacks is lost, not late.
     auto overtaken = [&] {
       if (config_.reorder_window_us <= 0) return false;
+      // What the head lacks is still being asked for: a retransmission is on its way, not lost
+      // yet (the deadline still bounds the wait).
+      const std::int64_t gap_end = index > *next_expected_ ? p.base_sequence : p.base_sequence + p.packet_count;
+      if (awaiting_retransmission(gap_end, now_us)) return false;
       std::optional<std::int64_t> since;
       if (index > *next_expected_ && p.complete_us >= 0) since = p.complete_us;  // the gap is before `p`
       else since = later_complete_since();

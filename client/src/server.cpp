@@ -497,6 +497,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     frames_json.push_back(std::move(fj));
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::this_thread::sleep_for(cfg.linger);
   back.reset();
 
   nlohmann::json report;

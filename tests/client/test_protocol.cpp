@@ -324,6 +324,7 @@ TEST(Assembler, OvertakenIncompleteFrameDroppedAfterTheReorderWindow) {
   AssemblerConfig cfg;
   cfg.deadline_us = 40000;
   cfg.reorder_window_us = 3000;
+  cfg.nack_max_requests = 0;  // without retransmission (with it: the next test)
   FrameAssembler a(cfg);
   Stream s;
   auto f0 = s.frame(0, {100, 100});
@@ -714,4 +715,47 @@ TEST(RetransmitHistory, FindsRecentDatagramsAcrossTheWrapAndForgetsOldOnes) {
   }
   EXPECT_TRUE(h.find(static_cast<std::uint16_t>(65530 + 11)).empty());
   EXPECT_TRUE(h.find(500).empty());
+}
+
+TEST(Assembler, ReorderWindowWaitsWhileARetransmissionIsStillDue) {
+  AssemblerConfig cfg;
+  cfg.deadline_us = 40000;
+  cfg.reorder_window_us = 3000;
+  cfg.nack_delay_us = 2000;
+  cfg.nack_retry_us = 8000;
+  cfg.nack_max_requests = 2;
+  FrameAssembler a(cfg);
+  Stream s;
+  auto f0 = s.frame(0, {100});
+  auto f1 = s.frame(1, {100});  // lost whole: a single-packet frame
+  auto f2 = s.frame(2, {100});
+  auto f3 = s.frame(3, {100});
+  a.push(f0[0], 0);
+  a.push(f2[0], 16000);  // the gap shows; frame 2 complete, frame 1 missing
+  a.poll(19000);         // past the reorder window, but the NACK is not even sent yet
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  EXPECT_EQ(a.take_nacks(19000).size(), 1u);
+  a.poll(21000);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  a.push(f1[0], 21500);  // the retransmission
+  auto out = a.take_frames();
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_EQ(out[1].frame_index, 1u);
+  EXPECT_EQ(a.stats().nack_recovered, 1u);
+  // A retransmission that never comes: a retry interval after the last request, the window
+  // applies again.
+  auto f4 = s.frame(4, {100});  // lost
+  auto f5 = s.frame(5, {100});
+  a.push(f3[0], 30000);
+  a.push(f5[0], 60000);
+  EXPECT_EQ(a.take_nacks(62000).size(), 1u);
+  EXPECT_EQ(a.take_nacks(70000).size(), 1u);  // second and last request
+  a.poll(77000);  // the answer to the last request may still come
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+  a.poll(78000);  // a retry interval after the last request, nothing left to ask: frame 4 is lost
+  EXPECT_EQ(a.stats().dropped_missing, 1u);
+  out = a.take_frames();
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[1].frame_index, 5u);
+  (void)f4;
 }

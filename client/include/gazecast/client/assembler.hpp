@@ -22,7 +22,8 @@ struct AssemblerConfig {
   std::int64_t deadline_us = 40000;     // incomplete this long after its first packet: dropped
   // Dropped earlier when a later frame has been complete for this long: the missing packets
   // are not merely reordered (they would have come by then), so waiting for the deadline only
-  // delays the frames behind it. 0: wait for the deadline only.
+  // delays the frames behind it. Not while NACKs for them are still due (a retransmission may
+  // come). 0: wait for the deadline only.
   std::int64_t reorder_window_us = 5000;
   std::uint8_t payload_type = kPayloadTypeH264;
   std::size_t max_pending_frames = 128;  // frames held at once; beyond, the oldest is dropped
@@ -138,6 +139,8 @@ class FrameAssembler {
   void note_seen(std::int64_t seq);
   void note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq, std::int64_t now_us);
   void forget_missing_through(std::int64_t seq);
+  // A packet below `below_seq` is missing and will still be asked for (or was, recently).
+  bool awaiting_retransmission(std::int64_t below_seq, std::int64_t now_us) const;
   // The frame index on the wire extended to 64 bits as a serial number (RFC 1982) around the
   // next expected index, so a forged index 2^31 ahead reads as old, not as far in the future.
   std::int64_t extend_frame_index(std::uint32_t index) const;

@@ -48,6 +48,9 @@ struct ServerConfig {
   // Key-frame requests: one sent before the node's last IDR was sent is answered by it
   // (docs/PROTOCOL.md); any request is honoured once the last IDR is this old.
   std::chrono::milliseconds max_idr_wait{100};
+  // After the last frame the back channel stays open this long, so NACKs for the last frames'
+  // packets are still answered (longer than the nodes' 40 ms reassembly deadline).
+  std::chrono::milliseconds linger{100};
   std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
   std::filesystem::path report;   // JSON report; empty: none
 };
