@@ -2,7 +2,7 @@
 // constants and the display geometry. Keep in step with FoveatedPush in src/foveated.cpp.
 layout(push_constant) uniform Push {
   ivec4 screen;     // width, height, gaze x, gaze y (integer pixels; the mask centre's screen position)
-  ivec4 mask;       // mask width, mask height, mask rays, neighbour slots (padded to a multiple of 4)
+  ivec4 mask;       // mask width, mask height, mask rays, natural neighbours a pixel keeps (1..8)
   uvec4 bits;       // index bits, flags, frames in the history before this one, ring slot written now
   vec4 geom;        // display: viewport origin - display centre (x, y, pixels), pitch x, pitch y (m)
   vec4 geom2;       // eye distance (m), fovea radius (deg), step table entries per degree, table size

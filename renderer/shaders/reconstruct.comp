@@ -3,33 +3,31 @@
 // Foveated reconstruction, step 2: every screen pixel from its natural neighbours' colours with
 // the mask's Sibson weights. Mask pixel = screen pixel + (W - gaze_x, H - gaze_y). Neighbours
 // that were not cast (origin off screen) drop out and the remaining weights are renormalised.
-// Integer arithmetic, so a constant colour reconstructs exactly. The host packs each pixel's
-// used slots first and pads the slots to a multiple of 4, so the words come four at a time and
-// the loop stops at the first empty quad. kSparse shows only the pixels that hold a cast ray
-// (their own weight is 1), the background elsewhere. With kToBuffer the result goes to
-// `current` (packed RGBA8) for the temporal pass, else to the output image.
+// Integer weights, so a constant colour reconstructs exactly. A pixel keeps its largest
+// pc.mask.w (FoveatedRenderer's reconstruction slots, 4 by default) weights: `words` holds up to
+// 4 of them, `words_far` the next 4, read when it keeps more or when none of the kept
+// neighbours was cast (then the further ones stand in). Words and colours are read through
+// texel buffers (vector gathers on llvmpipe, where a storage buffer is read lane by lane). kSparse shows only the pixels that
+// hold a cast ray (their own weight is 1), the background elsewhere. With kToBuffer the result
+// goes to `current` (packed RGBA8) for the temporal pass, else to the output image.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
 
-layout(std430, binding = 7) readonly buffer Neighbours { uvec4 words[]; };
+layout(binding = 7) uniform usamplerBuffer words;
 layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(std430, binding = 12) writeonly buffer Current { uint current[]; };
-layout(std430, binding = 13) readonly buffer FullColours { uint full_colour[]; };
+layout(binding = 14) uniform usamplerBuffer full_colour;
+layout(binding = 15) uniform usamplerBuffer words_far;
 
 uvec4 acc = uvec4(0u);
 uint wsum = 0u;
 
-void add(uint word, uint ibits, uint imask, uint wfull, bool sparse) {
-  uint w = word >> ibits;
-  if (w == 0u) return;
-  uint col = full_colour[word & imask];
-  if (col == kNotCast) return;
-  uvec4 v = uvec4(col & 255u, (col >> 8) & 255u, (col >> 16) & 255u, col >> 24);
-  if (sparse) {
-    if (w == wfull) { acc = v; wsum = 1u; }
-    return;
-  }
-  acc += v * w;
+// Branch-free (llvmpipe runs the lanes of a SIMD row in lockstep, so a branch costs both paths):
+// an empty slot has weight 0, a neighbour that was not cast gets weight 0.
+void add(uint word, uint ibits, uint imask) {
+  uint col = texelFetch(full_colour, int(word & imask)).r;
+  uint w = col == kNotCast ? 0u : word >> ibits;
+  acc += uvec4(col & 255u, (col >> 8) & 255u, (col >> 16) & 255u, col >> 24) * w;
   wsum += w;
 }
 
@@ -37,21 +35,36 @@ void main() {
   ivec2 px = ivec2(gl_GlobalInvocationID.xy);
   if (px.x >= pc.screen.x || px.y >= pc.screen.y) return;
   ivec2 m = px + pc.screen.xy - pc.screen.zw;
-  uint quads = uint(pc.mask.w) / 4u;
-  uint base = (uint(m.y) * uint(pc.mask.x) + uint(m.x)) * quads;
+  uint pixel = uint(m.y) * uint(pc.mask.x) + uint(m.x);
   uint ibits = pc.bits.x;
   uint imask = ibits >= 32u ? 0xffffffffu : ((1u << ibits) - 1u);
-  uint wfull = ibits >= 32u ? 0u : (0xffffffffu >> ibits);
-  bool sparse = (pc.bits.y & kSparse) != 0u;
-  for (uint q = 0u; q < quads; ++q) {
-    uvec4 w4 = words[base + q];
-    if (w4.x == 0u) break;
-    add(w4.x, ibits, imask, wfull, sparse);
-    add(w4.y, ibits, imask, wfull, sparse);
-    add(w4.z, ibits, imask, wfull, sparse);
-    add(w4.w, ibits, imask, wfull, sparse);
+  if ((pc.bits.y & kSparse) != 0u) {
+    // Only a pixel holding a cast ray (one slot with the full weight) shows its colour.
+    uint word = texelFetch(words, int(pixel)).x;
+    uint wfull = ibits >= 32u ? 0u : (0xffffffffu >> ibits);
+    uint col = texelFetch(full_colour, int(word & imask)).r;
+    if ((word >> ibits) == wfull && col != kNotCast) {
+      acc = uvec4(col & 255u, (col >> 8) & 255u, (col >> 16) & 255u, col >> 24);
+      wsum = 1u;
+    }
+  } else {
+    uvec4 near = texelFetch(words, int(pixel));
+    add(near.x, ibits, imask);
+    add(near.y, ibits, imask);
+    add(near.z, ibits, imask);
+    add(near.w, ibits, imask);
+    if (pc.mask.w > 4 || wsum == 0u) {
+      uvec4 far = texelFetch(words_far, int(pixel));
+      add(far.x, ibits, imask);
+      add(far.y, ibits, imask);
+      add(far.z, ibits, imask);
+      add(far.w, ibits, imask);
+    }
   }
-  uvec4 c8 = wsum > 0u ? (acc + uvec4(wsum / 2u)) / uvec4(wsum) : uvec4(round(pc.background * 255.0));
+  // Float division: integer division has no SIMD instruction and is scalarised per lane. A
+  // constant colour still comes back exactly (acc = c * wsum; the relative error of the float
+  // quotient, about 2^-23, cannot move c across a rounding boundary).
+  uvec4 c8 = wsum > 0u ? uvec4(floor(vec4(acc) * (1.0 / float(wsum)) + 0.5)) : uvec4(round(pc.background * 255.0));
   if ((pc.bits.y & kToBuffer) != 0u) {
     current[uint(px.y) * uint(pc.screen.x) + uint(px.x)] = c8.r | (c8.g << 8) | (c8.b << 16) | (c8.a << 24);
   } else {

@@ -50,8 +50,23 @@ enum Binding : std::uint32_t {
   kSums = 11,
   kCurrent = 12,
   kFullColours = 13,
-  kBindings = 14,
+  kFullColourTexels = 14,
+  kNeighboursFar = 15,
+  kBindings = 16,
 };
+
+// The reconstruction reads its per-pixel words and the ray colours through texel buffers, not
+// storage buffers: llvmpipe (lavapipe) loads a storage buffer lane by lane with a bounds branch
+// per component, a texel buffer with vector gathers (the pass took about 40% less time).
+VkDescriptorType descriptor_type(std::uint32_t binding) {
+  switch (binding) {
+    case kImage: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
+    case kNeighbours:
+    case kNeighboursFar:
+    case kFullColourTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  }
+}
 
 enum Query : std::uint32_t { kQStart, kQCompact, kQRaycast, kQRecon, kQTemporal, kQueries };
 
@@ -75,14 +90,15 @@ struct FoveatedRenderer::Impl {
   int width = 0, height = 0;
   int mask_width = 0, mask_height = 0;
   std::uint32_t rays = 0;
-  int slots = 0;
+  int used_slots = 0;  // natural neighbours a pixel keeps (1..8)
   int index_bits = 0;
   foveation::View view;
   foveation::AcuityParams acuity;
   float table_per_deg = 1;
 
-  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, colours, ring, sums, current, full_colours;
+  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, current, full_colours;
   Buffer image_readback, count_readback;
+  UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view;
   Image out;
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
@@ -112,12 +128,12 @@ struct FoveatedRenderer::Impl {
     if (cmd && ctx) vkFreeCommandBuffers(ctx->device(), ctx->command_pool(), 1, &cmd);
   }
 
-  Status create(const stippling::SamplingMask& mask);
+  Status create(const stippling::SamplingMask& mask, int max_slots);
   Status create_pipelines();
   FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
 };
 
-Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
+Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int max_slots) {
   if (mask.screen_width <= 0 || mask.screen_height <= 0 || mask.mask_width != 2 * mask.screen_width ||
       mask.mask_height != 2 * mask.screen_height) {
     return Error{"foveated: the mask is not twice its screen in each axis (" + std::to_string(mask.mask_width) + "x" +
@@ -133,7 +149,6 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
   mask_width = mask.mask_width;
   mask_height = mask.mask_height;
   rays = static_cast<std::uint32_t>(mask.ray_count());
-  slots = mask.slots;
   index_bits = mask.index_bits;
   view = mask.view;
   acuity = mask.acuity;
@@ -151,20 +166,32 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
     return ok_status();
   };
   if (auto s = up(mask_pos, std::as_bytes(std::span<const float>(pos))); !s) return s;
-  // Each pixel's used slots first (the sum does not care about their order) and the slots
-  // padded to a multiple of 4, so the shader reads them as uvec4 and stops at an empty quad.
-  const int padded = (mask.slots + 3) / 4 * 4;
+  // Two quads of neighbour words per mask pixel, each pixel's used slots first (the mask stores
+  // the largest weight first): `near` holds the slots a pixel keeps (at most 4), `far` the
+  // slots after them, up to 8 in all. The shader reads `far` when a pixel keeps more than 4
+  // slots, and as a fallback when none of the kept neighbours was cast (a pixel at the screen's
+  // edge whose largest neighbours lie off screen). Two buffers, not one of 8 words per pixel:
+  // the common case reads 16 densely packed bytes per pixel.
+  used_slots = std::clamp(max_slots, 1, std::min(mask.slots, 8));
+  const int in_near = std::min(used_slots, 4);
   const std::size_t pixels_on_mask = mask.neighbours.size() / static_cast<std::size_t>(mask.slots);
-  std::vector<std::uint32_t> words(pixels_on_mask * static_cast<std::size_t>(padded), 0u);
+  std::vector<std::uint32_t> near(pixels_on_mask * 4, 0u), far(pixels_on_mask * 4, 0u);
   for (std::size_t p = 0; p < pixels_on_mask; ++p) {
     const std::uint32_t* in = mask.neighbours.data() + p * static_cast<std::size_t>(mask.slots);
-    std::uint32_t* o = words.data() + p * static_cast<std::size_t>(padded);
     int k = 0;
-    for (int j = 0; j < mask.slots; ++j)
-      if ((in[j] >> index_bits) != 0) o[k++] = in[j];
+    for (int j = 0; j < mask.slots && k < in_near + 4; ++j) {
+      if ((in[j] >> index_bits) == 0) continue;
+      if (k < in_near) near[p * 4 + static_cast<std::size_t>(k)] = in[j];
+      else far[p * 4 + static_cast<std::size_t>(k - in_near)] = in[j];
+      ++k;
+    }
   }
-  slots = padded;
-  if (auto s = up(neighbours, std::as_bytes(std::span<const std::uint32_t>(words))); !s) return s;
+  for (auto [buffer, words, what] : {std::tuple{&neighbours, &near, "near"}, std::tuple{&neighbours_far, &far, "far"}}) {
+    auto r = upload_buffer(*ctx, std::as_bytes(std::span<const std::uint32_t>(*words)),
+                           VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
+    if (!r) return r.error().wrap(std::string("foveated: uploading the ") + what + " neighbour weights");
+    *buffer = std::move(r).value();
+  }
 
   // Step factor against eccentricity, from the foveation library, up to the largest
   // eccentricity a ray can have (screen corner to opposite screen corner).
@@ -194,7 +221,8 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask) {
   if (auto s = make(ring, pixels * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
   if (auto s = make(sums, pixels * 8ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(current, pixels * 4ull, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(full_colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(full_colours, rays * 4ull, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, MemoryUse::device); !s)
+    return s;
   if (auto s = make(image_readback, pixels * 4ull, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
   if (auto s = make(count_readback, 16, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
 
@@ -236,7 +264,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   std::vector<VkDescriptorSetLayoutBinding> b(kBindings);
   for (std::uint32_t i = 0; i < kBindings; ++i) {
     b[i].binding = i;
-    b[i].descriptorType = i == kImage ? VK_DESCRIPTOR_TYPE_STORAGE_IMAGE : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    b[i].descriptorType = descriptor_type(i);
     b[i].descriptorCount = 1;
     b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }
@@ -248,10 +276,15 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (r != VK_SUCCESS) return vk_error("foveated: vkCreateDescriptorSetLayout", r);
   set_layout = UniqueDescriptorSetLayout(dev, sl);
 
-  VkDescriptorPoolSize sizes[] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kBindings - 1}, {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1}};
+  VkDescriptorPoolSize sizes[] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 0},
+                                  {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 0},
+                                  {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 0}};
+  for (std::uint32_t i = 0; i < kBindings; ++i)
+    for (auto& size : sizes)
+      if (size.type == descriptor_type(i)) ++size.descriptorCount;
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   pi.maxSets = 1;
-  pi.poolSizeCount = 2;
+  pi.poolSizeCount = static_cast<std::uint32_t>(std::size(sizes));
   pi.pPoolSizes = sizes;
   VkDescriptorPool p = VK_NULL_HANDLE;
   r = vkCreateDescriptorPool(dev, &pi, nullptr, &p);
@@ -265,7 +298,26 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateDescriptorSets", r);
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
-                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours};
+                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours,
+                                   &full_colours, &neighbours_far};
+  auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
+    VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+    vi.buffer = buf.get();
+    vi.format = format;
+    vi.range = VK_WHOLE_SIZE;
+    VkBufferView v = VK_NULL_HANDLE;
+    VkResult rv = vkCreateBufferView(dev, &vi, nullptr, &v);
+    if (rv != VK_SUCCESS) return vk_error("foveated: vkCreateBufferView", rv);
+    view = UniqueBufferView(dev, v);
+    return ok_status();
+  };
+  if (auto s = make_view(neighbours, VK_FORMAT_R32G32B32A32_UINT, neighbour_view); !s) return s;
+  if (auto s = make_view(neighbours_far, VK_FORMAT_R32G32B32A32_UINT, neighbour_far_view); !s) return s;
+  if (auto s = make_view(full_colours, VK_FORMAT_R32_UINT, full_colour_view); !s) return s;
+  std::vector<VkBufferView> texel_views(kBindings, VK_NULL_HANDLE);
+  texel_views[kNeighbours] = neighbour_view.get();
+  texel_views[kNeighboursFar] = neighbour_far_view.get();
+  texel_views[kFullColourTexels] = full_colour_view.get();
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
   std::vector<VkWriteDescriptorSet> writes(kBindings, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
@@ -276,6 +328,8 @@ Status FoveatedRenderer::Impl::create_pipelines() {
     writes[i].descriptorType = b[i].descriptorType;
     if (i == kImage) {
       writes[i].pImageInfo = &image_info;
+    } else if (texel_views[i] != VK_NULL_HANDLE) {
+      writes[i].pTexelBufferView = &texel_views[i];
     } else {
       infos[i] = {bufs[i]->get(), 0, VK_WHOLE_SIZE};
       writes[i].pBufferInfo = &infos[i];
@@ -338,7 +392,7 @@ FoveatedPush FoveatedRenderer::Impl::push(const GazeInput& g, std::uint32_t flag
   p.mask[0] = mask_width;
   p.mask[1] = mask_height;
   p.mask[2] = static_cast<std::int32_t>(rays);
-  p.mask[3] = slots;
+  p.mask[3] = used_slots;
   p.bits[0] = static_cast<std::uint32_t>(index_bits);
   p.bits[1] = flags;
   p.bits[2] = static_cast<std::uint32_t>(history);
@@ -360,17 +414,18 @@ FoveatedRenderer& FoveatedRenderer::operator=(FoveatedRenderer&&) noexcept = def
 FoveatedRenderer::~FoveatedRenderer() = default;
 
 Result<FoveatedRenderer> FoveatedRenderer::create(const VulkanContext& ctx, Renderer& renderer,
-                                                  const stippling::SamplingMask& mask) {
+                                                  const stippling::SamplingMask& mask, int reconstruction_slots) {
   auto impl = std::make_unique<Impl>();
   impl->ctx = &ctx;
   impl->renderer = &renderer;
-  if (auto s = impl->create(mask); !s) return s.error();
+  if (auto s = impl->create(mask, reconstruction_slots); !s) return s.error();
   return FoveatedRenderer(std::move(impl));
 }
 
 int FoveatedRenderer::width() const { return impl_->width; }
 int FoveatedRenderer::height() const { return impl_->height; }
 std::size_t FoveatedRenderer::mask_rays() const { return impl_->rays; }
+int FoveatedRenderer::reconstruction_slots() const { return impl_->used_slots; }
 const Image& FoveatedRenderer::output_image() const { return impl_->out; }
 void FoveatedRenderer::reset_history() { impl_->history = 0; }
 

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #include "../renderer/gpu_fixture.hpp"
 #include "fixtures.hpp"
@@ -110,6 +111,84 @@ TEST(foveated_gpu, OneRayPerPixelMaskReproducesTheRegularImage) {
     EXPECT_EQ(d, 0) << "gaze " << gx << "," << gy;
     if (d) gr::testing::save_failure_images("foveated-one-ray-per-pixel", frame->image, dense->image);
   }
+}
+
+// The reconstruction is the weighted mean of each pixel's largest natural neighbours that were
+// cast: the GPU image against a host computation from the mask's words and the ray colours of
+// the same rays (Renderer::render_rays), with all 8 stored slots and with the default 4.
+TEST(foveated_gpu, ReconstructionIsTheWeightedMeanOfTheLargestCastNeighbours) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  const int w = 128, h = 128, gx = 40, gy = 90;
+  auto mask = ft::build_mask(ft::small_config(w, h));
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+
+  // Host side: every on-screen mask ray's colour, at the position the compaction casts it.
+  const auto cast = ft::on_screen_rays(mask, gx, gy);
+  gr::RayList rays;
+  for (std::uint32_t i : cast) {
+    rays.x.push_back(mask.ray_x[i] + static_cast<float>(gx - w));
+    rays.y.push_back(mask.ray_y[i] + static_cast<float>(gy - h));
+  }
+  gr::RenderOptions ro;
+  ro.readback = true;
+  auto colours = r->render_rays(cam, w, h, rays, ro);
+  ASSERT_TRUE(colours) << colours.error().message;
+  std::vector<std::optional<std::uint32_t>> colour_of(mask.ray_count());
+  for (std::size_t k = 0; k < cast.size(); ++k) colour_of[cast[k]] = colours->ray_colours[k];
+
+  auto expected = [&](int slots) {
+    ImageRGBA8 img(w, h);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const int mx = x + w - gx, my = y + h - gy;
+        // The pixel's used slots, largest weight first: the kept ones (up to 4 in the first
+        // quad), then the next 4, which count when it keeps more than 4 or none of the kept
+        // ones was cast.
+        std::vector<std::uint32_t> used;
+        for (int s = 0; s < mask.slots; ++s)
+          if ((mask.word(mx, my, s) >> mask.index_bits) != 0) used.push_back(mask.word(mx, my, s));
+        const std::size_t in_near = static_cast<std::size_t>(std::min(slots, 4));
+        std::uint64_t acc[4] = {0, 0, 0, 0}, wsum = 0;
+        auto add = [&](std::size_t from, std::size_t to) {
+          for (std::size_t k = from; k < std::min(to, used.size()); ++k) {
+            const auto& c = colour_of[used[k] & mask.index_mask()];
+            if (!c) continue;
+            const std::uint64_t wq = used[k] >> mask.index_bits;
+            for (int ch = 0; ch < 4; ++ch) acc[ch] += ((*c >> (8 * ch)) & 255u) * wq;
+            wsum += wq;
+          }
+        };
+        add(0, in_near);
+        if (slots > 4 || wsum == 0) add(in_near, slots > 4 ? static_cast<std::size_t>(slots) : in_near + 4);
+        for (int ch = 0; ch < 4; ++ch)
+          img.at(x, y)[ch] = wsum ? static_cast<std::uint8_t>((acc[ch] + wsum / 2) / wsum) : 0;
+      }
+    return img;
+  };
+
+  gr::FoveatedOptions o;
+  o.readback = true;
+  o.temporal = false;
+  o.step_factors = false;  // the host colours were cast with the base step
+  ImageRGBA8 gpu_images[2];
+  for (int slots : {8, 4}) {
+    auto f = gr::FoveatedRenderer::create(*ctx, *r, mask, slots);
+    ASSERT_TRUE(f) << f.error().message;
+    EXPECT_EQ(f->reconstruction_slots(), std::min(slots, mask.slots));
+    auto frame = f->render(cam, {double(gx), double(gy), false}, o);
+    ASSERT_TRUE(frame) << frame.error().message;
+    auto want = expected(slots);
+    // Float against integer rounding of the same mean: at most one level apart.
+    int d = max_channel_difference(frame->image, want);
+    EXPECT_LE(d, 1) << slots << " slots";
+    if (d > 1) gr::testing::save_failure_images("foveated-weighted-mean", frame->image, want);
+    gpu_images[slots == 8 ? 0 : 1] = frame->image;
+  }
+  // The mask has pixels with more than 4 natural neighbours, so the two differ somewhere.
+  EXPECT_GT(max_channel_difference(gpu_images[0], gpu_images[1]), 0);
 }
 
 // The raycaster's opacity correction uses each ray's real (foveated) step: a semi-transparent

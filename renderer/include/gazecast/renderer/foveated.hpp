@@ -10,7 +10,8 @@
 //   2. raycast: Renderer::record_rays with the indirect dispatch; the raycaster's opacity
 //      correction uses each ray's real step (base * factor).
 //   3. reconstruction: every pixel from its natural neighbours' colours with the mask's Sibson
-//      weights (neighbours that were not cast drop out and the weights are renormalised).
+//      weights (its largest kReconstructionSlots; neighbours that were not cast drop out and the
+//      weights are renormalised).
 //   4. temporal smoothing: the periphery is the mean of the last n <= 8 reconstructions; the
 //      history restarts when the camera or the transfer function changes and on a saccade.
 // Each pass is timed with GPU timestamps. Nothing is read back unless asked.
@@ -35,6 +36,12 @@
 namespace gazecast::renderer {
 
 inline constexpr int kTemporalFrames = 8;
+
+// Natural neighbours a pixel's reconstruction uses: its largest Sibson weights, renormalised.
+// The stippler stores up to 8; on the default 1024x1024 mask the 4 largest leave out a mean
+// 0.65% of a pixel's weight (p99 6%), and reading half the words made the pass about 40%
+// cheaper on lavapipe (docs/FOVEATED.md). 8 reproduces the stored weights exactly.
+inline constexpr int kReconstructionSlots = 4;
 
 struct FoveatedOptions {
   RenderOptions render;       // the raycaster's options (render.readback is ignored)
@@ -76,8 +83,10 @@ class FoveatedRenderer {
  public:
   // The mask must serve a width x height screen (mask.screen_width/height); its view and
   // acuity give the eccentricity and the step factors. `renderer` must outlive this object.
+  // reconstruction_slots (1 or more): the most natural neighbours a pixel uses.
   static Result<FoveatedRenderer> create(const VulkanContext& ctx, Renderer& renderer,
-                                         const stippling::SamplingMask& mask);
+                                         const stippling::SamplingMask& mask,
+                                         int reconstruction_slots = kReconstructionSlots);
   FoveatedRenderer(FoveatedRenderer&&) noexcept;
   FoveatedRenderer& operator=(FoveatedRenderer&&) noexcept;
   FoveatedRenderer(const FoveatedRenderer&) = delete;
@@ -87,6 +96,7 @@ class FoveatedRenderer {
   int width() const;
   int height() const;
   std::size_t mask_rays() const;
+  int reconstruction_slots() const;  // after clamping to the mask's slots
 
   // Records the whole frame into `cmd`. The camera and the renderer's transfer function are
   // compared with the previous frame's to decide whether the temporal history continues.

@@ -54,6 +54,7 @@ using UniqueDescriptorPool = UniqueHandle<VkDescriptorPool, vkDestroyDescriptorP
 using UniqueQueryPool = UniqueHandle<VkQueryPool, vkDestroyQueryPool>;
 using UniqueFence = UniqueHandle<VkFence, vkDestroyFence>;
 using UniqueSemaphore = UniqueHandle<VkSemaphore, vkDestroySemaphore>;
+using UniqueBufferView = UniqueHandle<VkBufferView, vkDestroyBufferView>;
 
 enum class MemoryUse {
   device,    // device-local, filled by copies or shaders
