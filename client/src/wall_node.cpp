@@ -269,8 +269,11 @@ class Receiver {
     send_nacks(now);
     if (flags_.need_keyframe &&
         (flags_.request_now.exchange(false) || now - last_request_us_ >= cfg_.keyframe_retry.count() * 1000)) {
+      // Every request says hello until the stream arrives: a wall started before its server
+      // loses its first requests (nothing listens yet), and a server waiting for hellos
+      // (--wait-nodes) would otherwise never hear one.
       KeyframeRequestMsg m{static_cast<std::uint16_t>(cfg_.node), request_seq_++, static_cast<std::uint64_t>(now),
-                           keyframe_requests_ == 0};
+                           !got_any_};
       boost::system::error_code ec;
       back_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
       last_request_us_ = now;

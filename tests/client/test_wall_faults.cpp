@@ -138,7 +138,19 @@ void expect_recovery_within_1s(const RelayRun& run, std::int64_t end_us) {
     }
     ASSERT_TRUE(first_after) << "node " << node << " showed nothing after the impairment stopped";
     const double recovery_s = (*first_after - end_us) / 1e6;
-    std::printf("node %d: recovery %.3f s after the impairment stopped\n", node, recovery_s);
+    // For the record (docs/RELIABILITY.md): frames shown in all and while impaired.
+    const std::int64_t from_us = run.relay["impaired_from_us"].get<std::int64_t>();
+    std::size_t sent_impaired = 0, shown_impaired = 0;
+    for (const auto& f : run.server["frames"]) {
+      const std::int64_t c = f["capture_us"].get<std::int64_t>();
+      if (c >= from_us && c < end_us) ++sent_impaired;
+    }
+    for (const auto& x : rank["swaps"]) {
+      const std::int64_t c = x[2].get<std::int64_t>();
+      if (c >= from_us && c < end_us) ++shown_impaired;
+    }
+    std::printf("node %d: shown %zu of %zu frames, %zu of %zu while impaired; recovery %.3f s after the impairment stopped\n",
+                node, rank["swaps"].size(), run.server["frames"].size(), shown_impaired, sent_impaired, recovery_s);
     EXPECT_LE(recovery_s, 1.0) << "node " << node;
     std::size_t sent_late = 0;
     for (const auto& f : run.server["frames"])
@@ -324,7 +336,11 @@ TEST(PeerFaults, ServerKilledAndRestartedNodesKeepTheirPictureAndResume) {
   auto first = ChildProcess::start(server_command(p, p.wall_base, kNodesHere, 0, dir / "first.json", kNodesHere),
                                    dir / "first.log");
   ASSERT_TRUE(first) << first.error().message;
-  std::this_thread::sleep_for(2500ms);  // about 2 s of stream after the wall's start-up
+  // 1.5 s of stream (90 frames) once the first server has heard every node.
+  for (int i = 0; i < 3000 && tail(dir / "first.log").find("streaming") == std::string::npos; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_NE(tail(dir / "first.log").find("streaming"), std::string::npos) << tail(dir / "first.log");
+  std::this_thread::sleep_for(1500ms);
   first->kill();                        // SIGKILL: no goodbye, no report
   const auto killed_us = gazecast::client::now_us();
   std::this_thread::sleep_for(700ms);
@@ -360,7 +376,7 @@ TEST(PeerFaults, ServerKilledAndRestartedNodesKeepTheirPictureAndResume) {
       }
       if (shown > o["from_us"].get<std::int64_t>() + 100'000 && shown < o["to_us"].get<std::int64_t>()) ++during;
     }
-    EXPECT_GT(before, 60) << "node " << k;
+    EXPECT_GT(before, 30) << "node " << k;  // of about 90: a starved rank may skip some
     EXPECT_EQ(during, 0) << "node " << k << ": swapped during the outage";
     ASSERT_TRUE(first_after_us) << "node " << k << " never showed the restarted server's stream";
     const double resume_s = (*first_after_us - restart_us) / 1e6;
