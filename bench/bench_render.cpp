@@ -96,6 +96,7 @@ struct Config {
   double compact_ms = 0, raycast_ms = 0, recon_ms = 0, temporal_ms = 0, fov_gpu_ms = 0;
   std::uint32_t rays = 0;
   double mean_step = 1;
+  double samples_regular = 0, samples_foveated = 0;  // mean volume samples per ray cast (untimed frames)
   double fovea_psnr = 0, periphery_psnr = 0, fovea_ssim = 0, periphery_ssim = 0, fwqi = 0;
 };
 
@@ -219,7 +220,7 @@ int run(const RenderBenchConfig& cfg) {
   std::ostringstream csv;
   csv << "dataset,resolution,camera,gaze_x,gaze_y,regular_ms,foveated_ms,speedup,rays_cast,ray_fraction,compact_ms,"
          "raycast_ms,recon_ms,temporal_ms,foveated_gpu_ms,mean_step_factor,foveal_psnr_db,peripheral_psnr_db,"
-         "foveal_ssim,peripheral_ssim,fwqi\n";
+         "foveal_ssim,peripheral_ssim,fwqi,samples_per_ray_regular,samples_per_ray\n";
   std::ostringstream csv_sets, csv_rings;
   csv_sets << "series,dataset,min,p5,median,p95,max\n";
   csv_rings << "series,dataset,index,ecc_deg,psnr_db,ssim\n";
@@ -280,7 +281,10 @@ int run(const RenderBenchConfig& cfg) {
         double regular_ms = median_of(reg);
         gr::RenderOptions rb = ro;
         rb.readback = true;
-        ImageRGBA8 reference = renderer.render(cam, w, h, rb).value().image;
+        rb.count_samples = true;  // untimed: counting writes host-visible memory
+        auto reference_frame = renderer.render(cam, w, h, rb).value();
+        ImageRGBA8 reference = std::move(reference_frame.image);
+        const double samples_regular = reference_frame.stats.samples_per_ray;
         for (int g = 0; g < cfg.gazes; ++g) {
           Config k;
           k.camera = c;
@@ -309,7 +313,14 @@ int run(const RenderBenchConfig& cfg) {
           k.temporal_ms = median_of(tmp);
           k.fov_gpu_ms = median_of(gpu);
           // The image the viewer sees after these frames (untimed readback).
-          auto shown = fov.render(cam, gaze, [&] { auto o = fo; o.readback = true; return o; }()).value();
+          auto shown = fov.render(cam, gaze, [&] {
+                             auto o = fo;
+                             o.readback = true;
+                             o.render.count_samples = true;
+                             return o;
+                           }()).value();
+          k.samples_regular = samples_regular;
+          k.samples_foveated = shown.stats.samples_per_ray;
           auto q = gr::compare_foveated(shown.image, reference, mask.view, mask.acuity, k.gaze_x, k.gaze_y);
           quality.add(q);
           k.fovea_psnr = q.fovea.psnr_db();
@@ -317,8 +328,8 @@ int run(const RenderBenchConfig& cfg) {
           k.fovea_ssim = q.fovea.ssim();
           k.periphery_ssim = q.periphery.ssim();
           k.fwqi = q.fwqi();
-          // Mean step factor of the cast rays (the samples per ray relative to the regular
-          // frame's are about its inverse; the shader does not count samples).
+          // Mean step factor of the cast rays (from the mask and the acuity model; compare with
+          // the counted samples per ray).
           {
             double sum = 0;
             std::size_t n = 0;
@@ -348,7 +359,7 @@ int run(const RenderBenchConfig& cfg) {
               << k.foveated_ms << ',' << k.speedup << ',' << k.rays << ',' << k.rays / (double(w) * h) << ','
               << k.compact_ms << ',' << k.raycast_ms << ',' << k.recon_ms << ',' << k.temporal_ms << ',' << k.fov_gpu_ms
               << ',' << k.mean_step << ',' << k.fovea_psnr << ',' << k.periphery_psnr << ',' << k.fovea_ssim << ','
-              << k.periphery_ssim << ',' << k.fwqi << '\n';
+              << k.periphery_ssim << ',' << k.fwqi << ',' << k.samples_regular << ',' << k.samples_foveated << '\n';
           log::info("render bench: ", label, " camera ", c, " gaze (", k.gaze_x, ",", k.gaze_y, "): regular ",
                     k.regular_ms, " ms, foveated ", k.foveated_ms, " ms, speedup ", k.speedup, ", ", k.rays, " rays");
           configs.push_back(k);
@@ -398,7 +409,11 @@ int run(const RenderBenchConfig& cfg) {
           {"ray_fraction", median_of(fractions)},
           {"ray_fraction_range", {*std::min_element(fractions.begin(), fractions.end()),
                                   *std::max_element(fractions.begin(), fractions.end())}},
-          {"samples_per_ray", nullptr},
+          {"samples_per_ray", num(median_of(collect([](const Config& k) { return k.samples_foveated; })))},
+          {"samples_per_ray_regular", num(median_of(collect([](const Config& k) { return k.samples_regular; })))},
+          {"sample_fraction", num(median_of(collect([&](const Config& k) {
+             return k.samples_regular > 0 ? k.samples_foveated * k.rays / (k.samples_regular * double(w) * h) : std::nan("");
+           })))},
           {"mean_step_factor", median_of(collect([](const Config& k) { return k.mean_step; }))},
           {"compact_ms_median", median_of(collect([](const Config& k) { return k.compact_ms; }))},
           {"raycast_ms_median", median_of(collect([](const Config& k) { return k.raycast_ms; }))},
@@ -420,9 +435,11 @@ int run(const RenderBenchConfig& cfg) {
       };
       results.push_back(entry);
       std::printf("%-24s %-9s speedup min %5.2f p5 %5.2f median %5.2f p95 %5.2f max %5.2f | %6.2f / %6.2f fps | rays "
-                  "%.2f%% | recon %.2f ms (%.1f%%) | fovea %.1f dB SSIM %.3f | periphery SSIM %.3f | FWQI %.3f\n",
+                  "%.2f%% | samples/ray %.1f (regular %.1f) | recon %.2f ms (%.1f%%) | fovea %.1f dB SSIM %.3f | periphery SSIM %.3f | "
+                  "FWQI %.3f\n",
                   name.c_str(), res.c_str(), sp.min, sp.p5, sp.median, sp.p95, sp.max, 1000.0 / reg_med, 1000.0 / fov_med,
-                  100.0 * median_of(fractions), recon_med, 100.0 * median_of(shares), quality.fovea.psnr_db(),
+                  100.0 * median_of(fractions), median_of(collect([](const Config& k) { return k.samples_foveated; })),
+                  median_of(collect([](const Config& k) { return k.samples_regular; })), recon_med, 100.0 * median_of(shares), quality.fovea.psnr_db(),
                   quality.fovea.ssim(), quality.periphery.ssim(), quality.fwqi());
       std::fflush(stdout);
     }

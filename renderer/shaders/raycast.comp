@@ -16,6 +16,7 @@ const uint kShading = 16u;       // Phong from central differences
 const uint kCountBuffer = 32u;   // ray count from the indirect buffer
 const uint kWriteImage = 64u;    // ray list: also write each ray's pixel of out_image
 const uint kWriteColours = 128u; // ray list: write colours[ray]
+const uint kCountSamples = 256u; // write samples[ray] (dense: ray = pixel index)
 
 layout(std140, binding = 0) uniform Params {
   vec4 eye;          // xyz
@@ -40,6 +41,8 @@ layout(std430, binding = 5) readonly buffer RaySteps { float ray_step[]; };
 layout(std430, binding = 6) writeonly buffer RayColours { uint ray_colour[]; };
 layout(rgba8, binding = 7) uniform writeonly image2D out_image;
 layout(std430, binding = 8) readonly buffer RayCount { uint dispatch_x; uint dispatch_y; uint dispatch_z; uint ray_count; };
+// Volume samples (transfer-function lookups) each ray took; empty-space jumps take none.
+layout(std430, binding = 9) writeonly buffer RaySamples { uint ray_samples[]; };
 
 float scalar(vec3 tc) {
   return clamp(texture(volume_tex, tc).r * P.value_map.x + P.value_map.y, 0.0, 1.0);
@@ -87,6 +90,7 @@ void main() {
   float t_far = min(min(tmax.x, tmax.y), tmax.z);
 
   vec4 acc = vec4(0.0);
+  uint samples = 0u;
   if (t_far > t_near) {
     float base = P.half_extent.w;
     float step_len = base * P.texel.w * factor;
@@ -115,6 +119,7 @@ void main() {
         }
       }
       vec4 c = classify(scalar(tc));
+      samples += 1u;
       if (c.a > 0.0) {
         float seg = min(step_len, t_far - t);
         float a = c.a >= 1.0 ? 1.0 : 1.0 - exp2(seg * inv_base * log2(1.0 - c.a));
@@ -143,4 +148,5 @@ void main() {
     if (pixel.x >= 0 && pixel.y >= 0 && pixel.x < width && pixel.y < height) imageStore(out_image, pixel, outc);
   }
   if ((flags & kWriteColours) != 0u) ray_colour[ray] = packUnorm4x8(outc);
+  if ((flags & kCountSamples) != 0u) ray_samples[ray] = samples;
 }

@@ -121,6 +121,7 @@ struct FoveatedRenderer::Impl {
   bool last_temporal = false;
   bool last_readback = false;
   bool last_count = false;
+  bool last_samples = false;
   int last_averaged = 1;
   std::array<int, 2> last_gaze{0, 0};
 
@@ -532,7 +533,8 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT);
 
   m.last_readback = options.readback;
-  m.last_count = options.count_rays || options.readback;
+  m.last_count = options.count_rays || options.readback || options.render.count_samples;
+  m.last_samples = options.render.count_samples;
   if (m.last_readback) {
     VkBufferImageCopy region{};
     region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
@@ -565,6 +567,7 @@ FoveatedStats FoveatedRenderer::read_stats() const {
     std::memcpy(words, m.count_readback.mapped(), sizeof(words));
     s.rays_cast = words[3];
   }
+  if (m.last_samples) s.samples_per_ray = mean_samples(m.renderer->sample_counts(s.rays_cast));
   if (!m.last_timed) return s;
   std::uint64_t ts[kQueries] = {};
   VkResult r = vkGetQueryPoolResults(m.ctx->device(), m.queries.get(), 0, kQueries, sizeof(ts), ts, sizeof(std::uint64_t),

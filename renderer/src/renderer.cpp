@@ -15,7 +15,8 @@ namespace {
 
 // Must match shaders/raycast.comp.
 constexpr std::uint32_t kDense = 1u, kStepFactors = 2u, kEarlyTerm = 4u, kSkip = 8u, kShading = 16u,
-                        kCountBuffer = 32u, kWriteImage = 64u, kWriteColours = 128u;
+                        kCountBuffer = 32u, kWriteImage = 64u, kWriteColours = 128u,
+                        kCountSamples = 256u;
 
 struct alignas(16) Params {
   float eye[4];
@@ -34,7 +35,8 @@ struct alignas(16) Params {
 static_assert(sizeof(Params) == 12 * 16);
 
 enum Binding : std::uint32_t {
-  kParams = 0, kVolume = 1, kTable = 2, kOccupancy = 3, kPositions = 4, kSteps = 5, kColours = 6, kImage = 7, kCount = 8
+  kParams = 0, kVolume = 1, kTable = 2, kOccupancy = 3, kPositions = 4, kSteps = 5, kColours = 6, kImage = 7, kCount = 8,
+  kSamples = 9
 };
 
 constexpr float kPiF = 3.14159265358979323846f;
@@ -94,6 +96,8 @@ struct Renderer::Impl {
 
   // render_rays() storage
   Buffer ray_pos, ray_steps, ray_colours, colour_readback;
+  Buffer samples;               // count_samples: per-ray sample counts, host-visible
+  std::size_t samples_rays = 0; // entries the latest counting record wrote (at most)
 
   VkCommandBuffer cmd = VK_NULL_HANDLE;
   UniqueFence fence;
@@ -109,7 +113,8 @@ struct Renderer::Impl {
   Status ensure_buffer(Buffer& b, VkDeviceSize size, VkBufferUsageFlags usage, MemoryUse use);
   void write_params(const Camera& camera, int w, int h, std::uint32_t ray_count, std::uint32_t flags,
                     const RenderOptions& o);
-  void bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count);
+  void bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples);
+  Status ensure_samples(std::size_t rays);
   void record_dispatch(VkCommandBuffer c, const RenderOptions& o, std::uint32_t gx, std::uint32_t gy,
                        VkBuffer indirect);
   Result<FrameStats> submit_own(const std::function<void(VkCommandBuffer)>& record);
@@ -128,6 +133,7 @@ Status Renderer::Impl::create_pipeline() {
       {kColours, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
       {kImage, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
       {kCount, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
+      {kSamples, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
   };
   VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
   li.bindingCount = static_cast<std::uint32_t>(bindings.size());
@@ -139,7 +145,7 @@ Status Renderer::Impl::create_pipeline() {
 
   std::vector<VkDescriptorPoolSize> sizes = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
                                              {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
-                                             {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6},
+                                             {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 7},
                                              {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1}};
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   pi.maxSets = kSlots;
@@ -376,6 +382,17 @@ Status Renderer::Impl::ensure_buffer(Buffer& b, VkDeviceSize size, VkBufferUsage
   return ok_status();
 }
 
+// A counting record writes host-visible memory directly (a few MB, only on frames that count),
+// so reading it needs no copy; the buffer only grows, and a record that would grow it must not
+// overlap a submission still using it (counting frames are rendered synchronously).
+Status Renderer::Impl::ensure_samples(std::size_t rays) {
+  if (auto s = ensure_buffer(samples, std::max<std::size_t>(rays, 1) * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, MemoryUse::readback); !s) {
+    return s;
+  }
+  samples_rays = rays;
+  return ok_status();
+}
+
 void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint32_t ray_count, std::uint32_t flags,
                                   const RenderOptions& o) {
   Params p{};
@@ -416,7 +433,7 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   params.write(&p, sizeof(p), static_cast<std::size_t>(param_stride * slot));
 }
 
-void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count) {
+void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples) {
   VkDescriptorBufferInfo ubo{params.get(), param_stride * slot, sizeof(Params)};
   VkDescriptorImageInfo vol{sampler.get(), volume_tex.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   VkDescriptorBufferInfo tab{table.get(), 0, VK_WHOLE_SIZE};
@@ -426,7 +443,8 @@ void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, 
   VkDescriptorBufferInfo col{colours ? colours : dummy.get(), 0, VK_WHOLE_SIZE};
   VkDescriptorImageInfo img{VK_NULL_HANDLE, output.view(), VK_IMAGE_LAYOUT_GENERAL};
   VkDescriptorBufferInfo cnt{count ? count : dummy.get(), 0, VK_WHOLE_SIZE};
-  std::vector<VkWriteDescriptorSet> w(9, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
+  VkDescriptorBufferInfo smp{count_samples ? samples.get() : dummy.get(), 0, VK_WHOLE_SIZE};
+  std::vector<VkWriteDescriptorSet> w(10, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
   auto fill = [&](std::size_t i, std::uint32_t binding, VkDescriptorType type, const VkDescriptorBufferInfo* b,
                   const VkDescriptorImageInfo* im) {
     w[i].dstSet = sets[slot];
@@ -445,6 +463,7 @@ void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, 
   fill(6, kColours, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &col, nullptr);
   fill(7, kImage, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, nullptr, &img);
   fill(8, kCount, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &cnt, nullptr);
+  fill(9, kSamples, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &smp, nullptr);
   vkUpdateDescriptorSets(ctx->device(), static_cast<std::uint32_t>(w.size()), w.data(), 0, nullptr);
 }
 
@@ -474,9 +493,12 @@ void Renderer::Impl::record_dispatch(VkCommandBuffer c, const RenderOptions& o, 
   VkMemoryBarrier after{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   after.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
   after.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
-  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &after, 0, nullptr,
-                       0, nullptr);
+  VkPipelineStageFlags after_stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
+  if (o.count_samples) {  // the host reads the sample counts straight from their buffer
+    after.dstAccessMask |= VK_ACCESS_HOST_READ_BIT;
+    after_stages |= VK_PIPELINE_STAGE_HOST_BIT;
+  }
+  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, after_stages, 0, 1, &after, 0, nullptr, 0, nullptr);
   last_readback = false;
 }
 
@@ -563,6 +585,13 @@ Status Renderer::set_transfer_function(const TransferFunction& tf) {
 const TransferFunction& Renderer::transfer_function() const { return impl_->tf; }
 const Volume& Renderer::volume_info() const { return impl_->info; }
 VkFormat Renderer::volume_format() const { return impl_->tex_format; }
+double mean_samples(const std::vector<std::uint32_t>& counts) {
+  if (counts.empty()) return 0.0;
+  double sum = 0;
+  for (std::uint32_t c : counts) sum += c;
+  return sum / static_cast<double>(counts.size());
+}
+
 double Renderer::base_step() const { return 0.5 * impl_->info.min_voxel_world(); }
 double Renderer::empty_block_fraction() const { return impl_->empty_fraction; }
 const Image& Renderer::output_image() const { return impl_->output; }
@@ -576,8 +605,13 @@ Status Renderer::record_dense(VkCommandBuffer cmd, const Camera& camera, const R
   Impl& m = *impl_;
   m.slot = m.next_slot;
   m.next_slot = (m.next_slot + 1) % kSlots;
-  m.write_params(camera, m.width, m.height, static_cast<std::uint32_t>(m.width * m.height), kDense, options);
-  m.bind(VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE);
+  const std::size_t pixels = static_cast<std::size_t>(m.width) * m.height;
+  if (options.count_samples) {
+    if (auto s = m.ensure_samples(pixels); !s) return s;
+  }
+  m.write_params(camera, m.width, m.height, static_cast<std::uint32_t>(pixels), kDense | (options.count_samples ? kCountSamples : 0u),
+                 options);
+  m.bind(VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE, VK_NULL_HANDLE, options.count_samples);
   m.record_dispatch(cmd, options, (static_cast<std::uint32_t>(m.width) + 7) / 8, (static_cast<std::uint32_t>(m.height) + 7) / 8,
                     VK_NULL_HANDLE);
   return ok_status();
@@ -598,8 +632,12 @@ Status Renderer::record_rays(VkCommandBuffer cmd, const Camera& camera, int widt
   if (rays.count_buffer) flags |= kCountBuffer;
   if (rays.write_image) flags |= kWriteImage;
   if (rays.colours) flags |= kWriteColours;
+  if (options.count_samples) {
+    if (auto s = m.ensure_samples(rays.count); !s) return s;
+    flags |= kCountSamples;
+  }
   m.write_params(camera, width, height, rays.count, flags, options);
-  m.bind(rays.positions, rays.step_factors, rays.colours, rays.count_buffer);
+  m.bind(rays.positions, rays.step_factors, rays.colours, rays.count_buffer, options.count_samples);
   std::uint32_t groups = (rays.count + kRaysPerGroup - 1) / kRaysPerGroup;
   std::uint32_t gx = std::min<std::uint32_t>(groups, 65535u);
   std::uint32_t gy = gx > 0 ? (groups + gx - 1) / gx : 0;
@@ -636,6 +674,7 @@ Result<Frame> Renderer::render(const Camera& camera, int width, int height, cons
   Frame frame;
   frame.stats = *stats;
   frame.stats.rays = static_cast<std::uint32_t>(width * height);
+  if (options.count_samples) frame.stats.samples_per_ray = mean_samples(sample_counts(frame.stats.rays));
   if (options.readback) {
     m.image_readback.invalidate();
     frame.image = ImageRGBA8(width, height);
@@ -698,12 +737,24 @@ Result<Frame> Renderer::render_rays(const Camera& camera, int width, int height,
   Frame frame;
   frame.stats = *stats;
   frame.stats.rays = static_cast<std::uint32_t>(n);
+  if (options.count_samples) frame.stats.samples_per_ray = mean_samples(sample_counts(n));
   if (options.readback) {
     m.colour_readback.invalidate();
     frame.ray_colours.resize(n);
     std::memcpy(frame.ray_colours.data(), m.colour_readback.mapped(), n * 4);
   }
   return frame;
+}
+
+std::vector<std::uint32_t> Renderer::sample_counts(std::size_t rays) const {
+  const Impl& m = *impl_;
+  std::vector<std::uint32_t> out;
+  if (!m.samples) return out;
+  std::size_t n = std::min(rays, m.samples_rays);
+  m.samples.invalidate();
+  out.resize(n);
+  std::memcpy(out.data(), m.samples.mapped(), n * 4);
+  return out;
 }
 
 }  // namespace gazecast::renderer

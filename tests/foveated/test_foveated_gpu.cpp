@@ -212,10 +212,15 @@ TEST(foveated_gpu, StepFactorsKeepOpacity) {
   o.readback = true;
   o.temporal = false;
   o.step_factors = false;
+  o.render.count_samples = true;
   auto base = f->render(cam, {0, 0, false}, o);
   o.step_factors = true;
   auto coarse = f->render(cam, {0, 0, false}, o);
   ASSERT_TRUE(base && coarse);
+  // Coarser steps take fewer samples (counted over the rays cast).
+  EXPECT_EQ(base->stats.rays_cast, 128u * 128u);
+  EXPECT_GT(base->stats.samples_per_ray, 10.0);
+  EXPECT_LT(coarse->stats.samples_per_ray, 0.8 * base->stats.samples_per_ray);
   // Far corner from the gaze: steps there are coarser, the opacity the same within rounding
   // and the sampling of the box's exit.
   double sum = 0;

@@ -76,6 +76,47 @@ TEST(renderer_gpu, UniformBoxAlphaMatchesPathLength) {
   }
 }
 
+// Sample counts: a ray through a uniform box takes ceil(path / step) samples (one either way
+// for float rounding at the box faces), a ray that misses takes none; the mean is reported.
+TEST(renderer_gpu, SampleCountsFollowPathLengthAndStep) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({1, 1, 1, 0.01f}));
+  ASSERT_TRUE(r) << r.error().message;
+  auto cam = front_camera();
+  cam.azimuth_deg = 30;
+  cam.elevation_deg = 20;
+  const double base = 0.5 * v.min_voxel_world();
+  for (float scale : {1.0f, 3.0f}) {
+    auto o = plain(false);
+    o.early_termination = false;
+    o.step_scale = scale;
+    o.count_samples = true;
+    auto f = r->render(cam, 96, 80, o);
+    ASSERT_TRUE(f) << f.error().message;
+    auto counts = r->sample_counts(96 * 80);
+    ASSERT_EQ(counts.size(), 96u * 80u);
+    int bad = 0, missed = 0;
+    double sum = 0;
+    for (int y = 0; y < 80; ++y)
+      for (int x = 0; x < 96; ++x) {
+        double len = path_length_in_box(v, cam, x + 0.5, y + 0.5, 96, 80);
+        double want = len > 0 ? std::ceil(len / (base * scale)) : 0.0;
+        std::uint32_t got = counts[static_cast<std::size_t>(y) * 96 + static_cast<std::size_t>(x)];
+        if (std::fabs(double(got) - want) > 1.0) ++bad;
+        missed += got == 0;
+        sum += got;
+      }
+    EXPECT_EQ(bad, 0) << "step scale " << scale;
+    EXPECT_GT(missed, 0) << "the corners should miss the box";
+    EXPECT_NEAR(f->stats.samples_per_ray, sum / (96.0 * 80.0), 1e-9);
+  }
+  // Without count_samples the frame reports none.
+  auto f = r->render(cam, 96, 80, plain(false));
+  ASSERT_TRUE(f);
+  EXPECT_LT(f->stats.samples_per_ray, 0);
+}
+
 TEST(renderer_gpu, OpacityCorrectionKeepsAlphaForLongerSteps) {
   GAZECAST_REQUIRE_GPU(ctx);
   auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);

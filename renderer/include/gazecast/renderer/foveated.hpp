@@ -69,7 +69,8 @@ struct FoveatedStats {
   double temporal_gpu_ms = -1;  // 0 when the pass was not recorded
   double frame_gpu_ms = -1;     // first to last timestamp of the frame
   double cpu_ms = -1;           // render(): host time from submit to fence
-  std::uint32_t rays_cast = 0;  // count_rays or readback only
+  std::uint32_t rays_cast = 0;  // count_rays, readback or render.count_samples only
+  double samples_per_ray = -1;  // render.count_samples: mean volume samples over the rays cast
   int frames_averaged = 1;      // temporal: frames in the periphery's mean (1 = off)
   int gaze_x = 0, gaze_y = 0;   // the integer gaze the mask was centred on
 };

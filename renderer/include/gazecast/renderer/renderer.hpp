@@ -53,6 +53,7 @@ struct RenderOptions {
   std::array<float, 3> background{0, 0, 0};
   bool readback = false;            // copy the image / ray colours to the host
   bool timestamps = true;           // per-pass GPU timestamps (when the queue supports them)
+  bool count_samples = false;       // also write each ray's volume sample count (sample_counts())
 };
 
 // Per-pass GPU times from timestamps (negative when the queue cannot time), and the host's
@@ -63,7 +64,11 @@ struct FrameStats {
   double frame_gpu_ms = -1;
   double cpu_ms = -1;
   std::uint32_t rays = 0;
+  double samples_per_ray = -1;  // count_samples: mean volume samples over the rays cast
 };
+
+// Mean of per-ray sample counts (0 for none).
+double mean_samples(const std::vector<std::uint32_t>& counts);
 
 struct Frame {
   FrameStats stats;
@@ -132,6 +137,11 @@ class Renderer {
                      const RenderOptions& options);
   // After the latest record call's submission completed: its pass timings (gpu fields only).
   FrameStats read_timings() const;
+  // After the latest count_samples record's submission completed: the volume samples (transfer-
+  // function lookups; empty-space jumps take none) of its first `rays` rays, in ray order
+  // (dense: row-major pixels). Counting rays write host-visible memory: for measurements, not
+  // for every frame.
+  std::vector<std::uint32_t> sample_counts(std::size_t rays) const;
   const Image& output_image() const;
   int width() const;
   int height() const;
