@@ -87,16 +87,15 @@ int main(int argc, char** argv) {
     auto volume = gr::load_volume(c.volume).value();
     auto tf = gr::transfer_function_from_spec(c.tf).value();
 
+    // A prebuilt mask loads in about a second and names the display; a mask to build (seconds
+    // to a minute) waits until the gaze recording has been read, so a bad recording fails first.
     gazecast::stippling::SamplingMask mask;
-    if (!c.mask_file.empty()) {
-      mask = gazecast::stippling::load_sampling_mask(c.mask_file, {c.width, c.height}).value();
-    } else {
-      gazecast::stippling::StippleConfig sc;
-      sc.screen_width = c.width;
-      sc.screen_height = c.height;
-      sc.seed = c.mask_seed;
-      mask = gr::cached_sampling_mask(sc, c.mask_cache.empty() ? gr::default_mask_cache_dir() : std::filesystem::path(c.mask_cache)).value();
-    }
+    gazecast::stippling::StippleConfig sc;
+    sc.screen_width = c.width;
+    sc.screen_height = c.height;
+    sc.seed = c.mask_seed;
+    if (!c.mask_file.empty()) mask = gazecast::stippling::load_sampling_mask(c.mask_file, {c.width, c.height}).value();
+    const auto display = c.mask_file.empty() ? sc.display : mask.view.display;
 
     gr::SessionOptions o;
     o.headless = c.headless;
@@ -110,7 +109,6 @@ int main(int argc, char** argv) {
     o.foveated_options.temporal = !c.no_temporal;
     o.foveated_options.step_factors = !c.no_step_factors;
     o.context.device = c.device;
-    const auto& display = mask.view.display;
     const auto clock = c.gaze_clock == "frames" ? gz::PlaybackClock::frame_locked : gz::PlaybackClock::real_time;
     std::unique_ptr<gz::GazeSource> source;
     if (!c.gaze_file.empty()) {
@@ -140,6 +138,10 @@ int main(int argc, char** argv) {
       o.gaze_in_viewport = true;
       vp.pixels_per_degree = display.pixels_per_degree();
       source = std::make_unique<gz::SimulatedSource>(vp, clock, c.frame_rate);
+    }
+    if (c.mask_file.empty()) {
+      mask = gr::cached_sampling_mask(sc, c.mask_cache.empty() ? gr::default_mask_cache_dir() : std::filesystem::path(c.mask_cache))
+                 .value();
     }
     auto cam = gr::frame_box(volume.half_extent(), static_cast<float>(c.width) / static_cast<float>(c.height));
     auto report = gr::run_session(o, volume, tf, cam, mask, source.get()).value();
