@@ -96,9 +96,13 @@ TEST(foveated_view, BadCommandLinesFailWithAMessage) {
   auto b = run(kSmall + "--headless");
   EXPECT_NE(b.code, 0);
   EXPECT_NE(b.output.find("--frames"), std::string::npos) << b.output;
-  auto c = run(kSmall + "--headless --frames 2 --gaze /nonexistent/gaze.tsv");
+  // A missing recording fails before any mask is built: the (empty) cache stays empty.
+  auto cache = scratch("bad-gaze-cache");
+  auto c = run(kSmall + "--headless --frames 2 --gaze /nonexistent/gaze.tsv --mask-cache " + cache.string());
   EXPECT_NE(c.code, 0);
   EXPECT_NE(c.output.find("nonexistent"), std::string::npos) << c.output;
+  EXPECT_TRUE(fs::is_empty(cache)) << "a mask was built before the recording was read";
+  fs::remove_all(cache);
 }
 
 TEST(foveated_view, WindowSessionPresentsUnderXvfb) {
