@@ -551,13 +551,21 @@ TEST(Assembler, FrameIndexMoreThanHalfTheSpaceAheadIsOldNotNew) {
   EXPECT_EQ(out[0].frame_index, 6u);
 }
 
-TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
-  // The fuzz input format of fuzz/assembler.cpp: a config byte, then records of
-  // [u16 length][u8 arrival step, 0.25 ms][bytes].
-  std::ifstream in(GAZECAST_SOURCE_DIR "/fuzz/corpus/assembler/finding-serial-jump", std::ios::binary);
-  ASSERT_TRUE(in);
+namespace {
+
+// Replays an input of fuzz/assembler.cpp (a config byte, then records of [u16 length][u8
+// arrival step, 0.25 ms][bytes]) the way the harness does, checking that released frames are
+// serially increasing between stream restarts. Returns the frames released and the stats.
+struct Replay {
+  std::vector<std::uint32_t> frames;
+  AssemblerStats stats;
+};
+Replay replay_fuzz_input(const std::string& name) {
+  Replay out;
+  std::ifstream in(std::string(GAZECAST_SOURCE_DIR "/fuzz/corpus/assembler/") + name, std::ios::binary);
+  EXPECT_TRUE(in) << name;
   Bytes data((std::istreambuf_iterator<char>(in)), {});
-  ASSERT_GT(data.size(), 1u);
+  if (data.size() < 2) return out;
   AssemblerConfig cfg;
   const std::uint8_t c = data[0];
   cfg.max_pending_frames = 1 + (c & 0x0f);
@@ -568,7 +576,7 @@ TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
   std::int64_t now = 1'000'000;
   std::optional<std::uint32_t> last;
   std::uint64_t restarts = 0;
-  std::size_t at = 1, released = 0;
+  std::size_t at = 1;
   auto check = [&] {
     if (a.stats().resyncs + a.stats().ssrc_switches != restarts) {
       restarts = a.stats().resyncs + a.stats().ssrc_switches;
@@ -579,7 +587,7 @@ TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
         EXPECT_GT(static_cast<std::int32_t>(f.frame_index - *last), 0) << f.frame_index << " after " << *last;
       }
       last = f.frame_index;
-      ++released;
+      out.frames.push_back(f.frame_index);
     }
   };
   while (at < data.size()) {
@@ -597,7 +605,24 @@ TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
   }
   a.poll(now + 1'000'000);
   check();
-  EXPECT_GT(released, 0u);
+  out.stats = a.stats();
+  return out;
+}
+
+}  // namespace
+
+TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
+  EXPECT_GT(replay_fuzz_input("finding-serial-jump").frames.size(), 0u);
+}
+
+TEST(Assembler, CrcRetransmitSeedRepairsEveryFrame) {
+  // fuzz/corpus/assembler/gen-crc-retransmit: a lost packet that comes again 8 ms later (after
+  // the next frame completed: the reorder window waits, a NACK would be due), a truncated and a
+  // rewritten copy (corrupt), across the sequence-number wrap.
+  const Replay r = replay_fuzz_input("gen-crc-retransmit");
+  EXPECT_EQ(r.frames, (std::vector<std::uint32_t>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(r.stats.corrupt, 2u);
+  EXPECT_EQ(r.stats.frames_dropped, 0u);
 }
 
 TEST(Assembler, AsksForAMissingPacketAfterTheDelayThenRetriesAndStops) {
