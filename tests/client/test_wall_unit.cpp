@@ -2,6 +2,11 @@
 // tile codec end to end through the wire protocol (encode, packetise, reorder, reassemble,
 // decode), including the foveal QP map reaching the bitstream.
 #include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
+#include <poll.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <random>
@@ -10,6 +15,7 @@
 
 #include "gazecast/client/assembler.hpp"
 #include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/relay.hpp"
 #include "gazecast/client/scene.hpp"
 #include "gazecast/client/swap_barrier.hpp"
 #include "gazecast/client/tile_codec.hpp"
@@ -190,4 +196,127 @@ TEST(TileCodec, FovealQpMapReachesTheBitstream) {
     EXPECT_GE(at(far, 0), 39) << "periphery";
     EXPECT_GE(at(far, d.mb_height - 1), 39);
   }
+}
+
+// The fault relay on real loopback sockets, with impairments at probability 0 or 1 so the
+// counts are exact: what it sends on, and what it says it did.
+namespace {
+
+class UdpPeer {
+ public:
+  explicit UdpPeer(int port = 0) : fd_(::socket(AF_INET, SOCK_DGRAM, 0)) {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bound_ = ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  }
+  ~UdpPeer() { ::close(fd_); }
+  bool bound() const { return bound_; }
+  void send(int port, const std::vector<std::uint8_t>& d) {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::sendto(fd_, d.data(), d.size(), 0, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  }
+  // Everything that arrives until `quiet` passes without a datagram.
+  std::vector<std::vector<std::uint8_t>> receive_all(std::chrono::milliseconds quiet = std::chrono::milliseconds(300)) {
+    std::vector<std::vector<std::uint8_t>> out;
+    pollfd p{fd_, POLLIN, 0};
+    while (::poll(&p, 1, static_cast<int>(quiet.count())) > 0) {
+      std::vector<std::uint8_t> b(65536);
+      const auto n = ::recv(fd_, b.data(), b.size(), 0);
+      if (n < 0) break;
+      b.resize(static_cast<std::size_t>(n));
+      out.push_back(std::move(b));
+    }
+    return out;
+  }
+
+ private:
+  int fd_;
+  bool bound_ = false;
+};
+
+struct RelayCase {
+  RelayCounters counters;
+  std::vector<std::vector<std::uint8_t>> received;
+};
+
+// 50 datagrams of 100 bytes (byte 0 = their number) through a relay with `impair` from the start.
+RelayCase relay_case(const RelayImpairments& impair) {
+  // The 16 ports this test process owns in the process tests' scheme (session.hpp).
+  const int base = 20000 + static_cast<int>((getpid() * 16) % 12000);
+  RelayConfig cfg;
+  cfg.nodes = 1;
+  cfg.listen_base = base;
+  cfg.forward_base = base + 2;
+  cfg.impair = impair;
+  RelayCase out;
+  UdpPeer sink(base + 2), source;
+  EXPECT_TRUE(sink.bound());
+  auto relay = LossyRelay::start(cfg);
+  EXPECT_TRUE(relay) << (relay ? "" : relay.error().message);
+  if (!relay) return out;
+  for (int i = 0; i < 50; ++i) source.send(base, std::vector<std::uint8_t>(100, static_cast<std::uint8_t>(i)));
+  out.received = sink.receive_all();
+  (*relay)->stop();
+  out.counters = (*relay)->counters();
+  return out;
+}
+
+}  // namespace
+
+TEST(LossyRelay, PassesEverythingUntouchedWithoutImpairments) {
+  auto r = relay_case({});
+  EXPECT_EQ(r.counters.received, 50u);
+  EXPECT_EQ(r.counters.passed_clean, 50u);
+  EXPECT_EQ(r.counters.sent, 50u);
+  ASSERT_EQ(r.received.size(), 50u);
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(r.received[static_cast<std::size_t>(i)], std::vector<std::uint8_t>(100, static_cast<std::uint8_t>(i)));
+}
+
+TEST(LossyRelay, CountsEachKindOfImpairment) {
+  RelayImpairments drop;
+  drop.drop = 1;
+  auto d = relay_case(drop);
+  EXPECT_EQ(d.counters.dropped_random, 50u);
+  EXPECT_TRUE(d.received.empty());
+
+  RelayImpairments burst;
+  burst.burst_enter = 1;
+  burst.burst_leave = 0.001;
+  auto b = relay_case(burst);
+  EXPECT_EQ(b.counters.dropped_burst + b.counters.passed_clean, 50u);
+  EXPECT_GE(b.counters.bursts, 1u);
+  EXPECT_EQ(b.received.size(), b.counters.passed_clean);
+
+  RelayImpairments cut;
+  cut.truncate = 1;
+  cut.duplicate = 1;
+  auto c = relay_case(cut);
+  EXPECT_EQ(c.counters.truncated, 50u);
+  EXPECT_EQ(c.counters.duplicated, 50u);
+  ASSERT_EQ(c.received.size(), 100u);
+  for (const auto& x : c.received) {
+    EXPECT_GE(x.size(), 1u);
+    EXPECT_LT(x.size(), 100u);
+  }
+
+  RelayImpairments junk;
+  junk.garbage = 1;
+  auto g = relay_case(junk);
+  EXPECT_EQ(g.counters.garbage_injected, 50u);
+  EXPECT_EQ(g.received.size(), 100u);
+  EXPECT_EQ(g.counters.sent, 100u);
+
+  // Every datagram held back 20 ms: all of them arrive, in order, none early.
+  RelayImpairments late;
+  late.reorder = 1;
+  late.reorder_delay = std::chrono::microseconds(20000);
+  auto l = relay_case(late);
+  EXPECT_EQ(l.counters.reordered, 50u);
+  ASSERT_EQ(l.received.size(), 50u);
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(l.received[static_cast<std::size_t>(i)][0], i);
 }
