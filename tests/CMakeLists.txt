@@ -8,6 +8,14 @@ include(GoogleTest)
 # its own, and a preset's execution.timeout does not override a test's TIMEOUT property.
 set(GAZECAST_TEST_TIMEOUT_SCALE 1 CACHE STRING "Factor on every test's TIMEOUT (sanitizer presets)")
 
+# Tests that present a Vulkan swapchain under Xvfb (see the lavapipe note in gazecast_add_test).
+set(GAZECAST_ASAN_VULKAN_WINDOW_TESTS test_renderer_window test_view_cli)
+if("address" IN_LIST GAZECAST_SANITIZE)
+  find_library(GAZECAST_LVP_LIBRARY NAMES vulkan_lvp)
+endif()
+# Tests that start gazecast-wall, which calls MPI_Init (under mpirun or as a singleton).
+set(GAZECAST_ASAN_WALL_TESTS "^(WallSession|NetworkFaults|PeerFaults)[.]|^CliFaults[.]Wall$")
+
 function(gazecast_add_test name)
   cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT T_TIMEOUT)
@@ -31,8 +39,27 @@ function(gazecast_add_test name)
   # Labels are set after discovery by a CTest include file of our own: gtest_discover_tests'
   # PROPERTIES is a flat key/value list that splits a list-valued LABELS ("integration;gpu").
   set(_labels_file ${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake)
+  set(_env "")  # ENVIRONMENT_MODIFICATION entries for sanitized builds
+  if("address" IN_LIST GAZECAST_SANITIZE AND GAZECAST_LVP_LIBRARY
+     AND name IN_LIST GAZECAST_ASAN_VULKAN_WINDOW_TESTS)
+    # After a Vulkan swapchain on X11, the Vulkan loader dlcloses lavapipe at vkDestroyInstance;
+    # blocks that lavapipe's globals still pointed to (2 x 56 bytes, WSI state) then look leaked,
+    # with "<unknown module>" frames no suppression can name. Preloaded, lavapipe stays mapped
+    # and LSan sees them reachable. verify_asan_link_order=0: ASan otherwise insists on coming
+    # first in the preload list.
+    list(APPEND _env "LD_PRELOAD=set:${GAZECAST_LVP_LIBRARY}" "ASAN_OPTIONS=string_append::verify_asan_link_order=0")
+    set(_env "\n  set_tests_properties(\${${name}_TESTS} PROPERTIES ENVIRONMENT_MODIFICATION \"${_env}\")")
+  endif()
+  if("address" IN_LIST GAZECAST_SANITIZE)
+    # Open MPI dlcloses its MCA components at MPI_Finalize, so the frame-pointer unwinder
+    # ends the stacks of its leaks in "<unknown module>"; the slow unwinder reaches libmpi /
+    # libopen-rte / libevent_core, which tests/sanitizers/lsan.supp names. Only for the tests
+    # that start gazecast-wall (GAZECAST_ASAN_WALL_TESTS): it makes every malloc much slower
+    # (CliFaults.View's mask build ran past its 60 s limit with it).
+    string(APPEND _env "\n  foreach(_t IN LISTS ${name}_TESTS)\n    if(_t MATCHES \"${GAZECAST_ASAN_WALL_TESTS}\")\n      set_tests_properties(\${_t} PROPERTIES ENVIRONMENT_MODIFICATION \"LSAN_OPTIONS=string_append::fast_unwind_on_malloc=0\")\n    endif()\n  endforeach()")
+  endif()
   file(WRITE ${_labels_file}
-    "if(DEFINED ${name}_TESTS)\n  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${T_LABELS}\")\nendif()\n")
+    "if(DEFINED ${name}_TESTS)\n  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${T_LABELS}\")${_env}\nendif()\n")
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_labels_file})
 endfunction()
 
