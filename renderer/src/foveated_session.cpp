@@ -373,35 +373,9 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     transition_image(cmd, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
                      VK_ACCESS_TRANSFER_WRITE_BIT, 0);
     vkEndCommandBuffer(cmd);
-    VkSemaphore wait = acquired.get();
-    VkSemaphore signal = swapchain.rendered[index].get();
-    VkPipelineStageFlags wait_stage = VK_PIPELINE_STAGE_TRANSFER_BIT;
-    VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
-    submit.waitSemaphoreCount = 1;
-    submit.pWaitSemaphores = &wait;
-    submit.pWaitDstStageMask = &wait_stage;
-    submit.commandBufferCount = 1;
-    submit.pCommandBuffers = &cmd;
-    submit.signalSemaphoreCount = 1;
-    submit.pSignalSemaphores = &signal;
-    VkFence f = fence.get();
-    vkResetFences(dev, 1, &f);
-    r = vkQueueSubmit(ctx->queue(), 1, &submit, f);
-    if (r != VK_SUCCESS) return vk_error("view: vkQueueSubmit", r);
-    VkPresentInfoKHR present{VK_STRUCTURE_TYPE_PRESENT_INFO_KHR};
-    present.waitSemaphoreCount = 1;
-    present.pWaitSemaphores = &signal;
-    present.swapchainCount = 1;
-    present.pSwapchains = &swapchain.sc;
-    present.pImageIndices = &index;
-    r = vkQueuePresentKHR(ctx->queue(), &present);
-    if (r == VK_ERROR_OUT_OF_DATE_KHR || r == VK_SUBOPTIMAL_KHR) {
-      need_recreate = true;
-    } else if (r != VK_SUCCESS) {
-      return vk_error("vkQueuePresentKHR", r);
-    }
-    r = vkWaitForFences(dev, 1, &f, VK_TRUE, UINT64_MAX);
-    if (r != VK_SUCCESS) return vk_error("view: vkWaitForFences", r);
+    auto presented = submit_present_wait(*ctx, swapchain, cmd, acquired.get(), index, fence.get(), "view");
+    if (!presented) return presented.error();
+    if (*presented) need_recreate = true;
     double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     ++report.frames;
     total_ms += ms;

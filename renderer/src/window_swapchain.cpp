@@ -91,4 +91,38 @@ Status create_swapchain(const VulkanContext& ctx, VkSurfaceKHR surface, GLFWwind
   return ok_status();
 }
 
+Result<bool> submit_present_wait(const VulkanContext& ctx, const Swapchain& swapchain, VkCommandBuffer cmd,
+                                 VkSemaphore acquired, std::uint32_t index, VkFence fence, const char* who) {
+  VkDevice dev = ctx.device();
+  VkSemaphore signal = swapchain.rendered[index].get();
+  VkPipelineStageFlags wait_stage = VK_PIPELINE_STAGE_TRANSFER_BIT;
+  VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  submit.waitSemaphoreCount = 1;
+  submit.pWaitSemaphores = &acquired;
+  submit.pWaitDstStageMask = &wait_stage;
+  submit.commandBufferCount = 1;
+  submit.pCommandBuffers = &cmd;
+  submit.signalSemaphoreCount = 1;
+  submit.pSignalSemaphores = &signal;
+  vkResetFences(dev, 1, &fence);
+  VkResult r = vkQueueSubmit(ctx.queue(), 1, &submit, fence);
+  if (r != VK_SUCCESS) return vk_error(std::string(who) + ": vkQueueSubmit", r);
+  VkPresentInfoKHR present{VK_STRUCTURE_TYPE_PRESENT_INFO_KHR};
+  present.waitSemaphoreCount = 1;
+  present.pWaitSemaphores = &signal;
+  present.swapchainCount = 1;
+  present.pSwapchains = &swapchain.sc;
+  present.pImageIndices = &index;
+  r = vkQueuePresentKHR(ctx.queue(), &present);
+  bool recreate = false;
+  if (r == VK_ERROR_OUT_OF_DATE_KHR || r == VK_SUBOPTIMAL_KHR) {
+    recreate = true;
+  } else if (r != VK_SUCCESS) {
+    return vk_error(std::string(who) + ": vkQueuePresentKHR", r);
+  }
+  r = vkWaitForFences(dev, 1, &fence, VK_TRUE, UINT64_MAX);
+  if (r != VK_SUCCESS) return vk_error(std::string(who) + ": vkWaitForFences", r);
+  return recreate;
+}
+
 }  // namespace gazecast::renderer::detail

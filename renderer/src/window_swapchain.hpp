@@ -68,4 +68,10 @@ struct Swapchain {
 Status create_swapchain(const VulkanContext& ctx, VkSurfaceKHR surface, GLFWwindow* window, Swapchain& out,
                         const char* who, bool want_readback);
 
+// Submits the frame's command buffer (waiting for `acquired` at the transfer stage, signalling
+// the image's `rendered` semaphore and `fence`), presents image `index` and waits for the fence.
+// Returns true when the swapchain is out of date or suboptimal and should be recreated.
+Result<bool> submit_present_wait(const VulkanContext& ctx, const Swapchain& swapchain, VkCommandBuffer cmd,
+                                 VkSemaphore acquired, std::uint32_t index, VkFence fence, const char* who);
+
 }  // namespace gazecast::renderer::detail
