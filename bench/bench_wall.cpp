@@ -168,7 +168,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   const double frames_sent = srv["frames_sent"].get<double>();
   std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew;
   double shown_min = 1e300;
-  std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0, nacked = 0, nack_recovered = 0;
+  std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0, nacked = 0, nack_recovered = 0, probes = 0;
   double recovery = 0;
   int bursts = 0, unrecovered = 0;
   std::vector<std::vector<std::pair<double, double>>> series(static_cast<std::size_t>(c.nodes));
@@ -192,6 +192,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
     injected += j["injected_loss"]["datagrams_dropped"].get<std::uint64_t>();
     nacked += j["assembler"]["nacked_packets"].get<std::uint64_t>();
     nack_recovered += j["assembler"]["nack_recovered"].get<std::uint64_t>();
+    probes += j["assembler"]["nack_probes"].get<std::uint64_t>();
     // Recovery: from the end of a loss burst to the first shown frame received after it.
     for (const auto& b : j["injected_loss"]["bursts_us"]) {
       const double end = b[1].get<double>();
@@ -256,7 +257,8 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                    {"keyframe_requests", requests}, {"server_idr_frames", srv["idr_frames"]},
                    {"injected_datagram_drops", injected}, {"loss_bursts", bursts},
                    {"bursts_without_a_later_frame", unrecovered}, {"packets_nacked", nacked},
-                   {"nacked_packets_recovered", nack_recovered}, {"server_retransmitted", srv["retransmission"]["retransmitted"]}};
+                   {"nacked_packets_recovered", nack_recovered}, {"server_retransmitted", srv["retransmission"]["retransmitted"]},
+                   {"nack_probes", probes}, {"server_not_in_history", srv["retransmission"]["not_in_history"]}};
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
                    {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"nack_requests", c.nack_requests}, {"users", c.users}, {"heads", c.heads},
                    {"mode", c.mode}, {"encoder", c.encoder}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},

@@ -33,7 +33,8 @@ nlohmann::json to_json(const AssemblerStats& s) {
           {"resyncs", s.resyncs},
           {"nack_requests", s.nack_requests},
           {"nacked_packets", s.nacked_packets},
-          {"nack_recovered", s.nack_recovered}};
+          {"nack_recovered", s.nack_recovered},
+          {"nack_probes", s.nack_probes}};
 }
 
 namespace {
@@ -58,6 +59,7 @@ void FrameAssembler::reset_stream(std::uint32_t ssrc) {
   pending_.clear();
   missing_.clear();
   highest_known_seq_.reset();
+  probed_seq_.reset();
   candidate_run_ = 0;
 }
 
@@ -119,6 +121,15 @@ std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
       out.push_back(static_cast<std::uint16_t>(it->first & 0xffff));
     }
     ++it;
+  }
+  if (config_.probe_after_us > 0 && highest_known_seq_ && now_us - last_accept_us_ >= config_.probe_after_us) {
+    const std::int64_t next = *highest_known_seq_ + 1;
+    if (probed_seq_ != next) {
+      probed_seq_ = next;
+      ++stats_.nack_probes;
+      ++stats_.nack_requests;
+      out.push_back(static_cast<std::uint16_t>(next & 0xffff));
+    }
   }
   return out;
 }
@@ -230,6 +241,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   }
   ++stats_.packets_accepted;
   note_accepted(seq, p.base_sequence, p.base_sequence + p.packet_count - 1, now_us);
+  last_accept_us_ = now_us;
   p.bytes += parsed->payload.size();
   p.last_packet_us = now_us;
   p.packets.emplace(seq, Packet{std::vector<std::uint8_t>(parsed->payload.begin(), parsed->payload.end())});

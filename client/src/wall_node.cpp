@@ -174,6 +174,8 @@ class Receiver {
     a.nack_max_requests = cfg.nack_requests;
     a.nack_delay_us = cfg.nack_delay.count() * 1000;
     a.nack_retry_us = cfg.nack_retry.count() * 1000;
+    // A quarter period of slack: the server's pacing and scheduling jitter on a LAN.
+    if (cfg.nack_requests > 0) a.probe_after_us = 1'250'000 / std::max(1, cfg.fps);
     return a;
   }
 

@@ -784,3 +784,25 @@ TEST(Assembler, ReorderWindowWaitsWhileARetransmissionIsStillDue) {
   EXPECT_EQ(out[1].frame_index, 5u);
   (void)f4;
 }
+
+TEST(Assembler, ProbesOnceForTheNextPacketWhenTheStreamPauses) {
+  AssemblerConfig cfg;
+  cfg.probe_after_us = 20000;
+  cfg.reorder_window_us = 0;
+  FrameAssembler a(cfg);
+  Stream s(65535);
+  auto f0 = s.frame(0, {100});  // 65535
+  auto f1 = s.frame(1, {100});  // 0: lost whole
+  auto f2 = s.frame(2, {100});  // 1
+  a.push(f0[0], 0);
+  EXPECT_TRUE(a.take_nacks(19000).empty());
+  EXPECT_EQ(a.take_nacks(20000), (std::vector<std::uint16_t>{0}));  // the next number, across the wrap
+  EXPECT_TRUE(a.take_nacks(30000).empty());                          // once
+  a.push(f1[0], 20500);  // the server had sent it: its retransmission
+  EXPECT_EQ(a.take_frames().size(), 2u);
+  EXPECT_EQ(a.stats().nack_probes, 1u);
+  EXPECT_EQ(a.stats().nack_requests, 1u);
+  a.push(f2[0], 33000);
+  EXPECT_EQ(a.take_frames().size(), 1u);
+  EXPECT_EQ(a.stats().frames_dropped, 0u);
+}

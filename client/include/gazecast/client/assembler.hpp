@@ -38,6 +38,11 @@ struct AssemblerConfig {
   int nack_max_requests = 4;
   std::int64_t nack_delay_us = 2000;
   std::int64_t nack_retry_us = 8000;
+  // A frame lost whole leaves no gap until the next frame arrives, a frame period later. With
+  // the sender's frame period known, a receiver that has accepted nothing for this long asks
+  // once for the next sequence number (a probe: the sender answers if it sent it, and counts
+  // it as not in its history if not). 0: no probes.
+  std::int64_t probe_after_us = 0;
 };
 
 struct AssembledFrame {
@@ -85,6 +90,7 @@ struct AssemblerStats {
   std::uint64_t nack_requests = 0;       // sequence numbers asked for (each retry counts)
   std::uint64_t nacked_packets = 0;      // distinct sequence numbers asked for at least once
   std::uint64_t nack_recovered = 0;      // of which: arrived afterwards
+  std::uint64_t nack_probes = 0;         // of nack_requests: probes for the next sequence number
 };
 nlohmann::json to_json(const AssemblerStats& s);
 
@@ -161,6 +167,8 @@ class FrameAssembler {
   std::map<std::int64_t, Pending> pending_;    // by frame index
   std::map<std::int64_t, Missing> missing_;    // by extended sequence number
   std::optional<std::int64_t> highest_known_seq_;  // highest sequence number known to exist
+  std::int64_t last_accept_us_ = 0;
+  std::optional<std::int64_t> probed_seq_;  // the last sequence number probed for
   std::vector<AssembledFrame> ready_;
   std::vector<FrameDrop> drops_;
 };
