@@ -24,6 +24,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     config.max_frame_bytes = (c & 0x10) ? 4096 : (8u << 20);
     config.reorder_window_us = (c & 0x20) ? 0 : 5000;
     config.ssrc_switch_packets = (c & 0x40) ? 2 : 16;
+    config.probe_after_us = (c & 0x80) ? 20000 : 0;  // NACK probes for a frame lost whole
     ++data;
     --size;
   }
@@ -73,7 +74,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   GAZECAST_FUZZ_CHECK(s.datagrams == pushed);
   GAZECAST_FUZZ_CHECK(s.packets_accepted <= s.datagrams);
   GAZECAST_FUZZ_CHECK(s.nack_requests == nacks);
-  GAZECAST_FUZZ_CHECK(s.nack_recovered <= s.nacked_packets && s.nacked_packets <= s.nack_requests);
+  GAZECAST_FUZZ_CHECK(s.nack_recovered <= s.nacked_packets && s.nacked_packets + s.nack_probes <= s.nack_requests);
   GAZECAST_FUZZ_CHECK(s.corrupt <= s.garbage);
   GAZECAST_FUZZ_CHECK(s.frames_dropped == s.dropped_incomplete + s.dropped_missing + s.dropped_malformed + s.dropped_overflow);
   (void)to_json(s);
