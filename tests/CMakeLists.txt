@@ -51,12 +51,13 @@ function(gazecast_add_test name)
     set(_env "\n  set_tests_properties(\${${name}_TESTS} PROPERTIES ENVIRONMENT_MODIFICATION \"${_env}\")")
   endif()
   if("address" IN_LIST GAZECAST_SANITIZE)
-    # Open MPI dlcloses its MCA components at MPI_Finalize, so the frame-pointer unwinder
-    # ends the stacks of its leaks in "<unknown module>"; the slow unwinder reaches libmpi /
-    # libopen-rte / libevent_core, which tests/sanitizers/lsan.supp names. Only for the tests
-    # that start gazecast-wall (GAZECAST_ASAN_WALL_TESTS): it makes every malloc much slower
-    # (CliFaults.View's mask build ran past its 60 s limit with it).
-    string(APPEND _env "\n  foreach(_t IN LISTS ${name}_TESTS)\n    if(_t MATCHES \"${GAZECAST_ASAN_WALL_TESTS}\")\n      set_tests_properties(\${_t} PROPERTIES ENVIRONMENT_MODIFICATION \"LSAN_OPTIONS=string_append::fast_unwind_on_malloc=0\")\n    endif()\n  endforeach()")
+    # Leak checking is off in the tests that start gazecast-wall (GAZECAST_ASAN_WALL_TESTS):
+    # MPI_Init_thread leaves ~120 KB in 3,300 blocks per rank that Open MPI never frees, and
+    # it dlcloses its MCA components at MPI_Finalize, so the frame-pointer unwinder ends those
+    # stacks in "<unknown module>", which no suppression can name. The slow unwinder
+    # (fast_unwind_on_malloc=0) reaches libmpi, but left wall ranks hung in libgcc's
+    # _Unwind_Find_FDE lock and starved the timed tests. ASan and UBSan still check the wall.
+    string(APPEND _env "\n  foreach(_t IN LISTS ${name}_TESTS)\n    if(_t MATCHES \"${GAZECAST_ASAN_WALL_TESTS}\")\n      set_tests_properties(\${_t} PROPERTIES ENVIRONMENT_MODIFICATION \"ASAN_OPTIONS=string_append::detect_leaks=0\")\n    endif()\n  endforeach()")
   endif()
   file(WRITE ${_labels_file}
     "if(DEFINED ${name}_TESTS)\n  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${T_LABELS}\")${_env}\nendif()\n")
