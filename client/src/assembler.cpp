@@ -56,6 +56,7 @@ void FrameAssembler::reset_stream(std::uint32_t ssrc) {
   ssrc_ = ssrc;
   seq_.reset();
   next_expected_.reset();
+  last_released_.reset();
   pending_.clear();
   missing_.clear();
   highest_known_seq_.reset();
@@ -192,6 +193,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
       for (auto& [k, old] : pending_) drop(k, DropReason::incomplete, now_us, &old);
       pending_.clear();
       next_expected_ = index;
+      last_released_.reset();
       late_run_ = 0;
       ++stats_.resyncs;
     } else {
@@ -201,6 +203,15 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
     }
   }
   late_run_ = 0;
+  if (last_released_ && index - *last_released_ >= (std::int64_t{1} << 31)) {
+    // Half the index space or more past the last frame released: consumers compare 32-bit
+    // indices as serial numbers and would take it for an old frame (the index window follows
+    // next_expected_, which frames dropped since that release have moved on). No real stream
+    // jumps 2^31 frames; a forged or corrupt index.
+    ++stats_.garbage;
+    poll(now_us);
+    return;
+  }
   auto it = pending_.find(index);
   if (it == pending_.end()) {
     Pending p;
@@ -289,6 +300,7 @@ void FrameAssembler::release(std::int64_t index, Pending& p) {
   f.payload_bytes = p.bytes;
   f.stream = stats_.ssrc_switches + stats_.resyncs;
   f.data = std::move(data.value());
+  last_released_ = index;
   ++stats_.frames_complete;
   ready_.push_back(std::move(f));
 }

@@ -572,6 +572,7 @@ Replay replay_fuzz_input(const std::string& name) {
   cfg.max_frame_bytes = (c & 0x10) ? 4096 : (8u << 20);
   cfg.reorder_window_us = (c & 0x20) ? 0 : 5000;
   cfg.ssrc_switch_packets = (c & 0x40) ? 2 : 16;
+  cfg.probe_after_us = (c & 0x80) ? 20000 : 0;
   FrameAssembler a(cfg);
   std::int64_t now = 1'000'000;
   std::optional<std::uint32_t> last;
@@ -602,6 +603,7 @@ Replay replay_fuzz_input(const std::string& name) {
     a.push(std::span<const std::uint8_t>(data.data() + at, len), now);
     at += len;
     check();
+    (void)a.take_nacks(now);
   }
   a.poll(now + 1'000'000);
   check();
@@ -613,6 +615,14 @@ Replay replay_fuzz_input(const std::string& name) {
 
 TEST(Assembler, ReplaysTheSerialJumpFuzzFindingInOrder) {
   EXPECT_GT(replay_fuzz_input("finding-serial-jump").frames.size(), 0u);
+}
+
+TEST(Assembler, ReplaysTheSerialJumpAfterDropsFuzzFindingInOrder) {
+  // fuzz/corpus/assembler/finding-serial-jump-after-drops (the 1M-run fuzz finding of session 2):
+  // frames dropped since the last release moved the index window on, so a frame 2^31 or more
+  // past the last released one was accepted and released, as a serial number behind it.
+  const Replay r = replay_fuzz_input("finding-serial-jump-after-drops");
+  EXPECT_GT(r.stats.garbage, 0u);
 }
 
 TEST(Assembler, CrcRetransmitSeedRepairsEveryFrame) {

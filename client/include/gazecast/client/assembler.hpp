@@ -164,6 +164,7 @@ class FrameAssembler {
   int late_run_ = 0;
   SequenceUnwrapper seq_;
   std::optional<std::int64_t> next_expected_;  // frame index
+  std::optional<std::int64_t> last_released_;  // frame index of the newest frame released
   std::map<std::int64_t, Pending> pending_;    // by frame index
   std::map<std::int64_t, Missing> missing_;    // by extended sequence number
   std::optional<std::int64_t> highest_known_seq_;  // highest sequence number known to exist
