@@ -40,7 +40,7 @@ Result<ChildProcess> ChildProcess::start(const std::vector<std::string>& argv, c
 ChildProcess::ChildProcess(ChildProcess&& o) noexcept : pid_(o.pid_), status_(o.status_) { o.pid_ = -1; }
 
 ChildProcess::~ChildProcess() {
-  if (pid_ > 0 && running()) kill();
+  if (pid_ > 0 && running()) terminate();
 }
 
 bool ChildProcess::running() {
@@ -69,6 +69,12 @@ void ChildProcess::kill() {
   int st = 0;
   waitpid(pid_, &st, 0);
   status_ = 128 + SIGKILL;
+}
+
+void ChildProcess::terminate(std::chrono::milliseconds grace) {
+  if (pid_ <= 0 || status_) return;
+  ::kill(-pid_, SIGTERM);
+  if (!wait(grace)) kill();
 }
 
 std::filesystem::path executable_dir() {

@@ -39,9 +39,14 @@ inline json load(const fs::path& p) {
   return json::parse(in);
 }
 
-inline std::string tail(const fs::path& p) {
+inline std::string read_all(const fs::path& p) {
   std::ifstream in(p);
-  std::string s((std::istreambuf_iterator<char>(in)), {});
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+// The end of a log, for failure messages.
+inline std::string tail(const fs::path& p) {
+  std::string s = read_all(p);
   return s.size() > 3000 ? s.substr(s.size() - 3000) : s;
 }
 

@@ -14,7 +14,8 @@ TEST(Interop, StockFfmpegDecodesNodeZerosLiveStream) {
                                     dir / "server.log");
   ASSERT_TRUE(server) << server.error().message;
   const fs::path sdp = dir / "node0.sdp";
-  for (int i = 0; i < 200 && !fs::exists(sdp); ++i) std::this_thread::sleep_for(10ms);
+  // Up to 10 s: a sanitized server on a loaded machine takes more than 2 s to write it.
+  for (int i = 0; i < 1000 && !fs::exists(sdp); ++i) std::this_thread::sleep_for(10ms);
   ASSERT_TRUE(fs::exists(sdp)) << tail(dir / "server.log");
   const fs::path out = dir / "node0.gray";
   auto ff = ChildProcess::start({ffmpeg, "-hide_banner", "-nostdin", "-loglevel", "warning", "-protocol_whitelist",

@@ -84,8 +84,10 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
       EXPECT_TRUE(mx >= mb[0].get<int>() && mx < mb[2].get<int>() && my >= mb[1].get<int>() && my < mb[3].get<int>())
           << "frame " << f["index"] << ": region centre MB (" << mx << "," << my << ") outside the foveal QP box";
       // Best QP 22 in the core, worst 40 outside (server defaults); macroblock centres need not
-      // hit a small core exactly, so the node's best QP is near 22, well below 40.
-      EXPECT_LE(fovea["min_qp"].get<int>(), 30);
+      // hit a small core exactly, so the node's best QP lies between, well below 40: 22-30 in
+      // the dev build, 31-32 for some regions of the slower sanitized runs (other head
+      // positions at the same frame, since the walkers move on wall-clock time).
+      EXPECT_LE(fovea["min_qp"].get<int>(), 34);
       ++maps;
     }
   }

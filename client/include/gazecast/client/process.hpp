@@ -1,7 +1,7 @@
 #pragma once
 // Child processes for tests and the wall benchmark (server, mpirun ... gazecast-wall, ffmpeg):
 // started with posix_spawn, output to a file, waited for with a timeout, killed (process group)
-// if they overrun. RAII: a ChildProcess still running on destruction is killed.
+// if they overrun. RAII: a ChildProcess still running on destruction is terminated.
 #include <chrono>
 #include <filesystem>
 #include <optional>
@@ -26,6 +26,10 @@ class ChildProcess {
   std::optional<int> wait(std::chrono::milliseconds timeout);
   bool running();
   void kill();  // SIGKILL to its process group, then reaps it
+  // SIGTERM to its process group, up to `grace` for it to exit, then kill(). mpirun forwards
+  // SIGTERM to its ranks, which sit in process groups of their own: a SIGKILL to mpirun's
+  // group alone left hung ranks running with parent 1.
+  void terminate(std::chrono::milliseconds grace = std::chrono::milliseconds(3000));
   int pid() const { return pid_; }
 
  private:
