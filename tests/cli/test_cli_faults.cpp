@@ -144,6 +144,15 @@ TEST_F(CliFaults, Wall) {
                        {"jd/wall_rank0.json"});
 }
 
+TEST_F(CliFaults, Relay) {
+  expect_clean_failure("gazecast-relay", "--listen-base 30000 --forward-base 30010 --bogus", "--bogus");
+  expect_clean_failure("gazecast-relay", "--forward-base 30010 --json r.json", "--listen-base", {"r.json"});
+  expect_clean_failure("gazecast-relay", "--listen-base 30000 --forward-base 30010 --drop 2 --json r.json", "--drop",
+                       {"r.json"});
+  expect_clean_failure("gazecast-relay", "--listen-base 30000 --forward-base 30010 --burst-leave 0 --json r.json",
+                       "--burst-leave", {"r.json"});
+}
+
 TEST_F(CliFaults, Bench) {
   expect_clean_failure("gazecast-bench", "wall --bogus", "--bogus");
   expect_clean_failure("gazecast-bench", "wall --loss 2 --json w.json", "--loss", {"w.json"});
