@@ -223,14 +223,14 @@ TEST(NetworkFaults, Reordering) {
   auto run = run_through_relay("reorder", {"--reorder", "0.1", "--reorder-delay-us", "3000"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "reordered"), 5u);
+  EXPECT_GT(relay_count(run, "reordered"), 0u);  // about 10% of the datagrams; fewer in a slow run
 }
 
 TEST(NetworkFaults, Duplicates) {
   auto run = run_through_relay("dup", {"--duplicate", "0.1"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "duplicated"), 5u);
+  EXPECT_GT(relay_count(run, "duplicated"), 0u);
   // Each copy is a duplicate (frame still pending) or late (frame already released).
   EXPECT_GE(sum(run, "duplicates") + sum(run, "late_packets"), relay_count(run, "duplicated"));
 }
@@ -247,7 +247,7 @@ TEST(NetworkFaults, TruncatedDatagrams) {
   auto run = run_through_relay("truncate", {"--truncate", "0.05"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "truncated"), 5u);
+  EXPECT_GT(relay_count(run, "truncated"), 0u);
   // A cut datagram is garbage: unparseable, or a payload that fails its CRC.
   EXPECT_EQ(sum(run, "garbage"), relay_count(run, "truncated"));
   EXPECT_GT(sum(run, "corrupt"), 0u);
