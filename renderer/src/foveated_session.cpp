@@ -23,7 +23,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // Window and swapchain plumbing shared with the dense viewer (window_swapchain.hpp).
+using detail::create_frame_sync;
 using detail::create_swapchain;
+using detail::FrameSync;
 using detail::GlfwSession;
 using detail::Surface;
 using detail::Swapchain;
@@ -275,27 +277,9 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
   }
 
   VkDevice dev = ctx->device();
-  VkCommandBufferAllocateInfo ca{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-  ca.commandPool = ctx->command_pool();
-  ca.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-  ca.commandBufferCount = 1;
-  VkCommandBuffer cmd = VK_NULL_HANDLE;
-  r = vkAllocateCommandBuffers(dev, &ca, &cmd);
-  if (r != VK_SUCCESS) return vk_error("view: vkAllocateCommandBuffers", r);
-  struct CmdGuard {
-    VkDevice d;
-    VkCommandPool p;
-    VkCommandBuffer c;
-    ~CmdGuard() { vkFreeCommandBuffers(d, p, 1, &c); }
-  } cmd_guard{dev, ctx->command_pool(), cmd};
-  VkSemaphoreCreateInfo si{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
-  VkSemaphore acq = VK_NULL_HANDLE;
-  vkCreateSemaphore(dev, &si, nullptr, &acq);
-  UniqueSemaphore acquired(dev, acq);
-  VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  VkFence fence_raw = VK_NULL_HANDLE;
-  vkCreateFence(dev, &fi, nullptr, &fence_raw);
-  UniqueFence fence(dev, fence_raw);
+  FrameSync frame;
+  if (auto s = create_frame_sync(*ctx, frame, "view"); !s) return s.error();
+  VkCommandBuffer cmd = frame.cmd;
 
   double total_ms = 0, smoothed = 0;
   auto last_title = Clock::now();
@@ -312,7 +296,7 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     bool jumped = next_gaze();
     auto t0 = Clock::now();
     std::uint32_t index = 0;
-    r = vkAcquireNextImageKHR(dev, swapchain.sc, UINT64_MAX, acquired.get(), VK_NULL_HANDLE, &index);
+    r = vkAcquireNextImageKHR(dev, swapchain.sc, UINT64_MAX, frame.acquired.get(), VK_NULL_HANDLE, &index);
     if (r == VK_ERROR_OUT_OF_DATE_KHR) {
       need_recreate = true;
       continue;
@@ -373,7 +357,7 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     transition_image(cmd, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
                      VK_ACCESS_TRANSFER_WRITE_BIT, 0);
     vkEndCommandBuffer(cmd);
-    auto presented = submit_present_wait(*ctx, swapchain, cmd, acquired.get(), index, fence.get(), "view");
+    auto presented = submit_present_wait(*ctx, swapchain, cmd, frame.acquired.get(), index, frame.fence.get(), "view");
     if (!presented) return presented.error();
     if (*presented) need_recreate = true;
     double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

@@ -18,7 +18,9 @@
 namespace gazecast::renderer {
 namespace {
 
+using detail::create_frame_sync;
 using detail::create_swapchain;
+using detail::FrameSync;
 using detail::GlfwSession;
 using detail::Surface;
 using detail::Swapchain;
@@ -128,27 +130,9 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
   install_callbacks(window.w);
 
   VkDevice dev = ctx->device();
-  VkCommandBufferAllocateInfo ca{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-  ca.commandPool = ctx->command_pool();
-  ca.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-  ca.commandBufferCount = 1;
-  VkCommandBuffer cmd = VK_NULL_HANDLE;
-  r = vkAllocateCommandBuffers(dev, &ca, &cmd);
-  if (r != VK_SUCCESS) return vk_error("viewer: vkAllocateCommandBuffers", r);
-  struct CmdGuard {
-    VkDevice d;
-    VkCommandPool p;
-    VkCommandBuffer c;
-    ~CmdGuard() { vkFreeCommandBuffers(d, p, 1, &c); }
-  } cmd_guard{dev, ctx->command_pool(), cmd};
-  VkSemaphoreCreateInfo si{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
-  VkSemaphore acq = VK_NULL_HANDLE;
-  vkCreateSemaphore(dev, &si, nullptr, &acq);
-  UniqueSemaphore acquired(dev, acq);
-  VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  VkFence fence_raw = VK_NULL_HANDLE;
-  vkCreateFence(dev, &fi, nullptr, &fence_raw);
-  UniqueFence fence(dev, fence_raw);
+  FrameSync frame;
+  if (auto s = create_frame_sync(*ctx, frame, "viewer"); !s) return s.error();
+  VkCommandBuffer cmd = frame.cmd;
 
   std::optional<Buffer> shot;
   ViewerReport report;
@@ -185,7 +169,7 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
 
     auto t0 = std::chrono::steady_clock::now();
     std::uint32_t index = 0;
-    r = vkAcquireNextImageKHR(dev, swapchain.sc, UINT64_MAX, acquired.get(), VK_NULL_HANDLE, &index);
+    r = vkAcquireNextImageKHR(dev, swapchain.sc, UINT64_MAX, frame.acquired.get(), VK_NULL_HANDLE, &index);
     if (r == VK_ERROR_OUT_OF_DATE_KHR) {
       need_recreate = true;
       continue;
@@ -228,7 +212,7 @@ Result<ViewerReport> run_viewer(const ViewerOptions& options, const Volume& volu
                      VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT, 0);
     vkEndCommandBuffer(cmd);
 
-    auto presented = submit_present_wait(*ctx, swapchain, cmd, acquired.get(), index, fence.get(), "viewer");
+    auto presented = submit_present_wait(*ctx, swapchain, cmd, frame.acquired.get(), index, frame.fence.get(), "viewer");
     if (!presented) return presented.error();
     if (*presented) need_recreate = true;
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -91,6 +91,32 @@ Status create_swapchain(const VulkanContext& ctx, VkSurfaceKHR surface, GLFWwind
   return ok_status();
 }
 
+Status create_frame_sync(const VulkanContext& ctx, FrameSync& out, const char* who) {
+  VkDevice dev = ctx.device();
+  out.device = dev;
+  out.pool = ctx.command_pool();
+  VkCommandBufferAllocateInfo ca{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+  ca.commandPool = out.pool;
+  ca.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  ca.commandBufferCount = 1;
+  VkResult r = vkAllocateCommandBuffers(dev, &ca, &out.cmd);
+  if (r != VK_SUCCESS) {
+    out.cmd = VK_NULL_HANDLE;
+    return vk_error(std::string(who) + ": vkAllocateCommandBuffers", r);
+  }
+  VkSemaphoreCreateInfo si{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
+  VkSemaphore acq = VK_NULL_HANDLE;
+  r = vkCreateSemaphore(dev, &si, nullptr, &acq);
+  if (r != VK_SUCCESS) return vk_error(std::string(who) + ": vkCreateSemaphore", r);
+  out.acquired = UniqueSemaphore(dev, acq);
+  VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+  VkFence f = VK_NULL_HANDLE;
+  r = vkCreateFence(dev, &fi, nullptr, &f);
+  if (r != VK_SUCCESS) return vk_error(std::string(who) + ": vkCreateFence", r);
+  out.fence = UniqueFence(dev, f);
+  return ok_status();
+}
+
 Result<bool> submit_present_wait(const VulkanContext& ctx, const Swapchain& swapchain, VkCommandBuffer cmd,
                                  VkSemaphore acquired, std::uint32_t index, VkFence fence, const char* who) {
   VkDevice dev = ctx.device();

@@ -68,6 +68,25 @@ struct Swapchain {
 Status create_swapchain(const VulkanContext& ctx, VkSurfaceKHR surface, GLFWwindow* window, Swapchain& out,
                         const char* who, bool want_readback);
 
+// What one frame in flight needs: a command buffer from the context's pool, the semaphore the
+// swapchain image's acquisition signals, and the fence the submission signals.
+struct FrameSync {
+  VkDevice device = VK_NULL_HANDLE;
+  VkCommandPool pool = VK_NULL_HANDLE;
+  VkCommandBuffer cmd = VK_NULL_HANDLE;
+  UniqueSemaphore acquired;
+  UniqueFence fence;
+  FrameSync() = default;
+  FrameSync(const FrameSync&) = delete;
+  FrameSync& operator=(const FrameSync&) = delete;
+  ~FrameSync() {
+    if (cmd) vkFreeCommandBuffers(device, pool, 1, &cmd);
+  }
+};
+
+// Fills `out` (a fresh FrameSync); `who` names the caller in errors.
+Status create_frame_sync(const VulkanContext& ctx, FrameSync& out, const char* who);
+
 // Submits the frame's command buffer (waiting for `acquired` at the transfer stage, signalling
 // the image's `rendered` semaphore and `fence`), presents image `index` and waits for the fence.
 // Returns true when the swapchain is out of date or suboptimal and should be recreated.
