@@ -76,14 +76,6 @@ std::vector<std::string> default_sets() {
   return sets;
 }
 
-std::string load_average() {
-  auto text = read_text_file("/proc/loadavg");
-  if (!text) return "unknown";
-  std::string t = *text;
-  while (!t.empty() && t.back() == '\n') t.pop_back();
-  return t;
-}
-
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 double median_of(std::vector<double> v) { return v.empty() ? std::nan("") : percentile(std::move(v), 50); }

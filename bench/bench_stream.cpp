@@ -206,15 +206,6 @@ double window_max_mbps(const std::vector<double>& bits, int fps, int* windows) {
   return best / 1e6;
 }
 
-// The machine is shared: timings mean little without the load they ran under.
-std::string load_average() {
-  auto text = read_text_file("/proc/loadavg");
-  if (!text) return "unknown";
-  std::string t = *text;
-  while (!t.empty() && t.back() == '\n') t.pop_back();
-  return t;
-}
-
 nlohmann::json quality_json(const ErrorSum& e) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
   return {{"psnr_db", num(e.psnr_db())}, {"ssim", num(e.ssim())}, {"pixels", e.pixels}};

@@ -10,6 +10,13 @@
 
 namespace gazecast {
 
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string line;
+  if (!in || !std::getline(in, line)) return "unknown";
+  return line;
+}
+
 MachineInfo describe_machine() {
   MachineInfo m;
   std::ifstream cpu("/proc/cpuinfo");

@@ -14,6 +14,9 @@ struct MachineInfo {
 };
 
 MachineInfo describe_machine();
+// /proc/loadavg as one line ("unknown" where it cannot be read): timings on a shared machine
+// mean little without the load they ran under.
+std::string load_average();
 nlohmann::json to_json(const MachineInfo& m);
 
 }  // namespace gazecast
