@@ -9,6 +9,7 @@ add_library(gazecast_renderer
   src/nifti.cpp
   src/transfer_function.cpp
   src/camera.cpp
+  src/camera_path.cpp
   src/renderer.cpp
   src/viewer.cpp
   src/window_swapchain.cpp)

@@ -25,8 +25,13 @@ Vec3f Camera::eye() const {
 void Camera::basis(Vec3f& right, Vec3f& up, Vec3f& forward) const {
   Vec3f e = eye();
   forward = normalize({target[0] - e[0], target[1] - e[1], target[2] - e[2]});
-  Vec3f world_up{0, 1, 0};
-  if (std::fabs(forward[1]) > 0.999f) world_up = {0, 0, forward[1] > 0 ? 1.0f : -1.0f};
+  Vec3f world_up = normalize(this->up);  // the member: the parameter `up` is an output
+  float along = forward[0] * world_up[0] + forward[1] * world_up[1] + forward[2] * world_up[2];
+  if (std::fabs(along) > 0.999f) {
+    // Looking along up: any perpendicular will do; for the default up this is the old +-z.
+    bool y_up = std::fabs(world_up[1]) > 0.999f;
+    world_up = y_up ? Vec3f{0, 0, along > 0 ? 1.0f : -1.0f} : Vec3f{0, 1, 0};
+  }
   right = normalize(cross(forward, world_up));
   up = cross(right, forward);
 }

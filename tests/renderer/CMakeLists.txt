@@ -29,3 +29,10 @@ gazecast_add_test(test_renderer_cli
   TIMEOUT 300)
 add_dependencies(test_renderer_cli gazecast-render)
 add_dependencies(test_renderer test_renderer_cli)
+
+# Camera paths / interaction sequences (issue 15): parser, interpolation, writer, shipped files.
+gazecast_add_test(test_camera_path
+  SOURCES test_camera_path.cpp
+  LIBS gazecast::renderer
+  LABELS unit)
+add_dependencies(test_renderer test_camera_path)

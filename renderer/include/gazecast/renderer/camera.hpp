@@ -14,6 +14,8 @@ struct Camera {
   float azimuth_deg = 30.0f;
   float elevation_deg = 20.0f;
   float fov_y_deg = 35.0f;  // vertical field of view
+  // The world direction that appears upwards (roll): any vector not along the view direction.
+  Vec3f up{0, 1, 0};
 
   Vec3f eye() const;
   // Orthonormal basis: forward points from the eye to the target.
