@@ -6,12 +6,15 @@ add_library(gazecast_protocol
   src/h264_rtp.cpp
   src/assembler.cpp
   src/back_channel.cpp
+  src/back_channel_auth.cpp
+  src/back_channel_guard.cpp
+  src/fec.cpp
   src/sdp.cpp)
 add_library(gazecast::protocol ALIAS gazecast_protocol)
 target_include_directories(gazecast_protocol PUBLIC include)
 target_link_libraries(gazecast_protocol
   PUBLIC gazecast::common gazecast::foveation
-  PRIVATE gazecast::warnings)
+  PRIVATE gazecast::sodium gazecast::warnings)
 
 # gazecast::client: the powerwall side (UDP receive, decode thread, swap barrier, display) and
 # the streaming server; Boost.Asio for sockets, MPI for the wall, GLFW for its windows.

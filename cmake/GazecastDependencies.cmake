@@ -44,6 +44,14 @@ add_library(gazecast::ffmpeg ALIAS gazecast_ffmpeg)
 target_link_libraries(gazecast_ffmpeg INTERFACE
   PkgConfig::GAZECAST_libavcodec PkgConfig::GAZECAST_libavformat
   PkgConfig::GAZECAST_libavutil PkgConfig::GAZECAST_libswscale)
+# libsodium: the back channel's message authentication (HMAC-SHA-512-256, random session keys).
+pkg_check_modules(GAZECAST_libsodium QUIET IMPORTED_TARGET libsodium)
+if(NOT GAZECAST_libsodium_FOUND)
+  gazecast_missing("libsodium" "libsodium-dev")
+endif()
+add_library(gazecast_sodium INTERFACE)
+add_library(gazecast::sodium ALIAS gazecast_sodium)
+target_link_libraries(gazecast_sodium INTERFACE PkgConfig::GAZECAST_libsodium)
 add_library(gazecast_x264 INTERFACE)
 add_library(gazecast::x264 ALIAS gazecast_x264)
 target_link_libraries(gazecast_x264 INTERFACE PkgConfig::GAZECAST_x264)

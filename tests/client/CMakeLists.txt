@@ -38,3 +38,16 @@ gazecast_add_test(test_wall_faults
   LABELS fault
   TIMEOUT 120)
 add_dependencies(test_wall_faults gazecast-server gazecast-wall gazecast-relay)
+
+# The back channel's defences and FEC without sockets (keys, tags, replay window, budgets,
+# region sanity; parity encode and repair, its SDP form).
+gazecast_add_test(test_back_channel_auth
+  SOURCES test_back_channel_auth.cpp
+  LIBS gazecast::protocol
+  LABELS unit
+  TIMEOUT 60)
+gazecast_add_test(test_fec_unit
+  SOURCES test_fec_unit.cpp
+  LIBS gazecast::protocol
+  LABELS unit
+  TIMEOUT 60)
