@@ -44,9 +44,10 @@ std::vector<foveation::Vec3> Walkers::heads_at(double t) const {
     double phase = std::fmod(t / period + 0.37 * u, 1.0);
     const double along = phase < 0.5 ? 2.0 * phase : 2.0 - 2.0 * phase;
     const double x = 0.1 * wall_.width_m + 0.8 * wall_.width_m * along;
-    // 1.0 to 1.6 m from the wall: nearer, the 50 deg foveal region of a small test wall covers
-    // so few macroblocks that its best-QP core can miss every macroblock centre.
-    const double z = 1.3 + 0.3 * std::sin(0.7 * t + u);
+    // 0.5 to 2.5 m from the wall, anywhere a person could stand: user 0 starts at 0.5 m, where the
+    // 50 deg region of a small test wall is a few macroblocks and its best-QP core far smaller
+    // than one (foveation::qp_map still gives the macroblock holding the centre the best QP).
+    const double z = 1.5 - 1.0 * std::cos(1.2 * t + 1.3 * u);
     heads.push_back({x, 1.6 + 0.05 * u, z});
   }
   return heads;

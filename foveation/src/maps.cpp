@@ -77,8 +77,13 @@ QpMap qp_map(int width_px, int height_px, const std::vector<PixelRect>& regions,
     int mby1 = std::min(m.mb_height - 1, static_cast<int>(std::floor(r.y1 / 16)));
     for (int my = mby0; my <= mby1; ++my) {
       for (int mx = mbx0; mx <= mbx1; ++mx) {
-        double dx = (mx * 16 + 8 - r.centre_x()) / hw;
-        double dy = (my * 16 + 8 - r.centre_y()) / hh;
+        // The macroblock's point nearest the region centre (the macroblock clipped to the frame):
+        // one QP serves all its pixels, so it must meet the finest one's need. Sampling the
+        // macroblock centre instead lets a core smaller than a macroblock miss every macroblock.
+        double nx = std::clamp(r.centre_x(), mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
+        double ny = std::clamp(r.centre_y(), my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
+        double dx = (nx - r.centre_x()) / hw;
+        double dy = (ny - r.centre_y()) / hh;
         int qp = qp_at_normalised_distance(params, std::sqrt(dx * dx + dy * dy));
         auto& cell = m.qp[static_cast<std::size_t>(my) * m.mb_width + mx];
         cell = static_cast<std::int8_t>(std::min<int>(cell, qp));

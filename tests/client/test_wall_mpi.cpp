@@ -68,6 +68,8 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
   }
   EXPECT_GT(checked, 50);
   // The QP map of each frame has its best QP where the newest regions' centres are.
+  const int best_qp = s.server["config"]["best_qp"].get<int>();
+  ASSERT_EQ(best_qp, 22);  // the server's default
   int maps = 0;
   for (const auto& f : frames) {
     const std::int64_t seq = f["regions_seq"].get<std::int64_t>();
@@ -83,21 +85,19 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
       const auto& mb = fovea["mb"];
       EXPECT_TRUE(mx >= mb[0].get<int>() && mx < mb[2].get<int>() && my >= mb[1].get<int>() && my < mb[3].get<int>())
           << "frame " << f["index"] << ": region centre MB (" << mx << "," << my << ") outside the foveal QP box";
-      // Best QP 22 in the core, worst 40 outside (server defaults); macroblock centres need not
-      // hit a small core exactly, so the node's best QP lies between, well below 40: 22-30 in
-      // the dev build, 31-32 for some regions of the slower sanitized runs (other head
-      // positions at the same frame, since the walkers move on wall-clock time).
-      EXPECT_LE(fovea["min_qp"].get<int>(), 34);
+      // The macroblock holding the region centre takes the server's best QP, however small the
+      // region (walkers come as near as 0.5 m, where the core is far smaller than a macroblock).
+      EXPECT_EQ(fovea["min_qp"].get<int>(), best_qp) << "frame " << f["index"] << ", node " << node;
       ++maps;
     }
   }
   EXPECT_GT(maps, 100);
-  // And it reached the bitstream: decoded macroblocks at the foveal QP on the wall side.
+  // And it reached the bitstream: decoded macroblocks at the best QP on the wall side.
   int best = 99;
   for (const auto& rank : s.ranks)
     for (const auto& q : rank["decoded_qp"])
       if (!q[1].is_null()) best = std::min(best, q[1]["min"].get<int>());
-  EXPECT_LE(best, 30);
+  EXPECT_EQ(best, best_qp);
 }
 
 
@@ -114,6 +114,9 @@ TEST(WallSession, GlfwWindowsUnderXvfbSwapTogether) {
   ASSERT_TRUE(fs::exists(socket)) << tail(dir / "xvfb.log");
   setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
   constexpr int kFrames = 120;
+  // --max-lag 32: creating the GLX windows under Xvfb stalls a rank for longer than the default
+  // 6 frames on a loaded machine; this test is about windows swapping together, not about the
+  // liveness rule (the foveal test above runs at the default).
   Session s = run_session(dir, 2, kFrames, {"--window", "--dump-dir", (dir / "dump").string(), "--dump-every", "60", "--max-lag", "32"});
   x->kill();
   ASSERT_EQ(s.ranks.size(), 2u);

@@ -307,19 +307,34 @@ TEST(WallEncoder, FoveatedMapFollowsTheRegionAcrossNodes) {
   auto f = w->encode(RgbaView::of(frame(320, 240, 0)), regions);
   ASSERT_TRUE(f.ok()) << f.error().message;
   ASSERT_EQ(f->nodes.size(), 2u);
+  // Expected maps from the region translated by hand into each 160 x 240 node (node 1 starts at
+  // x = 160) and the foveation module's qp_map (tested with hand-derived maps in test_foveation),
+  // not from the encoder's own map.
+  const std::vector<foveation::PixelRect> local[2] = {{{80, 40, 240, 200}}, {{-80, 40, 80, 200}}};
   for (std::size_t k = 0; k < 2; ++k) {
-    foveation::QpMap m = w->foveal_qp_map(k, regions);
+    foveation::QpMap m = foveation::qp_map(160, 240, local[k], s.fovea);
     auto dec = H264Decoder::create();
     auto pics = dec->decode(f->nodes[k].data.data(), f->nodes[k].data.size()).value();
     auto tail = dec->flush().value();
     for (auto& p : tail) pics.push_back(std::move(p));
     ASSERT_EQ(pics.size(), 1u);
-    for (std::size_t i = 0; i < m.qp.size(); ++i) ASSERT_LE(std::abs(pics[0].mb_qp[i] - m.qp[i]), 1) << k << ":" << i;
+    ASSERT_EQ(pics[0].mb_qp.size(), m.qp.size());
+    // A macroblock without coded residual shows the QP of the one before it (METHOD.md section
+    // 7): the only excuse for a mismatch, as in QpMapReachesTheBitstream.
+    int inherited = 0;
+    for (std::size_t i = 0; i < m.qp.size(); ++i) {
+      if (std::abs(pics[0].mb_qp[i] - m.qp[i]) <= 1) continue;
+      ++inherited;
+      EXPECT_TRUE(i > 0 && pics[0].mb_qp[i] == pics[0].mb_qp[i - 1])
+          << "node " << k << " MB " << i << ": bitstream " << pics[0].mb_qp[i] << ", map " << int(m.qp[i]);
+    }
+    EXPECT_LE(inherited, static_cast<int>(m.qp.size()) / 50) << "node " << k;
+    // The region centre (160, 120) is the corner of MB row 7's border macroblocks: both nodes'
+    // border column holds the best QP there, the far columns (r > 1) the worst.
+    const int border = k == 0 ? 9 : 0, far = k == 0 ? 0 : 9;
+    EXPECT_LE(std::abs(pics[0].qp_at(border, 7) - s.fovea.best_qp), 1) << "node " << k;
+    EXPECT_LE(std::abs(pics[0].qp_at(far, 7) - s.fovea.worst_qp), 1) << "node " << k;
   }
-  // Symmetric about the border: node 0's right column mirrors node 1's left column.
-  foveation::QpMap m0 = w->foveal_qp_map(0, regions), m1 = w->foveal_qp_map(1, regions);
-  EXPECT_EQ(m0.at(m0.mb_width - 1, 7), m1.at(0, 7));
-  EXPECT_EQ(m0.at(m0.mb_width - 1, 7), s.fovea.best_qp);
 }
 
 TEST(WallEncoder, BudgetedStaysUnderTheCapOverEveryOneSecondWindow) {

@@ -188,8 +188,8 @@ TEST(FoveationQp, TwoUsersTakeTheBestOfBoth) {
   ASSERT_EQ(both.mb_height, 10);
   for (int y = 0; y < 10; ++y)
     for (int x = 0; x < 20; ++x) EXPECT_EQ(both.at(x, y), std::min(only_a.at(x, y), only_b.at(x, y)));
-  EXPECT_EQ(both.at(6, 5), p.best_qp);   // MB centre (104, 88): near a's centre
-  EXPECT_EQ(both.at(13, 5), p.best_qp);  // MB centre (216, 88): near b's centre
+  EXPECT_EQ(both.at(6, 5), p.best_qp);   // MB [96, 112) x [80, 96) holds a's centre
+  EXPECT_EQ(both.at(13, 5), p.best_qp);  // MB [208, 224) x [80, 96) touches b's centre
   EXPECT_EQ(only_a.at(19, 0), p.worst_qp);
   EXPECT_EQ(fov::qp_map(320, 160, {}, p).at(10, 5), p.worst_qp);
 }
@@ -198,5 +198,55 @@ TEST(FoveationQp, PartialMacroblocksAreCovered) {
   auto m = fov::qp_map(1200, 4096, {fov::PixelRect{1100, 4000, 1300, 4200}}, {});
   EXPECT_EQ(m.mb_width, 75);
   EXPECT_EQ(m.mb_height, 256);
-  EXPECT_LT(m.at(74, 255), 51);  // MB centre (1192, 4088) is close to the region centre (1200, 4100)
+  // The last MB, clipped to the frame, reaches (1200, 4096): 4 px from the region centre (1200,
+  // 4100) of a 100-px half-size, r = 0.04, inside the core.
+  EXPECT_EQ(m.at(74, 255), fov::QpMapParams{}.best_qp);
+  EXPECT_EQ(m.at(74, 248), fov::QpMapParams{}.worst_qp);  // reaches y = 3984 at best: r > 1
+}
+
+// Hand-derived maps. Parameters: best 20, worst 50, core 0.2, fall-off 0.15, so
+// q(r) = 1 / (1 + (r - 0.2) / 0.15), q(1) = 0.157895 and QP(r) = 50 - 30 (q(r) - q(1)) / (1 - q(1)),
+// rounded; r is the normalised distance from the region centre to the macroblock's nearest point.
+namespace {
+fov::QpMapParams hand_params() { return {.best_qp = 20, .worst_qp = 50, .core_radius = 0.2, .falloff = 0.15}; }
+
+void expect_map(const fov::QpMap& m, const std::vector<std::vector<int>>& rows) {
+  ASSERT_EQ(m.mb_height, static_cast<int>(rows.size()));
+  for (int y = 0; y < m.mb_height; ++y) {
+    ASSERT_EQ(m.mb_width, static_cast<int>(rows[static_cast<std::size_t>(y)].size()));
+    for (int x = 0; x < m.mb_width; ++x) EXPECT_EQ(m.at(x, y), rows[static_cast<std::size_t>(y)][static_cast<std::size_t>(x)]) << "MB " << x << "," << y;
+  }
+}
+}  // namespace
+
+TEST(FoveationQp, RegionSmallerThanAMacroblockStillGetsTheBestQp) {
+  // 6 x 6 px region, centre (23, 23) inside MB (1, 1). The MB centre (24, 24) is at r = 1/3 from
+  // it, past the core (0.2): the old centre sampling gave that MB QP 43 and no MB the best.
+  expect_map(fov::qp_map(64, 64, {fov::PixelRect{20, 20, 26, 26}}, hand_params()),
+             {{50, 50, 50, 50}, {50, 20, 50, 50}, {50, 50, 50, 50}, {50, 50, 50, 50}});
+  // Centred on a macroblock corner (16, 16): the four MBs that share the corner all hold it.
+  expect_map(fov::qp_map(64, 64, {fov::PixelRect{14, 14, 18, 18}}, hand_params()),
+             {{20, 20, 50, 50}, {20, 20, 50, 50}, {50, 50, 50, 50}, {50, 50, 50, 50}});
+}
+
+TEST(FoveationQp, RegionOfOneMacroblock) {
+  // Aligned with MB (1, 1): its neighbours' nearest points lie on the region's edge (r = 1).
+  expect_map(fov::qp_map(64, 64, {fov::PixelRect{16, 16, 32, 32}}, hand_params()),
+             {{50, 50, 50, 50}, {50, 20, 50, 50}, {50, 50, 50, 50}, {50, 50, 50, 50}});
+  // Half a macroblock off: centre (16, 16) on the corner of four MBs.
+  expect_map(fov::qp_map(64, 64, {fov::PixelRect{8, 8, 24, 24}}, hand_params()),
+             {{20, 20, 50, 50}, {20, 20, 50, 50}, {50, 50, 50, 50}, {50, 50, 50, 50}});
+}
+
+TEST(FoveationQp, RegionLargerThanAMacroblock) {
+  // The whole 128 x 64 frame: centre (64, 32), half-sizes 64 x 32 px. MB (5, 1)'s nearest point
+  // is (80, 32): r = 0.25, q = 0.75, QP 50 - 30 * 0.703125 = 28.9 -> 29. MB (6, 1): r = 0.5,
+  // q = 1/3, QP 43.75 -> 44; MB (7, 1): r = 0.75, QP 47.99 -> 48. Row 0's nearest y is 16
+  // (dy = 0.5): r = 0.5 -> 44, sqrt(0.25^2 + 0.5^2) = 0.559 -> 45.13 -> 45, 0.707 -> 47.49 -> 47,
+  // 0.901 -> 49.35 -> 49.
+  expect_map(fov::qp_map(128, 64, {fov::PixelRect{0, 0, 128, 64}}, hand_params()),
+             {{49, 47, 45, 44, 44, 45, 47, 49},
+              {48, 44, 29, 20, 20, 29, 44, 48},
+              {48, 44, 29, 20, 20, 29, 44, 48},
+              {49, 47, 45, 44, 44, 45, 47, 49}});
 }

@@ -55,7 +55,9 @@ int qp_at_normalised_distance(const QpMapParams& p, double r);
 
 // One QP per 16x16 macroblock, raster order, ceil(width/16) x ceil(height/16), for a frame of
 // width x height pixels and foveal regions given in that frame's pixels. A macroblock takes the
-// best (lowest) QP that any region asks for at the macroblock's centre.
+// best (lowest) QP that any region asks for at any of its pixels, i.e. at its point nearest the
+// region's centre: the macroblock holding a region's centre always gets the best QP, however
+// small the region's core.
 struct QpMap {
   int mb_width = 0;
   int mb_height = 0;
