@@ -374,7 +374,7 @@ int run(const RenderBenchConfig& cfg) {
       nlohmann::json rings = nlohmann::json::array();
       for (std::size_t i = 0; i < quality.rings.size(); ++i) {
         const auto& r = quality.rings[i];
-        if (r.samples <= 0) continue;
+        if (r.pixels <= 0) continue;
         double ecc = (i + 0.5) * 2.5;
         rings.push_back({{"ecc_from_deg", i * 2.5}, {"ecc_to_deg", (i + 1) * 2.5}, {"psnr_db", num(r.psnr_db())},
                          {"ssim", num(r.ssim())}});

@@ -20,13 +20,13 @@
 
 #include "benches.hpp"
 #include "gazecast/common/files.hpp"
+#include "gazecast/common/image_quality.hpp"
 #include "gazecast/common/log.hpp"
 #include "gazecast/common/machine.hpp"
 #include "gazecast/common/stats.hpp"
 #include "gazecast/encoder/h264_decoder.hpp"
 #include "gazecast/encoder/h264_encoder.hpp"
 #include "gazecast/encoder/layout.hpp"
-#include "gazecast/encoder/quality.hpp"
 #include "gazecast/encoder/synthetic.hpp"
 #include "gazecast/encoder/wall_encoder.hpp"
 #include "gazecast/foveation/wall.hpp"
@@ -171,6 +171,13 @@ foveation::PixelRect core_of(const foveation::PixelRect& r, double core) {
   return {r.centre_x() - hw, r.centre_y() - hh, r.centre_x() + hw, r.centre_y() + hh};
 }
 
+quality::PixelMask rect_mask(int w, int h, const std::vector<foveation::PixelRect>& rects) {
+  quality::PixelMask m(w, h);
+  for (const auto& r : rects)
+    if (!r.empty()) m.add_rect(r.x0, r.y0, r.x1, r.y1);
+  return m;
+}
+
 struct ModeRun {
   Mode mode;
   std::optional<WallEncoder> encoder;
@@ -179,7 +186,7 @@ struct ModeRun {
   std::vector<double> frame_bits;
   std::vector<double> node_encode_ms;
   std::vector<double> plan_ms;
-  ErrorSum fovea, region, periphery;
+  quality::QualitySum fovea, region, periphery;
   std::map<int, long> tile_qp_count;
   std::vector<int> fovea_best;
 };
@@ -206,7 +213,7 @@ double window_max_mbps(const std::vector<double>& bits, int fps, int* windows) {
   return best / 1e6;
 }
 
-nlohmann::json quality_json(const ErrorSum& e) {
+nlohmann::json quality_json(const quality::QualitySum& e) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
   return {{"psnr_db", num(e.psnr_db())}, {"ssim", num(e.ssim())}, {"pixels", e.pixels}};
 }
@@ -339,12 +346,12 @@ int run(const StreamConfig& cfg) {
     for (const auto& r : regions) area += (r.x1 - r.x0) * (r.y1 - r.y0);
     region_area_fraction.push_back(area / (static_cast<double>(layout.width_px) * layout.height_px));
     const bool measure = i % std::max(1, cfg.quality_every) == 0;
-    std::vector<Yuv420Image> sources;
+    std::vector<quality::LumaPlane> sources;
     std::vector<std::vector<foveation::PixelRect>> node_regions(layout.nodes.size()), node_cores(layout.nodes.size());
     if (measure) {
       auto views = split_frame(RgbaView::of(frame), layout).value();
       for (std::size_t k = 0; k < views.size(); ++k) {
-        sources.push_back(rgba_to_yuv420(views[k]).value());
+        sources.push_back(quality::luma_plane(quality::RgbView{views[k].data, views[k].width, views[k].height, views[k].stride, 4}).value());
         for (const auto& r : regions) {
           if (!intersects(layout.nodes[k], r)) continue;
           node_regions[k].push_back(to_node(layout.nodes[k], r));
@@ -369,11 +376,13 @@ int run(const StreamConfig& cfg) {
         auto pics = r.decoders[k].decode(f.data.data(), f.data.size()).value();
         if (pics.size() != 1) throw ErrorException(Error{"decoder returned " + std::to_string(pics.size()) + " pictures for one frame"});
         if (measure) {
-          RegionQuality core = luma_quality(sources[k].view(), pics[0].picture.view(), node_cores[k]);
-          RegionQuality reg = luma_quality(sources[k].view(), pics[0].picture.view(), node_regions[k]);
-          r.fovea.add(core.inside);
-          r.region.add(reg.inside);
-          r.periphery.add(reg.outside);
+          const quality::LumaPlane shown = quality::luma_plane(yuv420_to_rgba(pics[0].picture.view()).value()).value();
+          quality::PixelMask core = rect_mask(shown.width, shown.height, node_cores[k]);
+          quality::PixelMask reg = rect_mask(shown.width, shown.height, node_regions[k]);
+          r.fovea.add(quality::measure(shown, sources[k], &core).value());
+          r.region.add(quality::measure(shown, sources[k], &reg).value());
+          reg.invert();
+          r.periphery.add(quality::measure(shown, sources[k], &reg).value());
         }
       }
       // Megabits in the last second (the window is partial, and the value a lower bound, before t = 1 s).
@@ -494,7 +503,8 @@ int run(const StreamConfig& cfg) {
       {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
                   {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
                   {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
-                  {"quality_metric", "luma; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
+                  {"quality_metric", "gazecast::quality: luma 0.299 R + 0.587 G + 0.114 B of the rendered frame and of the decoded "
+                                     "picture converted back to RGB; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
                                      "of 8x8 windows on a 4-px grid. fovea = central 5x5 deg (a tenth of the half-size) of each 50x50 deg "
                                      "region; region = the whole region; periphery = outside all regions"}}},
       {"modes", modes},

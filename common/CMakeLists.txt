@@ -7,7 +7,8 @@ add_library(gazecast_common
   src/stats.cpp
   src/progress.cpp
   src/machine.cpp
-  src/app.cpp)
+  src/app.cpp
+  src/image_quality.cpp)
 add_library(gazecast::common ALIAS gazecast_common)
 target_include_directories(gazecast_common PUBLIC include)
 target_link_libraries(gazecast_common

@@ -5,7 +5,6 @@ add_library(gazecast_encoder
   src/h264_encoder.cpp
   src/h264_decoder.cpp
   src/wall_encoder.cpp
-  src/quality.cpp
   src/synthetic.cpp
   src/ffmpeg_util.cpp)
 add_library(gazecast::encoder ALIAS gazecast_encoder)

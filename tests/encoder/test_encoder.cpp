@@ -9,7 +9,6 @@
 #include "gazecast/encoder/h264_decoder.hpp"
 #include "gazecast/encoder/h264_encoder.hpp"
 #include "gazecast/encoder/layout.hpp"
-#include "gazecast/encoder/quality.hpp"
 #include "gazecast/encoder/synthetic.hpp"
 #include "gazecast/encoder/wall_encoder.hpp"
 
@@ -378,17 +377,3 @@ TEST(WallEncoder, BudgetedStaysUnderTheCapOverEveryOneSecondWindow) {
   EXPECT_GT(mbps(budgeted), mbps(low) * 1.5) << "cap " << cap;
 }
 
-TEST(Quality, IdenticalPicturesArePerfect) {
-  auto yuv = rgba_to_yuv420(RgbaView::of(frame(64, 48, 0)));
-  ASSERT_TRUE(yuv.ok());
-  RegionQuality q = luma_quality(yuv->view(), yuv->view(), {{0, 0, 32, 48}});
-  EXPECT_EQ(q.inside.pixels, 32 * 48);
-  EXPECT_EQ(q.outside.pixels, 32 * 48);
-  EXPECT_DOUBLE_EQ(q.inside.psnr_db(), 99.0);
-  EXPECT_NEAR(q.outside.ssim(), 1.0, 1e-9);
-  Yuv420Image noisy = *yuv;
-  for (std::size_t i = 0; i < noisy.y.size(); i += 2) noisy.y[i] = static_cast<std::uint8_t>(std::min(255, noisy.y[i] + 4));
-  RegionQuality n = luma_quality(yuv->view(), noisy.view(), {});
-  EXPECT_NEAR(n.outside.psnr_db(), 10 * std::log10(255.0 * 255.0 / 8.0), 0.3);  // MSE ~ 16/2
-  EXPECT_LT(n.outside.ssim(), 1.0);
-}

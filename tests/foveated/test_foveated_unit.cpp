@@ -110,8 +110,8 @@ TEST(foveated_unit, QualityOfIdenticalAndDifferentImages) {
   auto diff = gr::compare_foveated(b, a, view, acuity, 0, 0);
   EXPECT_LT(diff.fovea.psnr_db(), 40.0);
   EXPECT_LT(diff.fwqi(), 1.0);
-  EXPECT_GT(diff.fovea.samples, 0);
-  EXPECT_GT(diff.periphery.samples, 0);
+  EXPECT_GT(diff.fovea.pixels, 0);
+  EXPECT_GT(diff.periphery.pixels, 0);
 }
 
 TEST(foveated_unit, SaccadeDetectorFiresOncePerSaccade) {

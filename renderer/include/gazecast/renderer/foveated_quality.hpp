@@ -1,32 +1,21 @@
 #pragma once
 // Quality of a foveated image against the regular (dense) one, split by eccentricity from the
-// gaze: PSNR (RGB) and SSIM (luma, 8x8 windows every 4 pixels) in the fovea and the periphery,
+// gaze: PSNR and SSIM (gazecast::quality: luma, 8x8 windows every 4 pixels, each window placed by
+// its centre pixel) in the fovea and the periphery,
 // per eccentricity ring, and a foveation-weighted quality index (FWQI, Wang, Bovik et al. 2001:
 // local SSIM weighted by the local cutoff frequency of the eye - Geisler-Perry, capped at the
 // display's Nyquist frequency).
 #include <vector>
 
 #include "gazecast/common/image.hpp"
+#include "gazecast/common/image_quality.hpp"
 #include "gazecast/foveation/acuity.hpp"
 #include "gazecast/foveation/geometry.hpp"
 
 namespace gazecast::renderer {
 
-// Squared error and SSIM sums over a set of pixels / windows (pool over frames, then read).
-struct QualitySum {
-  double sse = 0;        // over RGB samples
-  double samples = 0;    // RGB samples
-  double ssim_sum = 0;
-  double windows = 0;
-  void add(const QualitySum& o) {
-    sse += o.sse;
-    samples += o.samples;
-    ssim_sum += o.ssim_sum;
-    windows += o.windows;
-  }
-  double psnr_db() const;  // 99 for a perfect match, NaN when empty
-  double ssim() const;     // NaN when empty
-};
+// PSNR and SSIM sums as gazecast::quality defines them (luma, 99 dB cap; pool, then read).
+using QualitySum = quality::QualitySum;
 
 struct FoveatedQuality {
   QualitySum fovea, periphery;
