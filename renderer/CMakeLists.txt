@@ -10,6 +10,9 @@ add_library(gazecast_renderer
   src/transfer_function.cpp
   src/camera.cpp
   src/camera_path.cpp
+  src/cost_model.cpp
+  src/krls.cpp
+  src/adapt.cpp
   src/renderer.cpp
   src/viewer.cpp
   src/window_swapchain.cpp)

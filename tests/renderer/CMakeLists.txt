@@ -36,3 +36,11 @@ gazecast_add_test(test_camera_path
   LIBS gazecast::renderer
   LABELS unit)
 add_dependencies(test_renderer test_camera_path)
+
+# Frame-time adaption (issue 15): KRLS, the cost model's probe march, the controller on a
+# simulated cost model (no GPU).
+gazecast_add_test(test_adapt
+  SOURCES test_adapt.cpp
+  LIBS gazecast::renderer
+  LABELS unit)
+add_dependencies(test_renderer test_adapt)

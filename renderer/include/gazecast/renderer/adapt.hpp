@@ -1,0 +1,126 @@
+#pragma once
+// Holding a frame-time target (issue 15, thesis chapter 4.3-4.4): a hybrid cost model - the
+// work a frame will do (rays x samples per ray, from cost_model.hpp) times a cost per unit of
+// work that an online regressor (KRLS, or linear RLS) learns from the frames already rendered -
+// and a controller that picks the next frame's sampling from the prediction before the frame is
+// drawn, with the thesis' damping (at most 20% finer per frame; coarser at once).
+//
+// Knobs: the step factor (ray space: RenderOptions::step_scale), the resolution scale (image
+// space, dense frames: the frame is cast at a fraction of the viewport and scaled up) and the
+// foveation level (foveated frames: one of a few cached masks built at other density scales).
+// The modes of the thesis' evaluation (4.5): none (fixed sampling, predicted but not adapted),
+// predictive, last-frame (scales the sampling by the last frame's measured time) and two-pass
+// (a quarter of the last frame's sampling, then a second pass sized to the budget left).
+#include <deque>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gazecast/common/result.hpp"
+#include "gazecast/renderer/krls.hpp"
+
+namespace gazecast::renderer {
+
+enum class AdaptMode { none, predictive, last_frame, two_pass };
+const char* to_string(AdaptMode m);  // "none", "predictive", "last-frame", "two-pass"
+Result<AdaptMode> parse_adapt_mode(std::string_view text);
+
+struct Knobs {
+  double step_factor = 1.0;       // multiplies the base step (half the smallest voxel side)
+  double resolution_scale = 1.0;  // dense frames: rays per axis / viewport pixels per axis
+  int foveation_level = 0;        // index into FrameSituation::levels
+};
+
+// One way of covering the screen with rays: the dense frame (one level, scale 1) or a foveated
+// mask at a density scale; its ray count and the estimated volume samples per ray at step 1.
+struct CoverageLevel {
+  double density_scale = 1.0;
+  double rays = 0;
+  double samples_per_ray = 0;
+};
+
+// What is known about the next frame before it is drawn.
+struct FrameSituation {
+  std::vector<CoverageLevel> levels;  // at least one
+  int default_level = 0;              // the level "none" uses (density scale 1)
+  bool dense = true;                  // the resolution knob applies
+  double box_depth = 0;               // mean world length of the probes inside the box
+  double hit_fraction = 0;
+  double max_samples = 0;
+  double azimuth_deg = 0, elevation_deg = 0;
+};
+
+enum class PredictorKind { krls, linear };
+const char* to_string(PredictorKind k);
+Result<PredictorKind> parse_predictor_kind(std::string_view text);
+
+class CostPredictor {
+ public:
+  // The thesis' gamma and tolerance; forgetting 0.97 (the thesis' lambda; dlib has none): on a
+  // shared machine the cost per sample drifts with the load, which no feature sees.
+  static KrlsParams default_params() { return {0.00025, 0.006, 1000, 0.97}; }
+  explicit CostPredictor(PredictorKind kind = PredictorKind::krls, KrlsParams params = default_params());
+  // Frame time in ms; nullopt before the first training sample.
+  std::optional<double> predict_ms(const FrameSituation& s, const Knobs& k) const;
+  void train(const FrameSituation& s, const Knobs& k, double measured_ms);
+  bool trained() const { return samples_ > 0; }
+  PredictorKind kind() const { return kind_; }
+  std::size_t dictionary_size() const { return krls_.dictionary_size(); }
+
+  // Work units: rays cast x (samples per ray at this step + 1 for the ray's own setup).
+  static double work(const FrameSituation& s, const Knobs& k);
+  // KRLS inputs, each on a scale of tens (the thesis' gamma assumes such scales).
+  static std::vector<double> features(const FrameSituation& s, const Knobs& k);
+
+ private:
+  PredictorKind kind_;
+  Krls krls_;
+  LinearRls linear_;
+  double sigma0_ = 1.0;  // the first frame's cost per unit of work (ns)
+  std::size_t samples_ = 0;
+};
+
+struct AdaptConfig {
+  double target_ms = 33.3;
+  double none_step = 1.0;      // "none": this step factor everywhere
+  double start_step = 2.0;     // an adapting mode's first frame (nothing measured yet)
+  double min_step = 0.5, max_step = 8.0;
+  double finer_limit = 0.8;    // thesis 4.4.1: the next step is at least 0.8x the last
+  bool resolution_knob = true; // dense frames: below max_step, lower the resolution
+  double min_resolution = 0.5, resolution_quantum = 0.125;
+  // Predictive: aim below the target by the spread of recent errors - at T divided by this
+  // quantile of the recent measured / predicted ratios (at most T, at least 0.6 T).
+  double margin_quantile = 0.97;
+  int margin_window = 24;
+  double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
+  double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T
+  double tolerance = 0.02;     // the step search stops within 2% of the aim
+  int iterations = 8;
+  bool foveation_knob = true;  // foveated frames with several levels: move between them
+};
+
+class AdaptController {
+ public:
+  explicit AdaptController(AdaptConfig config);
+  // The next frame's knobs (two-pass: its first pass's).
+  Knobs plan(AdaptMode mode, const FrameSituation& s, const CostPredictor& predictor);
+  // Two-pass, after a first pass of `first_ms`: the second pass's knobs, or nullopt when the
+  // first used half the budget or more (it is shown as is).
+  std::optional<Knobs> second_pass(const FrameSituation& s, const Knobs& first, double first_ms) const;
+  // After the frame was shown: its knobs, measured time (all passes) and what was predicted.
+  void observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms);
+  // The predictive mode's current aim (ms).
+  double aim_ms() const;
+  const AdaptConfig& config() const { return config_; }
+
+ private:
+  double search_step(const FrameSituation& s, const CostPredictor& p, Knobs k, double aim) const;
+  AdaptConfig config_;
+  Knobs last_;
+  double last_ms_ = -1;
+  bool started_ = false;
+  std::deque<double> ratios_;  // measured / predicted
+};
+
+}  // namespace gazecast::renderer

@@ -1,0 +1,275 @@
+#include "gazecast/renderer/adapt.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace gazecast::renderer {
+
+const char* to_string(AdaptMode m) {
+  switch (m) {
+    case AdaptMode::none: return "none";
+    case AdaptMode::predictive: return "predictive";
+    case AdaptMode::last_frame: return "last-frame";
+    case AdaptMode::two_pass: return "two-pass";
+  }
+  return "?";
+}
+
+Result<AdaptMode> parse_adapt_mode(std::string_view t) {
+  for (AdaptMode m : {AdaptMode::none, AdaptMode::predictive, AdaptMode::last_frame, AdaptMode::two_pass}) {
+    if (t == to_string(m)) return m;
+  }
+  return Error{"adaption mode '" + std::string(t) + "' is not one of predictive, last-frame, two-pass, none"};
+}
+
+const char* to_string(PredictorKind k) { return k == PredictorKind::krls ? "krls" : "linear"; }
+
+Result<PredictorKind> parse_predictor_kind(std::string_view t) {
+  if (t == "krls") return PredictorKind::krls;
+  if (t == "linear") return PredictorKind::linear;
+  return Error{"predictor '" + std::string(t) + "' is not one of krls, linear"};
+}
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+const CoverageLevel& level_of(const FrameSituation& s, const Knobs& k) {
+  int i = std::clamp(k.foveation_level, 0, static_cast<int>(s.levels.size()) - 1);
+  return s.levels[static_cast<std::size_t>(i)];
+}
+
+double rays_cast(const FrameSituation& s, const Knobs& k) {
+  double r = level_of(s, k).rays;
+  if (s.dense) r *= k.resolution_scale * k.resolution_scale;
+  return r;
+}
+
+std::vector<double> linear_inputs(const FrameSituation& s, const Knobs& k) {
+  return {CostPredictor::work(s, k) * 1e-6, rays_cast(s, k) * 1e-5, 1.0};
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 1.0;
+  std::sort(v.begin(), v.end());
+  double pos = q * static_cast<double>(v.size() - 1);
+  auto i = static_cast<std::size_t>(pos);
+  double f = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
+}
+
+}  // namespace
+
+CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind), krls_(params), linear_(3, 0.95) {}
+
+double CostPredictor::work(const FrameSituation& s, const Knobs& k) {
+  const CoverageLevel& l = level_of(s, k);
+  return rays_cast(s, k) * (l.samples_per_ray / std::max(k.step_factor, 1e-3) + 1.0);
+}
+
+std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs& k) {
+  const CoverageLevel& l = level_of(s, k);
+  double spr = l.samples_per_ray / std::max(k.step_factor, 1e-3);
+  double az = s.azimuth_deg * kPi / 180.0;
+  return {25.0 * k.step_factor,
+          100.0 * k.resolution_scale,
+          50.0 * l.density_scale,
+          20.0 * std::log2(1.0 + spr),
+          5.0 * std::log2(1.0 + rays_cast(s, k)),
+          50.0 * s.box_depth,
+          100.0 * s.hit_fraction,
+          50.0 * std::sin(az),
+          50.0 * std::cos(az),
+          0.5 * s.elevation_deg};
+}
+
+// KRLS learns the cost per unit of work relative to the first frame's (sigma / sigma0 - 1), so
+// that far from everything it has seen - where an RBF expansion falls to 0 - it predicts the
+// first frame's cost per unit, not a free frame.
+std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const Knobs& k) const {
+  if (samples_ == 0) return std::nullopt;
+  if (kind_ == PredictorKind::linear) return std::max(0.0, linear_.predict(linear_inputs(s, k)));
+  double rel = krls_.predict(features(s, k));
+  double sigma = sigma0_ * std::max(0.05, 1.0 + rel);
+  return sigma * work(s, k) * 1e-6;
+}
+
+void CostPredictor::train(const FrameSituation& s, const Knobs& k, double measured_ms) {
+  if (!(measured_ms > 0) || !std::isfinite(measured_ms)) return;
+  double w = work(s, k);
+  if (!(w > 0)) return;
+  double sigma = measured_ms / (w * 1e-6);
+  if (samples_ == 0) sigma0_ = sigma;
+  ++samples_;
+  krls_.train(features(s, k), sigma / sigma0_ - 1.0);
+  linear_.train(linear_inputs(s, k), measured_ms);
+}
+
+AdaptController::AdaptController(AdaptConfig config) : config_(config) {}
+
+double AdaptController::aim_ms() const {
+  const double t = config_.target_ms;
+  if (static_cast<int>(ratios_.size()) < std::max(3, config_.margin_window / 4)) return config_.start_aim * t;
+  double q = quantile(std::vector<double>(ratios_.begin(), ratios_.end()), config_.margin_quantile);
+  return std::clamp(t / std::max(q, 1e-6), 0.6 * t, t);
+}
+
+// Equation 4.2: the step whose predicted time meets the aim, by linear extrapolation (time taken
+// as proportional to the sampling rate 1 / step) until the aim is bracketed, then linear
+// interpolation in 1 / step between the closest predictions above and below it.
+double AdaptController::search_step(const FrameSituation& s, const CostPredictor& p, Knobs k, double aim) const {
+  double s_fast = -1, t_fast = 0, s_slow = -1, t_slow = 0;  // fast: predicted below the aim
+  double step = k.step_factor;
+  const double lo = 0.5 * config_.min_step, hi = 2.0 * config_.max_step;
+  for (int it = 0; it < config_.iterations; ++it) {
+    k.step_factor = step;
+    double t = p.predict_ms(s, k).value_or(aim);
+    if (t <= aim && t >= (1.0 - config_.tolerance) * aim) return step;  // one-sided: never above
+    if (t < aim && (s_fast < 0 || step < s_fast)) s_fast = step, t_fast = t;
+    if (t > aim && (s_slow < 0 || step > s_slow)) s_slow = step, t_slow = t;
+    double next;
+    if (s_fast < 0) {
+      next = s_slow * t_slow / aim;
+    } else if (s_slow < 0) {
+      next = s_fast * t_fast / aim;
+    } else {
+      double q_fast = 1.0 / s_fast, q_slow = 1.0 / s_slow;
+      double q = q_slow + (q_fast - q_slow) * (t_slow - aim) / std::max(t_slow - t_fast, 1e-9);
+      next = 1.0 / std::max(q, 1e-6);
+    }
+    next = std::clamp(next, lo, hi);
+    if (std::fabs(next - step) < 1e-4 * step) break;
+    step = next;
+    if (step <= lo || step >= hi) {
+      k.step_factor = step;
+      // Out of range either way: the clamp below decides.
+      return step;
+    }
+  }
+  // Not converged: the finest step tried that is predicted below the aim, if any.
+  if (s_fast > 0 && (step < s_fast)) {
+    k.step_factor = step;
+    if (p.predict_ms(s, k).value_or(aim) > aim) return s_fast;
+  }
+  return step;
+}
+
+Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostPredictor& predictor) {
+  const AdaptConfig& c = config_;
+  Knobs k;
+  k.foveation_level = s.default_level;
+  if (mode == AdaptMode::none) {
+    k.step_factor = c.none_step;
+    return k;
+  }
+  if (!started_) {
+    k.step_factor = std::clamp(c.start_step, c.min_step, c.max_step);
+    return k;
+  }
+  const double target = c.target_ms;
+  if (mode == AdaptMode::two_pass) {
+    // A quarter of the last frame's sampling (thesis 4.5): four times its step.
+    k.step_factor = std::clamp(4.0 * last_.step_factor, c.min_step, 4.0 * c.max_step);
+    return k;
+  }
+  if (mode == AdaptMode::last_frame || !predictor.trained()) {
+    double aim = c.last_frame_aim * target;
+    k.step_factor = last_.step_factor * last_ms_ / aim;
+    k.step_factor = std::clamp(k.step_factor, std::max(c.min_step, c.finer_limit * last_.step_factor), c.max_step);
+    return k;
+  }
+
+  // Predictive.
+  const double aim = aim_ms();
+  auto predicted = [&](const Knobs& q) { return predictor.predict_ms(s, q).value_or(aim); };
+  auto finest_step = [&](const Knobs& q) {
+    double floor = c.min_step;
+    // Damping (4.4.1) applies when sampling gets finer; coarser steps are taken at once.
+    if (q.resolution_scale >= last_.resolution_scale && q.foveation_level == last_.foveation_level) {
+      floor = std::max(floor, c.finer_limit * last_.step_factor);
+    } else {
+      floor = std::max(floor, last_.step_factor);  // a finer resolution or denser mask: hold the step
+    }
+    return floor;
+  };
+  auto solve = [&](Knobs q) {
+    q.step_factor = last_.step_factor;
+    double st = search_step(s, predictor, q, aim);
+    q.step_factor = std::clamp(st, finest_step(q), c.max_step);
+    return q;
+  };
+
+  // Foveation level: the default, or - when it cannot hold the aim at the coarsest step - a
+  // sparser one; when it is idle at the finest step, a denser one (one level per frame).
+  k.resolution_scale = s.dense ? std::min(1.0, last_.resolution_scale + c.resolution_quantum) : 1.0;
+  if (!c.resolution_knob || !s.dense) k.resolution_scale = 1.0;
+  if (!s.dense && c.foveation_knob && s.levels.size() > 1) {
+    int lvl = std::clamp(last_.foveation_level, 0, static_cast<int>(s.levels.size()) - 1);
+    k.foveation_level = lvl;
+    Knobs q = solve(k);
+    if (q.step_factor >= c.max_step && predicted(q) > aim) {
+      // Levels are ordered by density scale: lower index = fewer rays.
+      while (lvl > 0) {
+        --lvl;
+        Knobs r = k;
+        r.foveation_level = lvl;
+        r = solve(r);
+        q = r;
+        if (predicted(r) <= aim) break;
+      }
+    } else if (q.step_factor <= c.min_step * 1.0001 && lvl + 1 < static_cast<int>(s.levels.size())) {
+      Knobs r = k;
+      r.foveation_level = lvl + 1;
+      r = solve(r);
+      if (predicted(r) <= aim) q = r;
+    } else if (lvl != s.default_level) {
+      // Drift back to the default mask when it fits.
+      Knobs r = k;
+      r.foveation_level = lvl + (s.default_level > lvl ? 1 : -1);
+      r = solve(r);
+      if (predicted(r) <= aim && r.step_factor < c.max_step) q = r;
+    }
+    return q;
+  }
+  Knobs q = solve(k);
+  if (s.dense && c.resolution_knob) {
+    // Image space only once ray space is exhausted (the thesis found ray-space adaption the
+    // better image, 4.5.6): lower the resolution in quanta until the aim is met.
+    while (q.step_factor >= c.max_step && predicted(q) > aim && q.resolution_scale > c.min_resolution + 1e-9) {
+      q.resolution_scale = std::max(c.min_resolution, q.resolution_scale - c.resolution_quantum);
+      q = solve(q);
+    }
+    // Stepping the resolution up was only allowed if the step did not have to be coarsened
+    // past the maximum for it; otherwise stay at the last resolution.
+    if (q.resolution_scale > last_.resolution_scale && predicted(q) > aim) {
+      Knobs r = q;
+      r.resolution_scale = last_.resolution_scale;
+      q = solve(r);
+    }
+  }
+  return q;
+}
+
+std::optional<Knobs> AdaptController::second_pass(const FrameSituation& s, const Knobs& first, double first_ms) const {
+  (void)s;
+  const double target = config_.last_frame_aim * config_.target_ms;
+  if (!(first_ms < 0.5 * target)) return std::nullopt;
+  Knobs k = first;
+  // The budget left, with time proportional to the sampling rate.
+  k.step_factor = first.step_factor * first_ms / std::max(target - first_ms, 1e-6);
+  k.step_factor = std::clamp(k.step_factor, config_.min_step, config_.max_step);
+  if (k.step_factor >= first.step_factor) return std::nullopt;
+  return k;
+}
+
+void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms) {
+  last_ = shown;
+  last_ms_ = frame_ms;
+  started_ = true;
+  if (predicted_ms && *predicted_ms > 0 && frame_ms > 0) {
+    ratios_.push_back(frame_ms / *predicted_ms);
+    while (static_cast<int>(ratios_.size()) > config_.margin_window) ratios_.pop_front();
+  }
+}
+
+}  // namespace gazecast::renderer

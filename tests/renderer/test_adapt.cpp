@@ -1,0 +1,242 @@
+// Unit tests of the frame-time adaption (issue 15), no GPU: KRLS learns a known non-linear
+// function, the cost model's probe march against analytic path lengths, and the controller
+// holding a simulated cost model through a jump it can see (a transfer-function change) and
+// one it cannot (the machine slowing down).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "gazecast/renderer/adapt.hpp"
+#include "gazecast/renderer/cost_model.hpp"
+#include "gazecast/renderer/krls.hpp"
+#include "gazecast/renderer/volume.hpp"
+
+namespace gr = gazecast::renderer;
+
+namespace {
+
+double rmse(const std::vector<double>& a, const std::vector<double>& b) {
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(s / static_cast<double>(a.size()));
+}
+
+}  // namespace
+
+TEST(AdaptKrls, LearnsANonLinearFunctionWithTheThesisParameters) {
+  // A bump plus a ridge on [0, 100]^2 (the feature scale the thesis' gamma is meant for).
+  auto f = [](double x, double y) {
+    return 40.0 * std::exp(-((x - 60) * (x - 60) + (y - 35) * (y - 35)) / 900.0) + 0.004 * x * y + 10.0 * std::sin(y / 25.0);
+  };
+  gr::Krls krls({0.00025, 0.006, 1000});
+  gr::LinearRls lin(3, 1.0);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0, 100);
+  for (int i = 0; i < 400; ++i) {
+    double x = u(rng), y = u(rng);
+    krls.train({x, y}, f(x, y));
+    lin.train({x, y, 1.0}, f(x, y));
+  }
+  std::vector<double> truth, by_krls, by_linear;
+  for (int i = 0; i < 300; ++i) {
+    double x = u(rng), y = u(rng);
+    truth.push_back(f(x, y));
+    by_krls.push_back(krls.predict({x, y}));
+    by_linear.push_back(lin.predict({x, y, 1.0}));
+  }
+  double range = *std::max_element(truth.begin(), truth.end()) - *std::min_element(truth.begin(), truth.end());
+  double e_krls = rmse(truth, by_krls), e_lin = rmse(truth, by_linear);
+  EXPECT_LT(e_krls, 0.03 * range) << "KRLS RMSE " << e_krls << " of range " << range;
+  EXPECT_LT(e_krls, 0.25 * e_lin) << "KRLS " << e_krls << " vs the best plane " << e_lin;
+  // Sparse: the ALD test keeps far fewer entries than samples.
+  EXPECT_LT(krls.dictionary_size(), 100u);
+  EXPECT_GT(krls.dictionary_size(), 3u);
+  EXPECT_EQ(krls.samples(), 400u);
+}
+
+TEST(AdaptKrls, ReproducesItsTrainingPointsAndIsZeroUntrained) {
+  gr::Krls k;
+  EXPECT_EQ(k.predict({1.0, 2.0}), 0.0);
+  // Points far apart (distance 300: kernel e^-22) join the dictionary and are fitted exactly.
+  k.train({0, 0}, 5.0);
+  k.train({300, 0}, -2.0);
+  k.train({0, 300}, 7.0);
+  EXPECT_EQ(k.dictionary_size(), 3u);
+  EXPECT_NEAR(k.predict({0, 0}), 5.0, 1e-6);
+  EXPECT_NEAR(k.predict({300, 0}), -2.0, 1e-6);
+  EXPECT_NEAR(k.predict({0, 300}), 7.0, 1e-6);
+}
+
+TEST(AdaptLinearRls, RecoversALinearModel) {
+  gr::LinearRls lin(3, 1.0);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-5, 5);
+  for (int i = 0; i < 50; ++i) {
+    double a = u(rng), b = u(rng);
+    lin.train({a, b, 1.0}, 3.0 * a - 2.0 * b + 0.5);
+  }
+  EXPECT_NEAR(lin.predict({1.0, 1.0, 1.0}), 1.5, 1e-3);
+  EXPECT_NEAR(lin.predict({-2.0, 4.0, 1.0}), -13.5, 1e-3);
+}
+
+TEST(AdaptCostModel, ProbeSamplesFollowPathLengthThroughAUniformBox) {
+  // A uniform box with a transparent-ish function: no termination, every probe samples the
+  // whole chord, so samples = chord / base step.
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto m = gr::VolumeCostModel::create(v);
+  m.set_transfer_function(gr::constant_transfer_function({1, 1, 1, 0.001f}));
+  gr::Camera cam;
+  cam.azimuth_deg = 0;
+  cam.elevation_deg = 0;
+  cam.distance = 3;
+  std::vector<gr::ProbeRay> centre{{32.0f, 32.0f, 1.0f}};
+  auto e = m.estimate(cam, 64, 64, centre);
+  // The centre ray crosses the unit cube along z: length 1; base step 1/64.
+  EXPECT_NEAR(e.box_depth, 1.0, 1e-6);
+  EXPECT_NEAR(e.samples_per_ray, 1.0 / m.base_step(), 0.5);
+  EXPECT_EQ(e.hit_fraction, 1.0);
+  // A per-ray step factor of 2 halves the samples.
+  std::vector<gr::ProbeRay> coarse{{32.0f, 32.0f, 2.0f}};
+  EXPECT_NEAR(m.estimate(cam, 64, 64, coarse).samples_per_ray, 0.5 / m.base_step(), 0.5);
+  // An opaque function terminates early: alpha 0.5 per base step passes 0.99 after 7 steps.
+  m.set_transfer_function(gr::constant_transfer_function({1, 1, 1, 0.5f}));
+  auto opaque = m.estimate(cam, 64, 64, centre);
+  EXPECT_LT(opaque.samples_per_ray, 12.0);
+  EXPECT_GT(opaque.samples_per_ray, 4.0);
+  // Without early termination the whole chord again.
+  EXPECT_NEAR(m.estimate(cam, 64, 64, centre, false).samples_per_ray, 1.0 / m.base_step(), 0.5);
+  // A fully transparent function empties every block: nothing to sample.
+  m.set_transfer_function(gr::constant_transfer_function({1, 1, 1, 0.0f}));
+  EXPECT_EQ(m.estimate(cam, 64, 64, centre).samples_per_ray, 0.0);
+  // A probe that misses the box.
+  std::vector<gr::ProbeRay> corner{{0.5f, 0.5f, 1.0f}};
+  cam.distance = 20;
+  EXPECT_EQ(m.estimate(cam, 64, 64, corner).hit_fraction, 0.0);
+}
+
+namespace {
+
+// A simulated renderer: the true cost per unit of work depends non-linearly on the step (a
+// per-sample overhead that does not shrink with the step) and on a hidden machine speed.
+struct SimulatedFrame {
+  double samples_per_ray = 40;   // what the cost model sees (changes with the "transfer function")
+  double hidden_slowdown = 1.0;  // what it cannot see
+};
+
+double true_ms(const gr::FrameSituation& s, const gr::Knobs& k, double slowdown, double noise) {
+  double work = gr::CostPredictor::work(s, k);
+  double sigma_ns = 30.0 * (1.0 + 0.4 / k.step_factor);
+  return (2.0 + sigma_ns * work * 1e-6) * slowdown * noise;
+}
+
+struct RunResult {
+  std::vector<double> ms, step;
+};
+
+RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, int slow_at) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = target;
+  gr::AdaptController ctl(cfg);
+  gr::CostPredictor pred(gr::PredictorKind::krls);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(1.0, 0.02);
+  RunResult out;
+  for (int i = 0; i < frames; ++i) {
+    gr::FrameSituation s;
+    double spr = i >= jump_at ? 160.0 : 40.0;  // a transfer-function change: 4x the samples
+    s.levels = {{1.0, 65536.0, spr}};
+    s.dense = true;
+    s.box_depth = 1.2;
+    s.hit_fraction = 0.8;
+    s.azimuth_deg = 3.0 * i;
+    double slow = i >= slow_at ? 1.4 : 1.0;
+    gr::Knobs k = ctl.plan(mode, s, pred);
+    auto predicted = pred.predict_ms(s, k);
+    double ms = true_ms(s, k, slow, noise(rng));
+    if (mode == gr::AdaptMode::two_pass) {
+      if (auto k2 = ctl.second_pass(s, k, ms)) {
+        ms += true_ms(s, *k2, slow, noise(rng));
+        k = *k2;
+      }
+    }
+    pred.train(s, k, ms);
+    ctl.observe(k, ms, predicted);
+    out.ms.push_back(ms);
+    out.step.push_back(k.step_factor);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(AdaptController, PredictiveHoldsTheTargetThroughAVisibleJump) {
+  const double target = 100.0;
+  const int jump = 80, slow = 160, frames = 240;
+  auto none = simulate(gr::AdaptMode::none, target, frames, jump, slow);
+  auto pred = simulate(gr::AdaptMode::predictive, target, frames, jump, slow);
+  auto last = simulate(gr::AdaptMode::last_frame, target, frames, jump, slow);
+  auto two = simulate(gr::AdaptMode::two_pass, target, frames, jump, slow);
+  // The simulation is one where no adaption misses by 2x or more.
+  EXPECT_GT(*std::max_element(none.ms.begin(), none.ms.end()), 2.0 * target);
+  // Predictive, once it has seen 20 frames: close to the target and rarely over it, also on the
+  // frame of the jump (it sees the samples per ray quadruple before drawing).
+  int over = 0, n = 0;
+  double se = 0, max_over = 0;
+  for (int i = 20; i < frames; ++i) {
+    if (i >= slow && i < slow + 10) continue;  // the hidden slowdown: allowed to re-learn
+    ++n;
+    se += (pred.ms[i] - target) * (pred.ms[i] - target);
+    over += pred.ms[i] > target;
+    max_over = std::max(max_over, pred.ms[i] - target);
+  }
+  EXPECT_LE(std::sqrt(se / n), 0.10 * target);
+  EXPECT_LE(max_over, 0.25 * target) << "frame of the jump: " << pred.ms[jump];
+  EXPECT_LE(static_cast<double>(over) / n, 0.05);
+  // Last-frame cannot see the jump: its jump frame is about 4x its previous frame.
+  EXPECT_GT(last.ms[jump], 2.0 * target);
+  EXPECT_LT(pred.ms[jump], 1.25 * target);
+  // The step follows the work: about 4x coarser after the jump.
+  double before = pred.step[jump - 5], after = pred.step[jump + 20];
+  EXPECT_GT(after / before, 2.5);
+  // After the hidden slowdown it is back within the band in 10 frames.
+  for (int i = slow + 10; i < frames; ++i) EXPECT_LT(pred.ms[i], 1.25 * target) << "frame " << i;
+  // Two-pass pays a first pass: a coarser mean step than predictive.
+  double ms_pred = 0, ms_two = 0;
+  for (int i = 20; i < frames; ++i) {
+    ms_pred += pred.step[i];
+    ms_two += two.step[i];
+  }
+  EXPECT_GT(ms_two, ms_pred);
+}
+
+TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  gr::AdaptController ctl(cfg);
+  gr::CostPredictor pred;
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  // Teach it a cost of 10 ms per unit of 1/step (a trivially cheap frame at step 4).
+  gr::Knobs k{4.0, 1.0, 0};
+  pred.train(s, k, 20.0);
+  ctl.observe(k, 20.0, std::nullopt);
+  gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "at most 20% finer per frame";
+  // A much heavier frame: coarser in one go, beyond 1.25x.
+  s.levels = {{1.0, 65536.0, 400.0}};
+  gr::Knobs coarse = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_GT(coarse.step_factor, 4.0 * 1.25);
+  EXPECT_LE(coarse.step_factor, cfg.max_step);
+  EXPECT_LE(pred.predict_ms(s, coarse).value(), ctl.aim_ms() * 1.03);
+}
+
+TEST(AdaptController, ModesParse) {
+  EXPECT_EQ(gr::parse_adapt_mode("last-frame").value(), gr::AdaptMode::last_frame);
+  EXPECT_EQ(gr::parse_adapt_mode("two-pass").value(), gr::AdaptMode::two_pass);
+  auto bad = gr::parse_adapt_mode("fast");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("'fast'"), std::string::npos);
+}
