@@ -45,7 +45,6 @@ struct WallBenchConfig {
   int users = 2;
   std::string heads = "gaze_sim";
   std::string mode = "foveated";
-  std::string encoder = "library";
   int base_port = 0;  // 0: derived from the process id
   std::string mpirun = "mpirun";
   std::string json_path = "wall.json";
@@ -144,7 +143,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   const std::vector<std::string> server = {
       (bin / "gazecast-server").string(), "--nodes", std::to_string(c.nodes), "--frames", std::to_string(c.frames),
       "--fps", std::to_string(c.fps), "--node-width", std::to_string(c.node_width), "--node-height",
-      std::to_string(c.node_height), "--mode", c.mode, "--encoder", c.encoder, "--base-port", std::to_string(base), "--back-port",
+      std::to_string(c.node_height), "--mode", c.mode, "--base-port", std::to_string(base), "--back-port",
       std::to_string(back), "--wait-nodes", std::to_string(c.nodes), "--sdp-dir", run_dir.string(), "--report",
       (run_dir / "server.json").string()};
   log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
@@ -261,7 +260,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                    {"nack_probes", probes}, {"server_not_in_history", srv["retransmission"]["not_in_history"]}};
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
                    {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"nack_requests", c.nack_requests}, {"users", c.users}, {"heads", c.heads},
-                   {"mode", c.mode}, {"encoder", c.encoder}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
+                   {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
   // The machine is shared: say how busy it was (1-minute load average before and after).
@@ -353,8 +352,6 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--heads", cfg->heads, "walkers | gaze_sim (gazecast-wall --heads)")->check(CLI::IsMember({"walkers", "gaze_sim"}));
   cmd->add_option("--mode", cfg->mode, "server QP policy (gazecast-server --mode)")
       ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
-  cmd->add_option("--encoder", cfg->encoder, "library | adapter (gazecast-server --encoder)")
-      ->check(CLI::IsMember({"library", "adapter"}));
   cmd->add_option("--base-port", cfg->base_port, "back-channel port; nodes from +4 (0: from the pid)")->check(CLI::Range(0, 60000));
   cmd->add_option("--mpirun", cfg->mpirun, "mpirun to use");
   cmd->add_option("--plot", cfg->plot_path, "PNG plot (default: beside the JSON)");

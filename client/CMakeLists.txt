@@ -18,9 +18,9 @@ target_link_libraries(gazecast_protocol
 
 # gazecast::client: the powerwall side (UDP receive, decode thread, swap barrier, display) and
 # the streaming server; Boost.Asio for sockets, MPI for the wall, GLFW for its windows.
-# tile_codec.cpp is a stand-in for gazecast::encoder's H264Encoder/Decoder (see its header).
+# H.264 both ways comes from gazecast::encoder (its WallEncoder on the server, its H264Decoder on
+# the wall), so the client links no codec library of its own.
 add_library(gazecast_client
-  src/tile_codec.cpp
   src/scene.cpp
   src/swap_barrier.cpp
   src/mpi_barrier.cpp
@@ -34,7 +34,7 @@ target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client
   PUBLIC gazecast::protocol gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder
          Boost::headers Threads::Threads
-  PRIVATE MPI::MPI_CXX glfw gazecast::ffmpeg gazecast::x264 gazecast::warnings)
+  PRIVATE MPI::MPI_CXX glfw gazecast::warnings)
 
 add_executable(gazecast-server app/gazecast-server.cpp)
 target_link_libraries(gazecast-server PRIVATE gazecast::client gazecast::common gazecast::warnings)

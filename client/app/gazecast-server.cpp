@@ -27,8 +27,6 @@ int main(int argc, char** argv) {
   app.add_option("--back-port", c.back_port, "back-channel port of this server")->check(CLI::Range(1024, 65535));
   app.add_option("--max-payload", c.max_payload, "RTP payload bytes per datagram")->check(CLI::Range(100, 8000));
   app.add_option("--rate-mbps", c.rate_mbps, "pacing rate")->check(CLI::PositiveNumber);
-  app.add_option("--encoder", c.encoder, "library (gazecast::encoder) | adapter (client's libx264 stand-in)")
-      ->check(CLI::IsMember({"library", "adapter"}));
   app.add_option("--mode", c.mode, "QP policy: foveated | fixed, or with the library low | medium | high | budgeted")
       ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
   app.add_option("--budget-mbps", c.budget_mbps, "budgeted: cap for all nodes together")->check(CLI::PositiveNumber);

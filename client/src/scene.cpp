@@ -4,36 +4,6 @@
 
 namespace gazecast::client {
 
-void draw_synthetic(Picture& pic, std::int64_t frame, int x0, int y0, int wall_w, int wall_h) {
-  const int f = static_cast<int>(frame % 100000);
-  const int sq = std::max(16, wall_h / 5);
-  // The square bounces across the whole wall, so it crosses node borders.
-  const int range_x = std::max(1, wall_w - sq), range_y = std::max(1, wall_h - sq);
-  int sx = (f * 7) % (2 * range_x);
-  if (sx >= range_x) sx = 2 * range_x - sx;
-  int sy = (f * 5) % (2 * range_y);
-  if (sy >= range_y) sy = 2 * range_y - sy;
-  for (int yy = 0; yy < pic.height; ++yy) {
-    const int wy = y0 + yy;
-    std::uint8_t* row = &pic.y[static_cast<std::size_t>(yy) * pic.width];
-    for (int xx = 0; xx < pic.width; ++xx) {
-      const int wx = x0 + xx;
-      int v = 40 + ((wx + wy + 3 * f) & 127);
-      if (((wx + 2 * f) / 24) % 2 == 0) v += 30;
-      if (wx >= sx && wx < sx + sq && wy >= sy && wy < sy + sq) v = 230;
-      row[xx] = static_cast<std::uint8_t>(v);
-    }
-  }
-  const int cw = pic.chroma_width(), ch = pic.chroma_height();
-  for (int yy = 0; yy < ch; ++yy) {
-    for (int xx = 0; xx < cw; ++xx) {
-      const int wx = x0 / 2 + xx, wy = y0 / 2 + yy;
-      pic.u[static_cast<std::size_t>(yy) * cw + xx] = static_cast<std::uint8_t>(128 + ((wx - f) & 63) - 32);
-      pic.v[static_cast<std::size_t>(yy) * cw + xx] = static_cast<std::uint8_t>(128 + ((wy + f) & 63) - 32);
-    }
-  }
-}
-
 Walkers::Walkers(const foveation::Wall& wall, int users, double speed_m_s) : wall_(wall), users_(users), speed_(speed_m_s) {}
 
 std::vector<foveation::Vec3> Walkers::heads_at(double t) const {

@@ -16,7 +16,6 @@
 #include "gazecast/client/retransmit.hpp"
 #include "gazecast/client/scene.hpp"
 #include "gazecast/client/sdp.hpp"
-#include "gazecast/client/tile_codec.hpp"
 #include "gazecast/encoder/synthetic.hpp"
 #include "gazecast/encoder/wall_encoder.hpp"
 #include "gazecast/common/files.hpp"
@@ -251,67 +250,6 @@ class LibrarySource final : public WallSource {
   ImageRGBA8 frame_;
 };
 
-// client/tile_codec.hpp: libx264 per node on simple synthetic YUV content.
-class AdapterSource final : public WallSource {
- public:
-  static Result<std::unique_ptr<WallSource>> create(const ServerConfig& c) {
-    if (c.mode != "foveated" && c.mode != "fixed")
-      return Error{"server: the adapter encoder knows modes 'foveated' and 'fixed' only"};
-    auto src = std::unique_ptr<AdapterSource>(new AdapterSource(c));
-    for (int k = 0; k < c.columns * c.rows; ++k) {
-      TileEncoderConfig ec;
-      ec.width = c.node_width;
-      ec.height = c.node_height;
-      ec.fps = c.fps;
-      ec.base_qp = c.mode == "fixed" ? c.fixed_qp : c.worst_qp;
-      ec.slice_max_size = static_cast<int>(c.max_payload);
-      ec.intra_refresh = c.intra_refresh;
-      ec.keyframe_interval = c.keyframe_interval;
-      auto enc = TileEncoder::create(ec);
-      if (!enc) return enc.error().wrap("node " + std::to_string(k));
-      src->encoders_.push_back(std::move(enc.value()));
-    }
-    return std::unique_ptr<WallSource>(std::move(src));
-  }
-  void render(std::int64_t index) override {
-    for (int k = 0; k < static_cast<int>(pictures_.size()); ++k) {
-      const int x = (k % cfg_.columns) * cfg_.node_width, y = (k / cfg_.columns) * cfg_.node_height;
-      draw_synthetic(pictures_[static_cast<std::size_t>(k)], index, x, y, cfg_.columns * cfg_.node_width,
-                     cfg_.rows * cfg_.node_height);
-    }
-  }
-  Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) override {
-    std::vector<NodeEncoded> out;
-    foveation::QpMapParams qpp;
-    qpp.best_qp = cfg_.best_qp;
-    qpp.worst_qp = cfg_.worst_qp;
-    for (int k = 0; k < static_cast<int>(encoders_.size()); ++k) {
-      const int x = (k % cfg_.columns) * cfg_.node_width, y = (k / cfg_.columns) * cfg_.node_height;
-      NodeEncoded n;
-      if (cfg_.mode == "foveated") {
-        std::vector<foveation::PixelRect> local;
-        for (const auto& r : regions) local.push_back({r.x0 - x, r.y0 - y, r.x1 - x, r.y1 - y});
-        n.qp = foveation::qp_map(cfg_.node_width, cfg_.node_height, local, qpp);
-      }
-      auto e = encoders_[static_cast<std::size_t>(k)].encode(pictures_[static_cast<std::size_t>(k)], n.qp ? &*n.qp : nullptr);
-      if (!e) return e.error();
-      n.annex_b = std::move(e->annex_b);
-      n.idr = e->idr;
-      n.encode_ms = e->encode_ms;
-      out.push_back(std::move(n));
-    }
-    return out;
-  }
-  void request_keyframe(int node) override { encoders_[static_cast<std::size_t>(node)].request_keyframe(); }
-
- private:
-  explicit AdapterSource(const ServerConfig& c)
-      : cfg_(c), pictures_(static_cast<std::size_t>(c.columns * c.rows), Picture(c.node_width, c.node_height)) {}
-  ServerConfig cfg_;
-  std::vector<TileEncoder> encoders_;
-  std::vector<Picture> pictures_;
-};
-
 struct Node {
   H264Packetizer packetizer;
   udp::endpoint dest;
@@ -357,7 +295,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   send_socket.bind(udp::endpoint(asio::ip::make_address(cfg.address), 0));
   send_socket.set_option(asio::socket_base::send_buffer_size(4 << 20));
 
-  auto source = cfg.encoder == "adapter" ? AdapterSource::create(cfg) : LibrarySource::create(cfg);
+  auto source = LibrarySource::create(cfg);
   if (!source) return source.error();
   std::vector<Node> nodes;
   for (int k = 0; k < nodes_n; ++k) {
@@ -503,7 +441,7 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
   nlohmann::json report;
   report["config"] = {{"columns", cfg.columns}, {"rows", cfg.rows}, {"node_width", cfg.node_width},
                       {"node_height", cfg.node_height}, {"fps", cfg.fps}, {"frames", cfg.frames},
-                      {"mode", cfg.mode}, {"encoder", cfg.encoder}, {"best_qp", cfg.best_qp}, {"worst_qp", cfg.worst_qp},
+                      {"mode", cfg.mode}, {"best_qp", cfg.best_qp}, {"worst_qp", cfg.worst_qp},
                       {"fixed_qp", cfg.fixed_qp}, {"intra_refresh", cfg.intra_refresh},
                       {"keyframe_interval", cfg.keyframe_interval}, {"max_payload", cfg.max_payload},
                       {"rate_mbps", cfg.rate_mbps}, {"base_port", cfg.base_port}, {"back_port", cfg.back_port}};

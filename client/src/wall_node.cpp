@@ -19,7 +19,8 @@
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/display.hpp"
 #include "gazecast/client/scene.hpp"
-#include "gazecast/client/tile_codec.hpp"
+#include "gazecast/encoder/frame.hpp"
+#include "gazecast/encoder/h264_decoder.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/log.hpp"
@@ -89,7 +90,7 @@ class DecodeQueue {
 struct Held {
   std::uint32_t rtp_timestamp = 0;
   std::int64_t capture_us = 0, first_packet_us = 0, complete_us = 0, decoded_us = 0;
-  std::optional<Picture> picture;
+  std::optional<encoder::Yuv420Image> picture;
   nlohmann::json qp = nullptr;
 };
 
@@ -327,7 +328,7 @@ struct DecoderStats {
   nlohmann::json fed = nlohmann::json::array();
 };
 
-nlohmann::json qp_summary(const TileDecoded& d) {
+nlohmann::json qp_summary(const encoder::DecodedFrame& d) {
   if (d.mb_qp.empty()) return nullptr;
   int qmin = 99, qmax = -1;
   for (int q : d.mb_qp) {
@@ -345,10 +346,10 @@ nlohmann::json qp_summary(const TileDecoded& d) {
 }
 
 void decode_one(const WallNodeConfig& cfg, DecodeItem& item, HeldFrames& held, SharedFlags& flags,
-                TileDecoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty);
+                encoder::H264Decoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty);
 
 void decode_loop(const WallNodeConfig& cfg, DecodeQueue& queue, HeldFrames& held, SharedFlags& flags,
-                 TileDecoder& decoder, DecoderStats& stats, bool keep_pictures) {
+                 encoder::H264Decoder& decoder, DecoderStats& stats, bool keep_pictures) {
   bool dirty = true;  // no IDR seen yet, or something was lost since the last one
   while (auto item = queue.pop()) {
     decode_one(cfg, *item, held, flags, decoder, stats, keep_pictures, dirty);
@@ -357,7 +358,7 @@ void decode_loop(const WallNodeConfig& cfg, DecodeQueue& queue, HeldFrames& held
 }
 
 void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& held, SharedFlags& flags,
-                TileDecoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty) {
+                encoder::H264Decoder& decoder, DecoderStats& stats, bool keep_pictures, bool& dirty) {
   auto* item = &item_ref;
   {
     if (item->loss) {
@@ -373,7 +374,7 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
     }
     stats.fed.push_back({static_cast<std::int64_t>(f.stream << 32) + f.frame_index, f.frame_index,
                          access_unit_crc(f.data.annex_b), f.data.idr});
-    auto pics = decoder.decode(f.data.annex_b);
+    auto pics = decoder.decode(f.data.annex_b.data(), f.data.annex_b.size());
     if (!pics) {
       ++stats.errors;
       dirty = true;
@@ -419,7 +420,9 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
 }  // namespace
 
 Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& barrier) {
-  auto decoder = TileDecoder::create(cfg.export_qp);
+  encoder::DecoderOptions dopt;
+  dopt.export_qp = cfg.export_qp;
+  auto decoder = encoder::H264Decoder::create(dopt);
   if (!decoder) return decoder.error();
   std::optional<Window> window;
   if (cfg.window) {
@@ -543,7 +546,11 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
         held.frames.erase(held.frames.begin(), std::next(it));
       }
       std::optional<ImageRGBA8> rgba;
-      if (h.picture) rgba = to_rgba(*h.picture);
+      if (h.picture) {
+        auto converted = encoder::yuv420_to_rgba(h.picture->view());
+        if (converted) rgba = std::move(converted).value();
+        else log::warn("node ", cfg.node, ": ", converted.error().message);
+      }
       if (window && rgba) window->draw(*rgba);
       barrier.barrier();  // everyone has the picture ready: flip together
       if (window) window->swap();

@@ -14,6 +14,15 @@ extern "C" {
 namespace gazecast::encoder::detail {
 namespace {
 
+// Whether the message comes from a decoder (the H.264 decoder logs with its AVCodecContext).
+bool from_decoder(void* avcl) {
+  if (!avcl) return false;
+  const AVClass* cls = *static_cast<const AVClass* const*>(avcl);
+  if (!cls) return false;
+  const AVClassCategory cat = cls->get_category ? cls->get_category(avcl) : cls->category;
+  return cat == AV_CLASS_CATEGORY_DECODER;
+}
+
 void callback(void* avcl, int level, const char* fmt, va_list args) {
   if (level > AV_LOG_WARNING) return;  // info and chatter stay quiet
   char line[1024];
@@ -34,7 +43,13 @@ void callback(void* avcl, int level, const char* fmt, va_list args) {
     std::call_once(once, [&] { log::info("ffmpeg (said once): ", text); });
     return;
   }
-  if (level <= AV_LOG_ERROR) {
+  // A decoder's errors follow packet loss on the wall, where they are expected: the picture is
+  // flagged damaged (DecodedFrame::damaged) and the node asks for a key frame. So they are
+  // warnings, and its warnings (concealment chatter) debug lines.
+  if (from_decoder(avcl)) {
+    if (level <= AV_LOG_ERROR) log::warn("ffmpeg: ", text);
+    else log::debug("ffmpeg: ", text);
+  } else if (level <= AV_LOG_ERROR) {
     log::error("ffmpeg: ", text);
   } else {
     log::warn("ffmpeg: ", text);

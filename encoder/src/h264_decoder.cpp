@@ -25,7 +25,7 @@ H264Decoder::H264Decoder(H264Decoder&&) noexcept = default;
 H264Decoder& H264Decoder::operator=(H264Decoder&&) noexcept = default;
 H264Decoder::~H264Decoder() = default;
 
-Result<H264Decoder> H264Decoder::create() {
+Result<H264Decoder> H264Decoder::create(const DecoderOptions& options) {
   detail::route_ffmpeg_log();
   const AVCodec* codec = avcodec_find_decoder(AV_CODEC_ID_H264);
   if (!codec) return Error{"decoder: this FFmpeg has no H.264 decoder"};
@@ -35,7 +35,8 @@ Result<H264Decoder> H264Decoder::create() {
   impl->packet.reset(av_packet_alloc());
   if (!impl->ctx || !impl->frame || !impl->packet) return Error{"decoder: out of memory"};
   impl->ctx->thread_count = 1;
-  impl->ctx->export_side_data |= AV_CODEC_EXPORT_DATA_VIDEO_ENC_PARAMS;
+  impl->ctx->flags |= AV_CODEC_FLAG_LOW_DELAY;
+  if (options.export_qp) impl->ctx->export_side_data |= AV_CODEC_EXPORT_DATA_VIDEO_ENC_PARAMS;
   int rc = avcodec_open2(impl->ctx.get(), codec, nullptr);
   if (rc < 0) return Error{"decoder: opening the H.264 decoder failed: " + detail::av_error(rc)};
   return H264Decoder(std::move(impl));
@@ -60,6 +61,7 @@ Result<std::vector<DecodedFrame>> H264Decoder::Impl::drain() {
     av_image_copy_plane(d.picture.v.data(), d.picture.chroma_width(), f->data[2], f->linesize[2],
                         d.picture.chroma_width(), d.picture.chroma_height());
     d.key = f->key_frame != 0;
+    d.damaged = f->decode_error_flags != 0 || (f->flags & AV_FRAME_FLAG_CORRUPT) != 0;
     d.picture_type = av_get_picture_type_char(f->pict_type);
     d.mb_width = (f->width + 15) / 16;
     d.mb_height = (f->height + 15) / 16;

@@ -31,17 +31,6 @@ TEST(WallSession, ThreeNodesSwapInLockstepAndShowNearlyEveryFrame) {
   }
 }
 
-TEST(WallSession, AdapterEncoderStreamsToo) {
-  // The server's stand-in encoder (client/tile_codec.hpp) on the same wire.
-  auto dir = fresh_dir("adapter");
-  Session s = run_session(dir, 2, 100, {}, {"--encoder", "adapter"});
-  ASSERT_EQ(s.ranks.size(), 2u);
-  for (const auto& r : s.ranks) {
-    EXPECT_GE(r["swaps"].size(), 99u);
-    EXPECT_EQ(r["swaps"].size(), s.ranks[0]["swaps"].size());
-  }
-}
-
 TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
   auto dir = fresh_dir("fovea");
   // Two walkers: regions change every frame as they move along the wall.

@@ -18,7 +18,10 @@
 #include "gazecast/client/relay.hpp"
 #include "gazecast/client/scene.hpp"
 #include "gazecast/client/swap_barrier.hpp"
-#include "gazecast/client/tile_codec.hpp"
+#include "gazecast/encoder/frame.hpp"
+#include "gazecast/encoder/h264_decoder.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/encoder/synthetic.hpp"
 
 using namespace gazecast;
 using namespace gazecast::client;
@@ -122,43 +125,56 @@ TEST(SwapRule, RandomisedRoundsAlwaysAgreeOnAHeldFrame) {
   EXPECT_GT(shown[0].size(), 10u);
 }
 
-TEST(TileCodec, StreamsThroughTheProtocolAndDecodes) {
-  TileEncoderConfig ec;
-  ec.width = 320;
-  ec.height = 240;
+// The wall's H.264 path: gazecast::encoder's encoder on the server, its decoder on the node,
+// the RTP packetiser and the reassembly buffer in between.
+namespace {
+encoder::EncoderConfig node_encoder(int w, int h) {
+  encoder::EncoderConfig ec;
+  ec.width = w;
+  ec.height = h;
   ec.base_qp = 30;
-  auto enc = TileEncoder::create(ec);
+  ec.threads = 1;
+  return ec;
+}
+}  // namespace
+
+TEST(WallCodec, StreamsThroughTheProtocolAndDecodes) {
+  auto enc = encoder::H264Encoder::create(node_encoder(320, 240));
   ASSERT_TRUE(enc) << enc.error().message;
-  auto dec = TileDecoder::create(true);
+  encoder::DecoderOptions dopt;
+  dopt.export_qp = false;
+  auto dec = encoder::H264Decoder::create(dopt);
   ASSERT_TRUE(dec) << dec.error().message;
-  EXPECT_FALSE(enc->sps().empty());
-  EXPECT_FALSE(enc->pps().empty());
   H264Packetizer pack(PacketizerConfig{0x51, 65500, 1200});
   FrameAssembler as;
-  Picture pic(320, 240);
+  encoder::SyntheticScene scene(256, 1);
+  ImageRGBA8 rgba;
   std::mt19937 rng(1);
   int decoded = 0;
   std::int64_t t = 0;
   for (int f = 0; f < 30; ++f) {
-    draw_synthetic(pic, f, 0, 0, 320, 240);
-    auto e = enc->encode(pic, nullptr);
+    scene.render(f, 60, 320, 240, rgba);
+    auto e = enc->encode(encoder::RgbaView::of(rgba));
     ASSERT_TRUE(e) << e.error().message;
     EXPECT_EQ(e->idr, f == 0);
-    auto packets = pack.packetize(split_annex_b(e->annex_b), static_cast<std::uint32_t>(f * 1500), 0, static_cast<std::uint32_t>(f));
+    auto packets = pack.packetize(split_annex_b(e->data), static_cast<std::uint32_t>(f * 1500), 0, static_cast<std::uint32_t>(f));
     for (const auto& p : packets) EXPECT_LE(p.size(), 1200u + 40u);
     std::shuffle(packets.begin(), packets.end(), rng);  // reordered on the way
     for (auto& p : packets) as.push(p, t += 10);
+    auto source = encoder::rgba_to_yuv420(encoder::RgbaView::of(rgba));
+    ASSERT_TRUE(source);
     for (auto& fr : as.take_frames()) {
-      auto pics = dec->decode(fr.data.annex_b);
+      auto pics = dec->decode(fr.data.annex_b.data(), fr.data.annex_b.size());
       ASSERT_TRUE(pics) << pics.error().message;
       for (auto& p : *pics) {
         ++decoded;
         EXPECT_FALSE(p.damaged);
+        EXPECT_TRUE(p.mb_qp.empty()) << "QP export was not asked for";
         EXPECT_EQ(p.picture.width, 320);
         // Lossy but close: mean absolute luma error of a QP 30 picture stays small.
         double err = 0;
-        for (std::size_t i = 0; i < pic.y.size(); ++i) err += std::abs(int(p.picture.y[i]) - int(pic.y[i]));
-        EXPECT_LT(err / static_cast<double>(pic.y.size()), 6.0);
+        for (std::size_t i = 0; i < source->y.size(); ++i) err += std::abs(int(p.picture.y[i]) - int(source->y[i]));
+        EXPECT_LT(err / static_cast<double>(source->y.size()), 6.0);
       }
     }
   }
@@ -166,36 +182,45 @@ TEST(TileCodec, StreamsThroughTheProtocolAndDecodes) {
   EXPECT_EQ(as.stats().frames_dropped, 0u);
 }
 
-TEST(TileCodec, FovealQpMapReachesTheBitstream) {
-  TileEncoderConfig ec;
-  ec.width = 320;
-  ec.height = 240;
-  ec.base_qp = 40;
-  ec.intra_refresh = false;
-  ec.keyframe_interval = 1;  // every frame intra: no skipped macroblocks blur the QP table
-  auto enc = TileEncoder::create(ec);
+TEST(WallCodec, APictureMissingSlicesIsFlaggedDamaged) {
+  auto enc = encoder::H264Encoder::create(node_encoder(320, 240));
   ASSERT_TRUE(enc);
-  auto dec = TileDecoder::create(true);
+  auto dec = encoder::H264Decoder::create();
   ASSERT_TRUE(dec);
-  foveation::QpMapParams qp{.best_qp = 20, .worst_qp = 40, .core_radius = 0.2, .falloff = 0.15};
-  Picture pic(320, 240);
-  draw_synthetic(pic, 3, 0, 0, 320, 240);
-  for (double cx : {80.0, 240.0}) {
-    auto map = foveation::qp_map(320, 240, {{cx - 64, 56, cx + 64, 184}}, qp);
-    auto e = enc->encode(pic, &map);
+  encoder::SyntheticScene scene(256, 1);
+  ImageRGBA8 rgba;
+  int damaged = 0, clean = 0;
+  for (int f = 0; f < 6; ++f) {
+    scene.render(f, 60, 320, 240, rgba);
+    auto e = enc->encode(encoder::RgbaView::of(rgba));
     ASSERT_TRUE(e);
-    auto pics = dec->decode(e->annex_b);
-    ASSERT_TRUE(pics);
-    ASSERT_EQ(pics->size(), 1u);
-    const auto& d = (*pics)[0];
-    ASSERT_FALSE(d.mb_qp.empty());
-    auto at = [&](int x, int y) { return d.mb_qp[static_cast<std::size_t>(y) * d.mb_width + x]; };
-    const int cmb = static_cast<int>(cx / 16);
-    EXPECT_LE(at(cmb, 7), 21) << "foveal centre at x=" << cx;
-    const int far = cx < 160 ? d.mb_width - 1 : 0;
-    EXPECT_GE(at(far, 0), 39) << "periphery";
-    EXPECT_GE(at(far, d.mb_height - 1), 39);
+    std::vector<std::uint8_t> au = e->data;
+    if (f == 3) {
+      // Frame 3 loses every other slice, as a node sees it after packet loss.
+      au.clear();
+      int slice = 0;
+      for (const auto& nal : e->nals) {
+        const bool is_slice = nal.type == 1 || nal.type == 5;
+        if (is_slice && slice++ % 2 == 1) continue;
+        static const std::uint8_t start[] = {0, 0, 0, 1};
+        au.insert(au.end(), start, start + 4);
+        au.insert(au.end(), e->data.begin() + static_cast<std::ptrdiff_t>(nal.offset),
+                  e->data.begin() + static_cast<std::ptrdiff_t>(nal.offset + nal.size));
+      }
+      ASSERT_GT(slice, 1) << "the test needs a frame of several slices";
+    }
+    auto pics = dec->decode(au.data(), au.size());
+    if (!pics) continue;  // a decoder error is a loss the node handles too
+    for (const auto& p : *pics) {
+      if (f < 3) {
+        EXPECT_FALSE(p.damaged) << "frame " << f;
+        ++clean;
+      }
+      if (f == 3 && p.damaged) ++damaged;
+    }
   }
+  EXPECT_EQ(clean, 3);
+  EXPECT_EQ(damaged, 1) << "the picture with missing slices was not flagged";
 }
 
 // The fault relay on real loopback sockets, with impairments at probability 0 or 1 so the

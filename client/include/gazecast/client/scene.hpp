@@ -1,20 +1,15 @@
 #pragma once
-// What the server streams and who looks at it, when no renderer or tracker is attached:
-// synthetic moving content cut per node region (drawn in wall coordinates, so tiles line up),
-// and simulated users walking in front of the wall (the head positions a tracker would give).
+// Who looks at the wall when no tracker is attached: simulated users walking in front of it (the
+// head positions a tracker would give). The synthetic content the server streams without a
+// renderer is gazecast::encoder's SyntheticScene (encoder/synthetic.hpp), the only one.
 #include <cstdint>
 #include <vector>
 
-#include "gazecast/client/tile_codec.hpp"
 #include "gazecast/foveation/geometry.hpp"
 #include "gazecast/foveation/maps.hpp"
 #include "gazecast/foveation/wall.hpp"
 
 namespace gazecast::client {
-
-// Node picture for frame `frame` of a wall `wall_w` x `wall_h`: the node covers wall pixels
-// [x, x + pic.width) x [y, y + pic.height). Moving gradient, bars and a bouncing square.
-void draw_synthetic(Picture& pic, std::int64_t frame, int x, int y, int wall_w, int wall_h);
 
 // Users walking along the wall at varying distance, looking straight at it. Deterministic.
 class Walkers {

@@ -29,10 +29,6 @@ struct ServerConfig {
   std::size_t max_payload = 1200;
   double rate_mbps = 400;     // pacing: token bucket rate...
   int burst_packets = 8;      // ...and depth
-  // Encoder: "library" (gazecast::encoder's WallEncoder on synthetic RGBA wall frames, every
-  // mode of it) or "adapter" (client/tile_codec.hpp, libx264 straight from planar YUV; modes
-  // foveated and fixed only).
-  std::string encoder = "library";
   // QP policy: foveated (best_qp in the foveal core, falling off to worst_qp), fixed (fixed_qp
   // everywhere), or, with the library, low | medium | high | budgeted (encoder/wall_encoder.hpp).
   std::string mode = "foveated";

@@ -1,7 +1,8 @@
 #pragma once
 // A libavcodec H.264 decoder that also exports the QP of every macroblock
 // (AV_CODEC_EXPORT_DATA_VIDEO_ENC_PARAMS): the proof that a QP map reached the bitstream, and
-// the reconstruction that quality metrics compare against the source.
+// the reconstruction that quality metrics compare against the source. The wall decodes with it
+// too (low delay: a picture out for every access unit in; a damaged flag after packet loss).
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -18,14 +19,23 @@ struct DecodedFrame {
   std::vector<int> mb_qp;  // QP per macroblock, raster order (empty if the decoder gave none)
   bool key = false;        // an IDR / I picture
   char picture_type = '?';  // 'I', 'P', 'B'
+  // The decoder flagged errors in this picture (missing slices or references after a loss):
+  // what it shows is concealed, not what was encoded.
+  bool damaged = false;
   int qp_at(int mbx, int mby) const { return mb_qp[static_cast<std::size_t>(mby) * mb_width + mbx]; }
+};
+
+struct DecoderOptions {
+  // Per-macroblock QP in DecodedFrame::mb_qp (costs a side-data copy per picture).
+  bool export_qp = true;
 };
 
 // Move-only; FFmpeg objects live in unique_ptr with custom deleters inside.
 class H264Decoder {
  public:
-  // threads = 1 keeps frame output immediate (no frame-threading delay).
-  static Result<H264Decoder> create();
+  // One thread and AV_CODEC_FLAG_LOW_DELAY: every picture comes out with its own access unit
+  // (no frame-threading or reordering delay; our streams have no B-frames).
+  static Result<H264Decoder> create(const DecoderOptions& options = {});
   H264Decoder(H264Decoder&&) noexcept;
   H264Decoder& operator=(H264Decoder&&) noexcept;
   H264Decoder(const H264Decoder&) = delete;
