@@ -11,7 +11,7 @@ layout(local_size_x = 64) in;
 const uint kDense = 1u;          // rays = every pixel; write out_image
 const uint kStepFactors = 2u;    // per-ray step factors from `steps`
 const uint kEarlyTerm = 4u;      // stop when alpha exceeds the threshold
-const uint kSkip = 8u;           // empty-space skipping over 16^3 blocks
+const uint kSkip = 8u;           // empty-space skipping (block distance field)
 const uint kShading = 16u;       // Phong from central differences
 const uint kCountBuffer = 32u;   // ray count from the indirect buffer
 const uint kWriteImage = 64u;    // ray list: also write each ray's pixel of out_image
@@ -29,13 +29,15 @@ layout(std140, binding = 0) uniform Params {
   vec4 background;   // rgb
   vec4 phong;        // ambient, diffuse, specular, shininess
   ivec4 viewport;    // width, height, ray count, flags
-  ivec4 dims;        // voxels per axis; w: block size
-  ivec4 blocks;      // blocks per axis
+  ivec4 dims;        // voxels per axis; w: skipping block size (voxels, a power of two)
+  ivec4 blocks;      // skipping blocks per axis; w: log2 of the block size
 } P;
 
 layout(binding = 1) uniform sampler3D volume_tex;
 layout(std430, binding = 2) readonly buffer TransferTable { vec4 tf_table[]; };
-layout(std430, binding = 3) readonly buffer Occupancy { uint occupied[]; };
+// Per skipping block: Chebyshev distance (in blocks) to the nearest block the transfer function
+// makes visible; 0 = occupied.
+layout(std430, binding = 3) readonly buffer EmptyDistance { uint empty_distance[]; };
 layout(std430, binding = 4) readonly buffer RayPositions { vec2 ray_pos[]; };
 layout(std430, binding = 5) readonly buffer RaySteps { float ray_step[]; };
 layout(std430, binding = 6) writeonly buffer RayColours { uint ray_colour[]; };
@@ -97,20 +99,23 @@ void main() {
     float inv_base = 1.0 / base;
     vec3 inv_size = 1.0 / (2.0 * h);
     vec3 dims = vec3(P.dims.xyz);
+    vec3 voxel_world = 2.0 * h / dims;
     int k = 0;
     float t = t_near;
     while (t < t_far) {
       vec3 p = eye + t * dir;
       vec3 tc = clamp((p + h) * inv_size, vec3(0.0), vec3(1.0));
       if ((flags & kSkip) != 0u) {
-        ivec3 b = clamp(ivec3(tc * dims) / P.dims.w, ivec3(0), P.blocks.xyz - 1);
-        uint bi = uint((b.z * P.blocks.y + b.y) * P.blocks.x + b.x);
-        if (occupied[bi] == 0u) {
-          // Jump to the first sample position (on this ray's step grid) past the block.
-          vec3 bmin = min(vec3(b * P.dims.w) / dims, vec3(1.0)) * 2.0 * h - h;
-          vec3 bmax = min(vec3((b + 1) * P.dims.w) / dims, vec3(1.0)) * 2.0 * h - h;
-          vec3 ea = (bmin - eye) * inv;
-          vec3 eb = (bmax - eye) * inv;
+        ivec3 b = min(ivec3(tc * dims) >> P.blocks.w, P.blocks.xyz - 1);
+        uint d = empty_distance[(b.z * P.blocks.y + b.y) * P.blocks.x + b.x];
+        if (d != 0u) {
+          // Every block within d - 1 of b is empty: jump to the first sample position (on this
+          // ray's step grid) past that cube of blocks.
+          ivec3 r = ivec3(int(d) - 1);
+          vec3 cube_min = vec3(max(b - r, ivec3(0)) * P.dims.w) * voxel_world - h;
+          vec3 cube_max = min(vec3((b + r + 1) * P.dims.w), dims) * voxel_world - h;
+          vec3 ea = (cube_min - eye) * inv;
+          vec3 eb = (cube_max - eye) * inv;
           vec3 emax = max(ea, eb);
           float t_exit = min(min(emax.x, emax.y), emax.z);
           k = max(int(ceil((t_exit - t_near) / step_len)), k + 1);

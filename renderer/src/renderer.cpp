@@ -3,6 +3,7 @@
 #include <gazecast_shaders/raycast.spv.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -33,6 +34,7 @@ struct alignas(16) Params {
   std::int32_t blocks[4];
 };
 static_assert(sizeof(Params) == 12 * 16);
+static_assert(std::has_single_bit(static_cast<unsigned>(kSkipBlockSize)), "the shader finds a block by shifting");
 
 enum Binding : std::uint32_t {
   kParams = 0, kVolume = 1, kTable = 2, kOccupancy = 3, kPositions = 4, kSteps = 5, kColours = 6, kImage = 7, kCount = 8,
@@ -315,9 +317,9 @@ Status Renderer::Impl::upload_volume(const Volume& v) {
   info.value_min = v.value_min;
   info.value_max = v.value_max;
   info.name = v.name;
-  ranges = compute_block_ranges(v);
+  ranges = compute_block_ranges(v, kSkipBlockSize);
   log::debug("renderer: volume ", v.name, " ", v.dims[0], "x", v.dims[1], "x", v.dims[2], " ", to_string(v.format),
-             " uploaded; ", ranges.count(), " blocks of ", kBlockSize, "^3");
+             " uploaded; ", ranges.count(), " blocks of ", kSkipBlockSize, "^3");
   return ok_status();
 }
 
@@ -328,9 +330,10 @@ Status Renderer::Impl::upload_transfer_function() {
   for (const auto& e : t) flat.insert(flat.end(), e.begin(), e.end());
   auto tb = upload_buffer(*ctx, std::as_bytes(std::span<const float>(flat)), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!tb) return tb.error().wrap("renderer: transfer function table");
-  // A block is empty when every table entry its value range can reach has zero opacity.
-  std::vector<float> max_alpha_prefix;  // not needed: ranges are short, scan directly
-  std::vector<std::uint32_t> occ(ranges.count());
+  // A block is empty when every table entry its value range can reach has zero opacity. The
+  // shader reads each block's distance to the nearest occupied one, so one jump leaves a whole
+  // empty cube of blocks.
+  std::vector<std::uint8_t> occ(ranges.count());
   std::size_t empty = 0;
   for (std::size_t b = 0; b < ranges.count(); ++b) {
     int i0 = std::max(0, static_cast<int>(std::floor(ranges.min[b] * (kTableSize - 1))) - 1);
@@ -340,8 +343,8 @@ Status Renderer::Impl::upload_transfer_function() {
     occ[b] = visible ? 1u : 0u;
     if (!visible) ++empty;
   }
-  auto ob = upload_buffer(*ctx, std::as_bytes(std::span<const std::uint32_t>(occ)), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  if (!ob) return ob.error().wrap("renderer: block occupancy");
+  std::vector<std::uint32_t> distance = chebyshev_block_distance(occ, ranges.blocks);
+  auto ob = upload_buffer(*ctx, std::as_bytes(std::span<const std::uint32_t>(distance)), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   table = std::move(tb).value();
   occupancy = std::move(ob).value();
   empty_fraction = ranges.count() ? static_cast<double>(empty) / static_cast<double>(ranges.count()) : 0.0;
@@ -429,7 +432,8 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   p.viewport[1] = h;
   p.viewport[2] = static_cast<std::int32_t>(ray_count);
   p.viewport[3] = static_cast<std::int32_t>(flags);
-  p.dims[3] = kBlockSize;
+  p.dims[3] = kSkipBlockSize;
+  p.blocks[3] = std::countr_zero(static_cast<unsigned>(kSkipBlockSize));  // block index = voxel >> shift
   params.write(&p, sizeof(p), static_cast<std::size_t>(param_stride * slot));
 }
 

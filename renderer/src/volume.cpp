@@ -543,18 +543,24 @@ Result<Volume> make_synthetic_from_name(std::string_view spec) {
 
 // ---- Block ranges ----
 
-BlockRanges compute_block_ranges(const Volume& v) {
+BlockRanges compute_block_ranges(const Volume& v, int block_size) {
   BlockRanges br;
-  for (int a = 0; a < 3; ++a) br.blocks[a] = (v.dims[a] + kBlockSize - 1) / kBlockSize;
+  const int bs = std::max(block_size, 1);
+  br.block_size = bs;
+  for (int a = 0; a < 3; ++a) br.blocks[a] = (v.dims[a] + bs - 1) / bs;
   std::size_t n = static_cast<std::size_t>(br.blocks[0]) * br.blocks[1] * br.blocks[2];
   br.min.assign(n, 1.0f);
   br.max.assign(n, 0.0f);
   // Per-slab-row pass: min/max of each voxel go into every block whose border it touches.
-  auto block_span = [](int i, int blocks) {
-    // Voxel i is inside block i / 16 and in the one-voxel border of its neighbours.
-    int b = i / kBlockSize;
-    int lo = (i % kBlockSize == 0 && b > 0) ? b - 1 : b;
-    int hi = (i % kBlockSize == kBlockSize - 1 && b + 1 < blocks) ? b + 1 : b;
+  auto block_span = [bs](int i, int blocks) {
+    // Voxel i is inside block i / bs and in the one-voxel border of its neighbours.
+    int b = i / bs;
+    int lo = (i % bs == 0 && b > 0) ? b - 1 : b;
+    int hi = (i % bs == bs - 1 && b + 1 < blocks) ? b + 1 : b;
+    if (bs == 1) {  // a one-voxel block's border reaches both neighbours
+      lo = std::max(b - 1, 0);
+      hi = std::min(b + 1, blocks - 1);
+    }
     return std::pair<int, int>{lo, hi};
   };
   double range = v.value_max - v.value_min;
@@ -578,6 +584,47 @@ BlockRanges compute_block_ranges(const Volume& v) {
     }
   }
   return br;
+}
+
+namespace {
+
+// One axis of the separable L-infinity distance transform: out(i) = min_k max(|i - k|, in(k)).
+// The search around i stops once |i - k| reaches the best value found.
+void chebyshev_pass(std::vector<std::uint32_t>& d, const std::array<int, 3>& blocks, int axis, std::uint32_t cap) {
+  const int n = blocks[axis];
+  const std::size_t stride = axis == 0 ? 1 : axis == 1 ? static_cast<std::size_t>(blocks[0])
+                                                       : static_cast<std::size_t>(blocks[0]) * blocks[1];
+  const int o1 = axis == 0 ? 1 : 0, o2 = axis == 2 ? 1 : 2;  // the two other axes
+  std::vector<std::uint32_t> line(static_cast<std::size_t>(n)), out(static_cast<std::size_t>(n));
+  for (int j = 0; j < blocks[o2]; ++j)
+    for (int i = 0; i < blocks[o1]; ++i) {
+      std::array<int, 3> c{0, 0, 0};
+      c[o1] = i;
+      c[o2] = j;
+      std::size_t base = (static_cast<std::size_t>(c[2]) * blocks[1] + c[1]) * blocks[0] + c[0];
+      for (int k = 0; k < n; ++k) line[k] = d[base + k * stride];
+      for (int k = 0; k < n; ++k) {
+        std::uint32_t best = line[k];
+        for (int r = 1; static_cast<std::uint32_t>(r) < best && (k - r >= 0 || k + r < n); ++r) {
+          if (k - r >= 0) best = std::min(best, std::max<std::uint32_t>(r, line[k - r]));
+          if (k + r < n) best = std::min(best, std::max<std::uint32_t>(r, line[k + r]));
+        }
+        out[k] = std::min(best, cap);
+      }
+      for (int k = 0; k < n; ++k) d[base + k * stride] = out[k];
+    }
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> chebyshev_block_distance(const std::vector<std::uint8_t>& occupied,
+                                                    const std::array<int, 3>& blocks, std::uint32_t cap) {
+  std::vector<std::uint32_t> d(occupied.size());
+  for (std::size_t i = 0; i < occupied.size(); ++i) d[i] = occupied[i] ? 0u : cap;
+  if (d.empty() || d.size() != static_cast<std::size_t>(blocks[0]) * blocks[1] * blocks[2]) return d;
+  // min over occupied o of max(|dx|, |dy|, |dz|) nests as three one-axis passes.
+  for (int axis = 0; axis < 3; ++axis) chebyshev_pass(d, blocks, axis, cap);
+  return d;
 }
 
 }  // namespace gazecast::renderer

@@ -1,5 +1,6 @@
 // Unit tests of the renderer's CPU side (label unit): volume loaders and their error messages,
 // synthetic volumes, block ranges, transfer functions, the camera.
+#include <algorithm>
 #include <gtest/gtest.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -299,6 +300,55 @@ TEST(renderer_volume, BlockRangesCoverTrilinearNeighbours) {
   EXPECT_FLOAT_EQ(br.max[at(0, 1, 1)], 1.0f);  // border voxel of block 0
   EXPECT_FLOAT_EQ(br.max[at(2, 1, 1)], 0.0f);
   EXPECT_FLOAT_EQ(br.max[at(1, 0, 1)], 0.0f);
+}
+
+TEST(renderer_volume, SkippingBlockRangesCoverTrilinearNeighbours) {
+  // The raycaster's 4^3 blocks: voxel (7, 9, 8) is the last voxel of block x = 1, a middle voxel
+  // of block y = 2 and the first voxel of block z = 2, so blocks x 1..2, y 2, z 1..2 must see it.
+  gr::Volume v = gr::make_synthetic(gr::SyntheticKind::uniform, 16, 0);
+  v.data[(static_cast<std::size_t>(8) * 16 + 9) * 16 + 7] = std::byte{255};
+  auto br = gr::compute_block_ranges(v, gr::kSkipBlockSize);
+  ASSERT_EQ(gr::kSkipBlockSize, 4);
+  EXPECT_EQ(br.blocks, (std::array<int, 3>{4, 4, 4}));
+  EXPECT_EQ(br.block_size, 4);
+  std::size_t lit = 0;
+  for (int bz = 0; bz < 4; ++bz)
+    for (int by = 0; by < 4; ++by)
+      for (int bx = 0; bx < 4; ++bx) {
+        bool expect = (bx == 1 || bx == 2) && by == 2 && (bz == 1 || bz == 2);
+        float mx = br.max[(static_cast<std::size_t>(bz) * 4 + by) * 4 + bx];
+        EXPECT_FLOAT_EQ(mx, expect ? 1.0f : 0.0f) << bx << " " << by << " " << bz;
+        lit += mx > 0 ? 1 : 0;
+      }
+  EXPECT_EQ(lit, 4u);
+}
+
+TEST(renderer_volume, ChebyshevBlockDistance) {
+  // A row of 7 blocks with block 2 occupied: 2 1 0 1 2 3 4.
+  std::vector<std::uint8_t> row(7, 0);
+  row[2] = 1;
+  EXPECT_EQ(gr::chebyshev_block_distance(row, {7, 1, 1}), (std::vector<std::uint32_t>{2, 1, 0, 1, 2, 3, 4}));
+  // 5x4x3 blocks, occupied (0, 0, 0) and (4, 3, 2): d = min(max(x, y, z), max(4 - x, 3 - y, 2 - z)).
+  std::array<int, 3> dims{5, 4, 3};
+  std::vector<std::uint8_t> occ(60, 0);
+  occ[0] = 1;
+  occ[59] = 1;
+  auto d = gr::chebyshev_block_distance(occ, dims);
+  ASSERT_EQ(d.size(), 60u);
+  for (int z = 0; z < 3; ++z)
+    for (int y = 0; y < 4; ++y)
+      for (int x = 0; x < 5; ++x) {
+        int a = std::max({x, y, z}), b = std::max({4 - x, 3 - y, 2 - z});
+        EXPECT_EQ(d[(z * 4 + y) * 5 + x], static_cast<std::uint32_t>(std::min(a, b))) << x << " " << y << " " << z;
+      }
+  // Nothing occupied: every block gets the cap; the cap also bounds long distances.
+  EXPECT_EQ(gr::chebyshev_block_distance(std::vector<std::uint8_t>(8, 0), {2, 2, 2}, 9),
+            std::vector<std::uint32_t>(8, 9));
+  std::vector<std::uint8_t> longrow(40, 0);
+  longrow[0] = 1;
+  auto ld = gr::chebyshev_block_distance(longrow, {40, 1, 1}, 16);
+  EXPECT_EQ(ld[10], 10u);
+  EXPECT_EQ(ld[39], 16u);
 }
 
 TEST(renderer_tf, ParsesTextAndJson) {

@@ -95,14 +95,24 @@ inline constexpr const char* kDefaultVolume = "synthetic:mandelbulb:128";
 
 // ---- Empty-space skipping support ----
 inline constexpr int kBlockSize = 16;
-// Per 16^3 block, the normalized [min, max] of the voxels any sample inside the block can touch
-// (the block plus a one-voxel border, for trilinear filtering).
+// The raycaster's skipping blocks: small enough that few transparent samples are left inside
+// occupied blocks, and jumped over many at a time through a distance field (below).
+inline constexpr int kSkipBlockSize = 4;
+// Per block (kBlockSize^3 unless asked otherwise), the normalized [min, max] of the voxels any
+// sample inside the block can touch (the block plus a one-voxel border, for trilinear filtering).
 struct BlockRanges {
   std::array<int, 3> blocks{0, 0, 0};
+  int block_size = kBlockSize;
   std::vector<float> min;  // block-major, x fastest
   std::vector<float> max;
   std::size_t count() const { return min.size(); }
 };
-BlockRanges compute_block_ranges(const Volume& v);
+BlockRanges compute_block_ranges(const Volume& v, int block_size = kBlockSize);
+
+// Chebyshev (L-infinity) distance in blocks from every block to the nearest occupied one, capped
+// at `cap`: 0 for an occupied block; d > 0 means every block within d - 1 of it (in each axis)
+// is empty, so a ray may leave that whole cube of blocks in one jump. No occupied block: cap.
+std::vector<std::uint32_t> chebyshev_block_distance(const std::vector<std::uint8_t>& occupied,
+                                                    const std::array<int, 3>& blocks, std::uint32_t cap = 255);
 
 }  // namespace gazecast::renderer
