@@ -45,6 +45,8 @@ struct SimulateConfig {
   int users = 2;
 };
 
+constexpr int kAssumedWidth = 1920, kAssumedHeight = 1080;
+
 [[noreturn]] void fail(const std::string& message) { throw gazecast::ErrorException({message}); }
 
 int run_summary(const SummaryConfig& c) {
@@ -53,6 +55,9 @@ int run_summary(const SummaryConfig& c) {
   opt.screen_width_px = c.width;
   opt.screen_height_px = c.height;
   opt.pupil_min_confidence = c.min_confidence;
+  // The display the --diagonal 24 / --distance 0.6 defaults describe (the thesis' monitor).
+  opt.normalised_screen_width_px = kAssumedWidth;
+  opt.normalised_screen_height_px = kAssumedHeight;
   auto rec = gz::read_recording(c.file, opt);
   if (!rec) fail(rec.error());
   const auto& s = rec->stream;
@@ -65,7 +70,14 @@ int run_summary(const SummaryConfig& c) {
 
   std::printf("gazecast gaze summary: %s\n", c.file.c_str());
   std::printf("  format        %s (%s)\n", gz::to_string(rec->report.format), s.format.c_str());
-  if (s.screen_width_px > 0) std::printf("  screen        %dx%d px\n", s.screen_width_px, s.screen_height_px);
+  if (rec->report.screen_assumed)
+    std::printf("  screen        %dx%d px (assumed: the file's positions are normalised and it states no size; "
+                "--width/--height change it)\n",
+                s.screen_width_px, s.screen_height_px);
+  else if (s.screen_width_px > 0)
+    std::printf("  screen        %dx%d px\n", s.screen_width_px, s.screen_height_px);
+  if (rec->report.calibration_rows)
+    std::printf("  calibration   %zu rows of calibration/validation data (not samples)\n", rec->report.calibration_rows);
   std::printf("  samples       %zu (%zu valid, %.1f%%)\n", sum.samples, sum.valid_samples, 100.0 * sum.valid_fraction);
   if (s.nominal_rate_hz > 0)
     std::printf("  rate          %.2f Hz (the file says %.2f Hz)\n", sum.rate_hz, s.nominal_rate_hz);
@@ -93,6 +105,8 @@ int run_summary(const SummaryConfig& c) {
     j["velocity_threshold_deg_s"] = c.threshold;
     j["screen_width_px"] = s.screen_width_px;
     j["screen_height_px"] = s.screen_height_px;
+    j["screen_assumed"] = rec->report.screen_assumed;
+    j["calibration_rows"] = rec->report.calibration_rows;
     j["skipped_rows"] = rec->report.skipped_rows;
     j["reordered_samples"] = rec->report.reordered;
     j["warnings"] = rec->report.warnings;
@@ -157,9 +171,11 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   summary->add_option("--json", sc.json_path, "Also write the summary as JSON (samples, rate_hz, duration_s, valid_fraction, ...)");
   summary->add_flag("--strict", sc.strict, "Stop at the first malformed row instead of skipping and counting it");
-  summary->add_option("--width", sc.width, "Screen width in pixels (needed for Pupil's normalised positions)")
+  summary->add_option("--width", sc.width,
+                      "Screen width in pixels where the file gives none (needed for Pupil's normalised positions; "
+                      "Tobii's normalised positions assume 1920, the 24\" display of --diagonal/--distance)")
       ->check(CLI::PositiveNumber);
-  summary->add_option("--height", sc.height, "Screen height in pixels (needed for Pupil's normalised positions)")
+  summary->add_option("--height", sc.height, "Screen height in pixels where the file gives none (Tobii normalised: 1080 assumed)")
       ->check(CLI::PositiveNumber);
   summary->add_option("--ppd", sc.ppd, "Pixels per degree for I-VT (default: from --diagonal and --distance)")
       ->check(CLI::PositiveNumber);

@@ -4,6 +4,12 @@
 // of each block names the eyes and the rate. Events (SFIX/EFIX, SSACC/ESACC, SBLINK/EBLINK),
 // messages and the "**" preamble are skipped, except MSG ... DISPLAY_COORDS / GAZE_COORDS,
 // which give the screen size.
+// Calibration and validation: edf2asc writes a ">>>>>>> CALIBRATION ... <<<<<<<<<" line and then,
+// between "MSG ... !CAL" lines, indented rows of numbers (eye check box, cal coefficients, corner
+// correction). Those rows look like samples to a naive reader (timestamp-like first number) but
+// are not: samples start at the first column with the timestamp. A numeric row is calibration
+// data when it is indented outside a recording block, or when it follows a calibration header
+// before the next START; it is counted (ReadReport::calibration_rows), never a sample.
 #include <cctype>
 #include <cmath>
 
@@ -34,18 +40,23 @@ void screen_from_coords(const std::vector<std::string_view>& tok, GazeStream& st
 }  // namespace
 
 void read_eyelink(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) {
-  bool in_block = false, left = true, right = false;
+  bool in_block = false, in_calibration = false, left = true, right = false;
   std::size_t block_line = 0;
   double rate = 0;
   std::int64_t last_t = std::numeric_limits<std::int64_t>::min();
   for (const auto& l : lines) {
     std::string_view s = trim(l.text);
     if (s.empty() || s.front() == '#' || s.front() == ';' || s.front() == '/' || s.front() == '*') continue;
+    if (s.starts_with(">>>>>>>")) {  // ">>>>>>> CALIBRATION (HV9,P-CR) FOR LEFT: <<<<<<<<<"
+      in_calibration = true;
+      continue;
+    }
     if (is_keyword_line(s)) {
       auto tok = split_tokens(s);
       const auto kw = tok.front();
       if (kw == "START") {
         in_block = true;
+        in_calibration = false;
         block_line = l.number;
         bool has_l = false, has_r = false;
         for (auto t : tok) has_l |= t == "LEFT", has_r |= t == "RIGHT";
@@ -72,6 +83,11 @@ void read_eyelink(const std::vector<Line>& lines, Context& ctx, GazeStream& stre
     }
     if (!std::isdigit(static_cast<unsigned char>(s.front())) && s.front() != '-' && s.front() != '.') {
       if (!ctx.bad_row(l.number, "expected a sample line (timestamp x y pupil ...) or an EyeLink keyword")) return;
+      continue;
+    }
+    const bool indented = !l.text.empty() && std::isspace(static_cast<unsigned char>(l.text.front()));
+    if (!in_block && (in_calibration || indented)) {
+      ++ctx.report().calibration_rows;
       continue;
     }
     auto tok = split_tokens(s);

@@ -44,6 +44,26 @@ double unit_scale(const std::string& unit) {
   return 0;  // not stated
 }
 
+// Some exports hold positions normalised to the display (0..1): Tobii SDK based tools, and Pro
+// Lab's "(MCSnorm)" columns. Scales them to the caller's screen, or to the assumed one.
+void scale_normalised(Context& ctx, GazeStream& stream, double max_abs) {
+  if (!(max_abs > 0 && max_abs <= 1.5)) return;
+  // The file's own size first (Pro Lab's recording resolution), then the caller's, then assumed.
+  int w = stream.screen_width_px, h = stream.screen_height_px;
+  if (w <= 0 || h <= 0) w = ctx.options().screen_width_px, h = ctx.options().screen_height_px;
+  if (w <= 0 || h <= 0) {
+    w = ctx.options().normalised_screen_width_px, h = ctx.options().normalised_screen_height_px;
+    if (w <= 0 || h <= 0) {
+      ctx.fail(ctx.source() + ": gaze positions are normalised (0..1); give the screen size to map them to pixels");
+      return;
+    }
+    ctx.report().screen_assumed = true;
+  }
+  stream.screen_width_px = w;
+  stream.screen_height_px = h;
+  for (auto& g : stream.samples) g.x_px *= w, g.y_px *= h;
+}
+
 }  // namespace
 
 void read_tobii_pro_lab(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) {
@@ -64,6 +84,7 @@ void read_tobii_pro_lab(const std::vector<Line>& lines, Context& ctx, GazeStream
   int need = std::max({c_t, c_x, c_y, c_lx, c_ly, c_rx, c_ry, c_vl, c_vr}) + 1;
   double scale = unit_scale(cols.names[c_t].unit);
   std::vector<double> raw;
+  double max_abs = 0;
   for (const auto& l : lines) {
     if (l.number <= head->number || trim(l.text).empty()) continue;
     auto f = split_fields(l.text, '\t');
@@ -125,6 +146,7 @@ void read_tobii_pro_lab(const std::vector<Line>& lines, Context& ctx, GazeStream
       g.y_px = gy ? *gy : kNaN;
     }
     g.valid = std::isfinite(g.x_px) && std::isfinite(g.y_px) && (!validity_known || any_eye_valid);
+    if (g.valid) max_abs = std::max({max_abs, std::abs(g.x_px), std::abs(g.y_px)});
     if (stream.screen_width_px <= 0 && c_w >= 0 && c_h >= 0) {
       auto w = parse_double(field(f, c_w)), h = parse_double(field(f, c_h));
       if (w && h && *w > 0 && *h > 0) stream.screen_width_px = screen_px(*w), stream.screen_height_px = screen_px(*h);
@@ -133,6 +155,7 @@ void read_tobii_pro_lab(const std::vector<Line>& lines, Context& ctx, GazeStream
     stream.samples.push_back(g);
   }
   apply_time_unit(stream, raw, scale > 0 ? scale : infer_us_per_unit(raw));
+  scale_normalised(ctx, stream, max_abs);
 }
 
 void read_tobii_studio(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) {
@@ -187,15 +210,7 @@ void read_tobii_studio(const std::vector<Line>& lines, Context& ctx, GazeStream&
     stream.samples.push_back(g);
   }
   apply_time_unit(stream, raw, scale > 0 ? scale : infer_us_per_unit(raw));
-  // Some Tobii SDK exports hold positions normalised to the display (0..1).
-  if (max_abs > 0 && max_abs <= 1.5) {
-    int w = ctx.options().screen_width_px, h = ctx.options().screen_height_px;
-    if (w <= 0 || h <= 0) {
-      ctx.fail(ctx.source() + ": gaze positions are normalised (0..1); give the screen size to map them to pixels");
-      return;
-    }
-    for (auto& g : stream.samples) g.x_px *= w, g.y_px *= h;
-  }
+  scale_normalised(ctx, stream, max_abs);
 }
 
 }  // namespace gazecast::gaze::detail

@@ -46,7 +46,7 @@ StreamSummary summarize(const GazeStream& stream, const IvtOptions& ivt) {
   double interval = typical_interval_us(stream);
   s.rate_hz = interval > 0 ? 1e6 / interval : 0;
   if (!stream.samples.empty())
-    s.duration_s = (static_cast<double>(stream.samples.back().t_us - stream.samples.front().t_us) + interval) / 1e6;
+    s.duration_s = static_cast<double>(stream.samples.back().t_us - stream.samples.front().t_us) / 1e6;
   auto r = classify_ivt(stream, ivt);
   s.fixations = r.fixations;
   s.saccades = r.saccades;

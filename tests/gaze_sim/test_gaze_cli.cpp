@@ -40,7 +40,8 @@ fs::path temp_dir() {
 
 nlohmann::json summary_json(const std::string& file, const std::string& extra = "") {
   auto out = temp_dir() / (fs::path(file).filename().string() + ".json");
-  auto r = run("summary " + data(file) + " --json " + out.string() + " " + extra);
+  const std::string path = fs::path(file).is_absolute() ? file : data(file);
+  auto r = run("summary " + path + " --json " + out.string() + " " + extra);
   EXPECT_EQ(r.code, 0) << r.output;
   std::ifstream in(out);
   return in ? nlohmann::json::parse(in) : nlohmann::json{};
@@ -56,20 +57,42 @@ TEST(GazeCli, SummaryOfEachSampleRecording) {
     double rate_hz, valid_fraction, duration_s;
     const char* extra;
   };
-  for (const auto& w : {Want{"tobii_pro_lab.tsv", 240, 1200.0, 228.0 / 240, 0.2, ""},
-                        Want{"tobii_studio.tsv", 120, 1e6 / (1983000.0 / 119), 108.0 / 120, 1.983 + 1.983 / 119, ""},
-                        Want{"eyelink_mono.asc", 300, 1000.0, 280.0 / 300, 0.300, ""},
-                        Want{"eyelink_bino.asc", 200, 500.0, 190.0 / 200, 1.398, ""},
-                        Want{"gaze_positions.csv", 200, 200.0, 184.0 / 200, 1.0, "--width 1920 --height 1080"},
-                        Want{"plain.csv", 100, 250.0, 95.0 / 100, 0.4, ""}}) {
+  // duration_s: first to last sample (tests/data/gaze/README.md gives each file's span).
+  for (const auto& w : {Want{"tobii_pro_lab.tsv", 240, 1200.0, 228.0 / 240, 0.199166, ""},
+                        Want{"tobii_studio.tsv", 120, 1e6 / (1983000.0 / 119), 108.0 / 120, 1.983, ""},
+                        Want{"eyelink_mono.asc", 300, 1000.0, 280.0 / 300, 0.299, ""},
+                        Want{"eyelink_bino.asc", 200, 500.0, 190.0 / 200, 1.396, ""},
+                        Want{"gaze_positions.csv", 200, 200.0, 184.0 / 200, 0.995, "--width 1920 --height 1080"},
+                        Want{"plain.csv", 100, 250.0, 95.0 / 100, 0.396, ""}}) {
     auto j = summary_json(w.file, w.extra);
     ASSERT_TRUE(j.contains("samples")) << w.file;
     EXPECT_EQ(j["samples"].get<std::size_t>(), w.samples) << w.file;
     EXPECT_NEAR(j["rate_hz"].get<double>(), w.rate_hz, 0.002 * w.rate_hz) << w.file;
     EXPECT_NEAR(j["valid_fraction"].get<double>(), w.valid_fraction, 1e-9) << w.file;
-    EXPECT_NEAR(j["duration_s"].get<double>(), w.duration_s, 0.002) << w.file;
+    EXPECT_NEAR(j["duration_s"].get<double>(), w.duration_s, 1e-6) << w.file;
     EXPECT_TRUE(j.contains("fixations") && j.contains("saccades")) << w.file;
   }
+}
+
+TEST(GazeCli, TobiiNormalisedPositionsAssumeTheDefaultScreen) {
+  auto file = temp_dir() / "normalised.tsv";
+  {
+    std::ofstream f(file);
+    f << "Timestamp\tLGazePos2dx\tLGazePos2dy\tLValidity\tRGazePos2dx\tRGazePos2dy\tRValidity\n";
+    for (int i = 0; i < 60; ++i) f << (i * 1000 + 30) / 60 << "\t0.5\t0.5\t0\t0.5\t0.5\t0\n";
+  }
+  auto out = run("summary " + file.string());
+  EXPECT_EQ(out.code, 0) << out.output;
+  EXPECT_NE(out.output.find("1920x1080 px (assumed"), std::string::npos) << out.output;
+  EXPECT_NE(out.output.find("--width/--height change it"), std::string::npos) << out.output;
+  auto j = summary_json(file.string());
+  EXPECT_EQ(j["screen_width_px"].get<int>(), 1920);
+  EXPECT_EQ(j["screen_height_px"].get<int>(), 1080);
+  EXPECT_TRUE(j["screen_assumed"].get<bool>());
+  auto given = summary_json(file.string(), "--width 1280 --height 1024");
+  EXPECT_EQ(given["screen_width_px"].get<int>(), 1280);
+  EXPECT_EQ(given["screen_height_px"].get<int>(), 1024);
+  EXPECT_FALSE(given["screen_assumed"].get<bool>());
 }
 
 TEST(GazeCli, SummaryCountsTheSaccadeInTheEyeLinkFile) {
@@ -90,7 +113,7 @@ TEST(GazeCli, SimulateThenSummaryRoundTrip) {
   auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["samples"].get<int>(), 2000);
   EXPECT_NEAR(j["rate_hz"].get<double>(), 500.0, 1e-6);
-  EXPECT_NEAR(j["duration_s"].get<double>(), 4.0, 1e-6);
+  EXPECT_NEAR(j["duration_s"].get<double>(), 3.998, 1e-6);  // 2000 samples at 2 ms: first to last
   EXPECT_EQ(j["screen_width_px"].get<int>(), 1280);
   EXPECT_GT(j["valid_fraction"].get<double>(), 0.85);
   EXPECT_GT(j["saccades"].get<int>(), 5);

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -106,7 +108,7 @@ TEST(GazeReaders, EyeLinkBinocularTwoBlocks) {
   EXPECT_EQ(r.stream.screen_height_px, 1024);
   auto sum = gz::summarize(r.stream, {.pixels_per_degree = 30});
   EXPECT_NEAR(sum.rate_hz, 500.0, 1e-9);        // the 1 s gap between the blocks is not a step
-  EXPECT_NEAR(sum.duration_s, 1.398, 1e-9);     // 1396 ms span + one 2 ms period
+  EXPECT_NEAR(sum.duration_s, 1.396, 1e-9);     // first to last sample: 1396 ms, the gap included
   // Row 60: right eye missing, so the position is the left eye's (x - 1), not the average.
   const auto& g = r.stream.samples[60];
   EXPECT_TRUE(g.valid);
@@ -161,7 +163,7 @@ TEST(GazeReaders, PlainCsvFile) {
   EXPECT_DOUBLE_EQ(r.stream.nominal_rate_hz, 250);
   auto sum = gz::summarize(r.stream, {.pixels_per_degree = 40});
   EXPECT_NEAR(sum.rate_hz, 250.0, 1e-9);
-  EXPECT_NEAR(sum.duration_s, 0.4, 1e-9);
+  EXPECT_NEAR(sum.duration_s, 0.396, 1e-9);  // 100 samples at 4 ms: 99 steps, first to last
   EXPECT_NEAR(sum.valid_fraction, 0.95, 1e-12);
 }
 
@@ -345,5 +347,176 @@ TEST(GazeReadersBadInput, EveryPrefixIsHandled) {
     }
     EXPECT_GT(results, 0u) << f;
     EXPECT_GT(errors, 0u) << f;
+  }
+}
+
+// EyeLink ASC as edf2asc writes it (EyeLink 1000 Plus User Manual, "ASC file format"): a
+// calibration before each recording block (">>>>>>> CALIBRATION" and indented numeric rows between
+// "MSG ... !CAL" lines), two START..END blocks, and a gap of 3 missing samples in the second one.
+// Expected values worked out from the text below, not from the reader.
+std::string eyelink_with_calibration() {
+  std::string t =
+      "** CONVERTED FROM test.edf using edfapi 4.2.1 Linux\n"
+      "** DATE: Thu Dec 17 12:00:00 2026\n"
+      "**\n"
+      "\n"
+      "MSG\t1000 DISPLAY_COORDS 0 0 1279 1023\n"
+      "MSG\t1500 !CAL\n"
+      ">>>>>>> CALIBRATION (HV9,P-CR) FOR LEFT: <<<<<<<<<\n"
+      "MSG\t1500 !CAL Calibration points:\n"
+      "MSG\t1500 !CAL -32.6, -47.7        -0,    227\n"
+      "MSG\t1500 !CAL eye check box: (L,R,T,B)\n"
+      "\t  -65     6   -72     7\n"
+      "MSG\t1500 !CAL href cal range: (L,R,T,B)\n"
+      "\t-5037  5037 -3489  3847\n"
+      "MSG\t1500 !CAL Cal coeff:(X=a+bx+cy+dxx+eyy,Y=f+gx+goaly+ixx+jyy)\n"
+      "  -0.00043008  131.07  1.437  0.051949 -0.1007\n"
+      "   227.35 -1.5024  153.47 -0.1679 -0.22845\n"
+      "MSG\t1500 !CAL Corner correction:\n"
+      "   9.5364e-06,  3.4194e-05\n"
+      "MSG\t1501 !CAL CALIBRATION HV9 L LEFT    GOOD\n"
+      "MSG\t1502 !CAL VALIDATION HV9 L LEFT  GOOD ERROR 0.27 avg. 0.83 max  OFFSET 0.11 deg. 3.7,2.4 pix.\n"
+      "START\t10000 \tLEFT\tSAMPLES\tEVENTS\n"
+      "PRESCALER\t1\n"
+      "EVENTS\tGAZE\tLEFT\tRATE\t 500.00\tTRACKING\tCR\tFILTER\t2\n"
+      "SAMPLES\tGAZE\tLEFT\tRATE\t 500.00\tTRACKING\tCR\tFILTER\t2\n";
+  for (int i = 0; i < 10; ++i)  // 10000 .. 10018 ms
+    t += std::to_string(10000 + 2 * i) + "\t  " + std::to_string(600 + i) + ".0\t  500.0\t  800.0\t...\n";
+  t += "END\t10020 \tSAMPLES\tEVENTS\tRES\t  37.17\t  37.75\n"
+       "MSG\t15000 !CAL\n"
+       ">>>>>>> CALIBRATION (HV9,P-CR) FOR LEFT: <<<<<<<<<\n"
+       "MSG\t15000 !CAL eye check box: (L,R,T,B)\n"
+       "\t  -60     6   -70     7\n"
+       "MSG\t15001 !CAL CALIBRATION HV9 L LEFT    GOOD\n"
+       "START\t20000 \tLEFT\tSAMPLES\tEVENTS\n"
+       "SAMPLES\tGAZE\tLEFT\tRATE\t 500.00\tTRACKING\tCR\tFILTER\t2\n"
+       "SFIX L   20000\n";
+  for (int i = 0; i < 10; ++i) {  // 20000 .. 20018 ms without 20006, 20008, 20010 (tracker gap)
+    if (i >= 3 && i <= 5) continue;
+    t += std::to_string(20000 + 2 * i) + "\t  " + std::to_string(700 + i) + ".0\t  400.0\t  810.0\t...\n";
+  }
+  t += "EFIX L   20000\t20018\t20\t  703.0\t  400.0\t    810\n"
+       "END\t20020 \tSAMPLES\tEVENTS\tRES\t  37.17\t  37.75\n";
+  return t;
+}
+
+TEST(GazeReaders, EyeLinkCalibrationRowsAreNotSamples) {
+  for (bool strict : {false, true}) {
+    gz::ReadOptions o;
+    o.strict = strict;
+    auto r = gz::parse_recording(eyelink_with_calibration(), "cal.asc", o);
+    ASSERT_TRUE(r) << r.error();
+    // 10 samples in the first block, 7 in the second; nothing else.
+    ASSERT_EQ(r->stream.samples.size(), 17u);
+    EXPECT_EQ(r->report.skipped_rows, 0u);
+    EXPECT_TRUE(r->report.warnings.empty()) << r->report.warnings.front();
+    // 5 indented rows in the first calibration, 1 in the second.
+    EXPECT_EQ(r->report.calibration_rows, 6u);
+    EXPECT_EQ(r->stream.origin_us, 10000 * 1000);
+    EXPECT_EQ(r->stream.samples.back().t_us, (20018 - 10000) * 1000);
+    EXPECT_DOUBLE_EQ(r->stream.samples[0].x_px, 600.0);
+    EXPECT_DOUBLE_EQ(r->stream.samples[10].x_px, 700.0);
+    EXPECT_DOUBLE_EQ(r->stream.samples[13].x_px, 706.0);  // after the gap
+    EXPECT_EQ(r->stream.screen_width_px, 1280);
+    auto sum = gz::summarize(r->stream, {.pixels_per_degree = 30});
+    // First to last sample, 10000 to 20018 ms; the gap between the blocks and inside the second
+    // one are part of the recording's span but not of its rate.
+    EXPECT_NEAR(sum.duration_s, 10.018, 1e-9);
+    EXPECT_NEAR(sum.rate_hz, 500.0, 1e-9);
+    EXPECT_EQ(sum.valid_samples, 17u);
+  }
+}
+
+TEST(GazeReaders, EyeLinkRowAtColumnZeroUnderACalibrationHeaderIsNotASample) {
+  // Not every converter indents calibration rows: under a calibration header and before START
+  // a numeric row is calibration data wherever it starts.
+  std::string t = eyelink_with_calibration();
+  t.insert(t.find("MSG\t1500 !CAL Calibration points:"), "5.0 3.0 2.0 1.0\n");
+  auto r = gz::parse_recording(t, "cal0.asc");
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_EQ(r->stream.samples.size(), 17u);
+  EXPECT_EQ(r->report.calibration_rows, 7u);
+}
+
+// Tobii Studio with normalised positions and no screen size anywhere: scaled to the assumed
+// display when the caller names one (gazecast-gaze passes 1920x1080), and flagged as assumed.
+TEST(GazeReaders, TobiiNormalisedPositionsUseTheAssumedScreen) {
+  std::string tsv = "Timestamp\tLGazePos2dx\tLGazePos2dy\tLValidity\tRGazePos2dx\tRGazePos2dy\tRValidity\n";
+  // 60 Hz in milliseconds (0, 17, 33, 50 ...), rows 5..7 missing (a gap), then on to row 11.
+  for (int i = 0; i < 12; ++i) {
+    if (i >= 5 && i <= 7) continue;
+    tsv += std::to_string((i * 1000 + 30) / 60) + "\t0.25\t0.5\t0\t0.75\t0.5\t0\n";
+  }
+  gz::ReadOptions o;
+  o.normalised_screen_width_px = 1920;
+  o.normalised_screen_height_px = 1080;
+  auto r = gz::parse_recording(tsv, "norm.tsv", o);
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_TRUE(r->report.screen_assumed);
+  EXPECT_EQ(r->stream.screen_width_px, 1920);
+  EXPECT_EQ(r->stream.screen_height_px, 1080);
+  ASSERT_EQ(r->stream.samples.size(), 9u);
+  EXPECT_DOUBLE_EQ(r->stream.samples[0].x_px, 0.5 * (0.25 + 0.75) * 1920);  // 960
+  EXPECT_DOUBLE_EQ(r->stream.samples[0].y_px, 540.0);
+  auto sum = gz::summarize(r->stream, {.pixels_per_degree = 30});
+  EXPECT_NEAR(sum.duration_s, 0.183, 1e-9);  // rows 0 and 11: 0 and (11000 + 30) / 60 = 183 ms
+  EXPECT_NEAR(sum.rate_hz, 60.0, 0.5);       // the gap's 67 ms step is not an ordinary step
+  // A size from the caller wins and is not "assumed".
+  o.screen_width_px = 1000;
+  o.screen_height_px = 800;
+  auto given = gz::parse_recording(tsv, "norm.tsv", o);
+  ASSERT_TRUE(given) << given.error();
+  EXPECT_FALSE(given->report.screen_assumed);
+  EXPECT_DOUBLE_EQ(given->stream.samples[0].x_px, 500.0);
+  EXPECT_EQ(given->stream.screen_width_px, 1000);
+}
+
+TEST(GazeReaders, TobiiProLabNormalisedColumnsUseTheAssumedScreen) {
+  // Pro Lab's "(MCSnorm)" columns: positions in 0..1 of the media.
+  std::string tsv =
+      "Recording timestamp [ms]\tGaze point X (MCSnorm)\tGaze point Y (MCSnorm)\tValidity left\tValidity right\n"
+      "0\t0.5\t0.25\tValid\tValid\n"
+      "8\t0.5\t0.75\tValid\tValid\n"
+      "17\t\t\tInvalid\tInvalid\n"
+      "25\t0.1\t0.9\tValid\tInvalid\n";
+  gz::ReadOptions o;
+  o.normalised_screen_width_px = 1920;
+  o.normalised_screen_height_px = 1080;
+  auto r = gz::parse_recording(tsv, "prolab-norm.tsv", o);
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_TRUE(r->report.screen_assumed);
+  ASSERT_EQ(r->stream.samples.size(), 4u);
+  EXPECT_DOUBLE_EQ(r->stream.samples[0].x_px, 960.0);
+  EXPECT_DOUBLE_EQ(r->stream.samples[1].y_px, 810.0);
+  EXPECT_FALSE(r->stream.samples[2].valid);
+  EXPECT_NEAR(r->stream.samples[3].x_px, 192.0, 1e-9);
+  EXPECT_FALSE(gz::parse_recording(tsv, "prolab-norm.tsv"));  // no size at all: refused, as before
+}
+
+// The real EyeLink exports in the shared data folder (pymovements' test files, MIT). A user's
+// clone has no such folder: the test says so and skips. Expected counts come from the files'
+// text (sample lines start with a digit in column 0: `grep -c '^[0-9]'`), not from the reader.
+TEST(GazeReaders, RealEyeLinkExports) {
+  std::filesystem::path dir;
+  if (const char* e = std::getenv("GAZECAST_GAZE_EXPORTS")) dir = e;
+  else dir = std::filesystem::path(GAZECAST_SOURCE_DIR) / ".." / "shared" / "data" / "gaze" / "eyelink-pymovements";
+  if (!std::filesystem::exists(dir / "eyelink_binocular_example.asc"))
+    GTEST_SKIP() << "no real exports at " << dir << " (set GAZECAST_GAZE_EXPORTS to the eyelink-pymovements folder)";
+  struct Want {
+    const char* file;
+    std::size_t samples;
+    double first_ms, last_ms;
+  };
+  for (const auto& w : {Want{"eyelink_binocular_example.asc", 368, 1408660, 1409027},
+                        Want{"eyelink_monocular_example.asc", 16, 2154556, 2339291},
+                        Want{"eyelink_monocular_2khz_example.asc", 16, 2154556.5, 2339291.0},
+                        Want{"eyelink_monocular_no_dummy_example.asc", 297, 643197, 651287}}) {
+    auto r = gz::read_recording(dir / w.file);
+    ASSERT_TRUE(r) << r.error();
+    EXPECT_EQ(r->stream.samples.size(), w.samples) << w.file;
+    EXPECT_GT(r->report.calibration_rows, 0u) << w.file;
+    auto sum = gz::summarize(r->stream, {.pixels_per_degree = 30});
+    EXPECT_NEAR(sum.duration_s, (w.last_ms - w.first_ms) / 1000.0, 1e-6) << w.file;
+    EXPECT_NEAR(static_cast<double>(r->stream.origin_us), w.first_ms * 1000.0, 1.0) << w.file;
   }
 }

@@ -27,6 +27,11 @@ struct ReadOptions {
   // file states itself, except where the file says nothing.
   int screen_width_px = 0;
   int screen_height_px = 0;
+  // Tobii exports with normalised (0..1) positions and no screen size anywhere: scaled to this
+  // size instead (0: refuse them). gazecast-gaze passes 1920x1080, the display its --diagonal
+  // 24 and --distance 0.6 defaults describe (the thesis' monitor).
+  int normalised_screen_width_px = 0;
+  int normalised_screen_height_px = 0;
   double pupil_min_confidence = 0.6;  // Pupil Labs' own recommendation for usable gaze
   EyeChoice eye = EyeChoice::average;
 };
@@ -35,6 +40,10 @@ struct ReadReport {
   Format format = Format::unknown;
   std::size_t skipped_rows = 0;     // malformed rows left out (lenient mode)
   std::size_t reordered = 0;        // samples that came out of time order and were sorted
+  std::size_t calibration_rows = 0; // EyeLink calibration / validation data rows (not samples)
+  // Normalised (0..1) positions scaled to ReadOptions::normalised_screen_*: the file and the
+  // caller gave no screen size, so this one was assumed.
+  bool screen_assumed = false;
   std::vector<std::string> warnings;  // "file:line: what", the first few only
 };
 

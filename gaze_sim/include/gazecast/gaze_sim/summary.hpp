@@ -12,7 +12,7 @@ struct StreamSummary {
   std::size_t valid_samples = 0;
   double valid_fraction = 0;      // valid_samples / samples (0 for an empty stream)
   double rate_hz = 0;             // 1 / typical_interval_us
-  double duration_s = 0;          // last - first timestamp, plus one typical interval
+  double duration_s = 0;          // first to last sample's timestamp (no period added; gaps count)
   std::size_t fixations = 0, saccades = 0;  // I-VT
 };
 
