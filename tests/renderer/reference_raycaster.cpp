@@ -35,9 +35,102 @@ struct Sampler {
   }
 };
 
+// The reference's own camera, derived from Camera's documented parameters only (never from
+// Camera's methods): the eye is (0, 0, distance) turned by the elevation about -x (towards +y)
+// and then by the azimuth about +y, around the target; a ray is the line through the
+// unprojections of a pixel's near- and far-plane points by the inverse of projection * view
+// (OpenGL conventions: the camera looks down its -z, NDC y up, pixel row 0 on top).
+using M4 = std::array<std::array<double, 4>, 4>;
+constexpr double kPi = 3.14159265358979323846;
+
+M4 multiply(const M4& a, const M4& b) {
+  M4 c{};
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      for (int k = 0; k < 4; ++k) c[i][j] += a[i][k] * b[k][j];
+  return c;
+}
+
+// Gauss-Jordan with partial pivoting; view-projection matrices are well conditioned.
+M4 inverse(M4 a) {
+  M4 inv{};
+  for (int i = 0; i < 4; ++i) inv[i][i] = 1;
+  for (int col = 0; col < 4; ++col) {
+    int pivot = col;
+    for (int r = col + 1; r < 4; ++r)
+      if (std::fabs(a[r][col]) > std::fabs(a[pivot][col])) pivot = r;
+    std::swap(a[col], a[pivot]);
+    std::swap(inv[col], inv[pivot]);
+    double d = a[col][col];
+    for (int j = 0; j < 4; ++j) {
+      a[col][j] /= d;
+      inv[col][j] /= d;
+    }
+    for (int r = 0; r < 4; ++r) {
+      if (r == col) continue;
+      double f = a[r][col];
+      for (int j = 0; j < 4; ++j) {
+        a[r][j] -= f * a[col][j];
+        inv[r][j] -= f * inv[col][j];
+      }
+    }
+  }
+  return inv;
+}
+
+D3 eye_of(const Camera& cam) {
+  double el = cam.elevation_deg * kPi / 180, az = cam.azimuth_deg * kPi / 180;
+  // (0, 0, d) rotated about x by -el: (0, d sin el, d cos el); then about y by az.
+  D3 p{0, cam.distance * std::sin(el), cam.distance * std::cos(el)};
+  D3 q{p[0] * std::cos(az) + p[2] * std::sin(az), p[1], -p[0] * std::sin(az) + p[2] * std::cos(az)};
+  return {cam.target[0] + q[0], cam.target[1] + q[1], cam.target[2] + q[2]};
+}
+
+// World -> clip for a width x height image.
+M4 view_projection(const Camera& cam, int width, int height) {
+  D3 e = eye_of(cam);
+  D3 f{cam.target[0] - e[0], cam.target[1] - e[1], cam.target[2] - e[2]};
+  double fl = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  for (double& c : f) c /= fl;
+  // World up is +y, except looking (almost) straight up or down, where it is +-z.
+  D3 up = std::fabs(f[1]) > 0.999 ? D3{0, 0, f[1] > 0 ? 1.0 : -1.0} : D3{0, 1, 0};
+  D3 s{f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2], f[0] * up[1] - f[1] * up[0]};
+  double sl = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+  for (double& c : s) c /= sl;
+  D3 u{s[1] * f[2] - s[2] * f[1], s[2] * f[0] - s[0] * f[2], s[0] * f[1] - s[1] * f[0]};
+  M4 view{{{s[0], s[1], s[2], -(s[0] * e[0] + s[1] * e[1] + s[2] * e[2])},
+           {u[0], u[1], u[2], -(u[0] * e[0] + u[1] * e[1] + u[2] * e[2])},
+           {-f[0], -f[1], -f[2], f[0] * e[0] + f[1] * e[1] + f[2] * e[2]},
+           {0, 0, 0, 1}}};
+  double n = 0.01, fa = 100.0;
+  double cot = 1.0 / std::tan(cam.fov_y_deg * kPi / 180 / 2);
+  double aspect = static_cast<double>(width) / height;
+  M4 proj{{{cot / aspect, 0, 0, 0},
+           {0, cot, 0, 0},
+           {0, 0, (fa + n) / (n - fa), 2 * fa * n / (n - fa)},
+           {0, 0, -1, 0}}};
+  return multiply(proj, view);
+}
+
+D3 unproject(const M4& inv, double x, double y, double z) {
+  double in[4] = {x, y, z, 1}, out[4] = {0, 0, 0, 0};
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 4; ++k) out[i] += inv[i][k] * in[k];
+  return {out[0] / out[3], out[1] / out[3], out[2] / out[3]};
+}
+
+D3 direction(const Camera& cam, double px, double py, int width, int height) {
+  M4 inv = inverse(view_projection(cam, width, height));
+  double x = 2 * px / width - 1, y = 1 - 2 * py / height;
+  D3 a = unproject(inv, x, y, -1), b = unproject(inv, x, y, 1);
+  D3 d{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+  double l = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  return {d[0] / l, d[1] / l, d[2] / l};
+}
+
 bool box_interval(const Volume& v, const Camera& cam, D3 dir, double& t_near, double& t_far) {
   auto h = v.half_extent();
-  Vec3f e = cam.eye();
+  D3 e = eye_of(cam);
   t_near = 0;
   t_far = std::numeric_limits<double>::max();
   for (int a = 0; a < 3; ++a) {
@@ -47,11 +140,6 @@ bool box_interval(const Volume& v, const Camera& cam, D3 dir, double& t_near, do
     t_far = std::min(t_far, std::max(ta, tb));
   }
   return t_far > t_near;
-}
-
-D3 direction(const Camera& cam, double px, double py, int width, int height) {
-  Vec3f d = cam.ray_direction(static_cast<float>(px), static_cast<float>(py), width, height);
-  return {d[0], d[1], d[2]};
 }
 
 }  // namespace
@@ -71,7 +159,7 @@ std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf,
   double acc[4] = {0, 0, 0, 0};
   if (box_interval(v, cam, dir, tn, tfar)) {
     auto h = v.half_extent();
-    Vec3f e = cam.eye();
+    D3 e = eye_of(cam);
     double base = 0.5 * v.min_voxel_world();
     double step = base * o.step_scale * step_factor;
     for (int k = 0;; ++k) {
