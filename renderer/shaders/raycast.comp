@@ -97,6 +97,7 @@ void main() {
     float base = P.half_extent.w;
     float step_len = base * P.texel.w * factor;
     float inv_base = 1.0 / base;
+    float step_ratio = P.texel.w * factor;  // step_len / base, exact
     vec3 inv_size = 1.0 / (2.0 * h);
     vec3 dims = vec3(P.dims.xyz);
     vec3 voxel_world = 2.0 * h / dims;
@@ -126,8 +127,10 @@ void main() {
       vec4 c = classify(scalar(tc));
       samples += 1u;
       if (c.a > 0.0) {
-        float seg = min(step_len, t_far - t);
-        float a = c.a >= 1.0 ? 1.0 : 1.0 - exp2(seg * inv_base * log2(1.0 - c.a));
+        // Opacity correction to this sample's segment: the table holds alpha per base step, so a
+        // full segment of a dense ray at step scale 1 (ratio exactly 1) needs no exp2/log2.
+        float ratio = t_far - t >= step_len ? step_ratio : (t_far - t) * inv_base;
+        float a = c.a >= 1.0 ? 1.0 : ratio == 1.0 ? c.a : 1.0 - exp2(ratio * log2(1.0 - c.a));
         vec3 rgb = c.rgb;
         if ((flags & kShading) != 0u) {
           vec3 d = P.texel.xyz;
