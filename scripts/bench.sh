@@ -1,0 +1,167 @@
+#!/usr/bin/env bash
+# Reruns the benchmarks behind docs/BENCHMARKS.md and the pages it links, writing every JSON report
+# under docs/benchmarks/data/ (one file per run, named in the page that quotes it), plus
+# <block>-run.json beside them: commit, load average before and after, start/end time, seconds.
+#
+#   scripts/bench.sh [--build DIR] [--out DIR] [--list] [BLOCK ...]
+#
+# With no BLOCK every block runs, in the order below: about 75 minutes on the 2-core build machine
+# (each block says its own time). Build first (Release, the ci preset):
+#   cmake --preset ci && cmake --build build -j2
+# Each block is a shell function bench_<name>; a page that quotes a figure names the block and the
+# JSON file. Owners of a benchmark add and update their own block (keep the time comment true).
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+BUILD=$ROOT/build
+OUT=$ROOT/docs/benchmarks/data
+BLOCKS=(stipple foveation render-full render stream wall)
+
+usage() {
+  sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
+  echo "blocks: ${BLOCKS[*]}"
+}
+
+SELECTED=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --build) BUILD=$(cd "$2" && pwd); shift 2 ;;
+    --out) mkdir -p "$2"; OUT=$(cd "$2" && pwd); shift 2 ;;
+    --list) echo "${BLOCKS[*]}"; exit 0 ;;
+    -h|--help) usage; exit 0 ;;
+    -*) echo "bench.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+    *)
+      found=0
+      for b in "${BLOCKS[@]}"; do [ "$b" = "$1" ] && found=1; done
+      [ $found = 1 ] || { echo "bench.sh: unknown block '$1' (blocks: ${BLOCKS[*]})" >&2; exit 2; }
+      SELECTED+=("$1"); shift ;;
+  esac
+done
+[ ${#SELECTED[@]} -gt 0 ] || SELECTED=("${BLOCKS[@]}")
+mkdir -p "$OUT"
+BIN=$BUILD/bin
+# Large by-products (masks, dumps, images) go to scratch space, not into the repository.
+SCRATCH=$(mktemp -d "${TMPDIR:-/tmp}/gazecast-bench.XXXXXX")
+trap 'rm -rf "$SCRATCH"' EXIT
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$SCRATCH/xdg}
+mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+MRI=/usr/share/mricron/templates
+
+need() {
+  for b in "$@"; do
+    [ -x "$BIN/$b" ] || { echo "bench.sh: $BIN/$b is missing: cmake --build $BUILD -j2 --target $b" >&2; exit 2; }
+  done
+}
+
+loadavg() { cut -d' ' -f1-3 /proc/loadavg; }
+
+# run_block NAME: runs bench_NAME and writes NAME-run.json.
+run_block() {
+  local name=$1 start load0 t0 t1
+  # The commit the binaries should have been built from: the tree as the block starts.
+  local commit dirty
+  commit=$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo unknown)
+  dirty=$(git -C "$ROOT" status --porcelain --untracked-files=no 2>/dev/null | grep -qv '^.. docs/benchmarks/data/' && echo true || echo false)
+  start=$(date -u +%Y-%m-%dT%H:%M:%SZ)
+  load0=$(loadavg)
+  t0=$(date +%s)
+  echo "== bench.sh: $name (load $load0, $start)"
+  "bench_${name//-/_}"
+  t1=$(date +%s)
+  printf '{"block": "%s", "commit": "%s", "dirty_tree": %s, "started_utc": "%s", "ended_utc": "%s", "seconds": %d, "load_average_start": "%s", "load_average_end": "%s", "machine": "%s, %s logical cores"}\n' \
+    "$name" "$commit" "$dirty" "$start" "$(date -u +%Y-%m-%dT%H:%M:%SZ)" $((t1 - t0)) "$load0" "$(loadavg)" \
+    "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')" "$(nproc)" > "$OUT/$name-run.json"
+  echo "== bench.sh: $name done in $((t1 - t0)) s"
+}
+
+# --- stipple: docs/benchmarks/stipple.md. About 2.5 minutes at load 6, 7 minutes at load 12-16 (3 gaussian seeds,
+# 1 thread, previews, linear-mar, geisler-perry: the last is 40% of it).
+bench_stipple() {
+  need gazecast-stipple
+  local s
+  for s in 1 2 3; do
+    "$BIN/gazecast-stipple" --width 1024 --height 1024 --seed $s --out "$SCRATCH/m$s.mask" \
+      --stats "$OUT/stipple-seed$s.json" --quiet
+  done
+  "$BIN/gazecast-stipple" --width 1024 --height 1024 --threads 1 --out "$SCRATCH/m1t.mask" \
+    --stats "$OUT/stipple-seed1-threads1.json" --quiet
+  "$BIN/gazecast-stipple" --width 1024 --height 1024 --out "$SCRATCH/mp.mask" \
+    --stats "$OUT/stipple-seed1-preview.json" --preview "$SCRATCH/preview" --quiet
+  cmp "$SCRATCH/m1.mask" "$SCRATCH/m1t.mask" && echo "stipple: 1 and 2 threads wrote identical masks"
+  cmp "$SCRATCH/m1.mask" "$SCRATCH/mp.mask" && echo "stipple: --preview changes no byte of the mask"
+  for a in linear-mar geisler-perry; do
+    "$BIN/gazecast-stipple" --width 1024 --height 1024 --acuity $a --out "$SCRATCH/m-$a.mask" \
+      --stats "$OUT/stipple-$a.json" --quiet
+  done
+}
+
+# --- foveation: the model's predicted rays (docs/ARCHITECTURE.md, stipple.md). Under a second.
+bench_foveation() {
+  need gazecast-foveation
+  "$BIN/gazecast-foveation" --json "$OUT/foveation-thesis-monitor-1024.json" | grep -v "report JSON:" > "$OUT/foveation-thesis-monitor-1024.txt"
+}
+
+# --- render-full: docs/benchmarks/render-full.md (dense raycaster, gazecast-render --bench).
+# About 12 minutes at load 10 (1024^2 with neither acceleration takes ~20 s a frame).
+bench_render_full() {
+  need gazecast-render
+  "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 10 --bench-all --bench-sizes 256,512 \
+    --bench-json "$OUT/render-full-mandelbulb-256-512.json"
+  "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 5 --bench-all --bench-sizes 1024 \
+    --bench-json "$OUT/render-full-mandelbulb-1024.json"
+  if [ -f "$MRI/ch2.nii.gz" ]; then
+    "$BIN/gazecast-render" --volume "$MRI/ch2.nii.gz" --bench 5 --bench-all --bench-sizes 512 \
+      --bench-json "$OUT/render-full-mri-ch2-512.json"
+  else
+    echo "render-full: $MRI/ch2.nii.gz missing (Debian package mricron-data): MRI run skipped"
+  fi
+}
+
+# --- render: docs/benchmarks/render.md (gazecast-bench render). Owner: the render engineer.
+# About 15 minutes on a quiet machine (1024^2 and 512^2 over three data sets, then 64
+# configurations of two data sets).
+bench_render() {
+  need gazecast-bench
+  "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
+    --json "$OUT/render-1024.json" --out-dir "$SCRATCH/render-1024"
+  "$BIN/gazecast-bench" render --resolution 512x512 --cameras 4 --gazes 4 --frames 3 \
+    --json "$OUT/render-512.json" --out-dir "$SCRATCH/render-512"
+  "$BIN/gazecast-bench" render --resolution 1024x1024 --volume "$MRI/ch2better.nii.gz" --cameras 8 --gazes 8 \
+    --frames 3 --json "$OUT/render-mri-64.json" --out-dir "$SCRATCH/render-mri-64" --no-plots
+  "$BIN/gazecast-bench" render --resolution 1024x1024 --volume synthetic:mandelbulb:256 --cameras 8 --gazes 8 \
+    --frames 3 --json "$OUT/render-mandelbulb-64.json" --out-dir "$SCRATCH/render-mandelbulb-64" --no-plots
+}
+
+# --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
+# About 30 minutes at load 10: synthetic 180 frames ~3 min, rendered Mandelbulb ~8 min, MRI
+# ~5 min, 1080p speed ~1 min, thesis wall ~12 min.
+bench_stream() {
+  need gazecast-bench
+  "$BIN/gazecast-bench" --log-level info stream --frames 180 --speed-frames 0 \
+    --json "$OUT/stream-synthetic.json" --dump "$SCRATCH/stream-synthetic"
+  "$BIN/gazecast-bench" --log-level info stream --content volume --volume-frames 12 --frames 180 --speed-frames 0 \
+    --json "$OUT/stream-mandelbulb.json" --dump "$SCRATCH/stream-mandelbulb"
+  "$BIN/gazecast-bench" --log-level info stream --content volume --content-volume "$MRI/ch2better.nii.gz" \
+    --content-tf tissue --volume-frames 8 --frames 180 --speed-frames 0 --json "$OUT/stream-mri.json" \
+    --dump "$SCRATCH/stream-mri"
+  "$BIN/gazecast-bench" stream --frames 1 --modes low --speed-frames 300 --json "$OUT/stream-speed-1080p.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --frames 60 --quality-every 10 --speed-frames 0 \
+    --json "$OUT/stream-thesis-wall.json"
+}
+
+# --- wall: docs/benchmarks/wall.md (gazecast-bench wall: server + mpirun wall on loopback).
+# Owner: the wall/stream engineer. About 6 minutes (each 600-frame session ~15-25 s with start-up).
+bench_wall() {
+  need gazecast-bench gazecast-server gazecast-wall
+  local r p
+  for r in 1 2 3; do
+    "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 600 --json "$OUT/wall-n4-run$r.json"
+  done
+  for p in 0.01 0.05 0.10; do
+    "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss $p --compare-no-nack \
+      --json "$OUT/wall-loss$p.json"
+  done
+}
+
+for b in "${SELECTED[@]}"; do run_block "$b"; done
+echo "bench.sh: JSON under $OUT"

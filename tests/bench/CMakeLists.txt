@@ -1,0 +1,7 @@
+# Runs the built gazecast-bench (render, stream, wall) at tiny sizes and checks the invariants of
+# its reports (ratios from the same run, fractions in 0..1, bytes, latency stages).
+gazecast_add_test(test_bench_invariants
+  SOURCES test_bench_invariants.cpp
+  LIBS nlohmann_json::nlohmann_json
+  LABELS integration)
+add_dependencies(test_bench_invariants gazecast-bench gazecast-server gazecast-wall)
