@@ -10,5 +10,6 @@ using Body = std::function<int()>;
 Body add_render(CLI::App& app);
 Body add_stream(CLI::App& app);
 Body add_wall(CLI::App& app);
+Body add_adapt(CLI::App& app);
 
 }  // namespace gazecast::bench

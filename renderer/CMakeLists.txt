@@ -32,7 +32,8 @@ add_library(gazecast_foveated
   src/foveated.cpp
   src/foveated_mask.cpp
   src/foveated_quality.cpp
-  src/foveated_session.cpp)
+  src/foveated_session.cpp
+  src/adaptive.cpp)
 add_library(gazecast::foveated ALIAS gazecast_foveated)
 target_include_directories(gazecast_foveated PUBLIC include)
 target_link_libraries(gazecast_foveated

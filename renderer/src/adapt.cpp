@@ -91,6 +91,9 @@ std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const K
   if (kind_ == PredictorKind::linear) return std::max(0.0, linear_.predict(linear_inputs(s, k)));
   double rel = krls_.predict(features(s, k));
   double sigma = sigma0_ * std::max(0.05, 1.0 + rel);
+  // Where the inputs are new (a transfer-function switch moves them far), a kernel expansion
+  // may extrapolate anywhere: keep its cost per unit within [0.6, 1.6] x the recent measured one.
+  sigma = std::clamp(sigma, 0.6 * sigma_recent_, 1.6 * sigma_recent_);
   return sigma * work(s, k) * 1e-6;
 }
 
@@ -99,7 +102,8 @@ void CostPredictor::train(const FrameSituation& s, const Knobs& k, double measur
   double w = work(s, k);
   if (!(w > 0)) return;
   double sigma = measured_ms / (w * 1e-6);
-  if (samples_ == 0) sigma0_ = sigma;
+  if (samples_ == 0) sigma0_ = sigma_recent_ = sigma;
+  sigma_recent_ = 0.7 * sigma_recent_ + 0.3 * sigma;
   ++samples_;
   krls_.train(features(s, k), sigma / sigma0_ - 1.0);
   linear_.train(linear_inputs(s, k), measured_ms);

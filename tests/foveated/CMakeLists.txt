@@ -22,3 +22,10 @@ gazecast_add_test(test_view_cli
   TIMEOUT 300)
 add_dependencies(test_view_cli gazecast-view)
 add_dependencies(test_foveated test_view_cli)
+
+# Frame-time adaption on lavapipe (issue 15): dense and foveated replays of a short sequence.
+gazecast_add_test(test_adapt_gpu
+  SOURCES test_adapt_gpu.cpp
+  LIBS gazecast::foveated
+  LABELS gpu
+  TIMEOUT 300)

@@ -77,7 +77,8 @@ class CostPredictor {
   PredictorKind kind_;
   Krls krls_;
   LinearRls linear_;
-  double sigma0_ = 1.0;  // the first frame's cost per unit of work (ns)
+  double sigma0_ = 1.0;        // the first frame's cost per unit of work (ns)
+  double sigma_recent_ = 1.0;  // moving average of the measured cost per unit (weight 0.3)
   std::size_t samples_ = 0;
 };
 

@@ -1,0 +1,411 @@
+// gazecast-bench adapt: holding a frame-time target (issue 15; thesis chapter 4.5, figures 4.4
+// and 4.6). One interaction sequence (camera path with transfer-function switches) is replayed
+// at fixed sequence times in all four modes - none, predictive, last-frame, two-pass - one after
+// the other in one process, each with a fresh predictor and controller (the thesis resets its
+// model per sequence). Per mode: frame times against the target, mean step factor, prediction
+// error, image quality against the no-adaption frame of the same sequence time, and the
+// predictor's own cost; a frame-time plot of the four modes like figure 4.4.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "benches.hpp"
+#include "gazecast/common/files.hpp"
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/image_quality.hpp"
+#include "gazecast/common/log.hpp"
+#include "gazecast/common/machine.hpp"
+#include "gazecast/common/stats.hpp"
+#include "gazecast/renderer/adapt.hpp"
+#include "gazecast/renderer/adaptive.hpp"
+#include "gazecast/renderer/camera_path.hpp"
+#include "gazecast/renderer/foveated.hpp"
+#include "gazecast/renderer/foveated_mask.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+#include "gazecast/renderer/vulkan_context.hpp"
+#include "gazecast/stippling/stipple.hpp"
+
+#ifndef GAZECAST_SEQUENCES_DIR
+#define GAZECAST_SEQUENCES_DIR "renderer/sequences"
+#endif
+
+namespace gazecast::bench {
+namespace {
+
+namespace gr = gazecast::renderer;
+namespace fs = std::filesystem;
+
+struct AdaptBenchConfig {
+  std::string volume;      // default: the sequence's `volume` line
+  std::string sequence;    // default: the shipped Mandelbulb sequence
+  std::string resolution = "512x512";
+  double target_ms = 0;    // 0: chosen from the no-adaption run
+  double fps = 4;          // sequence times sampled per second of the sequence
+  bool foveated = false;
+  std::string foveation_scales = "0.7,1,1.4";
+  std::string predictor = "krls";
+  std::string tf = "default";  // before the sequence's first switch
+  double max_step = 8;
+  int probes = 24;
+  std::string device = "auto";
+  std::string json_path = "adapt.json";
+  std::string mask_cache;
+  bool plots = true;
+};
+
+struct FrameRecord {
+  double t_s = 0;
+  double ms = 0;
+  double predicted = -1, alternative = -1;
+  double predictor_ms = 0;
+  gr::Knobs knobs;
+  int passes = 1;
+  double est_samples = 0;
+  double psnr = 0, ssim = 0;
+  bool tf_change = false;
+};
+
+struct ModeRun {
+  gr::AdaptMode mode;
+  std::vector<FrameRecord> frames;
+  double mean_step = 0, mean_res = 0, mean_fov = 0;
+};
+
+std::vector<double> parse_scales(const std::string& text) {
+  std::vector<double> out;
+  std::stringstream in(text);
+  std::string tok;
+  while (std::getline(in, tok, ',')) {
+    char* end = nullptr;
+    double v = std::strtod(tok.c_str(), &end);
+    if (tok.empty() || *end != '\0' || !(v > 0.1 && v < 10)) {
+      throw ErrorException(Error{"--foveation-scales: '" + tok + "' is not a density scale in (0.1, 10)"});
+    }
+    out.push_back(v);
+  }
+  std::sort(out.begin(), out.end());
+  if (std::find(out.begin(), out.end(), 1.0) == out.end()) {
+    throw ErrorException(Error{"--foveation-scales must include 1 (the mask 'none' uses)"});
+  }
+  return out;
+}
+
+nlohmann::json dist_json(const std::vector<double>& v) {
+  auto d = summarize(v);
+  return {{"min", d.min}, {"p5", d.p5}, {"median", d.median}, {"p95", d.p95}, {"max", d.max}};
+}
+
+Status write_plot(const fs::path& dir, const fs::path& csv, double target, const std::string& title) {
+  std::ostringstream gp;
+  gp << "set terminal pngcairo size 1000,720 font ',10'\n"
+     << "set datafile separator ','\n"
+     << "set output '" << (dir / "frame_times.png").string() << "'\n"
+     << "set multiplot layout 2,1 title \"" << title << "\"\n"
+     << "set grid\nset key outside right\nset xlabel 'sequence time (s)'\n"
+     << "set ylabel 'frame time (ms)'\nset yrange [0:*]\n"
+     << "plot " << target << " with lines lc rgb 'black' lw 2 title 'target', ";
+  const char* colours[] = {"#3366cc", "#dc3912", "#109618", "#ff9900"};
+  const char* modes[] = {"none", "predictive", "last-frame", "two-pass"};
+  for (int m = 0; m < 4; ++m) {
+    gp << (m ? ", " : "") << "'" << csv.string() << "' skip 1 using (strcol(1) eq '" << modes[m]
+       << "' ? $3 : 1/0):4 with linespoints pt 7 ps 0.4 lc rgb '" << colours[m] << "' title '" << modes[m] << "'";
+  }
+  gp << "\nset ylabel 'step factor (x half voxel)'\nset yrange [0:*]\nplot ";
+  for (int m = 0; m < 4; ++m) {
+    gp << (m ? ", " : "") << "'" << csv.string() << "' skip 1 using (strcol(1) eq '" << modes[m]
+       << "' ? $3 : 1/0):7 with linespoints pt 7 ps 0.4 lc rgb '" << colours[m] << "' title '" << modes[m] << "'";
+  }
+  gp << "\nunset multiplot\n";
+  fs::path script = dir / "frame_times.gp";
+  if (auto s = write_text_atomic(script, gp.str()); !s) return s;
+  std::string cmd = "gnuplot '" + script.string() + "' 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    return Error{"gnuplot failed or is not installed (Debian package gnuplot-nox); script left at " + script.string()};
+  }
+  return ok_status();
+}
+
+int run(const AdaptBenchConfig& cfg) {
+  const std::string load_at_start = load_average();
+  int w = 0, h = 0;
+  {
+    char x = 0;
+    std::istringstream in(cfg.resolution);
+    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || w < 16 || h < 16 || w > 8192 || h > 8192) {
+      throw ErrorException(Error{"--resolution: '" + cfg.resolution + "' is not WIDTHxHEIGHT (16..8192)"});
+    }
+  }
+  if (!(cfg.fps > 0 && cfg.fps <= 120)) throw ErrorException(Error{"--fps must be in (0, 120]"});
+  const fs::path seq_path = cfg.sequence.empty() ? fs::path(GAZECAST_SEQUENCES_DIR) / "mandelbulb.seq" : fs::path(cfg.sequence);
+  auto path = gr::load_camera_path(seq_path).value();
+  const std::string volume_spec = !cfg.volume.empty() ? cfg.volume : !path.volume.empty() ? path.volume : gr::kDefaultVolume;
+  if (volume_spec.rfind("synthetic:", 0) != 0 && !fs::is_regular_file(volume_spec)) {
+    throw ErrorException(Error{"--volume: " + volume_spec + ": no such file"});
+  }
+  const auto predictor = gr::parse_predictor_kind(cfg.predictor).value();
+  const std::vector<double> scales = cfg.foveated ? parse_scales(cfg.foveation_scales) : std::vector<double>{};
+  fs::path json_path = cfg.json_path;
+  fs::path base_dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
+  fs::path out_dir = base_dir / (json_path.stem().string() + "-plots");
+
+  gr::ContextOptions co;
+  co.device = cfg.device;
+  auto ctx = gr::VulkanContext::create(co).value();
+  log::info("adapt bench: device ", ctx.info().name);
+  auto vol = gr::load_volume(volume_spec).value();
+  log::info("adapt bench: ", vol.name, " ", vol.dims[0], "x", vol.dims[1], "x", vol.dims[2], ", sequence ",
+            seq_path.string(), " (", path.keys.size(), " keys, ", path.duration_s(), " s)");
+  std::map<std::string, gr::TransferFunction> tfs;
+  auto tf_of = [&](const std::string& spec) -> const gr::TransferFunction& {
+    auto it = tfs.find(spec);
+    if (it == tfs.end()) it = tfs.emplace(spec, gr::transfer_function_from_spec(spec).value()).first;
+    return it->second;
+  };
+  const std::string first_tf = path.transfer_function_at(0).value_or(cfg.tf);
+  auto renderer = gr::Renderer::create(ctx, vol, tf_of(first_tf)).value();
+
+  // Foveated: one mask and renderer per density scale (built once, then cached).
+  std::vector<stippling::SamplingMask> masks;
+  std::vector<gr::FoveatedRenderer> fov;
+  fs::path cache = cfg.mask_cache.empty() ? gr::default_mask_cache_dir() : fs::path(cfg.mask_cache);
+  int default_level = 0;
+  for (std::size_t i = 0; i < scales.size(); ++i) {
+    stippling::StippleConfig sc;
+    sc.screen_width = w;
+    sc.screen_height = h;
+    sc.acuity.user_scale = scales[i];
+    sc.progress = false;
+    bool built = false;
+    auto t0 = std::chrono::steady_clock::now();
+    masks.push_back(gr::cached_sampling_mask(sc, cache, &built).value());
+    log::info("adapt bench: mask at density scale ", scales[i], ": ", masks.back().ray_count(), " rays, ",
+              built ? "built" : "loaded", " in ",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), " s");
+    if (scales[i] == 1.0) default_level = static_cast<int>(i);
+  }
+  for (auto& m : masks) fov.push_back(gr::FoveatedRenderer::create(ctx, renderer, m).value());
+
+  const int frames = static_cast<int>(std::floor(path.duration_s() * cfg.fps + 1e-9)) + 1;
+  const gr::GazeInput centre{w / 2.0, h / 2.0, false};
+  gr::RenderOptions ro;  // early termination, empty-space skipping, shading: the defaults
+  // Warm-up (pipelines, first-touch allocations), untimed.
+  {
+    gr::Camera c0 = path.camera_at(0);
+    for (int i = 0; i < 2; ++i) (void)renderer.render(c0, w, h, ro).value();
+    for (auto& f : fov) {
+      gr::FoveatedOptions fo;
+      (void)f.render(c0, centre, fo).value();
+    }
+  }
+
+  double target = cfg.target_ms;
+  std::vector<ImageRGBA8> reference;  // the no-adaption frames
+  std::vector<ModeRun> runs;
+  for (gr::AdaptMode mode : {gr::AdaptMode::none, gr::AdaptMode::predictive, gr::AdaptMode::last_frame, gr::AdaptMode::two_pass}) {
+    gr::AdaptiveOptions ao;
+    ao.mode = mode;
+    ao.config.target_ms = target > 0 ? target : 1000.0;  // none ignores it
+    ao.config.max_step = cfg.max_step;
+    ao.predictor = predictor;
+    ao.probes = cfg.probes;
+    ao.render = ro;
+    std::vector<gr::FoveationLevel> levels;
+    for (std::size_t i = 0; i < fov.size(); ++i) levels.push_back({&fov[i], &masks[i], scales[i]});
+    if (auto s = renderer.set_transfer_function(tf_of(first_tf)); !s) throw ErrorException(s.error());
+    for (auto& f : fov) f.reset_history();
+    auto adaptive = gr::AdaptiveRenderer::create(ctx, renderer, vol, w, h, levels, default_level, ao).value();
+    ModeRun run{mode, {}, 0, 0, 0};
+    int tf_key = path.transfer_function_key_at(0);
+    log::info("adapt bench: mode ", gr::to_string(mode), ", ", frames, " frames", target > 0 ? "" : " (choosing T)");
+    for (int i = 0; i < frames; ++i) {
+      FrameRecord r;
+      r.t_s = std::min(path.duration_s(), i / cfg.fps);
+      int key = path.transfer_function_key_at(r.t_s);
+      if (key != tf_key) {
+        tf_key = key;
+        const auto& tf = tf_of(path.keys[static_cast<std::size_t>(key)].transfer_function);
+        if (auto s = renderer.set_transfer_function(tf); !s) throw ErrorException(s.error());
+        adaptive.set_transfer_function(tf);
+        r.tf_change = true;
+      }
+      gr::GazeInput gaze = centre;
+      gaze.saccade = i == 0;
+      auto f = adaptive.render(path.camera_at(r.t_s), gaze, true).value();
+      r.ms = f.frame_ms;
+      r.predicted = f.predicted_ms.value_or(-1);
+      r.alternative = f.alternative_ms.value_or(-1);
+      r.predictor_ms = f.predictor_ms;
+      r.knobs = f.knobs;
+      r.passes = f.passes;
+      r.est_samples = f.estimated_samples_per_ray;
+      if (mode == gr::AdaptMode::none) {
+        reference.push_back(std::move(f.image));
+        r.psnr = quality::kPsnrCapDb;
+        r.ssim = 1.0;
+      } else {
+        auto q = quality::measure(f.image, reference[static_cast<std::size_t>(i)]).value();
+        r.psnr = q.psnr_db();
+        r.ssim = q.ssim();
+      }
+      run.frames.push_back(r);
+      if ((i + 1) % 20 == 0) log::info("adapt bench: ", gr::to_string(mode), " frame ", i + 1, "/", frames, " ", r.ms, " ms");
+    }
+    if (mode == gr::AdaptMode::none && target <= 0) {
+      // T such that no adaption misses it by 2x or more somewhere: the median no-adaption frame,
+      // or 95% of half the slowest if that is lower; whole ms.
+      std::vector<double> none_ms;
+      for (const auto& r : run.frames) none_ms.push_back(r.ms);
+      const double slowest = *std::max_element(none_ms.begin(), none_ms.end());
+      const double median = percentile(none_ms, 50);
+      target = std::max(1.0, std::floor(std::min(median, 0.95 * slowest / 2.0)));
+      std::printf("chose target T = %.0f ms (no adaption: median %.1f ms, slowest %.1f ms = %.2f T)\n", target, median,
+                  slowest, slowest / target);
+    }
+    runs.push_back(std::move(run));
+  }
+
+  // Report.
+  nlohmann::json modes = nlohmann::json::array();
+  std::ostringstream csv;
+  csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
+         "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change\n";
+  std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
+              "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
+  for (auto& run : runs) {
+    std::vector<double> ms, err, err_alt, pred_ms, psnr, ssim;
+    double se = 0, max_over = 0, step = 0, res = 0, fovs = 0;
+    int over = 0;
+    for (std::size_t i = 0; i < run.frames.size(); ++i) {
+      const auto& r = run.frames[i];
+      ms.push_back(r.ms);
+      se += (r.ms - target) * (r.ms - target);
+      max_over = std::max(max_over, r.ms - target);
+      over += r.ms > target;
+      step += r.knobs.step_factor;
+      res += r.knobs.resolution_scale;
+      double fs_ = scales.empty() ? 1.0 : scales[static_cast<std::size_t>(std::clamp(r.knobs.foveation_level, 0, static_cast<int>(scales.size()) - 1))];
+      fovs += fs_;
+      if (r.predicted > 0) err.push_back(std::fabs(r.predicted - r.ms) / r.ms);
+      if (r.alternative > 0) err_alt.push_back(std::fabs(r.alternative - r.ms) / r.ms);
+      pred_ms.push_back(r.predictor_ms);
+      if (run.mode != gr::AdaptMode::none) {
+        psnr.push_back(r.psnr);
+        ssim.push_back(r.ssim);
+      }
+      csv << gr::to_string(run.mode) << ',' << i << ',' << r.t_s << ',' << r.ms << ',' << r.predicted << ','
+          << r.alternative << ',' << r.knobs.step_factor << ',' << r.knobs.resolution_scale << ',' << fs_ << ','
+          << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
+          << r.tf_change << '\n';
+    }
+    const double n = static_cast<double>(run.frames.size());
+    auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };
+    auto p95 = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 95); };
+    double mean_psnr = 0, mean_ssim = 0;
+    for (double v : psnr) mean_psnr += v;
+    for (double v : ssim) mean_ssim += v;
+    if (!psnr.empty()) mean_psnr /= psnr.size(), mean_ssim /= ssim.size();
+    if (run.mode == gr::AdaptMode::none) mean_psnr = quality::kPsnrCapDb, mean_ssim = 1.0;
+    nlohmann::json j = {
+        {"mode", gr::to_string(run.mode)},
+        {"frames", run.frames.size()},
+        {"frame_ms", dist_json(ms)},
+        {"rmse_ms", std::sqrt(se / n)},
+        {"max_over_ms", max_over},
+        {"over_fraction", over / n},
+        {"mean_step_factor", step / n},
+        {"mean_resolution_scale", res / n},
+        {"prediction_error", {{"median", med(err)}, {"p95", p95(err)}}},
+        {"prediction_error_alternative",
+         {{"predictor", predictor == gr::PredictorKind::krls ? "linear" : "krls"}, {"median", med(err_alt)}, {"p95", p95(err_alt)}}},
+        {"psnr_db", mean_psnr},
+        {"ssim", mean_ssim},
+        {"predictor_ms", med(pred_ms)},
+        {"predictor_ms_distribution", dist_json(pred_ms)},
+    };
+    if (cfg.foveated) j["mean_foveation_scale"] = fovs / n;
+    modes.push_back(j);
+    auto d = summarize(ms);
+    std::printf("%-11s %8.1f %8.1f %8.1f %8.1f %8.1f | %7.1f %8.1f %5.1f%% | %6.2f %6.3f %6.2f | %6.1f%% %5.1f%% %8.3f\n",
+                gr::to_string(run.mode), d.min, d.p5, d.median, d.p95, d.max, std::sqrt(se / n), max_over,
+                100.0 * over / n, step / n, res / n, fovs / n, 100 * med(err), 100 * p95(err), med(pred_ms));
+  }
+  fs::create_directories(out_dir);
+  fs::path csv_path = out_dir / "frames.csv";
+  if (auto s = write_text_atomic(csv_path, csv.str()); !s) throw ErrorException(s.error());
+  if (cfg.plots) {
+    char title[256];
+    std::snprintf(title, sizeof title, "%s, %s, %dx%d%s, T = %.0f ms", vol.name.c_str(), seq_path.filename().c_str(), w,
+                  h, cfg.foveated ? " foveated" : "", target);
+    if (auto s = write_plot(out_dir, csv_path, target, title); !s) log::warn("adapt bench: plot: ", s.error().message);
+  }
+  nlohmann::json doc = {
+      {"benchmark", "adapt"},
+      {"target_ms", target},
+      {"target_chosen", cfg.target_ms <= 0},
+      {"sequence", seq_path.string()},
+      {"volume", volume_spec},
+      {"resolution", std::to_string(w) + "x" + std::to_string(h)},
+      {"foveated", cfg.foveated},
+      {"foveation_scales", scales},
+      {"predictor", gr::to_string(predictor)},
+      {"fps", cfg.fps},
+      {"frames_per_mode", frames},
+      {"max_step_factor", cfg.max_step},
+      {"machine", to_json(describe_machine())},
+      {"device", ctx.info().name},
+      {"load_average_start", load_at_start},
+      {"load_average_end", load_average()},
+      {"timing", "host wall time submit -> fence of every pass of a frame (two-pass: both), no readback in it; "
+                 "the shown image is read back afterwards, untimed, for the quality columns"},
+      {"quality", "luma PSNR / SSIM (common/image_quality.hpp) of each frame against the no-adaption frame of the "
+                  "same sequence time (scaled up bilinearly when cast at a lower resolution), mean over frames"},
+      {"modes", modes},
+      {"csv", csv_path.string()},
+      {"plot", (out_dir / "frame_times.png").string()},
+  };
+  if (auto s = write_json_atomic(json_path, doc); !s) throw ErrorException(s.error());
+  std::printf("target T = %.0f ms%s; JSON: %s; plot: %s\n", target, cfg.target_ms <= 0 ? " (chosen)" : "",
+              json_path.string().c_str(), (out_dir / "frame_times.png").string().c_str());
+  return 0;
+}
+
+}  // namespace
+
+Body add_adapt(CLI::App& app) {
+  auto* cmd = app.add_subcommand("adapt", "frame-time target: none / predictive / last-frame / two-pass on a sequence");
+  auto cfg = std::make_shared<AdaptBenchConfig>();
+  cmd->add_option("--volume", cfg->volume, "volume file or synthetic:<kind>[:<size>] (default: the sequence's)");
+  cmd->add_option("--sequence", cfg->sequence, "camera path / interaction sequence (default: the shipped Mandelbulb one)");
+  cmd->add_option("--resolution", cfg->resolution, "WIDTHxHEIGHT")->capture_default_str();
+  cmd->add_option("--target-ms", cfg->target_ms, "target frame time (default: the median no-adaption frame or 95% of half the slowest, the lower)")
+      ->check(CLI::Range(0.0, 100000.0));
+  cmd->add_option("--fps", cfg->fps, "sequence times per second of the sequence")->capture_default_str();
+  cmd->add_flag("--foveated", cfg->foveated, "foveated frames (masks at --foveation-scales, gaze at the centre)");
+  cmd->add_option("--foveation-scales", cfg->foveation_scales, "mask density scales, comma-separated, including 1")
+      ->capture_default_str();
+  cmd->add_option("--predictor", cfg->predictor, "krls | linear (the other one's error is reported too)")->capture_default_str();
+  cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
+  cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
+      ->check(CLI::Range(1.0, 64.0));
+  cmd->add_option("--probes", cfg->probes, "cost-model probe rays per side")->capture_default_str()->check(CLI::Range(2, 256));
+  cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
+  cmd->add_option("--json", cfg->json_path, "JSON report (plot and per-frame CSV in <stem>-plots/ beside it)")
+      ->capture_default_str();
+  cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
+  cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNG");
+  return [cfg] { return run(*cfg); };
+}
+
+}  // namespace gazecast::bench

@@ -1,0 +1,97 @@
+#pragma once
+// A frame-time-holding front end over the raycaster and the foveated renderer (issue 15): per
+// frame it estimates the frame's work before drawing (VolumeCostModel: probe rays through the
+// volume's cells under the current transfer function; for foveated frames the rays the mask
+// casts at this gaze and their step factors), predicts the time (CostPredictor), lets the
+// AdaptController pick step factor / resolution scale / foveation level, renders, measures
+// (host time submit -> fence of every pass; no readback in it) and trains the predictor.
+//
+// gazecast-view, gazecast-bench adapt and the GPU test use it; callers that record their own
+// command buffers (the windowed viewer) use plan() and observe() around their frame.
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/result.hpp"
+#include "gazecast/renderer/adapt.hpp"
+#include "gazecast/renderer/camera.hpp"
+#include "gazecast/renderer/cost_model.hpp"
+#include "gazecast/renderer/foveated.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/stippling/mask.hpp"
+
+namespace gazecast::renderer {
+
+struct AdaptiveOptions {
+  AdaptMode mode = AdaptMode::predictive;
+  AdaptConfig config;
+  PredictorKind predictor = PredictorKind::krls;
+  int probes = 24;              // dense: a probes x probes grid; foveated: about probes^2 cast rays
+  RenderOptions render;         // step_scale is the controller's
+  FoveatedOptions foveated;     // foveated frames (render inside it is replaced by `render`)
+};
+
+// One foveation level: a foveated renderer over its own mask, built at a density scale.
+struct FoveationLevel {
+  FoveatedRenderer* renderer = nullptr;
+  const stippling::SamplingMask* mask = nullptr;
+  double density_scale = 1.0;
+};
+
+struct AdaptivePlan {
+  FrameSituation situation;
+  Knobs knobs;                          // the first (or only) pass's
+  std::optional<double> predicted_ms;   // by the active predictor, for these knobs
+  std::optional<double> alternative_ms; // by the other predictor (KRLS <-> linear)
+  double plan_ms = 0;                   // host time of estimate + prediction + choice
+};
+
+struct AdaptiveFrame {
+  Knobs knobs;                          // of the image shown
+  double frame_ms = 0;                  // all passes, host submit -> fence
+  std::optional<double> predicted_ms;   // prediction of the frame (two-pass: of its passes, summed)
+  std::optional<double> alternative_ms;
+  double predictor_ms = 0;              // plan + training, host time
+  int passes = 1;
+  double estimated_samples_per_ray = 0; // of the shown pass, at its step
+  std::uint32_t rays = 0;               // rays cast by the shown pass
+  ImageRGBA8 image;                     // readback only: viewport size (scaled up if cast smaller)
+};
+
+class AdaptiveRenderer {
+ public:
+  // Dense when `levels` is empty; else foveated with these levels (ascending density scale),
+  // default_level the one "none" and the first frames use. The renderer and the levels'
+  // renderers and masks must outlive this object.
+  static Result<AdaptiveRenderer> create(const VulkanContext& ctx, Renderer& renderer, const Volume& volume,
+                                         int width, int height, std::vector<FoveationLevel> levels,
+                                         int default_level, AdaptiveOptions options);
+  AdaptiveRenderer(AdaptiveRenderer&&) noexcept;
+  AdaptiveRenderer& operator=(AdaptiveRenderer&&) noexcept;
+  ~AdaptiveRenderer();
+
+  // After the renderer's transfer function changed (the cost model's cells follow it).
+  void set_transfer_function(const TransferFunction& tf);
+  AdaptivePlan plan(const Camera& camera, const GazeInput& gaze);
+  // The frame as shown (its knobs and measured time): trains the predictors, moves the controller.
+  void observe(const AdaptivePlan& plan, const Knobs& shown, double frame_ms);
+  // Plan, render (two passes in two-pass mode), observe.
+  Result<AdaptiveFrame> render(const Camera& camera, const GazeInput& gaze, bool readback);
+
+  AdaptMode mode() const;
+  bool foveated() const;
+  const AdaptController& controller() const;
+  // The raycast's viewport for these knobs (dense: scaled; foveated: the screen).
+  std::array<int, 2> cast_size(const Knobs& k) const;
+
+ private:
+  struct Impl;
+  explicit AdaptiveRenderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Bilinear scaling of an RGBA8 image (a lower-resolution frame to the viewport).
+ImageRGBA8 scale_image(const ImageRGBA8& src, int width, int height);
+
+}  // namespace gazecast::renderer

@@ -1,0 +1,191 @@
+// The frame-time adaption on lavapipe (issue 15, label gpu, small): a short interaction sequence
+// with a switch to an expensive transfer function, replayed without adaption to choose the
+// target (the median frame), then with the predictive controller: the frames stay in the
+// target's band, the step coarsens for the expensive part before its frames are drawn, and
+// foveated frames (two mask levels) adapt the same way. 128^2, a 96^3 volume, ~200 frames.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <vector>
+
+#include "../renderer/gpu_fixture.hpp"
+#include "fixtures.hpp"
+#include "gazecast/common/stats.hpp"
+#include "gazecast/renderer/adaptive.hpp"
+#include "gazecast/renderer/camera_path.hpp"
+#include "gazecast/renderer/foveated.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+
+namespace gr = gazecast::renderer;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kSize = 128;
+
+// 4 s: a quarter turn while zooming in; first an opaque function (rays terminate within a few
+// samples: cheap), from 2 s on the shipped haze (nothing empty, little termination: expensive).
+struct TempDir {
+  fs::path path = fs::temp_directory_path() / ("gazecast-adapt-gpu-" + std::to_string(::getpid()));
+  TempDir() { fs::create_directories(path); }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+gr::CameraPath short_sequence(const fs::path& dir) {
+  {
+    std::ofstream(dir / "opaque.txt") << "0 0.8 0.7 0.6 0.35\n1 1 1 1 0.35\n";
+  }
+  const std::string haze = (fs::path(GAZECAST_SOURCE_DIR) / "renderer" / "transfer_functions" / "haze.txt").string();
+  std::string text = "gazecast-sequence 1\n"
+                     "key 0   0.0 0.8 2.9   0 0 0  0 1 0  35  opaque.txt\n"
+                     "key 2   1.8 0.6 1.8   0 0 0  0 1 0  35  " + haze + "\n"
+                     "key 4   2.2 0.5 0.4   0 0 0  0 1 0  35\n";
+  return gr::parse_camera_path(text, "short.seq", dir).value();
+}
+
+struct Replay {
+  std::vector<double> ms, step, t, work;
+};
+
+Replay replay(gr::Renderer& renderer, gr::AdaptiveRenderer& adaptive, const gr::CameraPath& path, double fps) {
+  Replay out;
+  int key = -2;
+  static std::map<std::string, gr::TransferFunction> tfs;
+  for (int i = 0; i <= static_cast<int>(path.duration_s() * fps); ++i) {
+    double t = i / fps;
+    int k = path.transfer_function_key_at(t);
+    if (k != key) {
+      key = k;
+      const auto& spec = path.keys[static_cast<std::size_t>(k)].transfer_function;
+      if (!tfs.count(spec)) tfs.emplace(spec, gr::transfer_function_from_spec(spec).value());
+      const auto& tf = tfs.at(spec);
+      EXPECT_TRUE(renderer.set_transfer_function(tf).ok());
+      adaptive.set_transfer_function(tf);
+    }
+    auto f = adaptive.render(path.camera_at(t), {kSize / 2.0, kSize / 2.0, i == 0}, false);
+    EXPECT_TRUE(f.ok()) << f.error().message;
+    if (!f.ok()) break;
+    if (std::getenv("ADAPT_DEBUG")) std::printf("t %.2f ms %.1f pred %.1f step %.2f res %.3f lvl %d est %.1f\n", t, f->frame_ms, f->predicted_ms.value_or(-1), f->knobs.step_factor, f->knobs.resolution_scale, f->knobs.foveation_level, f->estimated_samples_per_ray);
+    out.ms.push_back(f->frame_ms);
+    out.step.push_back(f->knobs.step_factor);
+    out.work.push_back(f->rays * f->estimated_samples_per_ray);
+    out.t.push_back(t);
+  }
+  return out;
+}
+
+double mean_over(const Replay& r, double t0, double t1, const std::vector<double>& v) {
+  double s = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < r.t.size(); ++i) {
+    if (r.t[i] >= t0 && r.t[i] < t1) s += v[i], ++n;
+  }
+  return n ? s / n : 0;
+}
+
+// The share of frames (after 10 of learning) in a wide band around the target, and the median
+// relative deviation. Wide: the machine is shared and lavapipe's frame time follows its load,
+// which no cost model sees; the checks compare with no adaption on the same frames.
+struct Band {
+  double in_band = 0, median_dev = 0;
+};
+Band band(const Replay& r, double target) {
+  std::vector<double> dev;
+  int in = 0, n = 0;
+  for (std::size_t i = 10; i < r.ms.size(); ++i) {
+    dev.push_back(std::fabs(r.ms[i] - target) / target);
+    in += r.ms[i] > 0.4 * target && r.ms[i] < 1.6 * target;
+    ++n;
+  }
+  return {static_cast<double>(in) / n, gazecast::percentile(dev, 50)};
+}
+
+// min_in_band: foveated frames here take a few ms, where the shared machine's scheduling noise
+// is as large as the frame itself; dense ones tens of ms.
+void expect_holds(const Replay& adapted, const Replay& none, double target, const char* what, double min_in_band) {
+  Band a = band(adapted, target), b = band(none, target);
+  EXPECT_GE(a.in_band, min_in_band) << what << ": median deviation " << a.median_dev;
+  EXPECT_GT(a.in_band, b.in_band) << what;
+  // The expensive part is drawn with much less work than without adaption.
+  EXPECT_LT(mean_over(adapted, 2.5, 4.1, adapted.work), 0.6 * mean_over(none, 2.5, 4.1, none.work)) << what;
+}
+
+}  // namespace
+
+TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  const auto path = short_sequence(tmp.path);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
+
+  gr::AdaptiveOptions o;
+  o.mode = gr::AdaptMode::none;
+  o.config.target_ms = 1000;
+  auto none = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
+  Replay base = replay(renderer, none, path, 12);
+  // A target both parts can meet: 1.5x the cheap part (the expensive one misses it by > 2x).
+  const double target = 1.5 * mean_over(base, 0.0, 2.0, base.ms);
+  // The switch makes frames clearly more expensive without adaption.
+  EXPECT_GT(mean_over(base, 2.5, 4.1, base.ms), 2.0 * mean_over(base, 0.0, 2.0, base.ms));
+
+  o.mode = gr::AdaptMode::predictive;
+  o.config.target_ms = target;
+  auto pred = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
+  Replay r = replay(renderer, pred, path, 12);
+  expect_holds(r, base, target, "dense", 0.6);
+  // Coarser steps for the expensive part, chosen from the prediction: already on the first
+  // frame after the switch the step is coarser than on the frame before it.
+  EXPECT_GT(mean_over(r, 2.5, 4.1, r.step), 2.0 * mean_over(r, 1.0, 2.0, r.step));
+  std::size_t sw = 0;
+  while (sw < r.t.size() && r.t[sw] < 2.0) ++sw;
+  ASSERT_GT(sw, 0u);
+  ASSERT_LT(sw, r.t.size());
+  EXPECT_GT(r.step[sw], r.step[sw - 1]) << "the frame of the switch";
+}
+
+TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  const auto path = short_sequence(tmp.path);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  auto cfg = gazecast::foveated_testing::small_config(kSize, kSize);
+  auto mask1 = gazecast::foveated_testing::build_mask(cfg);
+  cfg.acuity.user_scale = 0.6;
+  auto mask0 = gazecast::foveated_testing::build_mask(cfg);
+  ASSERT_LT(mask0.ray_count(), mask1.ray_count());
+  auto fov0 = gr::FoveatedRenderer::create(*ctx, renderer, mask0).value();
+  auto fov1 = gr::FoveatedRenderer::create(*ctx, renderer, mask1).value();
+  std::vector<gr::FoveationLevel> levels{{&fov0, &mask0, 0.6}, {&fov1, &mask1, 1.0}};
+  (void)fov1.render(path.camera_at(0), {kSize / 2.0, kSize / 2.0, true}, {}).value();
+
+  gr::AdaptiveOptions o;
+  o.mode = gr::AdaptMode::none;
+  o.config.target_ms = 1000;
+  auto none = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 1, o).value();
+  ASSERT_TRUE(none.foveated());
+  Replay base = replay(renderer, none, path, 12);
+  const double target = 1.5 * mean_over(base, 0.0, 2.0, base.ms);
+  o.mode = gr::AdaptMode::predictive;
+  o.config.target_ms = target;
+  auto pred = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 1, o).value();
+  Replay r = replay(renderer, pred, path, 12);
+  expect_holds(r, base, target, "foveated", 0.5);
+}
