@@ -52,7 +52,7 @@ struct AdaptBenchConfig {
   std::string sequence;    // default: the shipped Mandelbulb sequence
   std::string resolution = "512x512";
   double target_ms = 0;    // 0: chosen from the no-adaption run
-  double fps = 4;          // sequence times sampled per second of the sequence
+  double fps = 2;          // sequence times sampled per second of the sequence (61 frames per mode)
   bool foveated = false;
   std::string foveation_scales = "0.7,1,1.4";
   std::string predictor = "krls";
