@@ -21,7 +21,8 @@ using namespace wall_test;
 namespace {
 
 constexpr int kNodes = 3;
-constexpr int kFrames = 240;  // 4 s at 60 fps: impaired from 0.8 s to 2.3 s, then clean
+constexpr int kFrames = 270;  // 4.5 s at 60 fps: impaired from 0.8 s to 2.3 s, then clean (>= 30 frames
+                              // from 1 s after it even when a loaded server runs 20% slow)
 
 struct Ports {
   int back, server_base, wall_base;
@@ -37,11 +38,8 @@ std::vector<std::string> wall_command(const Ports& p, int nodes, std::int64_t fr
   std::vector<std::string> w = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(p.wall_base),
                         std::string("--back-port"), std::to_string(p.back), std::string("--frames"),
-                        std::to_string(frames), std::string("--json-dir"), dir.string(),
-                        // A starved rank can lag for more than 6 frames on 2 shared cores; this is
-                        // about faults, not about the liveness rule.
-                        std::string("--max-lag"), std::string("32")})
-    w.push_back(a);
+                        std::to_string(frames), std::string("--json-dir"), dir.string()})
+    w.push_back(a);  // the shipped --max-lag (6): the faults are tested as a user runs the wall
   w.insert(w.end(), extra.begin(), extra.end());
   return w;
 }
@@ -190,6 +188,63 @@ void expect_everything_counted(const RelayRun& run) {
   }
 }
 
+// The relay's books against the wall's, datagram by datagram. With P the packets the server
+// sent, R its retransmissions, D the relay's drops (random + burst), C its duplicate copies, G
+// its injected garbage datagrams and T the datagrams it truncated, and on the nodes' side A the
+// packets accepted, U the duplicates and late packets, J the garbage and foreign-SSRC datagrams:
+//   J = G + T (with duplication on, a truncated datagram may go out twice: J <= G + 2T);
+//   A + U + J = P + R + C - D + G  (what the relay sent is what the nodes classified);
+//   0 <= P - A: no packet accepted twice, and per node at least the packets of every frame that
+//   node fed its decoder were accepted (they were complete);
+//   P - A <= D + T + late: a packet the wall never accepted was dropped or cut by the relay, or came too late
+//   (after its frame was given up), nothing else loses datagrams on loopback.
+struct Books {
+  std::uint64_t P = 0, R = 0, D = 0, C = 0, G = 0, T = 0, A = 0, U = 0, J = 0, late = 0;
+};
+Books books(const RelayRun& run) {
+  Books b;
+  for (const auto& f : run.server["frames"])
+    for (const auto& node : f["nodes"]) b.P += node["packets"].get<std::uint64_t>();
+  b.R = run.server["retransmission"]["retransmitted"].get<std::uint64_t>();
+  const auto& c = run.relay["counters"];
+  b.D = c["dropped_random"].get<std::uint64_t>() + c["dropped_burst"].get<std::uint64_t>();
+  b.C = c["duplicated"].get<std::uint64_t>();
+  b.G = c["garbage_injected"].get<std::uint64_t>();
+  b.T = c["truncated"].get<std::uint64_t>();
+  for (const auto& r : run.ranks) {
+    const auto& a = r["assembler"];
+    b.A += a["packets_accepted"].get<std::uint64_t>();
+    b.U += a["duplicates"].get<std::uint64_t>() + a["late_packets"].get<std::uint64_t>();
+    b.late += a["late_packets"].get<std::uint64_t>();
+    b.J += a["garbage"].get<std::uint64_t>() + a["foreign_ssrc"].get<std::uint64_t>();
+  }
+  return b;
+}
+
+void expect_relay_accounting(const RelayRun& run, bool duplicates_may_be_truncated = false) {
+  const Books b = books(run);
+  if (duplicates_may_be_truncated) {
+    EXPECT_GE(b.J, b.G + b.T);
+    EXPECT_LE(b.J, b.G + 2 * b.T);
+  } else {
+    EXPECT_EQ(b.J, b.G + b.T) << "junk the wall counted vs the relay's garbage + truncated datagrams";
+  }
+  EXPECT_EQ(b.A + b.U + b.J, b.P + b.R + b.C - b.D + b.G) << "datagrams the wall classified vs what the relay let through";
+  EXPECT_LE(b.A, b.P) << "a packet accepted twice";
+  EXPECT_LE(b.P - std::min(b.A, b.P), b.D + b.T + b.late) << "packets lost without the relay dropping or cutting them";
+  for (int k = 0; k < static_cast<int>(run.ranks.size()); ++k) {
+    std::map<std::int64_t, std::uint64_t> packets;
+    for (const auto& f : run.server["frames"])
+      packets[f["index"].get<std::int64_t>()] = f["nodes"][static_cast<std::size_t>(k)]["packets"].get<std::uint64_t>();
+    std::uint64_t fed = 0, sent = 0;
+    for (const auto& e : run.ranks[static_cast<std::size_t>(k)]["decoder_fed"]) fed += packets[e[1].get<std::int64_t>()];
+    for (const auto& [i, n] : packets) sent += n;
+    const std::uint64_t accepted = run.ranks[static_cast<std::size_t>(k)]["assembler"]["packets_accepted"].get<std::uint64_t>();
+    EXPECT_GE(accepted, fed) << "node " << k << ": fewer packets accepted than its decoded frames hold";
+    EXPECT_LE(accepted, sent) << "node " << k;
+  }
+}
+
 void expect_fault_contract(const RelayRun& run) {
   ASSERT_TRUE(run.ok);
   ASSERT_FALSE(run.relay["impaired_until_us"].is_null()) << "the impairment window never closed";
@@ -206,7 +261,8 @@ TEST(NetworkFaults, RandomLoss) {
   auto run = run_through_relay("drop", {"--drop", "0.05"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "dropped_random"), 5u);
+  EXPECT_GT(relay_count(run, "dropped_random"), 5u);  // the fault happened (5% of ~400 datagrams)
+  expect_relay_accounting(run);
   EXPECT_GT(sum(run, "nack_recovered"), 0u) << "nothing came back by retransmission";
 }
 
@@ -216,23 +272,42 @@ TEST(NetworkFaults, GilbertElliottBursts) {
   expect_fault_contract(run);
   if (!run.ok) return;
   EXPECT_GT(relay_count(run, "bursts"), 2u);
-  EXPECT_GT(relay_count(run, "dropped_burst"), relay_count(run, "bursts"));
+  EXPECT_GE(relay_count(run, "dropped_burst"), relay_count(run, "bursts"));  // a burst drops at least one
+  expect_relay_accounting(run);
 }
 
 TEST(NetworkFaults, Reordering) {
   auto run = run_through_relay("reorder", {"--reorder", "0.1", "--reorder-delay-us", "3000"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "reordered"), 0u);  // about 10% of the datagrams; fewer in a slow run
+  EXPECT_GT(relay_count(run, "reordered"), 0u);  // the fault happened (about 10% of the datagrams)
+  expect_relay_accounting(run);
+  // Reordering loses and copies nothing: every held datagram reached the wall as a packet, so
+  // what the wall saw more than once is the server's retransmissions (a 3 ms hold outlasts the
+  // 2 ms NACK delay) plus the packets it never accepted because they came after their frame
+  // was given up: U = R + (P - A), and P - A <= late.
+  const Books b = books(run);
+  EXPECT_EQ(b.D + b.C + b.G + b.T, 0u);
+  EXPECT_EQ(b.U, b.R + (b.P - b.A));
+  EXPECT_LE(b.P - b.A, b.late) << "a reordered packet was lost";
 }
 
 TEST(NetworkFaults, Duplicates) {
   auto run = run_through_relay("dup", {"--duplicate", "0.1"});
   expect_fault_contract(run);
   if (!run.ok) return;
-  EXPECT_GT(relay_count(run, "duplicated"), 0u);
-  // Each copy is a duplicate (frame still pending) or late (frame already released).
-  EXPECT_GE(sum(run, "duplicates") + sum(run, "late_packets"), relay_count(run, "duplicated"));
+  EXPECT_GT(relay_count(run, "duplicated"), 0u);  // the fault happened (about 10% of the datagrams)
+  expect_relay_accounting(run);
+  // Each copy is a duplicate (frame still pending) or late (frame already released); so is each
+  // retransmission of a packet that had arrived. Exactly: U = C + R + (P - A), and P - A, the
+  // packets never accepted, is 0 unless a frame was given up (then at most its packets).
+  const Books b = books(run);
+  EXPECT_EQ(b.U, b.C + b.R + (b.P - b.A));
+  std::uint64_t dropped_frames = 0;
+  for (const auto& r : run.ranks) dropped_frames += r["assembler"]["frames_dropped"].get<std::uint64_t>();
+  if (dropped_frames == 0) {
+    EXPECT_EQ(b.A, b.P) << "every frame complete, yet a packet not accepted";
+  }
 }
 
 TEST(NetworkFaults, DelayAndJitter) {
@@ -241,6 +316,10 @@ TEST(NetworkFaults, DelayAndJitter) {
   expect_fault_contract(run);
   if (!run.ok) return;
   EXPECT_GT(relay_count(run, "delayed"), 50u);
+  expect_relay_accounting(run);
+  const Books b = books(run);
+  EXPECT_EQ(b.U, b.R + (b.P - b.A)) << "copies the relay did not make";
+  EXPECT_LE(b.P - b.A, b.late) << "a delayed packet was lost";
 }
 
 TEST(NetworkFaults, TruncatedDatagrams) {
@@ -250,7 +329,10 @@ TEST(NetworkFaults, TruncatedDatagrams) {
   EXPECT_GT(relay_count(run, "truncated"), 0u);
   // A cut datagram is garbage: unparseable, or a payload that fails its CRC.
   EXPECT_EQ(sum(run, "garbage"), relay_count(run, "truncated"));
+  EXPECT_EQ(sum(run, "foreign_ssrc"), 0u);
   EXPECT_GT(sum(run, "corrupt"), 0u);
+  EXPECT_LE(sum(run, "corrupt"), sum(run, "garbage"));
+  expect_relay_accounting(run);
 }
 
 TEST(NetworkFaults, InjectedGarbage) {
@@ -261,12 +343,17 @@ TEST(NetworkFaults, InjectedGarbage) {
   EXPECT_GT(relay_count(run, "garbage_injected"), 0u);
   EXPECT_EQ(sum(run, "garbage") + sum(run, "foreign_ssrc"), relay_count(run, "garbage_injected"));
   EXPECT_GT(sum(run, "corrupt"), 0u) << "the garbage behind a real header should fail the payload CRC";
+  EXPECT_LE(sum(run, "corrupt"), sum(run, "garbage"));
+  expect_relay_accounting(run);
 }
 
 TEST(NetworkFaults, EverythingAtOnce) {
   auto run = run_through_relay("all", {"--drop", "0.03", "--burst-enter", "0.01", "--reorder", "0.05", "--duplicate",
                                        "0.05", "--jitter-us", "2000", "--truncate", "0.02", "--garbage", "0.02"});
   expect_fault_contract(run);
+  if (!run.ok) return;
+  // A truncated datagram may also be duplicated: junk within [G + T, G + 2T].
+  expect_relay_accounting(run, /*duplicates_may_be_truncated=*/true);
 }
 
 // tc netem in a network namespace of our own, where the kernel and our privileges allow it.
