@@ -10,6 +10,7 @@
 #include "gazecast/gaze_sim/read.hpp"
 #include "gazecast/gaze_sim/simulate.hpp"
 #include "gazecast/gaze_sim/source.hpp"
+#include "gazecast/renderer/adapt.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
 #include "gazecast/renderer/foveated_session.hpp"
 #include "gazecast/stippling/mask.hpp"
@@ -42,6 +43,9 @@ struct Config {
   std::string mask_cache;
   std::uint64_t mask_seed = 1;
   std::string device = "auto";
+  double target_ms = 0;
+  std::string adapt = "predictive";
+  std::string record_sequence;
 };
 
 }  // namespace
@@ -77,6 +81,14 @@ int main(int argc, char** argv) {
   app.add_option("--mask-cache", c.mask_cache, "mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
   app.add_option("--mask-seed", c.mask_seed, "seed of a built mask")->capture_default_str();
   app.add_option("--device", c.device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
+  app.add_option("--target-ms", c.target_ms,
+                 "hold this frame time (ms): step factor (and resolution for regular frames) chosen per frame")
+      ->check(CLI::Range(0.1, 100000.0));
+  app.add_option("--adapt", c.adapt, "with --target-ms: predictive | last-frame | two-pass | none")
+      ->check(CLI::IsMember({"predictive", "last-frame", "two-pass", "none"}))
+      ->capture_default_str();
+  app.add_option("--record-sequence", c.record_sequence,
+                 "write the camera and transfer-function changes as a camera path (docs/FORMATS.md) at the end");
 
   return gazecast::run_app(app, argc, argv, [&] {
     if (!c.gaze_file.empty() + c.simulate + c.mouse > 1) {
@@ -84,6 +96,7 @@ int main(int argc, char** argv) {
     }
     if (c.headless && c.mouse) throw ErrorException({"--mouse needs a window (drop --headless)"});
     if (c.headless && c.frames <= 0) throw ErrorException({"--headless needs --frames N"});
+    if (app.count("--adapt") && c.target_ms <= 0) throw ErrorException({"--adapt needs --target-ms T"});
     auto volume = gr::load_volume(c.volume).value();
     auto tf = gr::transfer_function_from_spec(c.tf).value();
 
@@ -109,6 +122,11 @@ int main(int argc, char** argv) {
     o.foveated_options.temporal = !c.no_temporal;
     o.foveated_options.step_factors = !c.no_step_factors;
     o.context.device = c.device;
+    o.target_ms = c.target_ms;
+    o.adapt = gr::parse_adapt_mode(c.adapt).value();
+    o.record_sequence = c.record_sequence;
+    o.volume_name = c.volume;
+    o.tf_spec = c.tf;
     const auto clock = c.gaze_clock == "frames" ? gz::PlaybackClock::frame_locked : gz::PlaybackClock::real_time;
     std::unique_ptr<gz::GazeSource> source;
     if (!c.gaze_file.empty()) {

@@ -16,6 +16,8 @@
 
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/log.hpp"
+#include "gazecast/renderer/adaptive.hpp"
+#include "gazecast/renderer/camera_path.hpp"
 
 namespace gazecast::renderer {
 namespace {
@@ -105,6 +107,43 @@ void draw_cross(ImageRGBA8& img, int gx, int gy) {
   }
 }
 
+// --record-sequence: a key whenever the camera moved (at most every 0.1 s) or the transfer
+// function changed, and one for the final view.
+class SequenceRecorder {
+ public:
+  SequenceRecorder(std::string volume, std::string tf) : pending_tf_(std::move(tf)) { path_.volume = std::move(volume); }
+  void transfer_function(std::string spec) { pending_tf_ = std::move(spec); }
+  void frame(double now_s, const Camera& cam) {
+    if (origin_ < 0) origin_ = now_s;  // the path starts with the first frame shown
+    const double t_s = now_s - origin_;
+    last_cam_ = cam;
+    last_t_ = t_s;
+    if (!path_.keys.empty()) {
+      const CameraKey& k = path_.keys.back();
+      CameraKey now = key_from_camera(t_s, cam);
+      bool moved = now.eye != k.eye || now.target != k.target || now.up != k.up || now.fov_y_deg != k.fov_y_deg;
+      if (pending_tf_.empty() && (!moved || t_s - k.time_s < 0.1)) return;
+      if (!(t_s > k.time_s)) return;  // the same instant: the next frame takes it
+    }
+    CameraKey key = key_from_camera(t_s, cam);
+    key.transfer_function = std::exchange(pending_tf_, std::string());
+    path_.keys.push_back(std::move(key));
+  }
+  Status save(const std::filesystem::path& file) {
+    if (!path_.keys.empty() && last_t_ > path_.keys.back().time_s) path_.keys.push_back(key_from_camera(last_t_, last_cam_));
+    auto s = save_camera_path(file, path_);
+    if (s) log::info("view: recorded ", path_.keys.size(), " key frames (", path_.duration_s(), " s) to ", file.string());
+    return s;
+  }
+
+ private:
+  CameraPath path_;
+  std::string pending_tf_;
+  Camera last_cam_;
+  double last_t_ = 0;
+  double origin_ = -1;
+};
+
 }  // namespace
 
 Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volume, const TransferFunction& tf,
@@ -170,6 +209,24 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
   if (!fov) return fov.error();
   FoveatedOptions fo = opt.foveated_options;
   RenderOptions ro = fo.render;
+  std::optional<SequenceRecorder> recorder;
+  if (!opt.record_sequence.empty()) recorder.emplace(opt.volume_name, opt.tf_spec);
+  // Frame-time target: one adaptive front end per mode (F switches between them).
+  std::optional<AdaptiveRenderer> adapt_dense, adapt_fov;
+  if (opt.target_ms > 0) {
+    AdaptiveOptions ao;
+    ao.mode = opt.adapt;
+    ao.config.target_ms = opt.target_ms;
+    ao.render = ro;
+    ao.foveated = fo;
+    auto d = AdaptiveRenderer::create(*ctx, *renderer, volume, w, h, {}, 0, ao);
+    if (!d) return d.error();
+    adapt_dense.emplace(std::move(d).value());
+    auto f = AdaptiveRenderer::create(*ctx, *renderer, volume, w, h, {{&*fov, &mask, 1.0}}, 0, ao);
+    if (!f) return f.error();
+    adapt_fov.emplace(std::move(f).value());
+    log::info("view: holding ", opt.target_ms, " ms per frame (", to_string(opt.adapt), ")");
+  }
 
   auto apply_preset = [&]() -> Status {
     if (controls.preset_request < 0) return ok_status();
@@ -178,13 +235,23 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     auto p = preset(presets[static_cast<std::size_t>(i)]);
     if (!p) return p.error();
     log::info("view: transfer function ", p->name);
-    return renderer->set_transfer_function(*p);  // the foveated renderer sees the change itself
+    if (recorder) recorder->transfer_function(p->name);
+    if (auto s = renderer->set_transfer_function(*p); !s) return s;  // the foveated renderer sees it itself
+    for (auto* a : {adapt_dense ? &*adapt_dense : nullptr, adapt_fov ? &*adapt_fov : nullptr}) {
+      if (a) a->set_transfer_function(*p);
+    }
+    return ok_status();
+  };
+  auto session_time = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  auto adaptive_for = [&]() -> AdaptiveRenderer* {
+    if (opt.target_ms <= 0) return nullptr;
+    return controls.foveated ? &*adapt_fov : &*adapt_dense;
   };
 
   if (opt.headless) {
     std::ostringstream csv;
     csv << "frame,t_ms,mode,gaze_x,gaze_y,saccade,frames_averaged,frame_ms,compact_ms,raycast_ms,recon_ms,temporal_ms,"
-           "rays_cast\n";
+           "rays_cast,step_factor,resolution_scale,predicted_ms\n";
     if (!opt.record_dir.empty()) std::filesystem::create_directories(opt.record_dir);
     double total = 0;
     for (int i = 0; i < opt.max_frames; ++i) {
@@ -197,7 +264,20 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
       fo.sparse_only = controls.sparse;
       fo.readback = opt.record_png && !opt.record_dir.empty();
       fo.count_rays = true;
-      if (controls.foveated) {
+      if (recorder) recorder->frame(session_time(), controls.camera);
+      Knobs knobs;
+      knobs.step_factor = ro.step_scale;
+      double predicted = -1;
+      if (AdaptiveRenderer* ad = adaptive_for()) {
+        auto f = ad->render(controls.camera, {gaze[0], gaze[1], jumped}, fo.readback);
+        if (!f) return f.error();
+        ms = f->frame_ms;
+        knobs = f->knobs;
+        predicted = f->predicted_ms.value_or(-1);
+        st.rays_cast = f->rays;
+        st.cpu_ms = ms;
+        img = std::move(f->image);
+      } else if (controls.foveated) {
         auto f = fov->render(controls.camera, {gaze[0], gaze[1], jumped}, fo);
         if (!f) return f.error();
         st = f->stats;
@@ -225,11 +305,14 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
       csv << i << ',' << t_ms << ',' << (controls.foveated ? (controls.sparse ? "sparse" : "foveated") : "regular") << ','
           << g[0] << ',' << g[1] << ',' << jumped << ',' << st.frames_averaged << ',' << ms << ',' << st.compact_gpu_ms
           << ',' << st.raycast_gpu_ms << ',' << st.reconstruct_gpu_ms << ',' << st.temporal_gpu_ms << ',' << st.rays_cast
-          << '\n';
+          << ',' << knobs.step_factor << ',' << knobs.resolution_scale << ',' << predicted << '\n';
       ++report.frames;
       if (opt.on_frame) opt.on_frame(report.frames);
     }
     report.mean_frame_ms = report.frames ? total / report.frames : 0;
+    if (recorder) {
+      if (auto s = recorder->save(opt.record_sequence); !s) return s.error();
+    }
     if (!opt.record_dir.empty()) {
       if (auto s = write_text_atomic(opt.record_dir / "frames.csv", csv.str()); !s) return s.error();
     }
@@ -282,6 +365,8 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
   VkCommandBuffer cmd = frame.cmd;
 
   double total_ms = 0, smoothed = 0;
+  Knobs last_knobs;
+  double last_adapt_ms = -1;
   auto last_title = Clock::now();
   bool need_recreate = false;
   while (!glfwWindowShouldClose(window.w)) {
@@ -312,7 +397,23 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     fo.readback = false;
     fo.count_rays = false;
     VkImage source_img = VK_NULL_HANDLE;
-    if (controls.foveated) {
+    int src_w = w, src_h = h;
+    if (recorder) recorder->frame(session_time(), controls.camera);
+    if (AdaptiveRenderer* ad = adaptive_for()) {
+      // Planned, cast and timed by the adaptive front end (its own submission); this command
+      // buffer only scales the result onto the swapchain.
+      auto f = ad->render(controls.camera, {gaze[0], gaze[1], jumped}, false);
+      if (!f) return f.error();
+      last_knobs = f->knobs;
+      last_adapt_ms = f->frame_ms;
+      if (controls.foveated) {
+        source_img = fov->output_image().get();
+      } else {
+        source_img = renderer->output_image().get();
+        src_w = renderer->width();
+        src_h = renderer->height();
+      }
+    } else if (controls.foveated) {
       if (auto s = fov->record(cmd, controls.camera, {gaze[0], gaze[1], jumped}, fo); !s) return s.error();
       source_img = fov->output_image().get();
     } else {
@@ -325,11 +426,11 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
     const int dw = static_cast<int>(swapchain.extent.width), dh = static_cast<int>(swapchain.extent.height);
     VkImageBlit blit{};
     blit.srcSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-    blit.srcOffsets[1] = {w, h, 1};
+    blit.srcOffsets[1] = {src_w, src_h, 1};
     blit.dstSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
     blit.dstOffsets[1] = {dw, dh, 1};
     vkCmdBlitImage(cmd, source_img, VK_IMAGE_LAYOUT_GENERAL, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &blit,
-                   VK_FILTER_NEAREST);
+                   src_w == w && src_h == h ? VK_FILTER_NEAREST : VK_FILTER_LINEAR);
     if (controls.show_fixation) {
       auto g = mask_gaze(mask, gaze[0], gaze[1]);
       int gx = g[0] * dw / w, gy = g[1] * dh / h;
@@ -380,6 +481,12 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
                       smoothed, renderer->read_timings().raycast_gpu_ms);
         (void)none;
       }
+      if (opt.target_ms > 0) {
+        char more[160];
+        std::snprintf(more, sizeof(more), " - target %.0f ms (%s): cast %.1f ms, step %.2f, resolution %.2f", opt.target_ms,
+                      to_string(opt.adapt), last_adapt_ms, last_knobs.step_factor, last_knobs.resolution_scale);
+        std::strncat(title, more, sizeof(title) - std::strlen(title) - 1);
+      }
       glfwSetWindowTitle(window.w, title);
     }
     if (opt.on_frame) opt.on_frame(report.frames);
@@ -387,6 +494,9 @@ Result<SessionReport> run_session(const SessionOptions& opt, const Volume& volum
   }
   vkDeviceWaitIdle(dev);
   report.mean_frame_ms = report.frames ? total_ms / report.frames : 0;
+  if (recorder) {
+    if (auto s = recorder->save(opt.record_sequence); !s) return s.error();
+  }
   return report;
 }
 

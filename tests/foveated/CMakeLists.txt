@@ -29,3 +29,11 @@ gazecast_add_test(test_adapt_gpu
   LIBS gazecast::foveated
   LABELS gpu
   TIMEOUT 300)
+
+# The issue-15 command lines: gazecast-view --target-ms / --record-sequence, gazecast-bench adapt's JSON.
+gazecast_add_test(test_adapt_cli
+  SOURCES test_adapt_cli.cpp
+  LIBS gazecast::renderer nlohmann_json::nlohmann_json
+  LABELS integration
+  TIMEOUT 300)
+add_dependencies(test_adapt_cli gazecast-view gazecast-bench)

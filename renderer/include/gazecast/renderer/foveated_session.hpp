@@ -15,6 +15,7 @@
 
 #include "gazecast/common/result.hpp"
 #include "gazecast/gaze_sim/sample.hpp"
+#include "gazecast/renderer/adapt.hpp"
 #include "gazecast/renderer/camera.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/transfer_function.hpp"
@@ -40,6 +41,17 @@ struct SessionOptions {
   int gaze_display_height = 0;
   bool gaze_in_viewport = false;      // samples are viewport pixels already (the simulator here)
   FoveatedOptions foveated_options;
+  // Frame-time target (issue 15): with target_ms > 0 every frame is planned by the adaptive
+  // front end (adaptive.hpp) in this mode - step factor, and for regular frames the resolution
+  // scale - rendered, then presented (window) or recorded (headless); frames.csv gains the knobs
+  // and the prediction. 0: the fixed step of foveated_options.render.step_scale.
+  double target_ms = 0;
+  AdaptMode adapt = AdaptMode::predictive;
+  // Writes the session's camera and transfer-function changes as a camera path
+  // (docs/FORMATS.md) when the session ends; empty: no recording.
+  std::filesystem::path record_sequence;
+  std::string volume_name;            // written as the path's `volume` line
+  std::string tf_spec = "default";    // the initial transfer function's preset name or file
   ContextOptions context;
   std::string title = "gazecast-view";
   std::function<void(int)> on_frame;  // after every frame (tests)

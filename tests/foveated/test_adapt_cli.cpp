@@ -1,0 +1,125 @@
+// The issue-15 command lines as a user runs them (label integration, small): gazecast-view
+// holding a target headless and recording the session as a camera path that loads again;
+// gazecast-bench adapt writing the JSON of the issue's "Interface the checks use" for all four
+// modes; wrong command lines fail with one message.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gazecast/renderer/camera_path.hpp"
+
+namespace fs = std::filesystem;
+namespace gr = gazecast::renderer;
+
+namespace {
+
+struct Run {
+  int code = -1;
+  std::string output;
+};
+
+Run run(const std::string& tool, const std::string& args) {
+  fs::path out = fs::temp_directory_path() / ("gazecast-adapt-cli-" + std::to_string(::getpid()) + ".log");
+  std::string cmd = std::string(GAZECAST_BIN_DIR) + "/" + tool + " " + args + " > " + out.string() + " 2>&1";
+  int status = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(out);
+  r.output.assign(std::istreambuf_iterator<char>(in), {});
+  fs::remove(out);
+  return r;
+}
+
+fs::path scratch(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("gazecast-adapt-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+TEST(adapt_cli, ViewHoldsATargetAndRecordsTheSequence) {
+  auto dir = scratch("view");
+  auto r = run("gazecast-view", "--width 128 --height 128 --volume synthetic:mandelbulb:32 --headless --simulate "
+                                "--gaze-clock frames --frames 10 --spin --no-png --record " + dir.string() +
+                                    " --mask-cache " + (dir / "cache").string() +
+                                    " --target-ms 25 --adapt last-frame --record-sequence " + (dir / "s.seq").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream csv(dir / "frames.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",step_factor,resolution_scale,predicted_ms"), std::string::npos) << header;
+  auto path = gr::load_camera_path(dir / "s.seq");
+  ASSERT_TRUE(path.ok()) << path.error().message;
+  EXPECT_EQ(path->volume, "synthetic:mandelbulb:32");
+  ASSERT_GE(path->keys.size(), 2u);  // --spin moves the camera: more than the first key
+  EXPECT_EQ(path->keys[0].transfer_function, "default");
+  EXPECT_GT(path->duration_s(), 0.0);
+  fs::remove_all(dir);
+}
+
+TEST(adapt_cli, ViewRejectsAdaptWithoutTarget) {
+  auto r = run("gazecast-view", "--headless --frames 2 --adapt predictive");
+  EXPECT_EQ(r.code, 1) << r.output;  // like --headless without --frames: a combination, checked after parsing
+  EXPECT_NE(r.output.find("--adapt needs --target-ms"), std::string::npos) << r.output;
+  r = run("gazecast-view", "--headless --frames 2 --target-ms 30 --adapt fastest");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("--adapt"), std::string::npos) << r.output;
+}
+
+TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
+  auto dir = scratch("bench");
+  // A 3 s sequence with a switch, at 4 times a second: 13 frames per mode.
+  {
+    std::ofstream(dir / "s.seq") << "gazecast-sequence 1\nvolume synthetic:mandelbulb:32\n"
+                                    "key 0 0 0.5 2.8 0 0 0 0 1 0 35 default\n"
+                                    "key 1.5 2 0.5 1.5 0 0 0 0 1 0 35 constant\n"
+                                    "key 3 2.5 0.5 -0.5 0 0 0 0 1 0 35\n";
+  }
+  fs::path json = dir / "a.json";
+  auto r = run("gazecast-bench", "adapt --resolution 64x64 --sequence " + (dir / "s.seq").string() +
+                                     " --fps 4 --no-plots --json " + json.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("chose target T ="), std::string::npos) << r.output;
+  std::ifstream in(json);
+  auto doc = nlohmann::json::parse(in);
+  ASSERT_TRUE(doc["target_ms"].is_number());
+  EXPECT_GT(doc["target_ms"].get<double>(), 0.0);
+  EXPECT_EQ(doc["sequence"].get<std::string>(), (dir / "s.seq").string());
+  ASSERT_EQ(doc["modes"].size(), 4u);
+  const char* names[] = {"none", "predictive", "last-frame", "two-pass"};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const auto& m = doc["modes"][i];
+    EXPECT_EQ(m["mode"].get<std::string>(), names[i]);
+    for (const char* k : {"min", "p5", "median", "p95", "max"}) EXPECT_TRUE(m["frame_ms"][k].is_number()) << k;
+    for (const char* k : {"rmse_ms", "max_over_ms", "over_fraction", "mean_step_factor", "psnr_db", "ssim", "predictor_ms"}) {
+      EXPECT_TRUE(m[k].is_number()) << names[i] << " " << k;
+    }
+    EXPECT_TRUE(m["prediction_error"]["median"].is_number());
+    EXPECT_TRUE(m["prediction_error"]["p95"].is_number());
+    EXPECT_EQ(m["frames"].get<int>(), 13);
+  }
+  // No adaption uses the fixed step; its quality is the reference itself.
+  EXPECT_DOUBLE_EQ(doc["modes"][0]["mean_step_factor"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(doc["modes"][0]["ssim"].get<double>(), 1.0);
+  fs::remove_all(dir);
+
+  // A bad sequence: one message with file and line, no JSON.
+  auto bad = scratch("bad");
+  { std::ofstream(bad / "b.seq") << "gazecast-sequence 1\nkey 0 0 0 3 0 0 0 0 1 0 35 nosuch\n"; }
+  r = run("gazecast-bench", "adapt --resolution 64x64 --sequence " + (bad / "b.seq").string() + " --json " +
+                                (bad / "b.json").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find((bad / "b.seq").string() + ":2:"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(bad / "b.json"));
+  fs::remove_all(bad);
+}
