@@ -305,11 +305,16 @@ TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
   EXPECT_TRUE(fr->image.pixels.empty());
   EXPECT_EQ(fr->stats.rays_cast, 0u);
   if (ctx->timestamp_valid_bits() > 0) {
-    EXPECT_GE(fr->stats.compact_gpu_ms, 0);
-    EXPECT_GT(fr->stats.raycast_gpu_ms, 0);
-    EXPECT_GE(fr->stats.reconstruct_gpu_ms, 0);
-    EXPECT_GE(fr->stats.temporal_gpu_ms, 0);
-    EXPECT_GE(fr->stats.frame_gpu_ms, fr->stats.raycast_gpu_ms);
+    // The pass times are differences of one frame's timestamps, taken modulo the counter width:
+    // a timestamp written out of order shows as a pass of ~2^64 ticks, so each pass must lie
+    // within the frame and together they cannot exceed it (equal when the temporal pass ran).
+    const auto& st = fr->stats;
+    EXPECT_GT(st.raycast_gpu_ms, 0);
+    for (double pass : {st.compact_gpu_ms, st.raycast_gpu_ms, st.reconstruct_gpu_ms, st.temporal_gpu_ms})
+      EXPECT_LE(pass, st.frame_gpu_ms);
+    EXPECT_LE(st.compact_gpu_ms + st.raycast_gpu_ms + st.reconstruct_gpu_ms + st.temporal_gpu_ms,
+              st.frame_gpu_ms * (1 + 1e-9) + 1e-9);
+    EXPECT_LT(st.frame_gpu_ms, 60'000.0);  // one 128x96 frame, not a wrapped counter
   }
   // A mask for another screen size is refused with a message.
   gs::SamplingMask bad = mask;

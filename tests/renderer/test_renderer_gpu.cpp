@@ -328,9 +328,12 @@ TEST(renderer_gpu, TimestampsAndFormats) {
   ASSERT_TRUE(f) << f.error().message;
   EXPECT_GT(f->stats.cpu_ms, 0.0);
   if (ctx->timestamp_valid_bits() > 0) {
+    // Differences of the frame's timestamps modulo the counter width: the raycast and the
+    // readback add up to the frame (a timestamp out of order would show as a ~2^64-tick pass).
     EXPECT_GT(f->stats.raycast_gpu_ms, 0.0);
-    EXPECT_GE(f->stats.readback_gpu_ms, 0.0);
-    EXPECT_GE(f->stats.frame_gpu_ms, f->stats.raycast_gpu_ms);
+    EXPECT_LE(f->stats.readback_gpu_ms, f->stats.frame_gpu_ms);
+    EXPECT_NEAR(f->stats.raycast_gpu_ms + f->stats.readback_gpu_ms, f->stats.frame_gpu_ms, 1e-6 * f->stats.frame_gpu_ms + 1e-9);
+    EXPECT_LT(f->stats.frame_gpu_ms, 60'000.0);  // one 64x64 frame, not a wrapped counter
   }
   // 16-bit and float volumes upload and render the same picture as the 8-bit one.
   for (gr::VoxelFormat fmt : {gr::VoxelFormat::u16, gr::VoxelFormat::f32}) {
