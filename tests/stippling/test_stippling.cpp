@@ -7,6 +7,7 @@
 #include <set>
 
 #include "gazecast/foveation/maps.hpp"
+#include "mask_figures.hpp"
 #include "small_config.hpp"
 
 namespace st = gazecast::stippling;
@@ -88,27 +89,36 @@ TEST(StipplingBuild, RayCountsInEccentricityRingsFollowThePhiIntegral) {
   auto c = small_config(128, 128);
   c.acuity.density_floor = 1.0 / 40.0;  // enough rays in the periphery for a 10% statement
   auto out = build_or_die(c);
-  const auto& s = out.stats;
-  const double rays = s["rays_total"].get<double>();
-  const double target = s["target_rays"].get<double>();
-  // The count as a whole: the integral of Phi over A_r.
-  EXPECT_NEAR(rays / target, 1.0, 0.10);
+  // Counted on the mask as its file holds it, against Phi from the foveation model.
+  auto m = st::parse_sampling_mask(st::serialise_sampling_mask(out.mask));
+  ASSERT_TRUE(m.ok()) << m.error().message;
+  const auto f = st::testing::mask_figures(*m, {0.0, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 1e9});
+  // The count as a whole: the integral of Phi over one ray's area.
+  EXPECT_NEAR(static_cast<double>(f.rays) / (f.total_phi / m->ray_area), 1.0, 0.10);
   // Per ring: the ring's share of the integral of Phi, times the rays built.
   int checked = 0;
-  for (const auto& ring : s["rings"]) {
-    const double expected = ring["rays_expected_by_share"].get<double>();
+  for (const auto& ring : f.rings) {
+    const double expected = ring.phi / f.total_phi * static_cast<double>(f.rays);
     if (expected < 150) continue;  // Poisson noise alone is ~8% below this
-    const double got = ring["rays"].get<double>();
-    EXPECT_NEAR(got / expected, 1.0, 0.10) << "ring " << ring["from_deg"] << ".." << ring["to_deg"] << " deg: " << got
-                                           << " rays, expected " << expected;
+    EXPECT_NEAR(ring.rays / expected, 1.0, 0.10) << "ring " << ring.from_deg << ".." << ring.to_deg << " deg: " << ring.rays
+                                                 << " rays, expected " << expected;
     ++checked;
   }
   EXPECT_GE(checked, 4);
+  // The tool's own ring report says the same.
+  ASSERT_EQ(out.stats["rings"].size(), f.rings.size());
+  for (std::size_t r = 0; r < f.rings.size(); ++r) {
+    EXPECT_EQ(out.stats["rings"][r]["rays"].get<double>(), f.rings[r].rays) << "ring " << r;
+    EXPECT_EQ(out.stats["rings"][r]["pixels"].get<double>(), f.rings[r].pixels) << "ring " << r;
+  }
 }
 
 TEST(StipplingBuild, FoveaGetsAtLeastOneRayPerOnePointFivePixels) {
   auto out = build_or_die(small_config());
-  EXPECT_GE(out.stats["fovea_rays_per_pixel"].get<double>(), 1.0 / 1.5);
+  const auto f = st::testing::mask_figures(out.mask, {0.0, 1e9});
+  ASSERT_GT(f.fovea_pixels, 100);
+  EXPECT_GE(f.fovea_rays / f.fovea_pixels, 1.0 / 1.5);
+  EXPECT_DOUBLE_EQ(out.stats["fovea_rays_per_pixel"].get<double>(), f.fovea_rays / f.fovea_pixels);
 }
 
 TEST(StipplingBuild, RaysAreInMortonOrderAtPixelCentresOnePerPixel) {
@@ -154,9 +164,28 @@ TEST(StipplingBuild, LbgConvergesAndReportsIterations) {
   EXPECT_TRUE(out.stats["converged"].get<bool>());
   EXPECT_GE(out.stats["iterations"].get<int>(), 2);
   EXPECT_EQ(out.stats["lbg_log"].size(), out.stats["iterations"].get<std::size_t>());
-  for (const char* key : {"rays_total", "rays_on_screen_fraction", "fovea_rays_per_pixel", "weights_gpu_bytes",
-                          "max_dropped_weight", "iterations", "seconds", "stage_seconds"})
-    EXPECT_TRUE(out.stats.contains(key)) << key;
+  // The statistics are what the mask holds, not just present.
+  const auto& m = out.mask;
+  const auto f = st::testing::mask_figures(m, {0.0, 1e9});
+  EXPECT_EQ(out.stats["rays_total"].get<std::size_t>(), m.ray_count());
+  EXPECT_EQ(out.stats["iterations"].get<std::uint32_t>(), m.iterations);
+  EXPECT_EQ(out.stats["rays_on_screen"].get<std::size_t>(), f.rays_on_screen);
+  EXPECT_DOUBLE_EQ(out.stats["rays_on_screen_fraction"].get<double>(), f.on_screen_fraction(m));
+  EXPECT_DOUBLE_EQ(out.stats["fovea_rays_per_pixel"].get<double>(), f.fovea_rays / f.fovea_pixels);
+  EXPECT_EQ(out.stats["weights_gpu_bytes"].get<std::size_t>(), f.gpu_bytes);
+  EXPECT_EQ(f.gpu_bytes, static_cast<std::size_t>(m.mask_width) * m.mask_height * m.slots * 4);
+  const double dropped = out.stats["max_dropped_weight"].get<double>();
+  EXPECT_GE(dropped, 0.0);
+  EXPECT_LE(dropped, out.stats["max_dropped_weight_total"].get<double>());
+  EXPECT_LT(out.stats["max_dropped_weight_total"].get<double>(), 1.0);
+  // The stages are parts of the whole build.
+  double stages = 0;
+  for (const auto& [name, sec] : out.stats["stage_seconds"].items()) {
+    EXPECT_GE(sec.get<double>(), 0.0) << name;
+    stages += sec.get<double>();
+  }
+  EXPECT_GT(stages, 0.0);
+  EXPECT_LE(stages, out.stats["seconds"].get<double>() * (1 + 1e-9) + 1e-9);
 }
 
 TEST(StipplingBuild, SameSeedSameBytesAnyThreadCount) {
