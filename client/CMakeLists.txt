@@ -17,7 +17,8 @@ target_link_libraries(gazecast_protocol
   PRIVATE gazecast::sodium gazecast::warnings)
 
 # gazecast::client: the powerwall side (UDP receive, decode thread, swap barrier, display) and
-# the streaming server; Boost.Asio for sockets, MPI for the wall, GLFW for its windows.
+# the streaming server (its content from gazecast::renderer); Boost.Asio for sockets, MPI for
+# the wall and the server's ranks, GLFW for the wall's windows.
 # H.264 both ways comes from gazecast::encoder (its WallEncoder on the server, its H264Decoder on
 # the wall), so the client links no codec library of its own.
 add_library(gazecast_client
@@ -26,13 +27,15 @@ add_library(gazecast_client
   src/mpi_barrier.cpp
   src/display.cpp
   src/server.cpp
+  src/server_group.cpp
+  src/wall_content.cpp
   src/wall_node.cpp
   src/process.cpp
   src/relay.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client
-  PUBLIC gazecast::protocol gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder
+  PUBLIC gazecast::protocol gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder gazecast::renderer
          Boost::headers Threads::Threads
   PRIVATE MPI::MPI_CXX glfw gazecast::warnings)
 

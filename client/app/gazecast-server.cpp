@@ -1,11 +1,20 @@
-// gazecast-server: streams a wall's frames to its display nodes as RTP/H.264 over UDP.
+// gazecast-server: streams a wall's frames to its display nodes as RTP/H.264 over UDP. Started
+// by mpirun (mpirun -np K gazecast-server ...), the ranks split the nodes among themselves.
+#include <optional>
+
+#include "gazecast/client/mpi_barrier.hpp"
 #include "gazecast/client/server.hpp"
+#include "gazecast/client/server_group.hpp"
 #include "gazecast/common/app.hpp"
 #include "gazecast/common/log.hpp"
 
 int main(int argc, char** argv) {
   using namespace gazecast;
+  // MPI only under mpirun: a plain `gazecast-server` is one rank and needs no MPI runtime.
+  std::optional<client::MpiEnvironment> mpi;
+  if (client::launched_by_mpirun()) mpi.emplace(argc, argv);
   client::ServerConfig c;
+  client::ServerEncoding& e = c.encoding;
   CLI::App app{"gazecast-server: encode every display node's region and stream it as RTP/H.264 (RFC 6184)",
                "gazecast-server"};
   add_log_level_option(app);
@@ -27,28 +36,51 @@ int main(int argc, char** argv) {
   app.add_option("--back-port", c.back_port, "back-channel port of this server")->check(CLI::Range(1024, 65535));
   app.add_option("--max-payload", c.max_payload, "RTP payload bytes per datagram")->check(CLI::Range(100, 8000));
   app.add_option("--rate-mbps", c.rate_mbps, "pacing rate")->check(CLI::PositiveNumber);
-  app.add_option("--mode", c.mode, "QP policy: foveated | fixed, or with the library low | medium | high | budgeted")
+  app.add_option("--mode", e.mode, "QP policy: foveated | fixed | low | medium | high | budgeted")
       ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
-  app.add_option("--budget-mbps", c.budget_mbps, "budgeted: cap for all nodes together")->check(CLI::PositiveNumber);
-  app.add_option("--best-qp", c.best_qp, "foveated: QP in the foveal core")->check(CLI::Range(0, 51));
-  app.add_option("--worst-qp", c.worst_qp, "foveated: QP outside every region")->check(CLI::Range(0, 51));
-  app.add_option("--qp", c.fixed_qp, "fixed: QP of every macroblock")->check(CLI::Range(0, 51));
+  app.add_option("--budget-mbps", e.budget_mbps, "budgeted: cap for all nodes together")->check(CLI::PositiveNumber);
+  app.add_option("--best-qp", e.best_qp, "foveated: QP in the foveal core")->check(CLI::Range(0, 51));
+  app.add_option("--worst-qp", e.worst_qp, "foveated: QP outside every region")->check(CLI::Range(0, 51));
+  app.add_option("--qp", e.fixed_qp, "fixed: QP of every macroblock")->check(CLI::Range(0, 51));
+  client::ContentConfig& content = c.content;
+  app.add_option("--content", content.kind, "what the wall shows: volume (the Vulkan raycaster) | synthetic (no renderer)")
+      ->check(CLI::IsMember({"synthetic", "volume"}));
+  app.add_option("--volume", content.volume, "volume content: a volume file (.nii, .nii.gz, .mhd, .mha, .dat) or synthetic:<kind>[:<size>]");
+  app.add_option("--tf", content.transfer_function, "volume content: transfer function preset or file");
+  app.add_option("--camera", content.camera, "volume content: orbit, or a camera path file (docs/FORMATS.md)");
+  app.add_option("--orbit-deg-per-s", content.orbit_deg_per_s, "orbit camera speed")->check(CLI::Range(-3600.0, 3600.0));
+  app.add_option("--zoom", content.zoom, "orbit camera: distance = whole-volume framing / zoom")->check(CLI::PositiveNumber);
+  app.add_option("--device", content.device, "Vulkan device: auto | gpu | cpu | index | name");
   bool idr_only = false;
   app.add_flag("--periodic-idr", idr_only, "an IDR every keyframe interval instead of intra refresh");
-  app.add_option("--keyframe-interval", c.keyframe_interval, "frames per intra refresh / IDR period")->check(CLI::Range(1, 10000));
+  app.add_option("--keyframe-interval", e.keyframe_interval, "frames per intra refresh / IDR period")->check(CLI::Range(1, 10000));
   app.add_option("--wait-nodes", c.wait_nodes, "wait for a hello from this many nodes first")->check(CLI::Range(0, 4096));
   int wait_ms = static_cast<int>(c.wait_timeout.count());
   app.add_option("--wait-timeout-ms", wait_ms, "how long to wait for them")->check(CLI::Range(1, 600000));
   app.add_option("--sdp-dir", c.sdp_dir, "write node<k>.sdp here");
   app.add_option("--report", c.report, "JSON report of the session");
   return run_app(app, argc, argv, [&] {
-    c.intra_refresh = !idr_only;
+    e.intra_refresh = !idr_only;
     c.wait_timeout = std::chrono::milliseconds(wait_ms);
-    if (c.best_qp > c.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");
-    log::set_prefix("server");
-    auto r = client::run_server(c);
+    if (e.best_qp > e.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");
+    // --volume alone means volume content.
+    if (!content.volume.empty() && app.count("--content") == 0) content.kind = "volume";
+    if (content.kind == "volume" && content.volume.empty())
+      throw CLI::ValidationError("--volume", "volume content needs --volume FILE (or synthetic:<kind>[:<size>])");
+    std::optional<client::MpiCommunicator> comm;
+    std::unique_ptr<client::ServerGroup> group;
+    if (mpi) {
+      comm.emplace();
+      group = client::mpi_server_group(*comm);
+      log::set_prefix("server rank " + std::to_string(comm->rank()));
+    } else {
+      group = client::solo_server_group();
+      log::set_prefix("server");
+    }
+    auto r = client::run_server(c, *group);
     if (!r) {
-      log::error(r.error().message);
+      // Empty: another rank failed and said why.
+      if (!r.error().message.empty()) log::error(r.error().message);
       return kExitFailure;
     }
     return kExitOk;

@@ -45,6 +45,10 @@ int main(int argc, char** argv) {
   app.add_flag("--window", c.window, "show a GLFW window per rank (needs DISPLAY)");
   app.add_option("--dump-dir", c.dump_dir, "write shown frames as PNG here");
   app.add_option("--dump-every", c.dump_every, "every n-th shown frame")->check(CLI::NonNegativeNumber);
+  app.add_option("--save-frames", c.save_dir,
+                 "write each node's shown frames as DIR/node<k>_<frame>.png and, on rank 0, the stitched DIR/wall_<frame>.png");
+  app.add_option("--save-every", c.save_every, "--save-frames: the first shown frame and those whose index is a multiple of N")
+      ->check(CLI::Range(1, 1000000));
   app.add_flag("--export-qp", c.export_qp, "report the decoded per-macroblock QP of shown frames");
   app.add_option("--json-dir", json_dir, "write wall_rank<k>.json here");
   return run_app(app, argc, argv, [&] {

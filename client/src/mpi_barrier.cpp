@@ -71,4 +71,29 @@ void MpiSwapBarrier::barrier() {
   wait(&req, "barrier");
 }
 
+std::vector<std::vector<std::uint8_t>> MpiSwapBarrier::gather(std::span<const std::uint8_t> mine) {
+  MPI_Comm comm = *static_cast<MPI_Comm*>(comm_.native());
+  const int size = comm_.size();
+  int n = static_cast<int>(mine.size());
+  std::vector<int> sizes(static_cast<std::size_t>(size)), offsets(static_cast<std::size_t>(size), 0);
+  MPI_Request req;
+  MPI_Igather(&n, 1, MPI_INT, sizes.data(), 1, MPI_INT, 0, comm, &req);
+  wait(&req, "gather");
+  int total = 0;
+  for (int r = 0; r < size; ++r) {
+    offsets[static_cast<std::size_t>(r)] = total;
+    total += sizes[static_cast<std::size_t>(r)];
+  }
+  std::vector<std::uint8_t> all(static_cast<std::size_t>(comm_.rank() == 0 ? total : 0));
+  MPI_Igatherv(mine.data(), n, MPI_BYTE, all.data(), sizes.data(), offsets.data(), MPI_BYTE, 0, comm, &req);
+  wait(&req, "gather");
+  std::vector<std::vector<std::uint8_t>> out;
+  if (comm_.rank() != 0) return out;
+  for (int r = 0; r < size; ++r) {
+    auto b = all.begin() + offsets[static_cast<std::size_t>(r)];
+    out.emplace_back(b, b + sizes[static_cast<std::size_t>(r)]);
+  }
+  return out;
+}
+
 }  // namespace gazecast::client

@@ -1,7 +1,9 @@
 #include "gazecast/client/server.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
+#include <cstring>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -14,12 +16,12 @@
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/h264_rtp.hpp"
 #include "gazecast/client/retransmit.hpp"
-#include "gazecast/client/scene.hpp"
 #include "gazecast/client/sdp.hpp"
-#include "gazecast/encoder/synthetic.hpp"
-#include "gazecast/encoder/wall_encoder.hpp"
+#include "gazecast/client/server_group.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/log.hpp"
+#include "gazecast/common/stats.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
 
 namespace gazecast::client {
 namespace {
@@ -29,6 +31,12 @@ using udp = asio::ip::udp;
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop = true; }
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// ---- Back channel -----------------------------------------------------------------------------
 
 // Token bucket: datagrams leave at `rate` bytes/s with bursts of at most `depth` bytes.
 class Pacer {
@@ -77,6 +85,7 @@ struct BackChannelState {
   std::uint64_t retransmitted = 0;       // of which: found in the history and sent again
   std::uint64_t retransmit_unknown = 0;  // of which: no longer (or never) in the history
   std::uint64_t nack_other_ssrc = 0;     // NACK messages for a stream this server did not send
+  std::uint64_t nack_forwarded = 0;      // rank 0: NACK messages passed to the rank owning the node
 };
 
 // One node's stream as the retransmitter sees it: where it goes and what was sent on it. The
@@ -88,13 +97,18 @@ struct StreamMemory {
   RetransmitHistory history;
 };
 
+// The back-channel socket and its thread. Rank 0's listens on the server's back-channel port
+// and takes every message; a NACK for a node of another rank is passed on, as it came, to that
+// rank's receiver (`forward`), which listens on a port of its own and answers from its history.
 class BackChannelReceiver {
  public:
-  BackChannelReceiver(const ServerConfig& cfg, BackChannelState& state, std::vector<std::unique_ptr<StreamMemory>>& streams)
-      : state_(state), socket_(io_), nodes_(static_cast<int>(streams.size())), streams_(streams) {
-    const udp::endpoint ep(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
-    socket_.open(ep.protocol());
-    socket_.bind(ep);  // no SO_REUSEADDR: a second server on this port must fail, not share it
+  // `streams`: per node (global index), this rank's memory of it or null; `forward`: per node,
+  // where its NACKs go when another rank owns it.
+  BackChannelReceiver(const udp::endpoint& bind_to, BackChannelState& state, std::vector<StreamMemory*> streams,
+                      std::vector<std::optional<udp::endpoint>> forward)
+      : state_(state), socket_(io_), streams_(std::move(streams)), forward_(std::move(forward)) {
+    socket_.open(bind_to.protocol());
+    socket_.bind(bind_to);  // no SO_REUSEADDR: a second server on this port must fail, not share it
     receive();
     thread_ = std::thread([this] { io_.run(); });
   }
@@ -103,8 +117,14 @@ class BackChannelReceiver {
     io_.stop();
     if (thread_.joinable()) thread_.join();
   }
+  unsigned short port() const { return socket_.local_endpoint().port(); }
+  void set_forward(std::vector<std::optional<udp::endpoint>> forward) {
+    std::lock_guard lock(state_.mutex);
+    forward_ = std::move(forward);
+  }
 
  private:
+  int nodes() const { return static_cast<int>(streams_.size()); }
   void receive() {
     socket_.async_receive_from(asio::buffer(buffer_), from_, [this](boost::system::error_code ec, std::size_t n) {
       if (ec == asio::error::operation_aborted) return;
@@ -125,7 +145,7 @@ class BackChannelReceiver {
         state_.region_log.push_back({r->seq, r->sent_us, now_us(), -1});
       }
     } else if (auto* k = std::get_if<KeyframeRequestMsg>(&*msg)) {
-      if (k->node < nodes_) {
+      if (k->node < nodes()) {
         ++state_.keyframe_requests;
         auto& w = state_.keyframe_wanted[k->node];
         w = std::max(w, static_cast<std::int64_t>(k->sent_us));
@@ -137,6 +157,12 @@ class BackChannelReceiver {
     } else if (std::get_if<ByeMsg>(&*msg)) {
       ++state_.byes;
     } else if (auto* n = std::get_if<NackMsg>(&*msg)) {
+      if (n->node < nodes() && !streams_[n->node] && forward_[n->node]) {
+        boost::system::error_code ec;
+        socket_.send_to(asio::buffer(d.data(), d.size()), *forward_[n->node], 0, ec);
+        ++state_.nack_forwarded;
+        return;
+      }
       retransmit(*n);
     }
   }
@@ -146,7 +172,7 @@ class BackChannelReceiver {
   // Called with state_.mutex held.
   void retransmit(const NackMsg& n) {
     ++state_.nack_messages;
-    if (n.node >= nodes_) return;
+    if (n.node >= nodes() || !streams_[n.node]) return;
     StreamMemory& m = *streams_[n.node];
     if (n.ssrc != m.ssrc) {
       ++state_.nack_other_ssrc;  // a node still asking about a previous server's stream
@@ -155,13 +181,13 @@ class BackChannelReceiver {
     std::lock_guard lock(m.mutex);
     for (std::uint16_t seq : unpack_nacks(n.entries)) {
       ++state_.nack_sequences;
-      auto d = m.history.find(seq);
-      if (d.empty()) {
+      auto dg = m.history.find(seq);
+      if (dg.empty()) {
         ++state_.retransmit_unknown;
         continue;
       }
       boost::system::error_code ec;
-      socket_.send_to(asio::buffer(d.data(), d.size()), m.dest, 0, ec);
+      socket_.send_to(asio::buffer(dg.data(), dg.size()), m.dest, 0, ec);
       ++state_.retransmitted;
     }
   }
@@ -171,92 +197,160 @@ class BackChannelReceiver {
   udp::socket socket_;
   udp::endpoint from_;
   std::array<std::uint8_t, 2048> buffer_{};
-  int nodes_;
-  std::vector<std::unique_ptr<StreamMemory>>& streams_;
+  std::vector<StreamMemory*> streams_;
+  std::vector<std::optional<udp::endpoint>> forward_;
   std::thread thread_;
 };
 
-// One wall frame's worth of encoded node streams, whichever encoder made them.
+// ---- Frame orders: what rank 0 tells every rank before each frame ------------------------------
+
+struct FrameOrder {
+  std::int64_t frame = 0;
+  bool stop = false;
+  std::uint32_t ts0 = 0;          // RTP timestamp of frame 0, the same on every rank's streams
+  std::int64_t regions_seq = -1;
+  std::vector<foveation::PixelRect> regions;
+  std::vector<std::int64_t> keyframe_wanted;  // per node: newest request's sent_us, -1: none
+};
+
+template <typename T>
+void put(std::vector<std::uint8_t>& out, const T& v) {
+  const auto* p = reinterpret_cast<const std::uint8_t*>(&v);
+  out.insert(out.end(), p, p + sizeof v);
+}
+template <typename T>
+T take(const std::vector<std::uint8_t>& in, std::size_t& at) {
+  T v{};
+  if (at + sizeof v <= in.size()) std::memcpy(&v, in.data() + at, sizeof v);
+  at += sizeof v;
+  return v;
+}
+
+// Between ranks of one job (same program, same byte order): plain copies of the fields.
+std::vector<std::uint8_t> encode(const FrameOrder& o) {
+  std::vector<std::uint8_t> out;
+  put(out, o.frame);
+  put(out, static_cast<std::uint8_t>(o.stop));
+  put(out, o.ts0);
+  put(out, o.regions_seq);
+  put(out, static_cast<std::uint32_t>(o.regions.size()));
+  for (const auto& r : o.regions) put(out, r);
+  put(out, static_cast<std::uint32_t>(o.keyframe_wanted.size()));
+  for (auto k : o.keyframe_wanted) put(out, k);
+  return out;
+}
+FrameOrder decode_order(const std::vector<std::uint8_t>& in) {
+  FrameOrder o;
+  std::size_t at = 0;
+  o.frame = take<std::int64_t>(in, at);
+  o.stop = take<std::uint8_t>(in, at) != 0;
+  o.ts0 = take<std::uint32_t>(in, at);
+  o.regions_seq = take<std::int64_t>(in, at);
+  o.regions.resize(take<std::uint32_t>(in, at));
+  for (auto& r : o.regions) r = take<foveation::PixelRect>(in, at);
+  o.keyframe_wanted.resize(take<std::uint32_t>(in, at));
+  for (auto& k : o.keyframe_wanted) k = take<std::int64_t>(in, at);
+  return o;
+}
+
+// Rank 0: the back channel's news for frame `frame` (taken: key-frame requests are passed once).
+FrameOrder take_order(BackChannelState& state, std::int64_t frame, bool stop, std::uint32_t ts0) {
+  FrameOrder o;
+  o.frame = frame;
+  o.stop = stop;
+  o.ts0 = ts0;
+  std::lock_guard lock(state.mutex);
+  if (state.regions) {
+    o.regions = state.regions->regions;
+    o.regions_seq = state.regions->seq;
+    for (auto& l : state.region_log)
+      if (l.first_frame < 0 && l.seq <= static_cast<std::uint32_t>(o.regions_seq)) l.first_frame = frame;
+  }
+  o.keyframe_wanted = state.keyframe_wanted;
+  std::fill(state.keyframe_wanted.begin(), state.keyframe_wanted.end(), -1);
+  return o;
+}
+
+// ---- Encoding ---------------------------------------------------------------------------------
+
 struct NodeEncoded {
+  int node = 0;  // global index
   std::vector<std::uint8_t> annex_b;
   bool idr = false;
-  double encode_ms = 0;
+  double encode_ms = 0;  // colour conversion included (H264Encoder::encode)
   std::optional<foveation::QpMap> qp;  // the map the node was encoded with (foveated modes)
 };
 
-class WallSource {
+// gazecast::encoder's WallEncoder over this rank's nodes only: the layout keeps the wall's size
+// and the nodes' places in it (so foveal regions need no translation), but lists only ours.
+class RankEncoder {
  public:
-  virtual ~WallSource() = default;
-  // Renders (or replays) frame `index`; the frame counts as captured when this returns.
-  virtual void render(std::int64_t index) = 0;
-  // Encodes every node's region of the rendered frame.
-  virtual Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) = 0;
-  virtual void request_keyframe(int node) = 0;
-};
-
-// gazecast::encoder: WallEncoder on the encoder's detailed synthetic scene (RGBA).
-class LibrarySource final : public WallSource {
- public:
-  static Result<std::unique_ptr<WallSource>> create(const ServerConfig& c) {
+  static Result<RankEncoder> create(const ServerConfig& c, const encoder::WallLayout& wall, const std::vector<int>& nodes) {
+    const ServerEncoding& e = c.encoding;
     encoder::Mode mode;
-    if (c.mode == "fixed") mode = encoder::Mode::medium;
-    else if (!encoder::parse_mode(c.mode, mode)) return Error{"server: unknown mode '" + c.mode + "'"};
-    encoder::WallLayout layout = encoder::WallLayout::grid(c.columns * c.node_width, c.rows * c.node_height,
-                                                           c.wall_width_m, c.wall_height_m, c.columns, c.rows);
+    if (e.mode == "fixed") mode = encoder::Mode::medium;
+    else if (!encoder::parse_mode(e.mode, mode)) return Error{"server: unknown mode '" + e.mode + "'"};
+    encoder::WallLayout mine = wall;
+    mine.nodes.clear();
+    for (int k : nodes) mine.nodes.push_back(wall.nodes[static_cast<std::size_t>(k)]);
     encoder::SessionConfig sc;
     sc.mode = mode;
     sc.fps = c.fps;
-    sc.fovea.best_qp = c.best_qp;
-    sc.fovea.worst_qp = c.worst_qp;
-    sc.budget.cap_mbps = c.budget_mbps;
+    sc.fovea.best_qp = e.best_qp;
+    sc.fovea.worst_qp = e.worst_qp;
+    // Each rank budgets its share of the cap (nodes are equal in size).
+    sc.budget.cap_mbps = e.budget_mbps * static_cast<double>(nodes.size()) / static_cast<double>(wall.nodes.size());
     sc.encoder.slice_max_size = static_cast<int>(c.max_payload);
-    sc.encoder.intra_refresh = c.intra_refresh;
-    sc.encoder.keyframe_interval = c.keyframe_interval;
+    sc.encoder.intra_refresh = e.intra_refresh;
+    sc.encoder.keyframe_interval = e.keyframe_interval;
     sc.encoder.preset = "ultrafast";
-    sc.encoder.threads = 1;  // one process encodes all nodes; frame threads would add latency
-    if (c.mode == "fixed") sc.encoder.base_qp = c.fixed_qp;
-    auto we = encoder::WallEncoder::create(layout, sc);
+    sc.encoder.threads = 1;  // one process encodes all its nodes; frame threads would add latency
+    if (e.mode == "fixed") sc.encoder.base_qp = e.fixed_qp;
+    auto we = encoder::WallEncoder::create(mine, sc);
     if (!we) return we.error().wrap("encoder library");
-    auto src = std::unique_ptr<LibrarySource>(new LibrarySource(std::move(we.value()), c));
-    return std::unique_ptr<WallSource>(std::move(src));
+    return RankEncoder(std::move(we).value(), nodes, mode == encoder::Mode::foveated || mode == encoder::Mode::budgeted);
   }
-  void render(std::int64_t index) override {
-    scene_.render(static_cast<int>(index), cfg_.fps, frame_.width, frame_.height, frame_);
-  }
-  Result<std::vector<NodeEncoded>> encode(const std::vector<foveation::PixelRect>& regions) override {
-    auto wf = wall_.encode(encoder::RgbaView::of(frame_), regions);
+
+  Result<std::vector<NodeEncoded>> encode(const ImageRGBA8& wall_frame, const std::vector<foveation::PixelRect>& regions) {
+    auto wf = wall_.encode(encoder::RgbaView::of(wall_frame), regions);
     if (!wf) return wf.error();
     std::vector<NodeEncoded> out;
-    const bool foveal = cfg_.mode == "foveated" || cfg_.mode == "budgeted";
-    for (std::size_t k = 0; k < wf->nodes.size(); ++k) {
-      auto& e = wf->nodes[k];
+    for (std::size_t i = 0; i < wf->nodes.size(); ++i) {
+      auto& e = wf->nodes[i];
       NodeEncoded n;
+      n.node = nodes_[i];
       n.annex_b = std::move(e.data);
       n.idr = e.idr;
       n.encode_ms = e.encode_ms;
-      if (foveal) n.qp = wall_.foveal_qp_map(k, regions);
+      if (foveal_) n.qp = wall_.foveal_qp_map(i, regions);
       out.push_back(std::move(n));
     }
     return out;
   }
-  void request_keyframe(int node) override { wall_.request_keyframe(static_cast<std::size_t>(node)); }
+  void request_keyframe(int node) {
+    for (std::size_t i = 0; i < nodes_.size(); ++i)
+      if (nodes_[i] == node) wall_.request_keyframe(i);
+  }
 
  private:
-  LibrarySource(encoder::WallEncoder we, const ServerConfig& c)
-      : wall_(std::move(we)), cfg_(c), scene_(1024, 1), frame_(c.columns * c.node_width, c.rows * c.node_height) {}
+  RankEncoder(encoder::WallEncoder we, std::vector<int> nodes, bool foveal)
+      : wall_(std::move(we)), nodes_(std::move(nodes)), foveal_(foveal) {}
   encoder::WallEncoder wall_;
-  ServerConfig cfg_;
-  encoder::SyntheticScene scene_;
-  ImageRGBA8 frame_;
+  std::vector<int> nodes_;
+  bool foveal_;
 };
 
-struct Node {
+// ---- Streaming --------------------------------------------------------------------------------
+
+struct NodeStream {
+  int node = 0;
   H264Packetizer packetizer;
   udp::endpoint dest;
   std::uint32_t ssrc = 0;
   bool sdp_written = false;
   std::int64_t last_idr_us = -1'000'000'000;
   std::uint64_t bytes = 0, packets = 0;
+  std::unique_ptr<StreamMemory> memory;
 };
 
 // The bounding box (in macroblocks) of the QP map's macroblocks better than `worst`.
@@ -274,47 +368,90 @@ nlohmann::json fovea_summary(const foveation::QpMap& qp, int worst) {
   return {{"mb", {x0, y0, x1 + 1, y1 + 1}}, {"min_qp", qmin}};
 }
 
-}  // namespace
-
-Result<nlohmann::json> run_server(const ServerConfig& cfg) {
-  const int nodes_n = cfg.columns * cfg.rows;
-  if (nodes_n <= 0 || cfg.node_width <= 0 || cfg.node_height <= 0 || cfg.node_width % 2 || cfg.node_height % 2)
-    return Error{"server: need at least one node of positive even size"};
-  if (cfg.fps <= 0) return Error{"server: fps must be positive"};
-  g_stop = false;
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
-
-  std::random_device rd;
-  std::mt19937 rng(rd());
-  const std::uint32_t ts0 = rng();
-
-  asio::io_context io;
-  udp::socket send_socket(io);
-  send_socket.open(udp::v4());
-  send_socket.bind(udp::endpoint(asio::ip::make_address(cfg.address), 0));
-  send_socket.set_option(asio::socket_base::send_buffer_size(4 << 20));
-
-  auto source = LibrarySource::create(cfg);
-  if (!source) return source.error();
-  std::vector<Node> nodes;
-  for (int k = 0; k < nodes_n; ++k) {
-    PacketizerConfig pc;
-    pc.ssrc = rng();
-    pc.first_sequence = static_cast<std::uint16_t>(rng());
-    pc.max_payload = cfg.max_payload;
-    nodes.push_back(Node{H264Packetizer(pc),
-                         udp::endpoint(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * k)),
-                         pc.ssrc});
+// This rank's node streams: RTP packetising, the retransmission history, paced UDP sending and
+// the SDP files.
+class Streamer {
+ public:
+  Streamer(const ServerConfig& cfg, const std::vector<int>& nodes, std::mt19937& rng)
+      : cfg_(cfg), socket_(io_),
+        pacer_(cfg.rate_mbps * 1e6 / 8.0, static_cast<double>(cfg.burst_packets) * (cfg.max_payload + 40)) {
+    socket_.open(udp::v4());
+    socket_.bind(udp::endpoint(asio::ip::make_address(cfg.address), 0));
+    socket_.set_option(asio::socket_base::send_buffer_size(4 << 20));
+    for (int k : nodes) {
+      PacketizerConfig pc;
+      pc.ssrc = rng();
+      pc.first_sequence = static_cast<std::uint16_t>(rng());
+      pc.max_payload = cfg.max_payload;
+      NodeStream n{k, H264Packetizer(pc),
+                   udp::endpoint(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * k)),
+                   pc.ssrc};
+      n.memory = std::make_unique<StreamMemory>();
+      n.memory->dest = n.dest;
+      n.memory->ssrc = n.ssrc;
+      streams_.push_back(std::move(n));
+    }
   }
+
+  // Per node (global index): its memory, or null for another rank's node.
+  std::vector<StreamMemory*> memories(int all_nodes) {
+    std::vector<StreamMemory*> out(static_cast<std::size_t>(all_nodes), nullptr);
+    for (auto& n : streams_) out[static_cast<std::size_t>(n.node)] = n.memory.get();
+    return out;
+  }
+
+  // Whether node `node`'s key-frame request (sent at `asked`, -1: none) must be answered now.
+  bool wants_keyframe(int node, std::int64_t asked, std::int64_t frame, std::int64_t capture_us) const {
+    // A request sent before this node's last IDR was sent is answered by that IDR (all stamps
+    // are one host's steady clock); after max_idr_wait any request is honoured, so a node whose
+    // clock differs still recovers. Frame 0 is an IDR anyway (requests before it are hellos).
+    const NodeStream* n = find(node);
+    return n && frame > 0 && asked >= 0 &&
+           (asked > n->last_idr_us || capture_us - n->last_idr_us >= cfg_.max_idr_wait.count() * 1000);
+  }
+
+  // Packetises and sends one encoded node frame; returns its record for the report.
+  Result<nlohmann::json> send(NodeEncoded& e, std::uint32_t ts, std::int64_t capture_us, std::int64_t frame) {
+    NodeStream& n = *find(e.node);
+    const auto nals = split_annex_b(e.annex_b);
+    if (auto st = write_sdp(n, nals); !st) return st.error();
+    auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture_us), static_cast<std::uint32_t>(frame));
+    {
+      std::lock_guard lock(n.memory->mutex);
+      for (const auto& p : packets) n.memory->history.remember(static_cast<std::uint16_t>((p[2] << 8) | p[3]), p);
+    }
+    std::size_t bytes = 0;
+    for (const auto& p : packets) {
+      pacer_.wait_for(p.size() + 28);
+      boost::system::error_code ec;
+      socket_.send_to(asio::buffer(p), n.dest, 0, ec);  // a node not listening is not our error
+      bytes += p.size();
+    }
+    // A node cannot have reacted to an IDR before its last packet left: requests sent until
+    // then are answered by it.
+    if (e.idr) n.last_idr_us = now_us();
+    n.bytes += bytes;
+    n.packets += packets.size();
+    return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms},
+                          {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
+                          {"fovea", e.qp ? fovea_summary(*e.qp, cfg_.encoding.worst_qp) : nlohmann::json(nullptr)}};
+  }
+
+ private:
+  const NodeStream* find(int node) const {
+    for (const auto& n : streams_)
+      if (n.node == node) return &n;
+    return nullptr;
+  }
+  NodeStream* find(int node) { return const_cast<NodeStream*>(std::as_const(*this).find(node)); }
+
   // The SDP names SPS and PPS, which the first (IDR) frame carries in-band.
-  auto write_sdp = [&](int k, const std::vector<std::span<const std::uint8_t>>& nals) -> Status {
-    Node& n = nodes[static_cast<std::size_t>(k)];
-    if (cfg.sdp_dir.empty() || n.sdp_written) return ok_status();
+  Status write_sdp(NodeStream& n, const std::vector<std::span<const std::uint8_t>>& nals) {
+    if (cfg_.sdp_dir.empty() || n.sdp_written) return ok_status();
     SdpParams sp;
-    sp.session_name = "gazecast node " + std::to_string(k);
-    sp.address = cfg.address;
-    sp.port = cfg.base_port + 2 * k;
+    sp.session_name = "gazecast node " + std::to_string(n.node);
+    sp.address = cfg_.address;
+    sp.port = cfg_.base_port + 2 * n.node;
     sp.ssrc = n.ssrc;
     for (const auto& nal : nals) {
       if ((nal[0] & 0x1f) == 7 && sp.sps.empty()) sp.sps.assign(nal.begin(), nal.end());
@@ -322,153 +459,345 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg) {
     }
     if (sp.sps.empty() || sp.pps.empty()) return ok_status();  // try again with the next IDR
     n.sdp_written = true;
-    return write_text_atomic(cfg.sdp_dir / ("node" + std::to_string(k) + ".sdp"), make_sdp(sp));
-  };
-
-  BackChannelState state;
-  state.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n), -1);
-  state.hello.assign(static_cast<std::size_t>(nodes_n), false);
-  std::vector<std::unique_ptr<StreamMemory>> streams;
-  for (const Node& n : nodes) {
-    streams.push_back(std::make_unique<StreamMemory>());
-    streams.back()->dest = n.dest;
-    streams.back()->ssrc = n.ssrc;
-  }
-  std::optional<BackChannelReceiver> back;
-  try {
-    back.emplace(cfg, state, streams);
-  } catch (const std::exception& e) {
-    return Error{"server: back channel on " + cfg.address + ":" + std::to_string(cfg.back_port) + ": " + e.what()};
+    return write_text_atomic(cfg_.sdp_dir / ("node" + std::to_string(n.node) + ".sdp"), make_sdp(sp));
   }
 
-  if (cfg.wait_nodes > 0) {
-    const auto deadline = std::chrono::steady_clock::now() + cfg.wait_timeout;
+  const ServerConfig& cfg_;
+  asio::io_context io_;
+  udp::socket socket_;
+  Pacer pacer_;
+  std::vector<NodeStream> streams_;
+};
+
+// ---- One rank's session -----------------------------------------------------------------------
+
+struct StageSamples {
+  std::vector<double> render, readback, encode, send;
+};
+
+nlohmann::json stage_summary(const std::vector<double>& v) {
+  if (v.empty()) return nullptr;
+  const Distribution d = summarize(v);
+  return {{"p50", d.median}, {"p95", d.p95}, {"max", d.max}};
+}
+
+class RankSession {
+ public:
+  RankSession(const ServerConfig& cfg, ServerGroup& group)
+      : cfg_(cfg), group_(group), nodes_n_(cfg.columns * cfg.rows),
+        layout_(encoder::WallLayout::grid(cfg.columns * cfg.node_width, cfg.rows * cfg.node_height, cfg.wall_width_m,
+                                          cfg.wall_height_m, cfg.columns, cfg.rows)),
+        own_(nodes_of_rank(nodes_n_, group.size(), group.rank())), rng_(std::random_device{}()) {}
+
+  // Everything that can fail before the first frame: content (volume, camera path, Vulkan),
+  // encoders, sockets.
+  Status start() {
+    ContentConfig cc = cfg_.content;
+    cc.fps = cfg_.fps;
+    auto content = make_wall_content(cc, layout_, own_);
+    if (!content) return content.error();
+    content_ = std::move(content).value();
+    auto enc = RankEncoder::create(cfg_, layout_, own_);
+    if (!enc) return enc.error();
+    encoder_.emplace(std::move(enc).value());
+    frame_ = ImageRGBA8(layout_.width_px, layout_.height_px);
+    streamer_.emplace(cfg_, own_, rng_);
+    state_.keyframe_wanted.assign(static_cast<std::size_t>(nodes_n_), -1);
+    state_.hello.assign(static_cast<std::size_t>(nodes_n_), false);
+    const bool root = group_.rank() == 0;
+    const udp::endpoint ep(asio::ip::make_address(cfg_.address), static_cast<unsigned short>(root ? cfg_.back_port : 0));
+    try {
+      back_.emplace(ep, state_, streamer_->memories(nodes_n_), std::vector<std::optional<udp::endpoint>>(static_cast<std::size_t>(nodes_n_)));
+    } catch (const std::exception& e) {
+      return Error{"server: back channel on " + cfg_.address + ":" + std::to_string(ep.port()) + ": " + e.what()};
+    }
+    return ok_status();
+  }
+
+  // Collective: rank 0 learns where every other rank takes its forwarded NACKs.
+  void exchange_nack_ports() {
+    const std::uint16_t port = back_->port();
+    std::vector<std::uint8_t> mine(sizeof port);
+    std::memcpy(mine.data(), &port, sizeof port);
+    auto all = group_.gather(mine);
+    if (group_.rank() != 0) return;
+    std::vector<std::optional<udp::endpoint>> forward(static_cast<std::size_t>(nodes_n_));
+    for (int k = 0; k < nodes_n_; ++k) {
+      const int r = rank_of_node(nodes_n_, group_.size(), k);
+      if (r == 0) continue;
+      std::uint16_t p = 0;
+      std::memcpy(&p, all[static_cast<std::size_t>(r)].data(), sizeof p);
+      forward[static_cast<std::size_t>(k)] = udp::endpoint(asio::ip::make_address(cfg_.address), p);
+    }
+    back_->set_forward(std::move(forward));
+  }
+
+  // Rank 0: waits for the nodes' hellos (--wait-nodes).
+  Status wait_for_nodes() {
+    if (group_.rank() != 0 || cfg_.wait_nodes <= 0) return ok_status();
+    const auto deadline = std::chrono::steady_clock::now() + cfg_.wait_timeout;
     while (!g_stop) {
       int said = 0;
       {
-        std::lock_guard lock(state.mutex);
-        for (bool h : state.hello) said += h ? 1 : 0;
+        std::lock_guard lock(state_.mutex);
+        for (bool h : state_.hello) said += h ? 1 : 0;
       }
-      if (said >= cfg.wait_nodes) break;
+      if (said >= cfg_.wait_nodes) break;
       if (std::chrono::steady_clock::now() > deadline)
-        return Error{"server: only " + std::to_string(said) + " of " + std::to_string(cfg.wait_nodes) +
-                     " nodes said hello within " + std::to_string(cfg.wait_timeout.count()) + " ms"};
+        return Error{"server: only " + std::to_string(said) + " of " + std::to_string(cfg_.wait_nodes) +
+                     " nodes said hello within " + std::to_string(cfg_.wait_timeout.count()) + " ms"};
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
+    return ok_status();
   }
-  log::info("streaming ", nodes_n, " nodes of ", cfg.node_width, "x", cfg.node_height, " at ", cfg.fps, " fps, mode ",
-            cfg.mode);
 
-  Pacer pacer(cfg.rate_mbps * 1e6 / 8.0, static_cast<double>(cfg.burst_packets) * (cfg.max_payload + 40));
-  nlohmann::json frames_json = nlohmann::json::array();
-  const auto start = std::chrono::steady_clock::now();
-  const auto period = std::chrono::duration<double>(1.0 / cfg.fps);
-  std::uint64_t total_bytes = 0;
-  std::int64_t idr_frames = 0;
-  std::int64_t frame = 0;
-  for (; !g_stop && (cfg.frames == 0 || frame < cfg.frames); ++frame) {
-    std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * frame));
+  // The frame loop: rank 0 paces and orders each frame, every rank makes, encodes and sends its
+  // nodes of it.
+  Status stream() {
+    const bool root = group_.rank() == 0;
+    const std::uint32_t ts0 = rng_();
+    const auto period = std::chrono::duration<double>(1.0 / cfg_.fps);
+    start_ = std::chrono::steady_clock::now();
+    for (std::int64_t frame = 0;; ++frame) {
+      FrameOrder order;
+      if (root) {
+        std::this_thread::sleep_until(start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * frame));
+        const bool stop = g_stop || (cfg_.frames > 0 && frame >= cfg_.frames);
+        order = take_order(state_, frame, stop, ts0);
+      }
+      order = decode_order(group_.broadcast(root ? encode(order) : std::vector<std::uint8_t>{}));
+      if (order.stop) break;
+      if (auto st = one_frame(order); !st) return st.error().wrap("frame " + std::to_string(frame));
+      frames_sent_ = frame + 1;
+    }
+    seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    std::this_thread::sleep_for(cfg_.linger);
+    back_.reset();
+    return ok_status();
+  }
+
+  // This rank's report; on rank 0 merged with every other rank's into the session's.
+  Result<nlohmann::json> report() {
+    nlohmann::json mine = rank_report();
+    auto all = group_.gather(nlohmann::json::to_msgpack(mine));
+    if (group_.rank() != 0) return nlohmann::json::object();
+    std::vector<nlohmann::json> ranks;
+    for (const auto& b : all) ranks.push_back(nlohmann::json::from_msgpack(b));
+    return merge(ranks);
+  }
+
+ private:
+  Status one_frame(const FrameOrder& order) {
+    const std::int64_t frame = order.frame;
     const std::int64_t render_start = now_us();
-    (*source)->render(frame);
-    const std::int64_t capture = now_us();  // the rendered frame is captured: latency starts here
-    std::vector<foveation::PixelRect> regions;
-    std::int64_t regions_seq = -1;
-    std::vector<std::int64_t> want_key(static_cast<std::size_t>(nodes_n), -1);
-    {
-      std::lock_guard lock(state.mutex);
-      if (state.regions) {
-        regions = state.regions->regions;
-        regions_seq = state.regions->seq;
-        for (auto& l : state.region_log)
-          if (l.first_frame < 0 && l.seq <= static_cast<std::uint32_t>(regions_seq)) l.first_frame = frame;
-      }
-      for (int k = 0; k < nodes_n; ++k) {
-        want_key[static_cast<std::size_t>(k)] = state.keyframe_wanted[static_cast<std::size_t>(k)];
-        state.keyframe_wanted[static_cast<std::size_t>(k)] = -1;
-      }
+    auto times = content_->render(frame, frame_);
+    if (!times) return times.error();
+    const std::int64_t capture = now_us();  // the frame is ready: latency starts here
+    for (int k : own_) {
+      const std::int64_t asked = order.keyframe_wanted.empty() ? -1 : order.keyframe_wanted[static_cast<std::size_t>(k)];
+      if (streamer_->wants_keyframe(k, asked, frame, capture)) encoder_->request_keyframe(k);
     }
-    const std::uint32_t ts = ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg.fps);
-    nlohmann::json fj = {{"index", frame}, {"capture_us", capture}, {"render_ms", (capture - render_start) / 1000.0}, {"rtp_timestamp", ts}, {"regions_seq", regions_seq}};
+    const auto t_enc = std::chrono::steady_clock::now();
+    auto encoded = encoder_->encode(frame_, order.regions);
+    if (!encoded) return encoded.error();
+    const double encode_ms = ms_since(t_enc);
+    const std::uint32_t ts = order.ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg_.fps);
+    const auto t_send = std::chrono::steady_clock::now();
     nlohmann::json nj = nlohmann::json::array();
-    for (int k = 0; k < nodes_n; ++k) {
-      Node& n = nodes[static_cast<std::size_t>(k)];
-      // A request sent before this node's last IDR was sent is answered by that IDR (all
-      // stamps are one host's steady clock); after max_idr_wait any request is honoured, so a
-      // node whose clock differs still recovers.
-      const std::int64_t asked = want_key[static_cast<std::size_t>(k)];
-      // Frame 0 is an IDR anyway (requests before it are the nodes' hellos).
-      if (frame > 0 && asked >= 0 && (asked > n.last_idr_us || capture - n.last_idr_us >= cfg.max_idr_wait.count() * 1000))
-        (*source)->request_keyframe(k);
+    for (auto& e : *encoded) {
+      auto rec = streamer_->send(e, ts, capture, frame);
+      if (!rec) return rec.error();
+      if (e.idr) ++idr_frames_;
+      total_bytes_ += (*rec)["bytes"].get<std::uint64_t>();
+      nj.push_back(std::move(*rec));
     }
-    auto encoded = (*source)->encode(regions);
-    if (!encoded) return encoded.error().wrap("frame " + std::to_string(frame));
-    for (int k = 0; k < nodes_n; ++k) {
-      Node& n = nodes[static_cast<std::size_t>(k)];
-      NodeEncoded& e = (*encoded)[static_cast<std::size_t>(k)];
-      if (e.idr) ++idr_frames;
-      const auto nals = split_annex_b(e.annex_b);
-      if (auto st = write_sdp(k, nals); !st) return st.error();
-      auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture), static_cast<std::uint32_t>(frame));
-      std::size_t bytes = 0;
-      {
-        StreamMemory& m = *streams[static_cast<std::size_t>(k)];
-        std::lock_guard lock(m.mutex);
-        for (const auto& p : packets) m.history.remember(static_cast<std::uint16_t>((p[2] << 8) | p[3]), p);
-      }
-      for (const auto& p : packets) {
-        pacer.wait_for(p.size() + 28);
-        boost::system::error_code ec;
-        send_socket.send_to(asio::buffer(p), n.dest, 0, ec);  // a node not listening is not our error
-        bytes += p.size();
-      }
-      // A node cannot have reacted to an IDR before its last packet left: requests sent until
-      // then are answered by it.
-      if (e.idr) n.last_idr_us = now_us();
-      n.bytes += bytes;
-      n.packets += packets.size();
-      total_bytes += bytes;
-      nj.push_back({{"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms}, {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
-                    {"fovea", e.qp ? fovea_summary(*e.qp, cfg.worst_qp) : nlohmann::json(nullptr)}});
-    }
-    fj["sent_us"] = now_us();
-    fj["nodes"] = std::move(nj);
-    frames_json.push_back(std::move(fj));
+    const double send_ms = ms_since(t_send);
+    stages_.render.push_back(times->render_ms);
+    stages_.readback.push_back(times->readback_ms);
+    stages_.encode.push_back(encode_ms);
+    stages_.send.push_back(send_ms);
+    frames_json_.push_back({{"index", frame}, {"capture_us", capture}, {"render_ms", (capture - render_start) / 1000.0},
+                            {"raycast_ms", times->render_ms}, {"readback_ms", times->readback_ms},
+                            {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
+                            {"regions_seq", order.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
+    return ok_status();
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::this_thread::sleep_for(cfg.linger);
-  back.reset();
 
-  nlohmann::json report;
-  report["config"] = {{"columns", cfg.columns}, {"rows", cfg.rows}, {"node_width", cfg.node_width},
-                      {"node_height", cfg.node_height}, {"fps", cfg.fps}, {"frames", cfg.frames},
-                      {"mode", cfg.mode}, {"best_qp", cfg.best_qp}, {"worst_qp", cfg.worst_qp},
-                      {"fixed_qp", cfg.fixed_qp}, {"intra_refresh", cfg.intra_refresh},
-                      {"keyframe_interval", cfg.keyframe_interval}, {"max_payload", cfg.max_payload},
-                      {"rate_mbps", cfg.rate_mbps}, {"base_port", cfg.base_port}, {"back_port", cfg.back_port}};
-  report["frames_sent"] = frame;
-  report["seconds"] = seconds;
-  report["bytes"] = total_bytes;
-  report["avg_mbps"] = seconds > 0 ? total_bytes * 8.0 / seconds / 1e6 : 0.0;
-  report["idr_frames"] = idr_frames;
-  {
-    std::lock_guard lock(state.mutex);
-    report["keyframe_requests"] = state.keyframe_requests;
-    report["back_channel_garbage"] = state.garbage;
-    report["retransmission"] = {{"nack_messages", state.nack_messages}, {"sequences_asked", state.nack_sequences},
-                                {"retransmitted", state.retransmitted}, {"not_in_history", state.retransmit_unknown},
-                                {"other_ssrc", state.nack_other_ssrc}};
+  nlohmann::json rank_report() {
+    nlohmann::json r;
+    r["rank"] = group_.rank();
+    r["nodes"] = own_;
+    r["frames_sent"] = frames_sent_;
+    r["seconds"] = seconds_;
+    r["bytes"] = total_bytes_;
+    r["idr_frames"] = idr_frames_;
+    r["content"] = content_->describe();
+    r["stages_ms"] = {{"render", stage_summary(stages_.render)}, {"readback", stage_summary(stages_.readback)},
+                      {"encode", stage_summary(stages_.encode)}, {"send", stage_summary(stages_.send)}};
+    std::lock_guard lock(state_.mutex);
+    r["keyframe_requests"] = state_.keyframe_requests;
+    r["back_channel_garbage"] = state_.garbage;
+    r["retransmission"] = {{"nack_messages", state_.nack_messages}, {"sequences_asked", state_.nack_sequences},
+                           {"retransmitted", state_.retransmitted}, {"not_in_history", state_.retransmit_unknown},
+                           {"other_ssrc", state_.nack_other_ssrc}, {"forwarded", state_.nack_forwarded}};
     nlohmann::json rl = nlohmann::json::array();
-    for (const auto& l : state.region_log)
+    for (const auto& l : state_.region_log)
       rl.push_back({{"seq", l.seq}, {"sent_us", l.sent_us}, {"recv_us", l.recv_us}, {"first_frame", l.first_frame}});
-    report["regions_log"] = std::move(rl);
+    r["regions_log"] = std::move(rl);
+    r["frames"] = std::move(frames_json_);
+    return r;
   }
-  report["frames"] = std::move(frames_json);
-  if (!cfg.report.empty()) {
-    auto st = write_json_atomic(cfg.report, report);
-    if (!st) return st.error();
+
+  // One report for the session: rank 0's frame records with every rank's nodes in wall order,
+  // counters summed, each rank's stage timings kept.
+  nlohmann::json merge(std::vector<nlohmann::json>& ranks) const {
+    nlohmann::json& r0 = ranks[0];
+    nlohmann::json report;
+    const ServerEncoding& e = cfg_.encoding;
+    report["config"] = {{"columns", cfg_.columns}, {"rows", cfg_.rows}, {"node_width", cfg_.node_width},
+                        {"node_height", cfg_.node_height}, {"fps", cfg_.fps}, {"frames", cfg_.frames},
+                        {"mode", e.mode}, {"best_qp", e.best_qp}, {"worst_qp", e.worst_qp},
+                        {"fixed_qp", e.fixed_qp}, {"intra_refresh", e.intra_refresh},
+                        {"keyframe_interval", e.keyframe_interval}, {"max_payload", cfg_.max_payload},
+                        {"rate_mbps", cfg_.rate_mbps}, {"base_port", cfg_.base_port}, {"back_port", cfg_.back_port},
+                        {"content", cfg_.content.kind}, {"volume", cfg_.content.volume},
+                        {"transfer_function", cfg_.content.transfer_function}, {"camera", cfg_.content.camera}};
+    report["server_ranks"] = group_.size();
+    report["content"] = r0["content"];
+    report["frames_sent"] = r0["frames_sent"];
+    report["seconds"] = r0["seconds"];
+    const double seconds = r0["seconds"].get<double>();
+    report["server_fps"] = seconds > 0 ? r0["frames_sent"].get<double>() / seconds : 0.0;
+    std::uint64_t bytes = 0, idr = 0;
+    nlohmann::json rt = r0["retransmission"];
+    for (auto& [k, v] : rt.items()) v = 0;
+    nlohmann::json per_rank = nlohmann::json::array();
+    for (auto& r : ranks) {
+      bytes += r["bytes"].get<std::uint64_t>();
+      idr += r["idr_frames"].get<std::uint64_t>();
+      for (auto& [k, v] : rt.items()) v = v.get<std::uint64_t>() + r["retransmission"][k].get<std::uint64_t>();
+      per_rank.push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"frames_sent", r["frames_sent"]},
+                          {"stages_ms", r["stages_ms"]}, {"retransmission", r["retransmission"]}});
+    }
+    report["bytes"] = bytes;
+    report["avg_mbps"] = seconds > 0 ? bytes * 8.0 / seconds / 1e6 : 0.0;
+    report["idr_frames"] = idr;
+    report["keyframe_requests"] = r0["keyframe_requests"];
+    report["back_channel_garbage"] = r0["back_channel_garbage"];
+    report["retransmission"] = rt;
+    report["regions_log"] = r0["regions_log"];
+    // Stages over every rank and frame.
+    std::map<std::string, std::vector<double>> all;
+    for (auto& r : ranks)
+      for (const auto& f : r["frames"]) {
+        all["render"].push_back(f["raycast_ms"].get<double>());
+        all["readback"].push_back(f["readback_ms"].get<double>());
+        all["encode"].push_back(f["encode_ms"].get<double>());
+        all["send"].push_back(f["send_ms"].get<double>());
+      }
+    report["stages_ms"] = nlohmann::json::object();
+    for (const auto& [k, v] : all) report["stages_ms"][k] = stage_summary(v);
+    report["ranks"] = std::move(per_rank);
+    // Frames: rank 0's record, the nodes of all ranks in wall order, the stages per rank.
+    std::vector<std::map<std::int64_t, const nlohmann::json*>> by_index(ranks.size());
+    for (std::size_t r = 0; r < ranks.size(); ++r)
+      for (const auto& f : ranks[r]["frames"]) by_index[r][f["index"].get<std::int64_t>()] = &f;
+    nlohmann::json frames = nlohmann::json::array();
+    for (auto& f : r0["frames"]) {
+      const std::int64_t idx = f["index"].get<std::int64_t>();
+      nlohmann::json nodes = nlohmann::json::array();
+      nlohmann::json stages = nlohmann::json::array();
+      for (std::size_t r = 0; r < ranks.size(); ++r) {
+        auto it = by_index[r].find(idx);
+        if (it == by_index[r].end()) continue;
+        const nlohmann::json& rf = *it->second;
+        for (const auto& n : rf["nodes"]) nodes.push_back(n);
+        stages.push_back({{"rank", r}, {"capture_us", rf["capture_us"]}, {"raycast_ms", rf["raycast_ms"]},
+                          {"readback_ms", rf["readback_ms"]}, {"encode_ms", rf["encode_ms"]}, {"send_ms", rf["send_ms"]}});
+      }
+      f["nodes"] = std::move(nodes);
+      if (ranks.size() > 1) f["ranks"] = std::move(stages);
+      frames.push_back(std::move(f));
+    }
+    report["frames"] = std::move(frames);
+    return report;
   }
-  log::info("sent ", frame, " frames, ", total_bytes, " bytes, ", report["avg_mbps"].get<double>(), " Mb/s");
+
+  const ServerConfig& cfg_;
+  ServerGroup& group_;
+  int nodes_n_;
+  encoder::WallLayout layout_;
+  std::vector<int> own_;
+  std::mt19937 rng_;
+  std::unique_ptr<WallContent> content_;
+  std::optional<RankEncoder> encoder_;
+  ImageRGBA8 frame_;
+  std::optional<Streamer> streamer_;
+  BackChannelState state_;
+  std::optional<BackChannelReceiver> back_;
+  std::chrono::steady_clock::time_point start_;
+  std::int64_t frames_sent_ = 0;
+  double seconds_ = 0;
+  std::uint64_t total_bytes_ = 0, idr_frames_ = 0;
+  StageSamples stages_;
+  nlohmann::json frames_json_ = nlohmann::json::array();
+};
+
+Status validate(const ServerConfig& cfg, int ranks) {
+  const int nodes_n = cfg.columns * cfg.rows;
+  if (nodes_n <= 0 || cfg.node_width <= 0 || cfg.node_height <= 0 || cfg.node_width % 2 || cfg.node_height % 2)
+    return Error{"server: need at least one node of positive even size"};
+  if (cfg.fps <= 0) return Error{"server: fps must be positive"};
+  if (ranks > nodes_n)
+    return Error{"server: " + std::to_string(ranks) + " ranks for " + std::to_string(nodes_n) +
+                 " nodes (each rank needs at least one node)"};
+  return ok_status();
+}
+
+}  // namespace
+
+Result<nlohmann::json> run_server(const ServerConfig& cfg, ServerGroup& group) {
+  g_stop = false;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  RankSession session(cfg, group);
+  // Every rank starts; if one cannot, all stop, and only that one says why.
+  Status started = validate(cfg, group.size());
+  if (started) started = session.start();
+  // (All ranks usually fail alike, a missing volume say: the lowest one speaks for them.)
+  if (const int failed = group.first_failed(!started); failed >= 0)
+    return failed == group.rank() ? started.error() : Error{""};
+  session.exchange_nack_ports();
+  // Rank 0 waits for the nodes; the others wait for its first frame order.
+  Status ready = session.wait_for_nodes();
+  if (const int failed = group.first_failed(!ready); failed >= 0)
+    return failed == group.rank() ? ready.error() : Error{""};
+  if (group.rank() == 0)
+    log::info("streaming ", cfg.columns * cfg.rows, " nodes of ", cfg.node_width, "x", cfg.node_height, " at ", cfg.fps,
+              " fps, mode ", cfg.encoding.mode, ", content ", cfg.content.kind, ", ", group.size(), " server rank(s)");
+  if (auto st = session.stream(); !st) {
+    if (group.size() == 1) return st.error();
+    // The other ranks wait for this one in a collective: say why once and end the job.
+    log::error(st.error().message);
+    group.abort_job(1);
+    return Error{""};
+  }
+  auto report = session.report();
+  if (!report) return report.error();
+  if (group.rank() == 0) {
+    if (!cfg.report.empty()) {
+      auto st = write_json_atomic(cfg.report, *report);
+      if (!st) return st.error();
+    }
+    log::info("sent ", (*report)["frames_sent"], " frames, ", (*report)["bytes"], " bytes, ",
+              (*report)["avg_mbps"].get<double>(), " Mb/s, ", (*report)["server_fps"].get<double>(), " frames/s");
+  }
   return report;
+}
+
+Result<nlohmann::json> run_server(const ServerConfig& cfg) {
+  auto group = solo_server_group();
+  return run_server(cfg, *group);
 }
 
 }  // namespace gazecast::client

@@ -45,6 +45,9 @@ class LocalMember final : public SwapBarrier {
     return static_cast<std::uint64_t>(group_.reduce({static_cast<std::int64_t>(mask)}, true)[0]);
   }
   void barrier() override { group_.reduce({}, false); }
+  std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override {
+    return group_.gather(rank_, mine);
+  }
 
  private:
   LocalSwapGroup& group_;
@@ -78,6 +81,23 @@ std::vector<std::int64_t> LocalSwapGroup::reduce(std::vector<std::int64_t> value
     cv_.wait(lock, [&] { return generation_ != gen; });
   }
   return result_;
+}
+
+std::vector<std::vector<std::uint8_t>> LocalSwapGroup::gather(int rank, std::span<const std::uint8_t> mine) {
+  std::unique_lock lock(mutex_);
+  const std::uint64_t gen = generation_;
+  if (arrived_ == 0) gathered_.assign(static_cast<std::size_t>(size_), {});
+  gathered_[static_cast<std::size_t>(rank)].assign(mine.begin(), mine.end());
+  if (++arrived_ == size_) {
+    gather_result_ = std::move(gathered_);
+    arrived_ = 0;
+    ++generation_;
+    cv_.notify_all();
+  } else {
+    cv_.wait(lock, [&] { return generation_ != gen; });
+  }
+  if (rank != 0) return {};
+  return gather_result_;
 }
 
 }  // namespace gazecast::client

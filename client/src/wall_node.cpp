@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <map>
 #include <mutex>
@@ -24,6 +25,7 @@
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/log.hpp"
+#include "gazecast/common/stats.hpp"
 #include "gazecast/foveation/wall.hpp"
 #include "gazecast/gaze_sim/simulate.hpp"
 
@@ -90,6 +92,7 @@ class DecodeQueue {
 struct Held {
   std::uint32_t rtp_timestamp = 0;
   std::int64_t capture_us = 0, first_packet_us = 0, complete_us = 0, decoded_us = 0;
+  std::int64_t decode_us = 0;  // the decoder's time for this access unit
   std::optional<encoder::Yuv420Image> picture;
   nlohmann::json qp = nullptr;
 };
@@ -374,6 +377,7 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
     }
     stats.fed.push_back({static_cast<std::int64_t>(f.stream << 32) + f.frame_index, f.frame_index,
                          access_unit_crc(f.data.annex_b), f.data.idr});
+    const std::int64_t decode_start = now_us();
     auto pics = decoder.decode(f.data.annex_b.data(), f.data.annex_b.size());
     if (!pics) {
       ++stats.errors;
@@ -402,6 +406,7 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
       h.first_packet_us = f.first_packet_us;
       h.complete_us = f.complete_us;
       h.decoded_us = now_us();
+      h.decode_us = h.decoded_us - decode_start;
       if (keep_pictures) h.picture = std::move(p.picture);
       if (cfg.export_qp) h.qp = qp_summary(p);
       // A restarted server counts frames from 0 again: the stream number keeps the key rising,
@@ -417,6 +422,234 @@ void decode_one(const WallNodeConfig& cfg, DecodeItem& item_ref, HeldFrames& hel
   }
 }
 
+// Per-stage times of the shown frames (ms): receive-complete (first to last packet), decode,
+// swap wait (decoded to display: the other nodes, agreement and barrier), capture to swap.
+nlohmann::json wall_stages(const nlohmann::json& swaps) {
+  std::vector<double> receive, decode, swap_wait, total;
+  for (const auto& x : swaps) {
+    receive.push_back((x[4].get<double>() - x[3].get<double>()) / 1000);
+    decode.push_back(x[7].get<double>() / 1000);
+    swap_wait.push_back((x[6].get<double>() - x[5].get<double>()) / 1000);
+    total.push_back((x[6].get<double>() - x[2].get<double>()) / 1000);
+  }
+  auto summary = [](const std::vector<double>& v) -> nlohmann::json {
+    if (v.empty()) return nullptr;
+    const Distribution d = summarize(v);
+    return {{"p50", d.median}, {"p95", d.p95}, {"max", d.max}};
+  };
+  return {{"receive", summary(receive)}, {"decode", summary(decode)}, {"swap_wait", summary(swap_wait)},
+          {"capture_to_swap", summary(total)}};
+}
+
+// Head tracking: the tracking node sends the foveal regions of the simulated users to the
+// server, at most twice a frame period.
+class HeadTracker {
+ public:
+  explicit HeadTracker(const WallNodeConfig& cfg)
+      : cfg_(cfg), socket_(io_),
+        server_(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port)),
+        wall_{cfg.wall_width_px, cfg.wall_height_px, cfg.wall_width_m, cfg.wall_height_m}, walkers_(wall_, cfg.users),
+        t0_(now_us()) {
+    socket_.open(udp::v4());
+    if (cfg.tracking && cfg.heads == "gaze_sim") {
+      gaze::WallUsersParams wp;
+      wp.wall = {cfg.wall_width_m, cfg.wall_height_m, cfg.wall_width_px, cfg.wall_height_px};
+      wp.users = cfg.users;
+      wp.seed = cfg.heads_seed;
+      wp.rate_hz = cfg.fps;
+      const double duration = cfg.frames > 0 ? cfg.frames / static_cast<double>(cfg.fps) + 30.0 : 600.0;
+      sim_users_ = gaze::simulate_wall_users(wp, duration);
+    }
+  }
+
+  void track() {
+    if (!cfg_.tracking) return;
+    const std::int64_t now = now_us();
+    if (now - last_track_us_ < 1'000'000 / cfg_.fps / 2) return;
+    last_track_us_ = now;
+    FovealRegionsMsg m;
+    m.seq = ++seq_;
+    m.sent_us = static_cast<std::uint64_t>(now);
+    m.regions = regions_at((now - t0_) / 1e6);
+    boost::system::error_code ec;
+    socket_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+    nlohmann::json rj = nlohmann::json::array();
+    for (const auto& r : m.regions) rj.push_back({r.x0, r.y0, r.x1, r.y1});
+    sends_.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}});
+  }
+  nlohmann::json take_sends() { return std::move(sends_); }
+
+ private:
+  // The foveal regions of all users at time t (seconds since the node started).
+  std::vector<foveation::PixelRect> regions_at(double t) const {
+    if (cfg_.heads != "gaze_sim") return walkers_.regions_at(t);
+    std::vector<foveation::PixelRect> out;
+    for (const auto& user : sim_users_) {
+      if (user.samples.empty()) continue;
+      const auto i = std::min(user.samples.size() - 1, static_cast<std::size_t>(std::max(0.0, t * cfg_.fps)));
+      const auto& smp = user.samples[i];
+      if (!smp.head) continue;
+      const foveation::Vec3 head{smp.head->x_m, smp.head->y_m, smp.head->z_m};
+      std::optional<foveation::Vec3> look;
+      if (smp.valid)
+        look = foveation::Vec3{smp.x_px / wall_.pixels_per_metre_x(), wall_.height_m - smp.y_px / wall_.pixels_per_metre_y(), 0};
+      auto r = foveation::foveal_region(wall_, head, look);
+      if (!r.empty()) out.push_back(r);
+    }
+    return out;
+  }
+
+  const WallNodeConfig& cfg_;
+  asio::io_context io_;
+  udp::socket socket_;
+  udp::endpoint server_;
+  foveation::Wall wall_;
+  Walkers walkers_;
+  std::vector<gaze::GazeStream> sim_users_;
+  std::int64_t t0_;
+  std::int64_t last_track_us_ = 0;
+  std::uint32_t seq_ = 0;
+  nlohmann::json sends_ = nlohmann::json::array();
+};
+
+// --save-frames: every node's shown picture as PNG, and on rank 0 the stitched wall picture
+// (every rank's picture gathered over MPI and placed at its node's position). A collective:
+// every rank decides alike, since all show the same frames in the same order.
+class FrameSaver {
+ public:
+  explicit FrameSaver(const WallNodeConfig& cfg) : cfg_(cfg) {}
+  bool enabled() const { return !cfg_.save_dir.empty(); }
+  bool wants(std::int64_t frame_index) const {
+    return enabled() && (!saved_any_ || frame_index % std::max(1, cfg_.save_every) == 0);
+  }
+  void save(SwapBarrier& barrier, std::int64_t frame_index, const ImageRGBA8* picture) {
+    saved_any_ = true;
+    const std::string f = std::to_string(frame_index);
+    std::vector<std::uint8_t> mine;
+    if (picture) {
+      if (auto st = write_png(cfg_.save_dir / ("node" + std::to_string(cfg_.node) + "_" + f + ".png"), *picture); !st)
+        log::warn(st.error().message);
+      mine = picture->pixels;
+    }
+    auto all = barrier.gather(mine);
+    if (barrier.rank() != 0) return;
+    const int cols = std::max(1, cfg_.wall_width_px / cfg_.node_width);
+    ImageRGBA8 wall(cfg_.wall_width_px, cfg_.wall_height_px);
+    const auto row = static_cast<std::size_t>(cfg_.node_width) * 4;
+    for (std::size_t r = 0; r < all.size(); ++r) {
+      if (all[r].size() != row * static_cast<std::size_t>(cfg_.node_height)) continue;  // no picture: stays black
+      const int x = static_cast<int>(r) % cols * cfg_.node_width, y = static_cast<int>(r) / cols * cfg_.node_height;
+      if (x + cfg_.node_width > wall.width || y + cfg_.node_height > wall.height) continue;
+      for (int yy = 0; yy < cfg_.node_height; ++yy)
+        std::memcpy(wall.at(x, y + yy), all[r].data() + static_cast<std::size_t>(yy) * row, row);
+    }
+    if (auto st = write_png(cfg_.save_dir / ("wall_" + f + ".png"), wall); !st) log::warn(st.error().message);
+  }
+
+ private:
+  const WallNodeConfig& cfg_;
+  bool saved_any_ = false;
+};
+
+// The swap loop: offers the decoded frames, agrees with the other nodes on the one to show,
+// converts it, waits for everyone at the barrier and flips together.
+class Swapper {
+ public:
+  Swapper(const WallNodeConfig& cfg, SwapBarrier& barrier, HeldFrames& held, Window* window)
+      : cfg_(cfg), barrier_(barrier), held_(held), window_(window), saver_(cfg),
+        period_(std::chrono::microseconds(1'000'000 / std::max(1, cfg.fps))) {}
+
+  // Until every node is done (`done()`: the stream ended and everything was decoded).
+  template <typename Done, typename Tick>
+  void run(Done done, Tick tick) {
+    while (true) {
+      tick();
+      std::vector<std::int64_t> offer = collect_offer();
+      const bool finished = done() || (window_ && window_->should_close());
+      const std::int64_t round_start = now_us();
+      const SwapDecision d = agree_on_frame(barrier_, last_shown_, offer, finished, cfg_.max_lag);
+      ++rounds_;
+      log::debug("round ", rounds_, " offer ", offer.empty() ? -1 : offer.back(), " (", offer.size(), ") agreed ",
+                 d.frame.value_or(-1), " in ", now_us() - round_start, " us");
+      retry_soon_ = !d.frame && !offer.empty();
+      if (d.frame) show(*d.frame);
+      if (d.stop) break;
+    }
+  }
+
+  std::int64_t rounds() const { return rounds_; }
+  nlohmann::json take_swaps() { return std::move(swaps_); }
+  nlohmann::json take_qps() { return std::move(qps_); }
+
+ private:
+  std::vector<std::int64_t> collect_offer() {
+    std::vector<std::int64_t> offer;
+    std::unique_lock lock(held_.mutex);
+    // Enter the next round when there is something new to offer, or after a period at most.
+    // After a round that found no common frame while this node had frames to offer, come back
+    // within a millisecond: the lagging node paces the round, not our timeout.
+    const auto wait = retry_soon_ ? std::chrono::microseconds(1000) : period_;
+    held_.cv.wait_for(lock, wait, [&] {
+      return held_.newest > last_offered_ || (held_.newest > last_shown_ && !retry_soon_);
+    });
+    // Bounded: a node that cannot swap (a peer is stuck) keeps only the newest frames. Pruned
+    // here, by the thread that offers and looks up, so an offered frame stays until the lookup.
+    while (held_.frames.size() > static_cast<std::size_t>(kSwapWindow)) held_.frames.erase(held_.frames.begin());
+    for (const auto& [index, h] : held_.frames)
+      if (index > last_shown_) offer.push_back(index);
+    last_offered_ = std::max(last_offered_, held_.newest);
+    return offer;
+  }
+
+  void show(std::int64_t key) {
+    Held h;
+    {
+      std::lock_guard lock(held_.mutex);
+      auto it = held_.frames.find(key);
+      if (it == held_.frames.end()) {
+        // Cannot happen: a node only offers what it holds, and holds it until shown.
+        log::error("swap: agreed frame ", key, " is not held (broken invariant)");
+        std::abort();
+      }
+      h = std::move(it->second);
+      held_.frames.erase(held_.frames.begin(), std::next(it));
+    }
+    std::optional<ImageRGBA8> rgba;
+    if (h.picture) {
+      auto converted = encoder::yuv420_to_rgba(h.picture->view());
+      if (converted) rgba = std::move(converted).value();
+      else log::warn("node ", cfg_.node, ": ", converted.error().message);
+    }
+    if (window_ && rgba) window_->draw(*rgba);
+    barrier_.barrier();  // everyone has the picture ready: flip together
+    if (window_) window_->swap();
+    const std::int64_t shown = now_us();
+    swaps_.push_back({key, h.rtp_timestamp, h.capture_us, h.first_packet_us, h.complete_us, h.decoded_us, shown, h.decode_us});
+    if (cfg_.export_qp) qps_.push_back({key, h.qp});
+    const std::int64_t frame_index = key & 0xffffffff;
+    if (rgba && cfg_.dump_every > 0 && swaps_.size() % static_cast<std::size_t>(cfg_.dump_every) == 1) {
+      char name[64];
+      std::snprintf(name, sizeof name, "node%d_frame%06lld.png", cfg_.node, static_cast<long long>(key));
+      auto st = write_png(cfg_.dump_dir / name, *rgba);
+      if (!st) log::warn(st.error().message);
+    }
+    if (saver_.wants(frame_index)) saver_.save(barrier_, frame_index, rgba ? &*rgba : nullptr);
+    last_shown_ = key;
+  }
+
+  const WallNodeConfig& cfg_;
+  SwapBarrier& barrier_;
+  HeldFrames& held_;
+  Window* window_;
+  FrameSaver saver_;
+  std::chrono::microseconds period_;
+  nlohmann::json swaps_ = nlohmann::json::array();
+  nlohmann::json qps_ = nlohmann::json::array();
+  std::int64_t last_shown_ = -1, last_offered_ = -1;
+  std::int64_t rounds_ = 0;
+  bool retry_soon_ = false;
+};
+
 }  // namespace
 
 Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& barrier) {
@@ -430,8 +663,14 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
     if (!win) return win.error();
     window.emplace(std::move(win.value()));
   }
-  const bool keep_pictures = cfg.window || (!cfg.dump_dir.empty() && cfg.dump_every > 0);
+  if (!cfg.save_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(cfg.save_dir, ec);
+    if (ec) return Error{"--save-frames " + cfg.save_dir.string() + ": " + ec.message()};
+  }
+  const bool keep_pictures = cfg.window || (!cfg.dump_dir.empty() && cfg.dump_every > 0) || !cfg.save_dir.empty();
 
+  // Receiver (network thread) -> decoder (thread) -> swapper (this thread, with the barrier).
   DecodeQueue queue;
   HeldFrames held;
   SharedFlags flags;
@@ -444,129 +683,9 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
                  std::to_string(cfg.base_port + 2 * cfg.node) + ": " + e.what()};
   }
   std::thread decode_thread([&] { decode_loop(cfg, queue, held, flags, *decoder, dstats, keep_pictures); });
-
-  // Head tracking: the tracking node sends the foveal regions of the simulated users.
-  asio::io_context io;
-  udp::socket track_socket(io);
-  track_socket.open(udp::v4());
-  const udp::endpoint server(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port));
-  const foveation::Wall wall{cfg.wall_width_px, cfg.wall_height_px, cfg.wall_width_m, cfg.wall_height_m};
-  Walkers walkers(wall, cfg.users);
-  std::vector<gaze::GazeStream> sim_users;
-  if (cfg.tracking && cfg.heads == "gaze_sim") {
-    gaze::WallUsersParams wp;
-    wp.wall = {cfg.wall_width_m, cfg.wall_height_m, cfg.wall_width_px, cfg.wall_height_px};
-    wp.users = cfg.users;
-    wp.seed = cfg.heads_seed;
-    wp.rate_hz = cfg.fps;
-    const double duration = cfg.frames > 0 ? cfg.frames / static_cast<double>(cfg.fps) + 30.0 : 600.0;
-    sim_users = gaze::simulate_wall_users(wp, duration);
-  }
-  // The foveal regions of all users at time t (seconds since the node started).
-  auto regions_at = [&](double t) {
-    if (cfg.heads != "gaze_sim") return walkers.regions_at(t);
-    std::vector<foveation::PixelRect> out;
-    for (const auto& user : sim_users) {
-      if (user.samples.empty()) continue;
-      const auto i = std::min(user.samples.size() - 1, static_cast<std::size_t>(std::max(0.0, t * cfg.fps)));
-      const auto& smp = user.samples[i];
-      if (!smp.head) continue;
-      const foveation::Vec3 head{smp.head->x_m, smp.head->y_m, smp.head->z_m};
-      std::optional<foveation::Vec3> look;
-      if (smp.valid)
-        look = foveation::Vec3{smp.x_px / wall.pixels_per_metre_x(), wall.height_m - smp.y_px / wall.pixels_per_metre_y(), 0};
-      auto r = foveation::foveal_region(wall, head, look);
-      if (!r.empty()) out.push_back(r);
-    }
-    return out;
-  };
-  std::uint32_t region_seq = 0;
-  nlohmann::json region_sends = nlohmann::json::array();
-  const std::int64_t t0 = now_us();
-  std::int64_t last_track_us = 0;
-  auto track = [&] {
-    const std::int64_t now = now_us();
-    if (now - last_track_us < 1'000'000 / cfg.fps / 2) return;
-    last_track_us = now;
-    FovealRegionsMsg m;
-    m.seq = ++region_seq;
-    m.sent_us = static_cast<std::uint64_t>(now);
-    m.regions = regions_at((now - t0) / 1e6);
-    boost::system::error_code ec;
-    track_socket.send_to(asio::buffer(encode(BackChannelMsg{m})), server, 0, ec);
-    nlohmann::json rj = nlohmann::json::array();
-    for (const auto& r : m.regions) rj.push_back({r.x0, r.y0, r.x1, r.y1});
-    region_sends.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}});
-  };
-
-  nlohmann::json swaps = nlohmann::json::array();
-  nlohmann::json qps = nlohmann::json::array();
-  std::int64_t last_shown = -1, last_offered = -1;
-  std::int64_t rounds = 0;
-  bool retry_soon = false;
-  const auto period = std::chrono::microseconds(1'000'000 / std::max(1, cfg.fps));
-  while (true) {
-    if (cfg.tracking) track();
-    std::vector<std::int64_t> offer;
-    {
-      std::unique_lock lock(held.mutex);
-      // Enter the next round when there is something new to offer, or after a period at most.
-      // After a round that found no common frame while this node had frames to offer, come
-      // back within a millisecond: the lagging node paces the round, not our timeout.
-      const auto wait = retry_soon ? std::chrono::microseconds(1000) : period;
-      held.cv.wait_for(lock, wait, [&] {
-        return held.newest > last_offered || (held.newest > last_shown && !retry_soon);
-      });
-      // Bounded: a node that cannot swap (a peer is stuck) keeps only the newest frames. Pruned
-      // here, by the thread that offers and looks up, so an offered frame stays until the lookup.
-      while (held.frames.size() > static_cast<std::size_t>(kSwapWindow)) held.frames.erase(held.frames.begin());
-      for (const auto& [index, h] : held.frames)
-        if (index > last_shown) offer.push_back(index);
-      last_offered = std::max(last_offered, held.newest);
-
-    }
-    const bool done = (receiver->done() && queue.drained()) || (window && window->should_close());
-    const std::int64_t round_start = now_us();
-    const SwapDecision d = agree_on_frame(barrier, last_shown, offer, done, cfg.max_lag);
-    ++rounds;
-    log::debug("round ", rounds, " offer ", offer.empty() ? -1 : offer.back(), " (", offer.size(), ") agreed ",
-               d.frame.value_or(-1), " in ", now_us() - round_start, " us");
-    retry_soon = !d.frame && !offer.empty();
-    if (d.frame) {
-      Held h;
-      {
-        std::lock_guard lock(held.mutex);
-        auto it = held.frames.find(*d.frame);
-        if (it == held.frames.end()) {
-          // Cannot happen: a node only offers what it holds, and holds it until shown.
-          log::error("swap: agreed frame ", *d.frame, " is not held (broken invariant)");
-          std::abort();
-        }
-        h = std::move(it->second);
-        held.frames.erase(held.frames.begin(), std::next(it));
-      }
-      std::optional<ImageRGBA8> rgba;
-      if (h.picture) {
-        auto converted = encoder::yuv420_to_rgba(h.picture->view());
-        if (converted) rgba = std::move(converted).value();
-        else log::warn("node ", cfg.node, ": ", converted.error().message);
-      }
-      if (window && rgba) window->draw(*rgba);
-      barrier.barrier();  // everyone has the picture ready: flip together
-      if (window) window->swap();
-      const std::int64_t shown = now_us();
-      swaps.push_back({*d.frame, h.rtp_timestamp, h.capture_us, h.first_packet_us, h.complete_us, h.decoded_us, shown});
-      if (cfg.export_qp) qps.push_back({*d.frame, h.qp});
-      if (rgba && cfg.dump_every > 0 && swaps.size() % static_cast<std::size_t>(cfg.dump_every) == 1) {
-        char name[64];
-        std::snprintf(name, sizeof name, "node%d_frame%06lld.png", cfg.node, static_cast<long long>(*d.frame));
-        auto st = write_png(cfg.dump_dir / name, *rgba);
-        if (!st) log::warn(st.error().message);
-      }
-      last_shown = *d.frame;
-    }
-    if (d.stop) break;
-  }
+  HeadTracker tracker(cfg);
+  Swapper swapper(cfg, barrier, held, window ? &*window : nullptr);
+  swapper.run([&] { return receiver->done() && queue.drained(); }, [&] { tracker.track(); });
   receiver->stop();
   decode_thread.join();
   if (!receiver->got_any())
@@ -579,18 +698,19 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   report["rank"] = barrier.rank();
   report["ranks"] = barrier.size();
   report["frames_expected"] = cfg.frames;
-  report["swap_rounds"] = rounds;
-  report["swaps_columns"] = {"frame", "rtp_timestamp", "capture_us", "first_packet_us", "complete_us", "decoded_us", "display_us"};
-  report["swaps"] = std::move(swaps);
+  report["swap_rounds"] = swapper.rounds();
+  report["swaps_columns"] = {"frame", "rtp_timestamp", "capture_us", "first_packet_us", "complete_us", "decoded_us", "display_us", "decode_us"};
+  report["swaps"] = swapper.take_swaps();
+  report["stages_ms"] = wall_stages(report["swaps"]);
   report["decoder"] = {{"decoded", dstats.decoded}, {"idr", dstats.idr}, {"skipped_until_idr", dstats.skipped_until_idr},
                        {"errors", dstats.errors}, {"damaged", dstats.damaged}};
   report["decoder_fed_columns"] = {"key", "frame", "crc", "idr"};
   report["decoder_fed"] = std::move(dstats.fed);
   report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"nack_requests", cfg.nack_requests}, {"reorder_window_ms", cfg.reorder_window.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
                       {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users},
-                      {"heads", cfg.heads}};
-  if (cfg.tracking) report["region_sends"] = std::move(region_sends);
-  if (cfg.export_qp) report["decoded_qp"] = std::move(qps);
+                      {"heads", cfg.heads}, {"save_frames", cfg.save_dir.string()}, {"save_every", cfg.save_every}};
+  if (cfg.tracking) report["region_sends"] = tracker.take_sends();
+  if (cfg.export_qp) report["decoded_qp"] = swapper.take_qps();
   if (!cfg.report.empty()) {
     auto st = write_json_atomic(cfg.report, report);
     if (!st) return st.error();

@@ -22,7 +22,7 @@ layout(std140, binding = 0) uniform Params {
   vec4 eye;          // xyz
   vec4 right;        // camera right * tan(fov/2) * aspect
   vec4 up;           // camera up * tan(fov/2)
-  vec4 forward;      // unit view direction
+  vec4 forward;      // view direction (unit on the axis; off-axis for a sub-frustum)
   vec4 half_extent;  // xyz: box half size (world); w: base step (half the smallest voxel side)
   vec4 texel;        // xyz: 1 / dims (one voxel in texture coordinates); w: global step scale
   vec4 value_map;    // x: scale, y: bias (texture value -> [0, 1]); z: termination alpha

@@ -36,14 +36,44 @@ void Camera::basis(Vec3f& right, Vec3f& up, Vec3f& forward) const {
   up = cross(right, forward);
 }
 
-Vec3f Camera::ray_direction(float px, float py, int width, int height) const {
+RayFrame Camera::ray_frame(int width, int height) const {
   Vec3f r, u, f;
   basis(r, u, f);
-  float tan_half = std::tan(rad(fov_y_deg) * 0.5f);
-  float aspect = static_cast<float>(width) / static_cast<float>(height);
-  float sx = (2.0f * px / static_cast<float>(width) - 1.0f) * tan_half * aspect;
-  float sy = (1.0f - 2.0f * py / static_cast<float>(height)) * tan_half;
-  return normalize({f[0] + sx * r[0] + sy * u[0], f[1] + sx * r[1] + sy * u[1], f[2] + sx * r[2] + sy * u[2]});
+  const float tan_half = std::tan(rad(fov_y_deg) * 0.5f);
+  const int full_w = window ? window->full_width : width;
+  const int full_h = window ? window->full_height : height;
+  const float aspect = static_cast<float>(full_w) / static_cast<float>(full_h);
+  // The window's centre and half size in the full image's normalized device coordinates.
+  float cx = 0, cy = 0, sx = 1, sy = 1;
+  if (window) {
+    cx = static_cast<float>(2 * window->x + width) / static_cast<float>(full_w) - 1.0f;
+    cy = 1.0f - static_cast<float>(2 * window->y + height) / static_cast<float>(full_h);
+    sx = static_cast<float>(width) / static_cast<float>(full_w);
+    sy = static_cast<float>(height) / static_cast<float>(full_h);
+  }
+  RayFrame out;
+  out.eye = eye();
+  for (int a = 0; a < 3; ++a) {
+    const float ra = r[a] * tan_half * aspect, ua = u[a] * tan_half;
+    out.forward[a] = f[a] + cx * ra + cy * ua;
+    out.right[a] = sx * ra;
+    out.up[a] = sy * ua;
+  }
+  return out;
+}
+
+Vec3f Camera::ray_direction(float px, float py, int width, int height) const {
+  const RayFrame rf = ray_frame(width, height);
+  const float nx = 2.0f * px / static_cast<float>(width) - 1.0f;
+  const float ny = 1.0f - 2.0f * py / static_cast<float>(height);
+  return normalize({rf.forward[0] + nx * rf.right[0] + ny * rf.up[0], rf.forward[1] + nx * rf.right[1] + ny * rf.up[1],
+                    rf.forward[2] + nx * rf.right[2] + ny * rf.up[2]});
+}
+
+Camera sub_frustum(const Camera& full, int full_width, int full_height, int x, int y) {
+  Camera c = full;
+  c.window = ViewWindow{full_width, full_height, x, y};
+  return c;
 }
 
 Camera frame_box(const std::array<double, 3>& half_extent, float aspect, float azimuth_deg, float elevation_deg,

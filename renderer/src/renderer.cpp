@@ -399,17 +399,13 @@ Status Renderer::Impl::ensure_samples(std::size_t rays) {
 void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint32_t ray_count, std::uint32_t flags,
                                   const RenderOptions& o) {
   Params p{};
-  Vec3f r, u, f;
-  camera.basis(r, u, f);
-  Vec3f e = camera.eye();
-  float tan_half = std::tan(camera.fov_y_deg * kPiF / 180.0f * 0.5f);
-  float aspect = static_cast<float>(w) / static_cast<float>(h);
+  const RayFrame rf = camera.ray_frame(w, h);  // off-axis when the camera has a window
   auto h3 = info.half_extent();
   for (int a = 0; a < 3; ++a) {
-    p.eye[a] = e[a];
-    p.right[a] = r[a] * tan_half * aspect;
-    p.up[a] = u[a] * tan_half;
-    p.forward[a] = f[a];
+    p.eye[a] = rf.eye[a];
+    p.right[a] = rf.right[a];
+    p.up[a] = rf.up[a];
+    p.forward[a] = rf.forward[a];
     p.half_extent[a] = static_cast<float>(h3[a]);
     p.texel[a] = 1.0f / static_cast<float>(info.dims[a]);
     p.background[a] = o.background[a];

@@ -51,3 +51,22 @@ gazecast_add_test(test_fec_unit
   LIBS gazecast::protocol
   LABELS unit
   TIMEOUT 60)
+
+# The whole pipeline: mpirun gazecast-server rendering a volume on lavapipe (K = 1 and 2 ranks),
+# mpirun gazecast-wall, the stitched wall picture against an in-process full-size render; and
+# the server's failures (missing volume, broken camera path, a killed rank).
+gazecast_add_test(test_pipeline_mpi
+  SOURCES test_pipeline_mpi.cpp
+  LIBS gazecast::client
+  LABELS mpi
+  TIMEOUT 180)
+add_dependencies(test_pipeline_mpi gazecast-server gazecast-wall)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pipeline_mpi_labels.cmake
+  "if(DEFINED test_pipeline_mpi_TESTS)\n  set_tests_properties(\${test_pipeline_mpi_TESTS} PROPERTIES LABELS \"mpi;gpu;integration\")\nendif()\n")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/pipeline_mpi_labels.cmake)
+
+gazecast_add_test(test_pipeline_unit
+  SOURCES test_pipeline_unit.cpp
+  LIBS gazecast::client gazecast::renderer
+  LABELS gpu
+  TIMEOUT 60)

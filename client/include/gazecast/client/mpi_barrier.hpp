@@ -44,6 +44,7 @@ class MpiSwapBarrier final : public SwapBarrier {
   std::vector<std::int64_t> all_min(std::span<const std::int64_t> values) override;
   std::uint64_t all_and(std::uint64_t mask) override;
   void barrier() override;
+  std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override;
 
  private:
   void wait(void* request, const char* what);

@@ -1,8 +1,15 @@
 #pragma once
-// gazecast-server: produces wall frames (synthetic moving content for now), encodes each
-// node's region, packetises every node's stream as RTP/H.264 and sends it paced over UDP; takes
-// foveal regions and key-frame requests from the back channel. Writes one SDP file per node and
-// a JSON report of every frame (sizes, timings, which foveal regions shaped its QP map).
+// gazecast-server: makes the wall's frames (the Vulkan raycaster's volume rendering, or
+// synthetic content; client/wall_content.hpp), encodes each node's region foveated, packetises
+// every node's stream as RTP/H.264 and sends it paced over UDP; takes foveal regions and
+// key-frame requests from the back channel. Writes one SDP file per node and a JSON report of
+// every frame (sizes, stage timings, which foveal regions shaped its QP map).
+//
+// As an MPI program (`mpirun -np K gazecast-server`) the nodes are split among the ranks
+// (sort-first, server_group.hpp): each rank makes, encodes and sends only its nodes, all ranks
+// the same frame index with the same camera. Rank 0 owns the back channel: it passes the foveal
+// regions and key-frame requests to every rank with each frame, and forwards a NACK to the rank
+// that holds the node's retransmission history. The report (rank 0's) covers every node.
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
@@ -10,9 +17,26 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gazecast/client/wall_content.hpp"
 #include "gazecast/common/result.hpp"
 
 namespace gazecast::client {
+
+class ServerGroup;
+
+// How the nodes' streams are encoded: a plain struct that the command line fills and that
+// becomes the encoder library's SessionConfig.
+struct ServerEncoding {
+  // QP policy: foveated (best_qp in the foveal core, falling off to worst_qp), fixed (medium),
+  // low | medium | high | budgeted (encoder/wall_encoder.hpp).
+  std::string mode = "foveated";
+  double budget_mbps = 20;    // budgeted: cap for all nodes together (each rank takes its share)
+  int best_qp = 22;
+  int worst_qp = 40;
+  int fixed_qp = 30;
+  bool intra_refresh = true;
+  int keyframe_interval = 60;
+};
 
 struct ServerConfig {
   int columns = 3;           // wall = columns x rows nodes of node_width x node_height pixels
@@ -29,15 +53,8 @@ struct ServerConfig {
   std::size_t max_payload = 1200;
   double rate_mbps = 400;     // pacing: token bucket rate...
   int burst_packets = 8;      // ...and depth
-  // QP policy: foveated (best_qp in the foveal core, falling off to worst_qp), fixed (fixed_qp
-  // everywhere), or, with the library, low | medium | high | budgeted (encoder/wall_encoder.hpp).
-  std::string mode = "foveated";
-  double budget_mbps = 20;    // budgeted: cap for all nodes together
-  int best_qp = 22;
-  int worst_qp = 40;
-  int fixed_qp = 30;
-  bool intra_refresh = true;
-  int keyframe_interval = 60;
+  ServerEncoding encoding;
+  ContentConfig content;      // its fps is taken from `fps`
   // Wait for a hello from this many nodes before the first frame (0: start at once).
   int wait_nodes = 0;
   std::chrono::milliseconds wait_timeout{15000};
@@ -51,7 +68,10 @@ struct ServerConfig {
   std::filesystem::path report;   // JSON report; empty: none
 };
 
-// Runs the session to its end; the report is also returned.
-Result<nlohmann::json> run_server(const ServerConfig& config);
+// Runs the session to its end; the report is also returned (on rank 0; the others return an
+// empty object). A failed start on some rank fails every rank: that rank's error carries the
+// message, the others return an Error with an empty message (nothing more to say).
+Result<nlohmann::json> run_server(const ServerConfig& config, ServerGroup& group);
+Result<nlohmann::json> run_server(const ServerConfig& config);  // a group of one
 
 }  // namespace gazecast::client

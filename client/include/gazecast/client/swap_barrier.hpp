@@ -24,6 +24,8 @@ class SwapBarrier {
   virtual std::uint64_t all_and(std::uint64_t mask) = 0;
   // Returns when every rank has called it.
   virtual void barrier() = 0;
+  // Every rank's bytes, in rank order, on rank 0 (empty elsewhere): the stitched wall picture.
+  virtual std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) = 0;
 };
 
 // The swap rule: a frame is shown on every node or on none. Each node offers the frames it has
@@ -52,6 +54,7 @@ class LocalSwapGroup {
  private:
   friend class LocalMember;
   std::vector<std::int64_t> reduce(std::vector<std::int64_t> values, bool is_and);
+  std::vector<std::vector<std::uint8_t>> gather(int rank, std::span<const std::uint8_t> mine);
 
   int size_;
   std::mutex mutex_;
@@ -59,6 +62,7 @@ class LocalSwapGroup {
   int arrived_ = 0;
   std::uint64_t generation_ = 0;
   std::vector<std::int64_t> acc_, result_;
+  std::vector<std::vector<std::uint8_t>> gathered_, gather_result_;
   std::vector<std::unique_ptr<SwapBarrier>> members_;
 };
 

@@ -54,6 +54,11 @@ struct WallNodeConfig {
   int window_x = 0, window_y = 0;
   std::filesystem::path dump_dir;      // every dump_every-th shown frame as PNG; empty: none
   int dump_every = 0;
+  // Every node's shown frame as DIR/node<k>_<frame>.png and, on rank 0, the stitched wall
+  // picture DIR/wall_<frame>.png: the first shown frame and then those whose index is a
+  // multiple of save_every (so runs can be compared frame by frame). Empty: none.
+  std::filesystem::path save_dir;
+  int save_every = 1;
   bool export_qp = false;              // decoder exports per-macroblock QP (in the report)
   std::filesystem::path report;        // JSON report of this node
 };

@@ -1,0 +1,126 @@
+#include "gazecast/client/server_group.hpp"
+
+#include <mpi.h>
+
+#include <cstdlib>
+#include <thread>
+
+#include "gazecast/client/mpi_barrier.hpp"
+#include "gazecast/common/log.hpp"
+
+namespace gazecast::client {
+namespace {
+
+class SoloGroup final : public ServerGroup {
+ public:
+  int rank() const override { return 0; }
+  int size() const override { return 1; }
+  std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> v) override { return v; }
+  std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override {
+    return {std::vector<std::uint8_t>(mine.begin(), mine.end())};
+  }
+  int first_failed(bool failed) override { return failed ? 0 : -1; }
+  void abort_job(int) override {}
+};
+
+class MpiGroup final : public ServerGroup {
+ public:
+  MpiGroup(MpiCommunicator& comm, std::chrono::milliseconds timeout) : comm_(comm), timeout_(timeout) {}
+  int rank() const override { return comm_.rank(); }
+  int size() const override { return comm_.size(); }
+
+  std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> v) override {
+    std::uint64_t n = v.size();
+    MPI_Request req;
+    MPI_Ibcast(&n, 1, MPI_UINT64_T, 0, comm(), &req);
+    wait(req, "broadcast");
+    v.resize(n);
+    if (n > 0) {
+      MPI_Ibcast(v.data(), static_cast<int>(n), MPI_BYTE, 0, comm(), &req);
+      wait(req, "broadcast");
+    }
+    return v;
+  }
+
+  std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override {
+    const int size = comm_.size();
+    int n = static_cast<int>(mine.size());
+    std::vector<int> sizes(static_cast<std::size_t>(size));
+    MPI_Request req;
+    MPI_Igather(&n, 1, MPI_INT, sizes.data(), 1, MPI_INT, 0, comm(), &req);
+    wait(req, "gather");
+    std::vector<int> offsets(static_cast<std::size_t>(size), 0);
+    int total = 0;
+    for (int r = 0; r < size; ++r) {
+      offsets[static_cast<std::size_t>(r)] = total;
+      total += sizes[static_cast<std::size_t>(r)];
+    }
+    std::vector<std::uint8_t> all(static_cast<std::size_t>(comm_.rank() == 0 ? total : 0));
+    MPI_Igatherv(mine.data(), n, MPI_BYTE, all.data(), sizes.data(), offsets.data(), MPI_BYTE, 0, comm(), &req);
+    wait(req, "gather");
+    std::vector<std::vector<std::uint8_t>> out;
+    if (comm_.rank() != 0) return out;
+    for (int r = 0; r < size; ++r) {
+      auto b = all.begin() + offsets[static_cast<std::size_t>(r)];
+      out.emplace_back(b, b + sizes[static_cast<std::size_t>(r)]);
+    }
+    return out;
+  }
+
+  int first_failed(bool failed) override {
+    int mine = failed ? comm_.rank() : comm_.size(), lowest = 0;
+    MPI_Request req;
+    MPI_Iallreduce(&mine, &lowest, 1, MPI_INT, MPI_MIN, comm(), &req);
+    wait(req, "failure check");
+    return lowest < comm_.size() ? lowest : -1;
+  }
+  void abort_job(int code) override { MPI_Abort(MPI_COMM_WORLD, code); }
+
+ private:
+  MPI_Comm comm() const { return *static_cast<MPI_Comm*>(comm_.native()); }
+  void wait(MPI_Request& req, const char* what) {
+    const auto start = std::chrono::steady_clock::now();
+    int spins = 0;
+    while (true) {
+      int flag = 0;
+      MPI_Test(&req, &flag, MPI_STATUS_IGNORE);
+      if (flag) return;
+      // Sleep soon: on a machine with fewer cores than ranks a spinning rank steals the core
+      // another rank renders on.
+      if (++spins > 4) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      if (std::chrono::steady_clock::now() - start > timeout_) {
+        log::error(what, " waited more than ", timeout_.count(), " ms for another server rank; aborting the job");
+        MPI_Abort(MPI_COMM_WORLD, 3);
+      }
+    }
+  }
+  MpiCommunicator& comm_;
+  std::chrono::milliseconds timeout_;
+};
+
+}  // namespace
+
+bool launched_by_mpirun() {
+  for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE"})
+    if (std::getenv(v)) return true;
+  return false;
+}
+
+std::unique_ptr<ServerGroup> solo_server_group() { return std::make_unique<SoloGroup>(); }
+std::unique_ptr<ServerGroup> mpi_server_group(MpiCommunicator& comm, std::chrono::milliseconds timeout) {
+  return std::make_unique<MpiGroup>(comm, timeout);
+}
+
+std::vector<int> nodes_of_rank(int nodes, int ranks, int rank) {
+  std::vector<int> out;
+  for (int k = rank * nodes / ranks; k < (rank + 1) * nodes / ranks; ++k) out.push_back(k);
+  return out;
+}
+
+int rank_of_node(int nodes, int ranks, int node) {
+  for (int r = 0; r < ranks; ++r)
+    if (node < (r + 1) * nodes / ranks) return r;
+  return ranks - 1;
+}
+
+}  // namespace gazecast::client
