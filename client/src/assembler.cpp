@@ -1,5 +1,7 @@
 #include "gazecast/client/assembler.hpp"
 
+#include <cstdlib>
+
 #include <nlohmann/json.hpp>
 
 namespace gazecast::client {
@@ -34,7 +36,8 @@ nlohmann::json to_json(const AssemblerStats& s) {
           {"nack_requests", s.nack_requests},
           {"nacked_packets", s.nacked_packets},
           {"nack_recovered", s.nack_recovered},
-          {"nack_probes", s.nack_probes}};
+          {"nack_probes", s.nack_probes},
+          {"nack_rtt_ms", s.nack_rtt_us / 1000.0}};
 }
 
 namespace {
@@ -70,11 +73,32 @@ std::int64_t FrameAssembler::extend_frame_index(std::uint32_t index) const {
   return *next_expected_ + delta;
 }
 
-void FrameAssembler::note_seen(std::int64_t seq) {
+void FrameAssembler::note_seen(std::int64_t seq, std::int64_t now_us) {
   auto it = missing_.find(seq);
   if (it == missing_.end()) return;
-  if (it->second.requests > 0) ++stats_.nack_recovered;
+  if (it->second.requests > 0) {
+    ++stats_.nack_recovered;
+    // The round trip of a NACK: from its first request (retries sent before the answer could
+    // come do not make it shorter; a lost first request makes the sample long, on the safe side).
+    const std::int64_t sample = now_us - it->second.first_request_us;
+    if (srtt_us_ == 0) {  // RFC 6298 2.2 and 2.3: smoothed round trip and its variation
+      srtt_us_ = sample;
+      rttvar_us_ = sample / 2;
+    } else {
+      rttvar_us_ = (3 * rttvar_us_ + std::abs(srtt_us_ - sample)) / 4;
+      srtt_us_ = (7 * srtt_us_ + sample) / 8;
+    }
+    stats_.nack_rtt_us = srtt_us_;
+  }
   missing_.erase(it);
+}
+
+std::int64_t FrameAssembler::retry_interval_us() const {
+  // A retry before the answer to the last request could be back only asks twice for the same
+  // packet; on a link with delay the answer is one round trip away, give or take its variation
+  // (RFC 6298's retransmission timeout, srtt + 4 rttvar, without its 1 s floor).
+  if (srtt_us_ == 0) return config_.nack_retry_us;
+  return std::max(config_.nack_retry_us, srtt_us_ + 4 * rttvar_us_);
 }
 
 void FrameAssembler::note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq,
@@ -94,7 +118,7 @@ bool FrameAssembler::awaiting_retransmission(std::int64_t below_seq, std::int64_
   if (config_.nack_max_requests <= 0) return false;
   for (auto it = missing_.begin(); it != missing_.end() && it->first < below_seq; ++it)
     if (now_us - it->second.noticed_us <= config_.deadline_us &&
-        (it->second.requests < config_.nack_max_requests || now_us - it->second.last_request_us < config_.nack_retry_us))
+        (it->second.requests < config_.nack_max_requests || now_us - it->second.last_request_us < retry_interval_us()))
       return true;
   return false;
 }
@@ -113,9 +137,12 @@ std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
       continue;
     }
     const bool due = m.requests == 0 ? now_us - m.noticed_us >= config_.nack_delay_us
-                                     : now_us - m.last_request_us >= config_.nack_retry_us;
+                                     : now_us - m.last_request_us >= retry_interval_us();
     if (due && m.requests < config_.nack_max_requests) {
-      if (m.requests == 0) ++stats_.nacked_packets;
+      if (m.requests == 0) {
+        ++stats_.nacked_packets;
+        m.first_request_us = now_us;
+      }
       ++m.requests;
       ++stats_.nack_requests;
       m.last_request_us = now_us;
@@ -183,7 +210,7 @@ void FrameAssembler::push(std::span<const std::uint8_t> datagram, std::int64_t n
   }
 
   const std::int64_t seq = seq_.unwrap(h.sequence);
-  note_seen(seq);
+  note_seen(seq, now_us);
   const std::int64_t index = extend_frame_index(fi.frame_index);
   if (!next_expected_) next_expected_ = index;
   if (index < *next_expected_) {

@@ -199,3 +199,62 @@ OpenedMessage MessageOpener::open(std::span<const std::uint8_t> d) {
 }
 
 }  // namespace gazecast::client
+
+#include <thread>
+
+namespace gazecast::client {
+namespace {
+std::int64_t steady_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+Result<std::unique_ptr<KeyFileSealer>> KeyFileSealer::open(const std::filesystem::path& path, std::chrono::milliseconds wait) {
+  const auto until = std::chrono::steady_clock::now() + wait;
+  std::error_code ec;
+  while (!std::filesystem::exists(path, ec) && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::unique_ptr<KeyFileSealer> s(new KeyFileSealer(path));
+  std::lock_guard lock(s->mutex_);
+  if (auto st = s->load_locked(); !st) return st.error();
+  return s;
+}
+
+Status KeyFileSealer::load_locked() {
+  struct stat st {};
+  if (::stat(path_.c_str(), &st) != 0) return Error{path_.string() + ": no key file (gazecast-server writes session.key beside the SDP files at start; give the same --key-file to both, or --insecure to both)"};
+  auto k = SessionKey::load(path_);
+  if (!k) return k.error();
+  key_ = *k;
+  inode_ = st.st_ino;
+  mtime_ns_ = static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec;
+  sealers_.clear();
+  return ok_status();
+}
+
+void KeyFileSealer::refresh_locked() {
+  const std::int64_t now = steady_us();
+  if (now - checked_us_ < 250'000) return;
+  checked_us_ = now;
+  struct stat st {};
+  if (::stat(path_.c_str(), &st) != 0) return;  // being replaced: keep the old key meanwhile
+  const std::int64_t mtime = static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec;
+  if (st.st_ino == inode_ && mtime == mtime_ns_) return;
+  SessionKey old = key_;
+  if (load_locked() && key_.bytes != old.bytes) ++reloads_;
+}
+
+std::vector<std::uint8_t> KeyFileSealer::seal(std::uint16_t sender, std::span<const std::uint8_t> message) {
+  std::lock_guard lock(mutex_);
+  refresh_locked();
+  auto it = sealers_.find(sender);
+  if (it == sealers_.end()) it = sealers_.emplace(sender, MessageSealer(key_, sender)).first;
+  return it->second.seal(message);
+}
+
+std::uint64_t KeyFileSealer::reloads() const {
+  std::lock_guard lock(mutex_);
+  return reloads_;
+}
+
+}  // namespace gazecast::client

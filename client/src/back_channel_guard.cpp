@@ -60,3 +60,84 @@ RegionCheck check_regions(const std::vector<foveation::PixelRect>& regions, doub
 }
 
 }  // namespace gazecast::client
+
+namespace gazecast::client {
+namespace {
+
+// A sender restarted (a new process, a new socket) starts its index at the wall clock, far
+// ahead of the one-per-message steps of a running sender: that moves its registration.
+constexpr std::uint64_t kRestartJump = 1'000'000;
+
+std::optional<std::uint16_t> node_of(const BackChannelMsg& m) {
+  if (const auto* k = std::get_if<KeyframeRequestMsg>(&m)) return k->node;
+  if (const auto* n = std::get_if<NackMsg>(&m)) return n->node;
+  if (const auto* b = std::get_if<ByeMsg>(&m)) return b->node;
+  return std::nullopt;
+}
+
+}  // namespace
+
+BackChannelGate::BackChannelGate(GateConfig c) : cfg_(std::move(c)) {
+  if (!cfg_.insecure && cfg_.key) opener_ = std::make_unique<MessageOpener>(*cfg_.key);
+}
+
+bool BackChannelGate::check_source(std::uint16_t sender, std::uint64_t index, bool hello, std::uint16_t node,
+                                   const std::string& from) {
+  const auto registered = sources_.address_of(sender);
+  const auto last = last_index_.find(sender);
+  const bool restarted = last != last_index_.end() && index > last->second + kRestartJump;
+  if (!registered || hello || restarted) sources_.register_sender(sender, from);
+  last_index_[sender] = index;
+  if (sources_.address_of(sender) != from) return false;  // the sender's own address, registered
+  if (sender == kTrackerSender) return true;               // the tracking rank may speak for any node
+  return sender == node;
+}
+
+std::optional<BackChannelMsg> BackChannelGate::admit(std::span<const std::uint8_t> d, const std::string& from,
+                                                     std::string* why) {
+  auto refuse = [&](std::uint64_t& counter, const char* reason) -> std::optional<BackChannelMsg> {
+    ++counter;
+    if (why) *why = reason;
+    return std::nullopt;
+  };
+  std::span<const std::uint8_t> plain = d;
+  OpenedMessage opened;
+  if (!cfg_.insecure) {
+    if (!opener_) return refuse(counters_.forged, "no session key");
+    opened = opener_->open(d);
+    if (opened.result == OpenResult::forged) return refuse(counters_.forged, "bad tag");
+    if (opened.result == OpenResult::replayed) return refuse(counters_.replayed, "replayed");
+    plain = opened.message;
+  }
+  std::string error;
+  auto msg = decode_back_channel(plain, &error);
+  if (!msg) {
+    ++counters_.garbage;
+    if (why) *why = error;
+    return std::nullopt;
+  }
+  const auto node = node_of(*msg);
+  if (node && *node >= cfg_.nodes) return refuse(counters_.unknown_node, "no such node");
+  if (!cfg_.insecure) {
+    const auto* key_request = std::get_if<KeyframeRequestMsg>(&*msg);
+    const bool hello = key_request && key_request->hello;
+    if (node) {
+      if (!check_source(opened.sender, opened.index, hello, *node, from))
+        return refuse(counters_.wrong_source, "not from the node's registered address");
+    } else if (opened.sender != kTrackerSender || !check_source(opened.sender, opened.index, false, 0, from)) {
+      return refuse(counters_.wrong_source, "regions not from the tracking rank's registered address");
+    }
+  }
+  if (const auto* r = std::get_if<FovealRegionsMsg>(&*msg)) {
+    const RegionCheck c = check_regions(r->regions, cfg_.wall_width_px, cfg_.wall_height_px);
+    if (!c.ok) {
+      ++counters_.regions_rejected;
+      if (why) *why = c.reason;
+      return std::nullopt;
+    }
+  }
+  ++counters_.accepted;
+  return msg;
+}
+
+}  // namespace gazecast::client

@@ -190,7 +190,7 @@ TEST(Fec, ABlockLongerThanAMaskClosesEarlyAndStillRepairs) {
 }
 
 TEST(Fec, GarbageParityIsCountedAndMakesNothingUp) {
-  const Sent s = send(FecConfig{}, 3, 2);
+  const Sent s = send(FecConfig{6, 1, 3}, 3, 2);
   ASSERT_EQ(s.parity.size(), 1u);
   FecDecoder dec;
   Bytes short_parity(s.parity[0].begin(), s.parity[0].begin() + 20);

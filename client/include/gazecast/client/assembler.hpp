@@ -91,6 +91,9 @@ struct AssemblerStats {
   std::uint64_t nacked_packets = 0;      // distinct sequence numbers asked for at least once
   std::uint64_t nack_recovered = 0;      // of which: arrived afterwards
   std::uint64_t nack_probes = 0;         // of nack_requests: probes for the next sequence number
+  // Smoothed round trip of a NACK (first request to the packet's arrival; 0: none measured).
+  // Retries wait srtt + 4 rttvar at least, so a link with delay is not asked twice per round trip.
+  std::int64_t nack_rtt_us = 0;
 };
 nlohmann::json to_json(const AssemblerStats& s);
 
@@ -140,9 +143,11 @@ class FrameAssembler {
     std::int64_t noticed_us = 0;
     std::int64_t last_request_us = 0;
     int requests = 0;
+    std::int64_t first_request_us = 0;
   };
   // Bookkeeping of what has not arrived (for take_nacks).
-  void note_seen(std::int64_t seq);
+  void note_seen(std::int64_t seq, std::int64_t now_us);
+  std::int64_t retry_interval_us() const;
   void note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq, std::int64_t now_us);
   void forget_missing_through(std::int64_t seq);
   // A packet below `below_seq` is missing and will still be asked for (or was, recently).
@@ -170,6 +175,8 @@ class FrameAssembler {
   std::optional<std::int64_t> highest_known_seq_;  // highest sequence number known to exist
   std::int64_t last_accept_us_ = 0;
   std::optional<std::int64_t> probed_seq_;  // the last sequence number probed for
+  std::int64_t srtt_us_ = 0;                // smoothed NACK round trip (0: none yet)
+  std::int64_t rttvar_us_ = 0;              // ...and its mean deviation
   std::vector<AssembledFrame> ready_;
   std::vector<FrameDrop> drops_;
 };

@@ -6,6 +6,7 @@
 // tag first, then a per-sender replay window (RFC 3711 3.3.2), so a forged, altered or
 // replayed datagram is dropped and counted, never parsed as a command.
 #include <array>
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -100,6 +101,38 @@ class MessageOpener {
   SessionKey key_;
   std::map<std::uint16_t, ReplayWindow> windows_;
   AuthCounters counters_;
+};
+
+}  // namespace gazecast::client
+
+#include <memory>
+#include <mutex>
+
+namespace gazecast::client {
+
+// The wall's side of the key: the key file (written by the server at its start, so the wall may
+// have to wait for it), re-read when it is replaced (a restarted server makes a new key), and
+// one sealer per sender id. Thread-safe: the receive thread and the tracking loop share it.
+class KeyFileSealer {
+ public:
+  // Waits up to `wait` for the file to appear; then loads it (errors as SessionKey::load).
+  static Result<std::unique_ptr<KeyFileSealer>> open(const std::filesystem::path& path, std::chrono::milliseconds wait);
+  std::vector<std::uint8_t> seal(std::uint16_t sender, std::span<const std::uint8_t> message);
+  std::uint64_t reloads() const;
+
+ private:
+  explicit KeyFileSealer(std::filesystem::path path) : path_(std::move(path)) {}
+  Status load_locked();
+  void refresh_locked();
+
+  std::filesystem::path path_;
+  mutable std::mutex mutex_;
+  SessionKey key_;
+  std::uint64_t inode_ = 0;
+  std::int64_t mtime_ns_ = 0;
+  std::int64_t checked_us_ = 0;
+  std::uint64_t reloads_ = 0;
+  std::map<std::uint16_t, MessageSealer> sealers_;
 };
 
 }  // namespace gazecast::client

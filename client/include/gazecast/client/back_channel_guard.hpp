@@ -59,7 +59,8 @@ class RetransmitBudget {
 // that lost a frame still recovers), but it is counted as refused for now.
 class KeyframeLimiter {
  public:
-  explicit KeyframeLimiter(std::int64_t min_interval_us = 50'000) : min_interval_us_(min_interval_us) {}
+  KeyframeLimiter() = default;
+  explicit KeyframeLimiter(std::int64_t min_interval_us) : min_interval_us_(min_interval_us) {}
   // May node's encoder be asked for an IDR at `now_us`, given its last IDR left at
   // `last_idr_us`? Counts a refusal when not.
   bool allow(std::int64_t now_us, std::int64_t last_idr_us);
@@ -67,7 +68,7 @@ class KeyframeLimiter {
   std::int64_t min_interval_us() const { return min_interval_us_; }
 
  private:
-  std::int64_t min_interval_us_;
+  std::int64_t min_interval_us_ = 50'000;
   std::uint64_t refused_ = 0;
 };
 
@@ -80,5 +81,55 @@ struct RegionCheck {
   std::string reason;  // empty when ok
 };
 RegionCheck check_regions(const std::vector<foveation::PixelRect>& regions, double wall_width_px, double wall_height_px);
+
+}  // namespace gazecast::client
+
+#include <memory>
+#include <span>
+
+#include "gazecast/client/back_channel.hpp"
+#include "gazecast/client/back_channel_auth.hpp"
+
+namespace gazecast::client {
+
+// Everything the server does with a back-channel datagram before it obeys it: open the seal
+// (unless insecure), check the sender may speak for the node the message names and from the
+// address registered for it, check region sanity. The caller then applies the budgets.
+struct GateConfig {
+  bool insecure = false;           // today's plain messages, no authentication, no source checks
+  std::optional<SessionKey> key;   // required unless insecure
+  int nodes = 1;
+  double wall_width_px = 960, wall_height_px = 240;
+};
+
+struct GateCounters {
+  std::uint64_t accepted = 0;          // obeyed (before budgets)
+  std::uint64_t forged = 0;            // bad or missing tag
+  std::uint64_t replayed = 0;          // index seen or too old
+  std::uint64_t garbage = 0;           // tag fine (or insecure) but not a message we know
+  std::uint64_t wrong_source = 0;      // a node's message from an address not registered for it
+  std::uint64_t regions_rejected = 0;  // region sanity
+  std::uint64_t unknown_node = 0;      // names a node the wall does not have
+};
+
+class BackChannelGate {
+ public:
+  explicit BackChannelGate(GateConfig config);
+  // `from` is the datagram's source ("ip:port"). The message to obey, or nullopt (counted; the
+  // reason, when `why` is given).
+  std::optional<BackChannelMsg> admit(std::span<const std::uint8_t> datagram, const std::string& from,
+                                      std::string* why = nullptr);
+  const GateCounters& counters() const { return counters_; }
+  const SourceRegistry& sources() const { return sources_; }
+
+ private:
+  bool check_source(std::uint16_t sender, std::uint64_t index, bool hello, std::uint16_t node, const std::string& from);
+
+  GateConfig cfg_;
+  std::unique_ptr<MessageOpener> opener_;
+  SourceRegistry sources_;
+  std::map<std::uint16_t, std::uint64_t> last_index_;
+  GateCounters counters_;
+};
 
 }  // namespace gazecast::client

@@ -29,9 +29,9 @@ inline constexpr std::size_t kFecHeaderBytes = 4 + 2 + 8 + 2;
 inline constexpr std::size_t kFecMaxSpan = 64;  // packets one parity can name (its mask)
 
 struct FecConfig {
-  int columns = 6;       // L: packets per row
+  int columns = 8;       // L: packets per row
   int rows = 1;          // D: rows per block before it closes (1: row parity only)
-  int block_frames = 3;  // a block closes after this many frames at the latest
+  int block_frames = 4;  // a block closes after this many frames at the latest
 };
 
 // Sender side, one per node stream.

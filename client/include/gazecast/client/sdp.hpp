@@ -14,9 +14,9 @@ namespace gazecast::client {
 // fmtp. A receiver that knows no FEC ignores payload type 97.
 struct SdpFec {
   std::uint32_t ssrc = 0;
-  int columns = 6;               // L
+  int columns = 8;               // L
   int rows = 1;                  // D
-  int block_frames = 3;          // ours: a block closes after this many frames
+  int block_frames = 4;          // ours: a block closes after this many frames
   std::int64_t repair_window_us = 50000;  // how long after a media packet its parity may come
 };
 
