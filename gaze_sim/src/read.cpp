@@ -151,6 +151,10 @@ void read_csv(const std::vector<Line>& lines, Context& ctx, GazeStream& stream) 
     }
     GazeSample g;
     g.t_us = to_us(*t * t_scale);
+    // Integer microseconds are read as integers: a double holds them exactly only up to 2^53
+    // (285 years), and the gazecast CSV must read back the times it wrote (fuzz/gaze.cpp).
+    if (t_scale == 1.0)
+      if (auto ti = parse_int(field(col_t))) g.t_us = std::clamp(*ti, -(std::int64_t{1} << 62), std::int64_t{1} << 62);
     auto x = parse_double(field(col_x)), y = parse_double(field(col_y));
     if ((!x && !is_missing(field(col_x))) || (!y && !is_missing(field(col_y)))) {
       if (!ctx.bad_row(l.number, "expected numbers for x and y (or nan), got '" + std::string(field(col_x)) + "', '" +

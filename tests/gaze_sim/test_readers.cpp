@@ -520,3 +520,17 @@ TEST(GazeReaders, RealEyeLinkExports) {
     EXPECT_NEAR(static_cast<double>(r->stream.origin_us), w.first_ms * 1000.0, 1.0) << w.file;
   }
 }
+
+// fuzz/gaze.cpp's round trip found it: integer microsecond times beyond 2^53 came back from the
+// gazecast CSV rounded to a double's precision. They are read as integers now.
+TEST(GazeReaders, CsvTimesBeyondDoublePrecisionReadBackExactly) {
+  const std::int64_t big = (std::int64_t{1} << 53) + 1;  // 9007199254740993: no double holds it
+  std::string csv = "t_us,x_px,y_px,valid\n0,1.00,2.00,1\n" + std::to_string(big) + ",3.00,4.00,1\n";
+  auto r = gz::parse_recording(csv, "big.csv");
+  ASSERT_TRUE(r) << r.error();
+  ASSERT_EQ(r->stream.samples.size(), 2u);
+  EXPECT_EQ(r->stream.samples[1].t_us, big);
+  auto again = gz::parse_recording(gz::format_csv(r->stream), "again.csv");
+  ASSERT_TRUE(again) << again.error();
+  EXPECT_EQ(again->stream.samples[1].t_us, big);
+}
