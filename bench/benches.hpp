@@ -11,5 +11,6 @@ Body add_render(CLI::App& app);
 Body add_stream(CLI::App& app);
 Body add_wall(CLI::App& app);
 Body add_adapt(CLI::App& app);
+Body add_peer(CLI::App& app);
 
 }  // namespace gazecast::bench

@@ -44,3 +44,11 @@ gazecast_add_test(test_adapt
   LIBS gazecast::renderer
   LABELS unit)
 add_dependencies(test_renderer test_adapt)
+
+# gazecast-bench peer (issue 19): VTK beside gazecast at 128x128; needs python3-vtk9 and Xvfb.
+gazecast_add_test(test_bench_peer
+  SOURCES test_bench_peer.cpp
+  LIBS nlohmann_json::nlohmann_json
+  LABELS integration
+  TIMEOUT 300)
+add_dependencies(test_bench_peer gazecast-bench)
