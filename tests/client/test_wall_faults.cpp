@@ -513,8 +513,13 @@ TEST(PeerFaults, KilledRankEndsTheWholeWallPromptly) {
   ASSERT_TRUE(w) << w.error().message;
   auto s = ChildProcess::start(server_command(p, p.wall_base, kNodes, 0, dir / "server.json", kNodes), dir / "server.log");
   ASSERT_TRUE(s) << s.error().message;
-  std::this_thread::sleep_for(2000ms);
-  std::vector<int> ranks = children_of(w->pid());
+  // mpirun starts its ranks in its own time (several seconds on a loaded machine): wait for them.
+  std::vector<int> ranks;
+  for (auto until = std::chrono::steady_clock::now() + 15s; std::chrono::steady_clock::now() < until;
+       std::this_thread::sleep_for(100ms))
+    if ((ranks = children_of(w->pid())).size() == static_cast<std::size_t>(kNodes)) break;
+  std::this_thread::sleep_for(2000ms);  // and let them stream for a while
+  ranks = children_of(w->pid());
   ASSERT_EQ(ranks.size(), static_cast<std::size_t>(kNodes)) << "expected mpirun's children to be the ranks";
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(::kill(ranks[1], SIGKILL), 0);
