@@ -14,7 +14,7 @@ if("address" IN_LIST GAZECAST_SANITIZE)
   find_library(GAZECAST_LVP_LIBRARY NAMES vulkan_lvp)
 endif()
 # Tests that start gazecast-wall, which calls MPI_Init (under mpirun or as a singleton).
-set(GAZECAST_ASAN_WALL_TESTS "^(WallSession|NetworkFaults|PeerFaults)[.]|^CliFaults[.]Wall$")
+set(GAZECAST_ASAN_WALL_TESTS "^(WallSession|NetworkFaults|PeerFaults)[.]|^CliFaults[.]Wall$|^BenchInvariants[.]Wall")
 
 function(gazecast_add_test name)
   cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
