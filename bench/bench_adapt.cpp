@@ -62,6 +62,7 @@ struct AdaptBenchConfig {
   std::string device = "auto";
   std::string json_path = "adapt.json";
   std::string mask_cache;
+  std::string out_dir;     // plot and per-frame CSV; default: <json stem>-plots beside the JSON
   bool plots = true;
 };
 
@@ -158,7 +159,7 @@ int run(const AdaptBenchConfig& cfg) {
   const std::vector<double> scales = cfg.foveated ? parse_scales(cfg.foveation_scales) : std::vector<double>{};
   fs::path json_path = cfg.json_path;
   fs::path base_dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
-  fs::path out_dir = base_dir / (json_path.stem().string() + "-plots");
+  fs::path out_dir = cfg.out_dir.empty() ? base_dir / (json_path.stem().string() + "-plots") : fs::path(cfg.out_dir);
 
   gr::ContextOptions co;
   co.device = cfg.device;
@@ -404,6 +405,7 @@ Body add_adapt(CLI::App& app) {
   cmd->add_option("--json", cfg->json_path, "JSON report (plot and per-frame CSV in <stem>-plots/ beside it)")
       ->capture_default_str();
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
+  cmd->add_option("--out-dir", cfg->out_dir, "plot and per-frame CSV (default: <json stem>-plots beside the JSON)");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNG");
   return [cfg] { return run(*cfg); };
 }

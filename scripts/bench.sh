@@ -5,7 +5,7 @@
 #
 #   scripts/bench.sh [--build DIR] [--out DIR] [--list] [BLOCK ...]
 #
-# With no BLOCK every block runs, in the order below: about 75 minutes on the 2-core build machine
+# With no BLOCK every block runs, in the order below: about 145 minutes on the 2-core build machine
 # (each block says its own time). Build first (Release, the ci preset):
 #   cmake --preset ci && cmake --build build -j2
 # Each block is a shell function bench_<name>; a page that quotes a figure names the block and the
@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full render stream wall)
+BLOCKS=(stipple foveation render-full render stream wall adapt)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -161,6 +161,25 @@ bench_wall() {
     "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss $p --compare-no-nack \
       --json "$OUT/wall-loss$p.json"
   done
+}
+
+# --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering
+# engineer. Each run replays a shipped 30 s sequence at 512^2 in four modes (61 frames each); the
+# no-adaption frames under the haze transfer function take 5-12 s each at load 13-17, so a run is
+# 15-25 minutes there, about 70 minutes for all four (Mandelbulb, high-frequency, MRI, Mandelbulb
+# foveated at the Mandelbulb's T). The plots are copied next to the page.
+bench_adapt() {
+  need gazecast-bench
+  local s t
+  for s in mandelbulb highfreq mri; do
+    "$BIN/gazecast-bench" adapt --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" \
+      --json "$OUT/adapt-$s.json" --out-dir "$SCRATCH/adapt-$s"
+    cp "$SCRATCH/adapt-$s/frame_times.png" "$ROOT/docs/benchmarks/adapt-$s.png" || true
+  done
+  t=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['target_ms'])" "$OUT/adapt-mandelbulb.json")
+  "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" \
+    --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
+  cp "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "$ROOT/docs/benchmarks/adapt-mandelbulb-foveated.png" || true
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done
