@@ -71,7 +71,7 @@ std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs
   const CoverageLevel& l = level_of(s, k);
   double spr = l.samples_per_ray / std::max(k.step_factor, 1e-3);
   double az = s.azimuth_deg * kPi / 180.0;
-  return {25.0 * k.step_factor,
+  return {10.0 * k.step_factor,
           100.0 * k.resolution_scale,
           50.0 * l.density_scale,
           20.0 * std::log2(1.0 + spr),
@@ -92,8 +92,8 @@ std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const K
   double rel = krls_.predict(features(s, k));
   double sigma = sigma0_ * std::max(0.05, 1.0 + rel);
   // Where the inputs are new (a transfer-function switch moves them far), a kernel expansion
-  // may extrapolate anywhere: keep its cost per unit within [0.6, 1.6] x the recent measured one.
-  sigma = std::clamp(sigma, 0.6 * sigma_recent_, 1.6 * sigma_recent_);
+  // may extrapolate anywhere: keep its cost per unit within [0.75, 1.33] x the recent measured one.
+  sigma = std::clamp(sigma, 0.75 * sigma_recent_, 1.33 * sigma_recent_);
   return sigma * work(s, k) * 1e-6;
 }
 
@@ -236,6 +236,20 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
     return q;
   }
   Knobs q = solve(k);
+  // When nothing visible changed since the last frame (same knobs would do about the same
+  // work), the last frame's measured time is evidence too: never sample coarser than it says
+  // fits (time proportional to 1 / step). This keeps a model that extrapolates pessimistically
+  // to unseen steps from holding the step where it is (seen on the Mandelbulb sequence: the
+  // step stayed at 3.6 for 12 frames at 55% of T); a switch it can see is left to the model.
+  if (last_work_ > 0 && last_ms_ > 0 && q.resolution_scale == last_.resolution_scale &&
+      q.foveation_level == last_.foveation_level) {
+    double ratio = CostPredictor::work(s, last_) / last_work_;
+    // Only well below the aim: an escape from a stuck model, not fine tuning on one noisy frame.
+    if (ratio > 0.85 && ratio < 1.18 && last_ms_ * ratio < 0.85 * aim) {
+      double measured = last_.step_factor * last_ms_ * ratio / aim;
+      if (measured < q.step_factor) q.step_factor = std::clamp(measured, finest_step(q), c.max_step);
+    }
+  }
   if (s.dense && c.resolution_knob) {
     // Image space only once ray space is exhausted (the thesis found ray-space adaption the
     // better image, 4.5.6): lower the resolution in quanta until the aim is met.
@@ -266,9 +280,10 @@ std::optional<Knobs> AdaptController::second_pass(const FrameSituation& s, const
   return k;
 }
 
-void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms) {
+void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms, double work) {
   last_ = shown;
   last_ms_ = frame_ms;
+  last_work_ = work;
   started_ = true;
   if (predicted_ms && *predicted_ms > 0 && frame_ms > 0) {
     ratios_.push_back(frame_ms / *predicted_ms);

@@ -212,7 +212,7 @@ AdaptivePlan AdaptiveRenderer::plan(const Camera& camera, const GazeInput& gaze)
 
 void AdaptiveRenderer::observe(const AdaptivePlan& plan, const Knobs& shown, double frame_ms) {
   impl_->train(plan.situation, shown, frame_ms);
-  impl_->controller.observe(shown, frame_ms, plan.predicted_ms);
+  impl_->controller.observe(shown, frame_ms, plan.predicted_ms, CostPredictor::work(plan.situation, shown));
 }
 
 Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeInput& gaze, bool readback) {
@@ -244,7 +244,7 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
       if (f.alternative_ms && alt2) f.alternative_ms = *f.alternative_ms + *alt2;
       impl_->train(p.situation, *k2, second->first);
     }
-    impl_->controller.observe(f.knobs, f.frame_ms, f.predicted_ms);
+    impl_->controller.observe(f.knobs, f.frame_ms, f.predicted_ms, CostPredictor::work(p.situation, f.knobs));
   } else {
     observe(p, f.knobs, f.frame_ms);
   }

@@ -163,7 +163,7 @@ RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, i
       }
     }
     pred.train(s, k, ms);
-    ctl.observe(k, ms, predicted);
+    ctl.observe(k, ms, predicted, gr::CostPredictor::work(s, k));
     out.ms.push_back(ms);
     out.step.push_back(k.step_factor);
   }
@@ -222,7 +222,7 @@ TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
   // Teach it a cost of 10 ms per unit of 1/step (a trivially cheap frame at step 4).
   gr::Knobs k{4.0, 1.0, 0};
   pred.train(s, k, 20.0);
-  ctl.observe(k, 20.0, std::nullopt);
+  ctl.observe(k, 20.0, std::nullopt, gr::CostPredictor::work(s, k));
   gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
   EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "at most 20% finer per frame";
   // A much heavier frame: coarser in one go, beyond 1.25x.
@@ -231,6 +231,24 @@ TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
   EXPECT_GT(coarse.step_factor, 4.0 * 1.25);
   EXPECT_LE(coarse.step_factor, cfg.max_step);
   EXPECT_LE(pred.predict_ms(s, coarse).value(), ctl.aim_ms() * 1.03);
+}
+
+TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  gr::AdaptController ctl(cfg);
+  gr::CostPredictor pred;
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  gr::Knobs k{4.0, 1.0, 0};
+  pred.train(s, k, 200.0);  // the model believes step 4 costs 200 ms...
+  // ...but the last frame at step 4, same work, took 50 ms (the machine got faster).
+  ctl.observe(k, 50.0, 200.0, gr::CostPredictor::work(s, k));
+  gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "finer, by the damping limit";
+  // With a visible change (4x the samples) the model decides: coarser.
+  s.levels = {{1.0, 65536.0, 160.0}};
+  EXPECT_GT(ctl.plan(gr::AdaptMode::predictive, s, pred).step_factor, 4.0);
 }
 
 TEST(AdaptController, ModesParse) {

@@ -109,8 +109,9 @@ class AdaptController {
   // Two-pass, after a first pass of `first_ms`: the second pass's knobs, or nullopt when the
   // first used half the budget or more (it is shown as is).
   std::optional<Knobs> second_pass(const FrameSituation& s, const Knobs& first, double first_ms) const;
-  // After the frame was shown: its knobs, measured time (all passes) and what was predicted.
-  void observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms);
+  // After the frame was shown: its knobs, measured time (all passes), what was predicted and
+  // its work (CostPredictor::work of its situation and knobs; <= 0: unknown).
+  void observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms, double work = -1);
   // The predictive mode's current aim (ms).
   double aim_ms() const;
   const AdaptConfig& config() const { return config_; }
@@ -120,6 +121,7 @@ class AdaptController {
   AdaptConfig config_;
   Knobs last_;
   double last_ms_ = -1;
+  double last_work_ = -1;
   bool started_ = false;
   std::deque<double> ratios_;  // measured / predicted
 };
