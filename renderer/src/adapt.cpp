@@ -191,7 +191,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   double aim = aim_ms();
   if (last_work_ > 0) {
     double r = CostPredictor::work(s, last_) / last_work_;
-    if (r > 1.5) aim /= std::min(2.0, std::sqrt(r));
+    if (r > 1.5) aim /= std::min(1.7, std::sqrt(r));
   }
   auto predicted = [&](const Knobs& q) { return predictor.predict_ms(s, q).value_or(aim); };
   auto finest_step = [&](const Knobs& q) {
