@@ -1,10 +1,16 @@
 // gazecast-bench wall: a server and an N-node wall on loopback, as real processes
-// (gazecast-server, mpirun -np N gazecast-wall). Reports the share of frames shown on every
-// node, capture-to-display latency and its stages, throughput, swaps out of sync and the
-// recovery time after injected loss bursts; JSON plus a plot.
+// (gazecast-server, or mpirun -np K gazecast-server with --server-ranks K; mpirun -np N
+// gazecast-wall). Content: synthetic, or a volume rendered by the server's ranks with the Vulkan
+// raycaster (--content volume --volume FILE). Reports the share of frames shown on every node,
+// the rate the server sustained, capture-to-display latency and the cost of every stage,
+// throughput, swaps out of sync, the recovery time after injected loss bursts and, for rendered
+// content, the stitched wall picture's PSNR against the same frame rendered once at full size;
+// JSON plus a plot. --compare-mode M and --compare-server-ranks K run the same session again
+// right after with that one change, and report both with their ratios.
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -17,6 +23,8 @@
 
 #include "benches.hpp"
 #include "gazecast/client/process.hpp"
+#include "gazecast/client/wall_content.hpp"
+#include "gazecast/common/image_quality.hpp"
 #include "gazecast/common/app.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
@@ -45,6 +53,16 @@ struct WallBenchConfig {
   int users = 2;
   std::string heads = "gaze_sim";
   std::string mode = "foveated";
+  // Content: synthetic (encoder's SyntheticScene) or volume (the server's ranks render it).
+  std::string content = "synthetic";
+  std::string volume;
+  std::string tf = "default";
+  std::string camera = "orbit";
+  double zoom = 1;
+  int server_ranks = 1;         // mpirun -np K gazecast-server (1: no mpirun)
+  int psnr_frames = 4;          // volume: stitched wall frames compared with the single render
+  std::string compare_mode;     // also run with this --mode; both in the report, with ratios
+  int compare_server_ranks = 0; // also run with this many server ranks
   int base_port = 0;  // 0: derived from the process id
   std::string mpirun = "mpirun";
   std::string json_path = "wall.json";
@@ -109,16 +127,63 @@ void plot(const fs::path& png, const fs::path& data, int nodes, const std::vecto
   if (!st) log::warn(st.error().message);
 }
 
-double load_average() {
+double load1() {
   std::ifstream in("/proc/loadavg");
   double l = -1;
   in >> l;
   return l;
 }
 
+json p50_p95_max(const std::vector<double>& v) {
+  if (v.empty()) return nullptr;
+  const Distribution d = summarize(v);
+  return {{"p50", d.median}, {"p95", d.p95}, {"max", d.max}};
+}
+
+// Frames the wall saved (frame index -> stitched picture file), compared with the same frames
+// rendered once at the full wall size by an in-process renderer: luma PSNR pooled over them.
+json wall_psnr(const WallBenchConfig& c, const fs::path& save_dir) {
+  std::map<std::int64_t, fs::path> saved;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(save_dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("wall_", 0) == 0 && e.path().extension() == ".png") saved[std::stoll(n.substr(5))] = e.path();
+  }
+  if (saved.empty()) return {{"db", nullptr}, {"frames", json::array()}};
+  client::ContentConfig cc;
+  cc.kind = "volume";
+  cc.volume = c.volume;
+  cc.transfer_function = c.tf;
+  cc.camera = c.camera;
+  cc.zoom = c.zoom;
+  cc.fps = c.fps;
+  auto ref = client::ReferenceRenderer::create(cc, c.nodes * c.node_width, c.node_height);
+  if (!ref) throw ErrorException(ref.error().wrap("reference render"));
+  // An even sample over the saved frames.
+  std::vector<std::int64_t> frames;
+  for (const auto& [f, p] : saved) frames.push_back(f);
+  std::vector<std::int64_t> pick;
+  const int n = std::min<int>(c.psnr_frames, static_cast<int>(frames.size()));
+  for (int i = 0; i < n; ++i) pick.push_back(frames[static_cast<std::size_t>(i * static_cast<int>(frames.size()) / n)]);
+  quality::QualitySum pooled;
+  json per = json::array();
+  for (std::int64_t f : pick) {
+    auto wall = read_png(saved[f]);
+    if (!wall) throw ErrorException(wall.error());
+    auto single = ref->render(f);
+    if (!single) throw ErrorException(single.error());
+    auto q = quality::measure(*wall, *single);
+    if (!q) throw ErrorException(q.error());
+    pooled.add(*q);
+    per.push_back({{"frame", f}, {"psnr_db", q->psnr_db()}});
+  }
+  return {{"db", pooled.psnr_db()}, {"frames", per}};
+}
+
 // One session: server + wall, then the report. nullopt when a process failed (logged).
 std::optional<json> run_session(const WallBenchConfig& c) {
-  const double load_before = load_average();
+  const double load_before = load1();
+  const bool volume = c.content == "volume";
   const fs::path bin = client::executable_dir();
   fs::path work = c.work_dir.empty() ? fs::temp_directory_path() / ("gazecast-bench-wall-" + std::to_string(getpid()))
                                      : fs::path(c.work_dir);
@@ -140,19 +205,40 @@ std::optional<json> run_session(const WallBenchConfig& c) {
         std::string("--json-dir"), run_dir.string()})
     wall.push_back(a);
   if (c.window) wall.push_back("--window");
-  const std::vector<std::string> server = {
-      (bin / "gazecast-server").string(), "--nodes", std::to_string(c.nodes), "--frames", std::to_string(c.frames),
-      "--fps", std::to_string(c.fps), "--node-width", std::to_string(c.node_width), "--node-height",
-      std::to_string(c.node_height), "--mode", c.mode, "--base-port", std::to_string(base), "--back-port",
-      std::to_string(back), "--wait-nodes", std::to_string(c.nodes), "--sdp-dir", run_dir.string(), "--report",
-      (run_dir / "server.json").string()};
+  if (volume) {
+    // The server may sustain far fewer frames per second than --fps on a CPU: a silence of a few
+    // of its frames is not an outage. Every stitched frame is saved for the PSNR sample.
+    for (const std::string& a : {std::string("--outage-ms"), std::string("3000"), std::string("--idle-timeout-ms"),
+                                 std::string("6000"), std::string("--save-frames"), (run_dir / "save").string(),
+                                 std::string("--save-every"), std::to_string(std::max(1, c.frames / std::max(1, c.psnr_frames)))})
+      wall.push_back(a);
+  }
+  std::vector<std::string> server;
+  if (c.server_ranks > 1) {
+    server = client::mpirun_prefix(c.mpirun, c.server_ranks);
+    if (std::getenv("LP_NUM_THREADS")) server.insert(server.end(), {"-x", "LP_NUM_THREADS"});
+  }
+  for (const std::string& a :
+       {(bin / "gazecast-server").string(), std::string("--nodes"), std::to_string(c.nodes), std::string("--frames"),
+        std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps), std::string("--node-width"),
+        std::to_string(c.node_width), std::string("--node-height"), std::to_string(c.node_height), std::string("--mode"),
+        c.mode, std::string("--base-port"), std::to_string(base), std::string("--back-port"), std::to_string(back),
+        std::string("--wait-nodes"), std::to_string(c.nodes), std::string("--sdp-dir"), run_dir.string(),
+        std::string("--report"), (run_dir / "server.json").string(), std::string("--content"), c.content})
+    server.push_back(a);
+  if (volume)
+    for (const std::string& a : {std::string("--volume"), c.volume, std::string("--tf"), c.tf, std::string("--camera"), c.camera,
+                                 std::string("--zoom"), std::to_string(c.zoom)})
+      server.push_back(a);
   log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
-            c.fps, " fps, loss ", c.loss, "; logs in ", run_dir.string());
+            c.fps, " fps, ", c.content, " content, ", c.server_ranks, " server rank(s), mode ", c.mode, ", loss ", c.loss,
+            "; logs in ", run_dir.string());
   auto w = ChildProcess::start(wall, run_dir / "wall.log");
   if (!w) throw ErrorException(w.error());
   auto s = ChildProcess::start(server, run_dir / "server.log");
   if (!s) throw ErrorException(s.error());
-  const auto budget = std::chrono::milliseconds(30000 + static_cast<std::int64_t>(c.frames) * 3000 / c.fps);
+  // Rendered content may run far below --fps: allow up to 3 s per frame on a CPU device.
+  const auto budget = std::chrono::milliseconds(30000 + static_cast<std::int64_t>(c.frames) * (volume ? 3000 : 3000 / c.fps));
   auto src = s->wait(budget);
   auto wrc = w->wait(std::chrono::seconds(30));
   if (src != 0 || wrc != 0) {
@@ -165,7 +251,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   for (int r = 0; r < c.nodes; ++r) ranks.push_back(load_json(run_dir / ("wall_rank" + std::to_string(r) + ".json")).value());
 
   const double frames_sent = srv["frames_sent"].get<double>();
-  std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew;
+  std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew, decode_only;
   double shown_min = 1e300;
   std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0, nacked = 0, nack_recovered = 0, probes = 0;
   double recovery = 0;
@@ -183,6 +269,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
       reassembly.push_back((done - first) / 1000);
       decode.push_back((dec - done) / 1000);
       swap_wait.push_back((disp - dec) / 1000);
+      if (x.size() > 7) decode_only.push_back(x[7].get<double>() / 1000);
       series[static_cast<std::size_t>(r)].emplace_back(x[0].get<double>(), (disp - cap) / 1000);
     }
     dropped += j["assembler"]["frames_dropped"].get<std::uint64_t>();
@@ -244,7 +331,16 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["out_of_sync_swaps"] = out_of_sync;
   out["recovery_s"] = recovery;
   out["loss"] = c.loss;
-  out["stages_ms"] = {{"server_render_before_capture", to_json(summarize(server_render))},
+  out["content"] = c.content;
+  out["server_ranks"] = c.server_ranks;
+  out["server_fps"] = srv["server_fps"];
+  out["stages_ms"] = {{"render", srv["stages_ms"]["render"]},
+                      {"readback", srv["stages_ms"]["readback"]},
+                      {"encode", srv["stages_ms"]["encode"]},
+                      {"send", srv["stages_ms"]["send"]},
+                      {"decode", p50_p95_max(decode_only)},
+                      {"swap_wait", p50_p95_max(swap_wait)},
+                      {"server_render_before_capture", to_json(summarize(server_render))},
                       {"capture_to_first_packet", to_json(summarize(encode_send))},
                       {"server_encode_per_node", to_json(summarize(server_encode))},
                       {"reassembly", to_json(summarize(reassembly))},
@@ -252,6 +348,16 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                       {"decoded_to_display", to_json(summarize(swap_wait))},
                       {"capture_to_display", to_json(lat)}};
   out["swap_skew_ms"] = to_json(summarize(skew));
+  out["server_stages_per_rank"] = json::array();
+  for (const auto& r : srv["ranks"]) out["server_stages_per_rank"].push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"stages_ms", r["stages_ms"]}});
+  if (volume) {
+    const json q = wall_psnr(c, run_dir / "save");
+    out["wall_psnr_db"] = q["db"];
+    out["wall_psnr_frames"] = q["frames"];
+  } else {
+    out["wall_psnr_db"] = nullptr;
+  }
+  out["server_content"] = srv["content"];
   out["counts"] = {{"frames_dropped_by_reassembly", dropped}, {"frames_skipped_until_idr", skipped},
                    {"keyframe_requests", requests}, {"server_idr_frames", srv["idr_frames"]},
                    {"injected_datagram_drops", injected}, {"loss_bursts", bursts},
@@ -261,13 +367,18 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["config"] = {{"nodes", c.nodes}, {"frames", c.frames}, {"fps", c.fps}, {"node_width", c.node_width},
                    {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"nack_requests", c.nack_requests}, {"users", c.users}, {"heads", c.heads},
                    {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
+                   {"content", c.content}, {"volume", c.volume}, {"tf", c.tf}, {"camera", c.camera}, {"zoom", c.zoom},
+                   {"server_ranks", c.server_ranks}, {"lp_num_threads", std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : ""},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
   // The machine is shared: say how busy it was (1-minute load average before and after).
   out["machine"]["loadavg_before"] = load_before;
-  out["machine"]["loadavg_after"] = load_average();
+  out["machine"]["loadavg_after"] = load1();
   out["definitions"] = {
       {"frames_shown_fraction", "frames swapped on every node / frames the server sent (lockstep: all nodes show the same set)"},
+      {"server_fps", "frames the server completed (rendered, encoded and sent on every rank) per second of its frame loop"},
+      {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (the decoder's call) and swap_wait (decoded to display: peers, agreement, barrier) per node and shown frame from the wall"},
+      {"wall_psnr_db", "luma PSNR (common/image_quality.hpp), pooled over a sample of frames, of rank 0's stitched wall picture (gazecast-wall --save-frames) against the same frame rendered once at the full wall size with the plain camera by an in-process renderer"},
       {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
       {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},
       {"out_of_sync_swaps", "swap indices at which some node showed another frame or RTP timestamp than node 0"},
@@ -282,6 +393,34 @@ int run(const WallBenchConfig& c) {
   auto main_run = run_session(c);
   if (!main_run) return kExitFailure;
   json out = std::move(*main_run);
+  // One change, right after, on the same machine: the ratios compare two sides of one run.
+  auto compare = [&](const char* key, WallBenchConfig other) -> bool {
+    if (!c.work_dir.empty()) other.work_dir = (fs::path(c.work_dir) / key).string();
+    auto r = run_session(other);
+    if (!r) return false;
+    r->erase("latency_series");
+    r->erase("machine");
+    auto ratio = [](const json& a, const json& b) -> json {
+      if (!a.is_number() || !b.is_number() || b.get<double>() == 0) return nullptr;
+      return a.get<double>() / b.get<double>();
+    };
+    (*r)["ratios_this_over_main"] = {{"server_fps", ratio((*r)["server_fps"], out["server_fps"])},
+                                     {"avg_mbps", ratio((*r)["avg_mbps"], out["avg_mbps"])},
+                                     {"latency_p50", ratio((*r)["latency_ms"]["p50"], out["latency_ms"]["p50"])},
+                                     {"latency_p95", ratio((*r)["latency_ms"]["p95"], out["latency_ms"]["p95"])}};
+    out[key] = std::move(*r);
+    return true;
+  };
+  if (!c.compare_mode.empty()) {
+    WallBenchConfig other = c;
+    other.mode = c.compare_mode;
+    if (!compare("compare_mode", other)) return kExitFailure;
+  }
+  if (c.compare_server_ranks > 0) {
+    WallBenchConfig other = c;
+    other.server_ranks = c.compare_server_ranks;
+    if (!compare("compare_server_ranks", other)) return kExitFailure;
+  }
   if (c.compare_no_nack) {
     // The same session without retransmission, right after, on the same machine.
     WallBenchConfig off = c;
@@ -328,6 +467,15 @@ int run(const WallBenchConfig& c) {
   };
   line(c.compare_no_nack ? "with NACK:    " : "", out);
   if (c.compare_no_nack) line("without NACK: ", out["without_nack"]);
+  auto rendered = [&](const char* what, const json& r) {
+    std::printf("%s%s content, %d server rank(s), mode %s: server %.3f frames/s, wall PSNR %s dB\n", what,
+                r["content"].get<std::string>().c_str(), r["server_ranks"].get<int>(),
+                r["config"]["mode"].get<std::string>().c_str(), r["server_fps"].get<double>(),
+                r["wall_psnr_db"].is_number() ? std::to_string(r["wall_psnr_db"].get<double>()).c_str() : "-");
+  };
+  rendered("", out);
+  if (out.contains("compare_mode")) rendered("compare: ", out["compare_mode"]);
+  if (out.contains("compare_server_ranks")) rendered("compare: ", out["compare_server_ranks"]);
   return kExitOk;
 }
 
@@ -352,12 +500,32 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--heads", cfg->heads, "walkers | gaze_sim (gazecast-wall --heads)")->check(CLI::IsMember({"walkers", "gaze_sim"}));
   cmd->add_option("--mode", cfg->mode, "server QP policy (gazecast-server --mode)")
       ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
+  cmd->add_option("--content", cfg->content, "synthetic | volume (the server's ranks render --volume)")
+      ->check(CLI::IsMember({"synthetic", "volume"}));
+  cmd->add_option("--volume", cfg->volume, "volume content: a volume file or synthetic:<kind>[:<size>]");
+  cmd->add_option("--tf", cfg->tf, "volume content: transfer function preset or file");
+  cmd->add_option("--camera", cfg->camera, "volume content: orbit or a camera path file");
+  cmd->add_option("--zoom", cfg->zoom, "volume content: orbit distance = whole-volume framing / zoom")->check(CLI::PositiveNumber);
+  cmd->add_option("--server-ranks", cfg->server_ranks, "server MPI ranks (mpirun -np K gazecast-server; 1: no mpirun)")
+      ->check(CLI::Range(1, 64));
+  cmd->add_option("--psnr-frames", cfg->psnr_frames, "volume content: stitched wall frames compared with the single render")
+      ->check(CLI::Range(1, 1000));
+  cmd->add_option("--compare-mode", cfg->compare_mode, "also run the same session with this --mode; both reported, with ratios")
+      ->check(CLI::IsMember({"foveated", "fixed", "low", "medium", "high", "budgeted"}));
+  cmd->add_option("--compare-server-ranks", cfg->compare_server_ranks, "also run the same session with this many server ranks")
+      ->check(CLI::Range(1, 64));
   cmd->add_option("--base-port", cfg->base_port, "back-channel port; nodes from +4 (0: from the pid)")->check(CLI::Range(0, 60000));
   cmd->add_option("--mpirun", cfg->mpirun, "mpirun to use");
   cmd->add_option("--plot", cfg->plot_path, "PNG plot (default: beside the JSON)");
   cmd->add_option("--work-dir", cfg->work_dir, "keep the processes' logs and JSON here");
   cmd->add_flag("--window", cfg->window, "GLFW windows (needs DISPLAY)");
-  return [cfg] { return run(*cfg); };
+  return [cfg] {
+    if (cfg->content == "volume" && cfg->volume.empty())
+      throw CLI::ValidationError("--volume", "--content volume needs --volume FILE (or synthetic:<kind>[:<size>])");
+    if (cfg->server_ranks > cfg->nodes || cfg->compare_server_ranks > cfg->nodes)
+      throw CLI::ValidationError("--server-ranks", "at most one server rank per node");
+    return run(*cfg);
+  };
 }
 
 }  // namespace gazecast::bench

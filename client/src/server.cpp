@@ -567,7 +567,8 @@ class RankSession {
       }
       order = decode_order(group_.broadcast(root ? encode(order) : std::vector<std::uint8_t>{}));
       if (order.stop) break;
-      if (auto st = one_frame(order); !st) return st.error().wrap("frame " + std::to_string(frame));
+      if (auto st = one_frame(order); !st)
+        return st.error().message.empty() ? st.error() : st.error().wrap("frame " + std::to_string(frame));
       frames_sent_ = frame + 1;
     }
     seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
@@ -575,6 +576,9 @@ class RankSession {
     back_.reset();
     return ok_status();
   }
+
+  // Whether the last error is known to every rank (they all left the frame loop together).
+  bool failure_shared() const { return failure_shared_; }
 
   // This rank's report; on rank 0 merged with every other rank's into the session's.
   Result<nlohmann::json> report() {
@@ -591,7 +595,14 @@ class RankSession {
     const std::int64_t frame = order.frame;
     const std::int64_t render_start = now_us();
     auto times = content_->render(frame, frame_);
-    if (!times) return times.error();
+    // Every rank has rendered its part (or one failed, and all stop): the distributed frame is
+    // captured now, as a single rank's is once all its nodes are rendered. A rank done early
+    // waits here instead of sending its nodes ahead of the others' (the wall shows a frame only
+    // when every node has it).
+    if (const int failed = group_.first_failed(!times); failed >= 0) {
+      failure_shared_ = true;
+      return failed == group_.rank() ? times.error().wrap("rank " + std::to_string(failed)) : Error{""};
+    }
     const std::int64_t capture = now_us();  // the frame is ready: latency starts here
     for (int k : own_) {
       const std::int64_t asked = order.keyframe_wanted.empty() ? -1 : order.keyframe_wanted[static_cast<std::size_t>(k)];
@@ -740,6 +751,7 @@ class RankSession {
   double seconds_ = 0;
   std::uint64_t total_bytes_ = 0, idr_frames_ = 0;
   StageSamples stages_;
+  bool failure_shared_ = false;
   nlohmann::json frames_json_ = nlohmann::json::array();
 };
 
@@ -776,8 +788,9 @@ Result<nlohmann::json> run_server(const ServerConfig& cfg, ServerGroup& group) {
     log::info("streaming ", cfg.columns * cfg.rows, " nodes of ", cfg.node_width, "x", cfg.node_height, " at ", cfg.fps,
               " fps, mode ", cfg.encoding.mode, ", content ", cfg.content.kind, ", ", group.size(), " server rank(s)");
   if (auto st = session.stream(); !st) {
-    if (group.size() == 1) return st.error();
-    // The other ranks wait for this one in a collective: say why once and end the job.
+    // A failure every rank knows of (rendering) ends every rank; the failing one says why.
+    if (group.size() == 1 || session.failure_shared()) return st.error();
+    // Otherwise the other ranks wait for this one in a collective: say why once, end the job.
     log::error(st.error().message);
     group.abort_job(1);
     return Error{""};

@@ -30,8 +30,13 @@ class MpiGroup final : public ServerGroup {
   int size() const override { return comm_.size(); }
 
   std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> v) override {
-    std::uint64_t n = v.size();
+    // A barrier first: a broadcast completes at its root as soon as the data is on its way, so
+    // without it rank 0 would run frames ahead of a slower rank, whose nodes would then show
+    // ever older frames.
     MPI_Request req;
+    MPI_Ibarrier(comm(), &req);
+    wait(req, "frame barrier");
+    std::uint64_t n = v.size();
     MPI_Ibcast(&n, 1, MPI_UINT64_T, 0, comm(), &req);
     wait(req, "broadcast");
     v.resize(n);

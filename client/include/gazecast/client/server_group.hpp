@@ -20,7 +20,8 @@ class ServerGroup {
   virtual ~ServerGroup() = default;
   virtual int rank() const = 0;
   virtual int size() const = 0;
-  // Rank 0's bytes to every rank (the argument is ignored elsewhere).
+  // Rank 0's bytes to every rank (the argument is ignored elsewhere), once every rank has
+  // arrived: the frame loop's lockstep.
   virtual std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> from_rank0) = 0;
   // Every rank's bytes, in rank order, on rank 0 (empty elsewhere).
   virtual std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) = 0;
