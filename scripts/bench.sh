@@ -5,7 +5,7 @@
 #
 #   scripts/bench.sh [--build DIR] [--out DIR] [--list] [BLOCK ...]
 #
-# With no BLOCK every block runs, in the order below: about 145 minutes on the 2-core build machine
+# With no BLOCK every block runs, in the order below: about 150 minutes on the 2-core build machine
 # (each block says its own time). Build first (Release, the ci preset):
 #   cmake --preset ci && cmake --build build -j2
 # Each block is a shell function bench_<name>; a page that quotes a figure names the block and the
@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full render stream wall adapt)
+BLOCKS=(stipple foveation render-full-headline render-full render stream wall adapt)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -99,6 +99,17 @@ bench_stipple() {
 bench_foveation() {
   need gazecast-foveation
   "$BIN/gazecast-foveation" --json "$OUT/foveation-thesis-monitor-1024.json" | grep -v "report JSON:" > "$OUT/foveation-thesis-monitor-1024.txt"
+}
+
+# --- render-full-headline: the dense raycaster's headline only (docs/BENCHMARKS.md): both
+# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. About 5 minutes on a
+# quiet machine, 20-25 at load 17 (1024^2 without either acceleration: ~3 minutes a frame there).
+bench_render_full_headline() {
+  need gazecast-render
+  "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 3 --bench-sizes 256,512,1024 \
+    --bench-json "$OUT/render-full-headline-on.json"
+  "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 3 --bench-sizes 256,512,1024 \
+    --no-early-termination --no-skipping --bench-json "$OUT/render-full-headline-off.json"
 }
 
 # --- render-full: docs/benchmarks/render-full.md (dense raycaster, gazecast-render --bench).
