@@ -45,7 +45,7 @@ gazecast_add_test(test_adapt
   LABELS unit)
 add_dependencies(test_renderer test_adapt)
 
-# gazecast-bench peer (issue 19): VTK beside gazecast at 128x128; needs python3-vtk9 and Xvfb.
+# gazecast-bench peer (issue 19): VTK beside gazecast at 128x128 on two boxes; needs python3-vtk9 and Xvfb.
 gazecast_add_test(test_bench_peer
   SOURCES test_bench_peer.cpp
   LIBS nlohmann_json::nlohmann_json
