@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream wall adapt)
+BLOCKS=(stipple foveation render-full-headline render-full render stream wall adapt peer)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -191,6 +191,22 @@ bench_adapt() {
   "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" \
     --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
   cp "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "$ROOT/docs/benchmarks/adapt-mandelbulb-foveated.png" || true
+}
+
+# --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
+# engineer. gazecast dense and foveated beside VTK's fixed-point CPU and OpenGL (llvmpipe under
+# its own Xvfb) ray casters, 1024^2, 3 frames each after a warm-up, interleaved; needs
+# python3-vtk9. About 4 minutes per volume on a quiet machine, 12-15 minutes each at load 16-17
+# (VTK's GPU mapper on llvmpipe is the slowest: ~4 s a frame quiet, 50-75 s at load 17).
+bench_peer() {
+  need gazecast-bench
+  local v
+  for v in "$MRI/ch2better.nii.gz" synthetic:mandelbulb:256; do
+    local name=mandelbulb
+    [ "$v" = "$MRI/ch2better.nii.gz" ] && name=ch2better
+    "$BIN/gazecast-bench" peer --volume "$v" --resolution 1024x1024 --frames 3 \
+      --json "$OUT/peer-$name-1024.json" --out-dir "$SCRATCH/peer-$name"
+  done
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done
