@@ -69,6 +69,16 @@ struct WallBenchConfig {
   std::string plot_path;  // default: beside the JSON
   std::string work_dir;   // default: a fresh temporary folder
   bool window = false;
+  // Links with delay (issue 17): with --rtt-ms or --burst, gazecast-relay sits between server
+  // and wall and does the loss (random, or Gilbert-Elliott bursts of mean length `burst`), the
+  // delay (all of the round trip on the way to the wall; the back channel goes direct, so a
+  // NACK's answer comes one round trip after the NACK) and a jitter.
+  double burst = 0;   // mean burst length in datagrams (0: random loss)
+  int rtt_ms = 0;
+  int jitter_ms = 1;
+  bool fec = false;
+  int fec_columns = 8, fec_rows = 1, fec_block_frames = 4;
+  bool insecure = false;
 };
 
 std::string tail_of(const fs::path& p) {
@@ -193,15 +203,17 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   const fs::path run_dir = work / "run";
   // Below Linux's ephemeral range (32768-60999), where automatic ports of other sockets live.
   const int back = c.base_port ? c.base_port : 20000 + static_cast<int>((getpid() * 16) % 12000);
-  const int base = back + 4;
+  const int base = back + 4;  // where the server sends
+  const bool relayed = c.rtt_ms > 0 || c.burst > 0;
+  const int wall_base = relayed ? base + 2 * c.nodes + 2 : base;  // where the wall listens
 
   std::vector<std::string> wall = client::mpirun_prefix(c.mpirun, c.nodes);
   for (const std::string& a :
-       {(bin / "gazecast-wall").string(), std::string("--base-port"), std::to_string(base), std::string("--back-port"),
+       {(bin / "gazecast-wall").string(), std::string("--base-port"), std::to_string(wall_base), std::string("--back-port"),
         std::to_string(back), std::string("--frames"), std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps),
         std::string("--deadline-ms"), std::to_string(c.deadline_ms), std::string("--nack-requests"), std::to_string(c.nack_requests), std::string("--node-width"), std::to_string(c.node_width),
         std::string("--node-height"), std::to_string(c.node_height), std::string("--users"), std::to_string(c.users), std::string("--heads"), c.heads,
-        std::string("--loss"), std::to_string(c.loss), std::string("--loss-seed"), std::to_string(c.loss_seed),
+        std::string("--loss"), std::to_string(relayed ? 0.0 : c.loss), std::string("--loss-seed"), std::to_string(c.loss_seed),
         std::string("--json-dir"), run_dir.string()})
     wall.push_back(a);
   if (c.window) wall.push_back("--window");
@@ -230,23 +242,56 @@ std::optional<json> run_session(const WallBenchConfig& c) {
     for (const std::string& a : {std::string("--volume"), c.volume, std::string("--tf"), c.tf, std::string("--camera"), c.camera,
                                  std::string("--zoom"), std::to_string(c.zoom)})
       server.push_back(a);
+  if (c.insecure) wall.push_back("--insecure");
+  else for (const std::string& a : {std::string("--key-file"), (run_dir / "session.key").string()}) wall.push_back(a);
+  std::vector<std::string> server_cmd = server;
+  if (c.insecure) server_cmd.push_back("--insecure");
+  if (c.fec)
+    for (const std::string& a : {std::string("--fec"), std::string("--fec-columns"), std::to_string(c.fec_columns),
+                                 std::string("--fec-rows"), std::to_string(c.fec_rows), std::string("--fec-block-frames"),
+                                 std::to_string(c.fec_block_frames)})
+      server_cmd.push_back(a);
+  std::optional<ChildProcess> relay;
+  if (relayed) {
+    std::vector<std::string> r = {(bin / "gazecast-relay").string(), "--nodes", std::to_string(c.nodes), "--listen-base",
+                                  std::to_string(base), "--forward-base", std::to_string(wall_base), "--delay-us",
+                                  std::to_string(c.rtt_ms * 1000), "--jitter-us", std::to_string(c.jitter_ms * 1000),
+                                  "--seed", std::to_string(c.loss_seed), "--idle-exit-ms", "3000", "--json",
+                                  (run_dir / "relay.json").string()};
+    if (c.burst > 0) {
+      // Gilbert-Elliott with every datagram of a burst lost: the loss rate is the share of time
+      // in the burst state, enter / (enter + leave), and the mean burst is 1 / leave.
+      const double leave = 1.0 / c.burst;
+      const double enter = c.loss < 1 ? c.loss * leave / (1 - c.loss) : 1.0;
+      for (const std::string& a : {std::string("--burst-enter"), std::to_string(enter), std::string("--burst-leave"), std::to_string(leave)})
+        r.push_back(a);
+    } else {
+      for (const std::string& a : {std::string("--drop"), std::to_string(c.loss)}) r.push_back(a);
+    }
+    auto rp = ChildProcess::start(r, run_dir / "relay.log");
+    if (!rp) throw ErrorException(rp.error());
+    relay.emplace(std::move(rp.value()));
+  }
   log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
             c.fps, " fps, ", c.content, " content, ", c.server_ranks, " server rank(s), mode ", c.mode, ", loss ", c.loss,
             "; logs in ", run_dir.string());
   auto w = ChildProcess::start(wall, run_dir / "wall.log");
   if (!w) throw ErrorException(w.error());
-  auto s = ChildProcess::start(server, run_dir / "server.log");
+  auto s = ChildProcess::start(server_cmd, run_dir / "server.log");
   if (!s) throw ErrorException(s.error());
   // Rendered content may run far below --fps: allow up to 3 s per frame on a CPU device.
   const auto budget = std::chrono::milliseconds(30000 + static_cast<std::int64_t>(c.frames) * (volume ? 3000 : 3000 / c.fps));
   auto src = s->wait(budget);
   auto wrc = w->wait(std::chrono::seconds(30));
-  if (src != 0 || wrc != 0) {
+  std::optional<int> rrc = 0;
+  if (relay) rrc = relay->wait(std::chrono::seconds(30));
+  if (src != 0 || wrc != 0 || rrc != 0) {
     log::error("server exit ", src ? std::to_string(*src) : "timeout", ", wall exit ", wrc ? std::to_string(*wrc) : "timeout");
     log::error("server log:\n", tail_of(run_dir / "server.log"), "\nwall log:\n", tail_of(run_dir / "wall.log"));
     return std::nullopt;
   }
   json srv = load_json(run_dir / "server.json").value();
+  json relay_report = relay ? load_json(run_dir / "relay.json").value() : json(nullptr);
   std::vector<json> ranks;
   for (int r = 0; r < c.nodes; ++r) ranks.push_back(load_json(run_dir / ("wall_rank" + std::to_string(r) + ".json")).value());
 
@@ -254,6 +299,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   std::vector<double> total, encode_send, reassembly, decode, swap_wait, server_encode, skew, decode_only;
   double shown_min = 1e300;
   std::uint64_t dropped = 0, skipped = 0, requests = 0, injected = 0, nacked = 0, nack_recovered = 0, probes = 0;
+  std::uint64_t fec_recovered = 0, parity_received = 0, fec_useful = 0;
   double recovery = 0;
   int bursts = 0, unrecovered = 0;
   std::vector<std::vector<std::pair<double, double>>> series(static_cast<std::size_t>(c.nodes));
@@ -279,6 +325,11 @@ std::optional<json> run_session(const WallBenchConfig& c) {
     nacked += j["assembler"]["nacked_packets"].get<std::uint64_t>();
     nack_recovered += j["assembler"]["nack_recovered"].get<std::uint64_t>();
     probes += j["assembler"]["nack_probes"].get<std::uint64_t>();
+    if (j.contains("fec")) {
+      fec_recovered += j["fec"]["recovered"].get<std::uint64_t>();
+      parity_received += j["fec"]["parity_received"].get<std::uint64_t>();
+      fec_useful += j["fec"]["useful"].get<std::uint64_t>();
+    }
     // Recovery: from the end of a loss burst to the first shown frame received after it.
     for (const auto& b : j["injected_loss"]["bursts_us"]) {
       const double end = b[1].get<double>();
@@ -331,6 +382,22 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["out_of_sync_swaps"] = out_of_sync;
   out["recovery_s"] = recovery;
   out["loss"] = c.loss;
+  out["burst"] = c.burst;
+  out["rtt_ms"] = c.rtt_ms;
+  out["jitter_ms"] = relayed ? c.jitter_ms : 0;
+  out["fec"] = c.fec;
+  // Extra bits / media bits: parity bytes over the media RTP bytes the server sent.
+  out["fec_overhead"] = srv.contains("fec") ? srv["fec"]["overhead"] : json(0.0);
+  out["fec_counts"] = {{"parity_sent", srv.contains("fec") ? srv["fec"]["parity_packets"] : json(0)},
+                       {"parity_received", parity_received}, {"recovered", fec_recovered},
+                       {"recovered_before_the_original", fec_useful}};
+  if (srv.contains("back_channel")) {
+    const json& b = srv["back_channel"];
+    out["back_channel"] = {{"accepted", b["accepted"]}, {"forged", b["forged"]}, {"replayed", b["replayed"]},
+                           {"refused_budget", b["refused_budget"]}, {"wrong_source", b["wrong_source"]},
+                           {"regions_rejected", b["regions_rejected"]}, {"authenticated", b["authenticated"]}};
+  }
+  if (relay) out["relay"] = relay_report["counters"];
   out["content"] = c.content;
   out["server_ranks"] = c.server_ranks;
   out["server_fps"] = srv["server_fps"];
@@ -369,6 +436,8 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                    {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"content", c.content}, {"volume", c.volume}, {"tf", c.tf}, {"camera", c.camera}, {"zoom", c.zoom},
                    {"server_ranks", c.server_ranks}, {"lp_num_threads", std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : ""},
+                   {"burst", c.burst}, {"rtt_ms", c.rtt_ms}, {"jitter_ms", c.jitter_ms}, {"fec", c.fec}, {"fec_columns", c.fec_columns},
+                   {"fec_rows", c.fec_rows}, {"fec_block_frames", c.fec_block_frames}, {"insecure", c.insecure},
                    {"server", srv["config"]}};
   out["machine"] = to_json(describe_machine());
   // The machine is shared: say how busy it was (1-minute load average before and after).
@@ -382,7 +451,10 @@ std::optional<json> run_session(const WallBenchConfig& c) {
       {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
       {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},
       {"out_of_sync_swaps", "swap indices at which some node showed another frame or RTP timestamp than node 0"},
-      {"recovery_s", "longest time from the end of an injected loss burst to the swap of the first frame whose first packet arrived after it"}};
+      {"recovery_s", "longest time from the end of an injected loss burst to the swap of the first frame whose first packet arrived after it"},
+      {"rtt_ms", "round trip added by gazecast-relay (all of it on the way to the wall, plus jitter_ms uniform); 0: no relay"},
+      {"fec_overhead", "FEC parity bytes / media RTP bytes the server sent"},
+      {"back_channel", "the server's back-channel gate: accepted (obeyed before budgets), forged (bad tag), replayed, refused_budget (retransmissions and key frames the budgets refused)"}};
 
   if (c.work_dir.empty()) fs::remove_all(work, ec);
   out["latency_series"] = std::move(series);  // taken out again by the caller (for the plot)
@@ -460,10 +532,11 @@ int run(const WallBenchConfig& c) {
   auto st = write_json_atomic(json_path, out);
   if (!st) throw ErrorException(st.error());
   auto line = [&](const char* what, const json& r) {
-    std::printf("%snodes %d, frames %.0f: shown %.4f, latency p50 %.2f / p95 %.2f / max %.2f ms, %.2f Mb/s, out of sync %d, recovery %.3f s\n",
+    std::printf("%snodes %d, frames %.0f: shown %.4f, latency p50 %.2f / p95 %.2f / max %.2f ms, %.2f Mb/s, out of sync %d, recovery %.3f s, rtt %d ms, fec overhead %.3f\n",
                 what, c.nodes, r["frames"].get<double>(), r["frames_shown_fraction"].get<double>(),
                 r["latency_ms"]["p50"].get<double>(), r["latency_ms"]["p95"].get<double>(), r["latency_ms"]["max"].get<double>(),
-                r["avg_mbps"].get<double>(), r["out_of_sync_swaps"].get<int>(), r["recovery_s"].get<double>());
+                r["avg_mbps"].get<double>(), r["out_of_sync_swaps"].get<int>(), r["recovery_s"].get<double>(),
+                r["rtt_ms"].get<int>(), r["fec_overhead"].get<double>());
   };
   line(c.compare_no_nack ? "with NACK:    " : "", out);
   if (c.compare_no_nack) line("without NACK: ", out["without_nack"]);
@@ -519,6 +592,15 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--plot", cfg->plot_path, "PNG plot (default: beside the JSON)");
   cmd->add_option("--work-dir", cfg->work_dir, "keep the processes' logs and JSON here");
   cmd->add_flag("--window", cfg->window, "GLFW windows (needs DISPLAY)");
+  cmd->add_option("--burst", cfg->burst, "loss in bursts of this mean length (datagrams), through gazecast-relay")
+      ->check(CLI::Range(1.0, 1000.0));
+  cmd->add_option("--rtt-ms", cfg->rtt_ms, "round trip added by gazecast-relay")->check(CLI::Range(0, 10000));
+  cmd->add_option("--jitter-ms", cfg->jitter_ms, "with the relay: uniform jitter up to this")->check(CLI::Range(0, 1000));
+  cmd->add_flag("--fec", cfg->fec, "gazecast-server --fec (XOR parity)");
+  cmd->add_option("--fec-columns", cfg->fec_columns, "FEC: packets per parity row")->check(CLI::Range(1, 64));
+  cmd->add_option("--fec-rows", cfg->fec_rows, "FEC: rows per block (2 or more: column parity too)")->check(CLI::Range(1, 64));
+  cmd->add_option("--fec-block-frames", cfg->fec_block_frames, "FEC: frames per block")->check(CLI::Range(1, 60));
+  cmd->add_flag("--insecure", cfg->insecure, "unauthenticated back channel (server and wall --insecure)");
   return [cfg] {
     if (cfg->content == "volume" && cfg->volume.empty())
       throw CLI::ValidationError("--volume", "--content volume needs --volume FILE (or synthetic:<kind>[:<size>])");

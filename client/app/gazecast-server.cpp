@@ -57,9 +57,23 @@ int main(int argc, char** argv) {
   app.add_option("--wait-nodes", c.wait_nodes, "wait for a hello from this many nodes first")->check(CLI::Range(0, 4096));
   int wait_ms = static_cast<int>(c.wait_timeout.count());
   app.add_option("--wait-timeout-ms", wait_ms, "how long to wait for them")->check(CLI::Range(1, 600000));
-  app.add_option("--sdp-dir", c.sdp_dir, "write node<k>.sdp here");
+  app.add_option("--sdp-dir", c.sdp_dir, "write node<k>.sdp (and session.key, unless --key-file) here");
   app.add_option("--report", c.report, "JSON report of the session");
+  app.add_option("--key-file", c.key_file, "back-channel session key (64 hex digits, mode 0600); default: a new one in --sdp-dir");
+  app.add_flag("--insecure", c.insecure, "accept unauthenticated back-channel messages from anyone (stock tools)");
+  int min_idr_ms = static_cast<int>(c.min_idr_interval.count());
+  app.add_option("--min-idr-interval", min_idr_ms, "ms: at most one key frame per node this often")->check(CLI::Range(0, 60000));
+  app.add_option("--retransmit-share", c.retransmit_share, "retransmission per node: at most this share of its own bit rate")
+      ->check(CLI::Range(0.0, 10.0));
+  app.add_flag("--fec", c.fec, "XOR parity (FlexFEC-style, docs/PROTOCOL.md) with every node's stream");
+  app.add_option("--fec-columns", c.fec_columns, "FEC: packets per parity row (L)")->check(CLI::Range(1, 64));
+  app.add_option("--fec-rows", c.fec_rows, "FEC: rows per block (D; 2 or more adds column parity)")->check(CLI::Range(1, 64));
+  app.add_option("--fec-block-frames", c.fec_block_frames, "FEC: a block closes after this many frames")->check(CLI::Range(1, 60));
   return run_app(app, argc, argv, [&] {
+    c.min_idr_interval = std::chrono::milliseconds(min_idr_ms);
+    if (!c.insecure && c.key_file.empty() && c.sdp_dir.empty())
+      throw CLI::ValidationError("--key-file", "the back channel needs a session key: give --key-file, or --sdp-dir "
+                                               "(session.key is written there), or --insecure");
     e.intra_refresh = !idr_only;
     c.wait_timeout = std::chrono::milliseconds(wait_ms);
     if (e.best_qp > e.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");

@@ -51,6 +51,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000000));
   app.add_flag("--export-qp", c.export_qp, "report the decoded per-macroblock QP of shown frames");
   app.add_option("--json-dir", json_dir, "write wall_rank<k>.json here");
+  app.add_option("--key-file", c.key_file, "back-channel session key: the server's session.key (waited for, re-read when replaced)");
+  app.add_flag("--insecure", c.insecure, "send plain, unauthenticated back-channel messages (a server run with --insecure)");
   return run_app(app, argc, argv, [&] {
     client::MpiCommunicator comm;
     log::set_prefix("rank " + std::to_string(comm.rank()));

@@ -13,6 +13,9 @@
 #include <boost/asio.hpp>
 
 #include "gazecast/client/back_channel.hpp"
+#include "gazecast/client/back_channel_auth.hpp"
+#include "gazecast/client/back_channel_guard.hpp"
+#include "gazecast/client/fec.hpp"
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/h264_rtp.hpp"
 #include "gazecast/client/retransmit.hpp"
@@ -86,6 +89,7 @@ struct BackChannelState {
   std::uint64_t retransmit_unknown = 0;  // of which: no longer (or never) in the history
   std::uint64_t nack_other_ssrc = 0;     // NACK messages for a stream this server did not send
   std::uint64_t nack_forwarded = 0;      // rank 0: NACK messages passed to the rank owning the node
+  std::uint64_t retransmit_refused = 0;  // sequence numbers the node's budget did not cover
 };
 
 // One node's stream as the retransmitter sees it: where it goes and what was sent on it. The
@@ -95,18 +99,24 @@ struct StreamMemory {
   std::uint32_t ssrc = 0;
   std::mutex mutex;
   RetransmitHistory history;
+  RetransmitBudget budget;  // credit from the frame loop's media bytes, spent by retransmissions
 };
 
 // The back-channel socket and its thread. Rank 0's listens on the server's back-channel port
-// and takes every message; a NACK for a node of another rank is passed on, as it came, to that
-// rank's receiver (`forward`), which listens on a port of its own and answers from its history.
+// and takes every message through the gate (seal, source, region sanity: back_channel_guard.hpp);
+// a NACK for a node of another rank is passed on, plain and already checked, to that rank's
+// receiver (`forward`), which listens on a port of its own, takes datagrams from rank 0's
+// back-channel address only and answers from its history.
 class BackChannelReceiver {
  public:
   // `streams`: per node (global index), this rank's memory of it or null; `forward`: per node,
-  // where its NACKs go when another rank owns it.
+  // where its NACKs go when another rank owns it. `gate`: rank 0's; the others get `trusted`,
+  // rank 0's back-channel address.
   BackChannelReceiver(const udp::endpoint& bind_to, BackChannelState& state, std::vector<StreamMemory*> streams,
-                      std::vector<std::optional<udp::endpoint>> forward)
-      : state_(state), socket_(io_), streams_(std::move(streams)), forward_(std::move(forward)) {
+                      std::vector<std::optional<udp::endpoint>> forward, std::optional<GateConfig> gate,
+                      std::optional<udp::endpoint> trusted)
+      : state_(state), socket_(io_), streams_(std::move(streams)), forward_(std::move(forward)), trusted_(trusted) {
+    if (gate) gate_.emplace(std::move(*gate));
     socket_.open(bind_to.protocol());
     socket_.bind(bind_to);  // no SO_REUSEADDR: a second server on this port must fail, not share it
     receive();
@@ -122,6 +132,11 @@ class BackChannelReceiver {
     std::lock_guard lock(state_.mutex);
     forward_ = std::move(forward);
   }
+  // What the gate let through and refused (rank 0; zeros elsewhere).
+  GateCounters gate_counters() {
+    std::lock_guard lock(state_.mutex);
+    return gate_ ? gate_->counters() : GateCounters{};
+  }
 
  private:
   int nodes() const { return static_cast<int>(streams_.size()); }
@@ -133,10 +148,12 @@ class BackChannelReceiver {
     });
   }
   void handle(std::span<const std::uint8_t> d) {
-    auto msg = decode_back_channel(d);
     std::lock_guard lock(state_.mutex);
+    std::optional<BackChannelMsg> msg;
+    if (gate_) msg = gate_->admit(d, from_.address().to_string() + ":" + std::to_string(from_.port()));
+    else if (trusted_ && from_ == *trusted_) msg = decode_back_channel(d);  // forwarded by rank 0
     if (!msg) {
-      ++state_.garbage;
+      ++state_.garbage;  // every datagram not obeyed; the gate's counters say why
       return;
     }
     if (auto* r = std::get_if<FovealRegionsMsg>(&*msg)) {
@@ -159,7 +176,7 @@ class BackChannelReceiver {
     } else if (auto* n = std::get_if<NackMsg>(&*msg)) {
       if (n->node < nodes() && !streams_[n->node] && forward_[n->node]) {
         boost::system::error_code ec;
-        socket_.send_to(asio::buffer(d.data(), d.size()), *forward_[n->node], 0, ec);
+        socket_.send_to(asio::buffer(encode(BackChannelMsg{*n})), *forward_[n->node], 0, ec);
         ++state_.nack_forwarded;
         return;
       }
@@ -186,6 +203,10 @@ class BackChannelReceiver {
         ++state_.retransmit_unknown;
         continue;
       }
+      if (!m.budget.try_spend(dg.size())) {
+        ++state_.retransmit_refused;  // a NACK flood costs the node's share, not the link
+        continue;
+      }
       boost::system::error_code ec;
       socket_.send_to(asio::buffer(dg.data(), dg.size()), m.dest, 0, ec);
       ++state_.retransmitted;
@@ -199,6 +220,8 @@ class BackChannelReceiver {
   std::array<std::uint8_t, 2048> buffer_{};
   std::vector<StreamMemory*> streams_;
   std::vector<std::optional<udp::endpoint>> forward_;
+  std::optional<BackChannelGate> gate_;
+  std::optional<udp::endpoint> trusted_;
   std::thread thread_;
 };
 
@@ -351,6 +374,10 @@ struct NodeStream {
   std::int64_t last_idr_us = -1'000'000'000;
   std::uint64_t bytes = 0, packets = 0;
   std::unique_ptr<StreamMemory> memory;
+  KeyframeLimiter idr_limit;
+  std::int64_t pending_keyframe = -1;  // a request the interval refused, answered when it allows
+  std::optional<FecEncoder> fec;
+  std::uint32_t fec_ssrc = 0;
 };
 
 // The bounding box (in macroblocks) of the QP map's macroblocks better than `worst`.
@@ -389,6 +416,13 @@ class Streamer {
       n.memory = std::make_unique<StreamMemory>();
       n.memory->dest = n.dest;
       n.memory->ssrc = n.ssrc;
+      n.memory->budget = RetransmitBudget({cfg.retransmit_share, cfg.retransmit_depth_bytes});
+      n.idr_limit = KeyframeLimiter(cfg.min_idr_interval.count() * 1000);
+      if (cfg.fec) {
+        n.fec_ssrc = rng();
+        n.fec.emplace(FecConfig{cfg.fec_columns, cfg.fec_rows, cfg.fec_block_frames}, n.fec_ssrc,
+                      static_cast<std::uint16_t>(rng()));
+      }
       streams_.push_back(std::move(n));
     }
   }
@@ -401,13 +435,37 @@ class Streamer {
   }
 
   // Whether node `node`'s key-frame request (sent at `asked`, -1: none) must be answered now.
-  bool wants_keyframe(int node, std::int64_t asked, std::int64_t frame, std::int64_t capture_us) const {
+  bool wants_keyframe(int node, std::int64_t asked, std::int64_t frame, std::int64_t capture_us) {
+    NodeStream* n = find(node);
+    if (!n) return false;
+    const bool fresh = asked >= 0;
+    asked = std::max(asked, n->pending_keyframe);
+    n->pending_keyframe = -1;
     // A request sent before this node's last IDR was sent is answered by that IDR (all stamps
     // are one host's steady clock); after max_idr_wait any request is honoured, so a node whose
     // clock differs still recovers. Frame 0 is an IDR anyway (requests before it are hellos).
-    const NodeStream* n = find(node);
-    return n && frame > 0 && asked >= 0 &&
-           (asked > n->last_idr_us || capture_us - n->last_idr_us >= cfg_.max_idr_wait.count() * 1000);
+    if (!(frame > 0 && asked >= 0 &&
+          (asked > n->last_idr_us || capture_us - n->last_idr_us >= cfg_.max_idr_wait.count() * 1000)))
+      return false;
+    // And never more than one IDR per min_idr_interval (a request flood is a bit-rate flood): a
+    // request refused now stays pending and is answered once the interval allows. Counted once
+    // per request, not once per frame it waits.
+    if (fresh ? n->idr_limit.allow(capture_us, n->last_idr_us) : n->idr_limit.ready(capture_us, n->last_idr_us))
+      return true;
+    n->pending_keyframe = asked;
+    return false;
+  }
+
+  // Per node of this rank, for the report: media and retransmitted bytes, refusals, parity.
+  nlohmann::json node_report() const {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& n : streams_) {
+      std::lock_guard lock(n.memory->mutex);
+      out.push_back({{"node", n.node}, {"media_bytes", n.bytes}, {"retransmitted_bytes", n.memory->budget.spent_bytes()},
+                     {"retransmit_refused", n.memory->budget.refused()}, {"keyframe_refused", n.idr_limit.refused()},
+                     {"parity_packets", n.fec ? n.fec->parity_packets() : 0}, {"parity_bytes", n.fec ? n.fec->parity_bytes() : 0}});
+    }
+    return out;
   }
 
   // Packetises and sends one encoded node frame; returns its record for the report.
@@ -418,21 +476,34 @@ class Streamer {
     auto packets = n.packetizer.packetize(nals, ts, static_cast<std::uint64_t>(capture_us), static_cast<std::uint32_t>(frame));
     {
       std::lock_guard lock(n.memory->mutex);
-      for (const auto& p : packets) n.memory->history.remember(static_cast<std::uint16_t>((p[2] << 8) | p[3]), p);
+      for (const auto& p : packets) {
+        n.memory->history.remember(static_cast<std::uint16_t>((p[2] << 8) | p[3]), p);
+        n.memory->budget.media_sent(p.size());
+      }
     }
-    std::size_t bytes = 0;
+    std::size_t bytes = 0, parity_bytes = 0;
     for (const auto& p : packets) {
       pacer_.wait_for(p.size() + 28);
       boost::system::error_code ec;
       socket_.send_to(asio::buffer(p), n.dest, 0, ec);  // a node not listening is not our error
       bytes += p.size();
+      if (n.fec) n.fec->add_media(p);
+    }
+    if (n.fec) {
+      // Parity right after the block's last frame: it repairs without a round trip.
+      for (const auto& q : n.fec->end_frame(ts)) {
+        pacer_.wait_for(q.size() + 28);
+        boost::system::error_code ec;
+        socket_.send_to(asio::buffer(q), n.dest, 0, ec);
+        parity_bytes += q.size();
+      }
     }
     // A node cannot have reacted to an IDR before its last packet left: requests sent until
     // then are answered by it.
     if (e.idr) n.last_idr_us = now_us();
     n.bytes += bytes;
     n.packets += packets.size();
-    return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms},
+    return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"parity_bytes", parity_bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms},
                           {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
                           {"fovea", e.qp ? fovea_summary(*e.qp, cfg_.encoding.worst_qp) : nlohmann::json(nullptr)}};
   }
@@ -453,6 +524,9 @@ class Streamer {
     sp.address = cfg_.address;
     sp.port = cfg_.base_port + 2 * n.node;
     sp.ssrc = n.ssrc;
+    if (n.fec)
+      sp.fec = SdpFec{n.fec_ssrc, cfg_.fec_columns, cfg_.fec_rows, cfg_.fec_block_frames,
+                      static_cast<std::int64_t>(cfg_.fec_block_frames) * 1'000'000 / cfg_.fps};
     for (const auto& nal : nals) {
       if ((nal[0] & 0x1f) == 7 && sp.sps.empty()) sp.sps.assign(nal.begin(), nal.end());
       if ((nal[0] & 0x1f) == 8 && sp.pps.empty()) sp.pps.assign(nal.begin(), nal.end());
@@ -468,6 +542,29 @@ class Streamer {
   Pacer pacer_;
   std::vector<NodeStream> streams_;
 };
+
+// ---- The session key ----------------------------------------------------------------------------
+
+// --key-file, or a fresh one (rank 0 writes it beside the SDP files once its back channel
+// listens); nullopt with --insecure, which says so in the log.
+Result<std::optional<SessionKey>> session_key(const ServerConfig& cfg) {
+  if (cfg.insecure) {
+    log::warn("back channel: --insecure: messages are not authenticated and not checked for their source; anyone "
+              "who can reach port ", cfg.back_port, " can steer this server");
+    return std::optional<SessionKey>{};
+  }
+  if (auto st = init_crypto(); !st) return st.error();
+  if (!cfg.key_file.empty()) {
+    auto k = SessionKey::load(cfg.key_file);
+    if (!k) return k.error().wrap("server: --key-file");
+    log::info("back channel: authenticated with the key in ", cfg.key_file.string());
+    return std::optional<SessionKey>{*k};
+  }
+  if (cfg.sdp_dir.empty())
+    return Error{"server: the back channel needs a session key: give --key-file, or --sdp-dir (session.key is written "
+                 "there), or --insecure"};
+  return std::optional<SessionKey>{SessionKey::generate()};
+}
 
 // ---- One rank's session -----------------------------------------------------------------------
 
@@ -506,10 +603,34 @@ class RankSession {
     state_.hello.assign(static_cast<std::size_t>(nodes_n_), false);
     const bool root = group_.rank() == 0;
     const udp::endpoint ep(asio::ip::make_address(cfg_.address), static_cast<unsigned short>(root ? cfg_.back_port : 0));
+    std::optional<GateConfig> gate;
+    std::optional<udp::endpoint> trusted;
+    std::optional<SessionKey> key;
+    if (root) {
+      auto k = session_key(cfg_);
+      if (!k) return k.error();
+      key = *k;
+      gate.emplace();
+      gate->insecure = cfg_.insecure;
+      gate->key = key;
+      gate->nodes = nodes_n_;
+      gate->wall_width_px = layout_.width_px;
+      gate->wall_height_px = layout_.height_px;
+    } else {
+      trusted = udp::endpoint(asio::ip::make_address(cfg_.address), static_cast<unsigned short>(cfg_.back_port));
+    }
     try {
-      back_.emplace(ep, state_, streamer_->memories(nodes_n_), std::vector<std::optional<udp::endpoint>>(static_cast<std::size_t>(nodes_n_)));
+      back_.emplace(ep, state_, streamer_->memories(nodes_n_), std::vector<std::optional<udp::endpoint>>(static_cast<std::size_t>(nodes_n_)),
+                    std::move(gate), trusted);
     } catch (const std::exception& e) {
       return Error{"server: back channel on " + cfg_.address + ":" + std::to_string(ep.port()) + ": " + e.what()};
+    }
+    // A key of our own goes beside the SDP files once the back channel listens: the file
+    // appearing tells the wall it may speak.
+    if (key && cfg_.key_file.empty()) {
+      const auto path = cfg_.sdp_dir / "session.key";
+      if (auto st = key->save(path); !st) return st.error();
+      log::info("back channel: authenticated; new session key in ", path.string(), " (mode 0600; the wall's --key-file)");
     }
     return ok_status();
   }
@@ -573,6 +694,7 @@ class RankSession {
     }
     seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     std::this_thread::sleep_for(cfg_.linger);
+    gate_counts_ = back_->gate_counters();
     back_.reset();
     return ok_status();
   }
@@ -619,7 +741,8 @@ class RankSession {
       auto rec = streamer_->send(e, ts, capture, frame);
       if (!rec) return rec.error();
       if (e.idr) ++idr_frames_;
-      total_bytes_ += (*rec)["bytes"].get<std::uint64_t>();
+      // Every RTP byte sent, parity included (its share is reported as fec overhead).
+      total_bytes_ += (*rec)["bytes"].get<std::uint64_t>() + (*rec)["parity_bytes"].get<std::uint64_t>();
       nj.push_back(std::move(*rec));
     }
     const double send_ms = ms_since(t_send);
@@ -650,7 +773,12 @@ class RankSession {
     r["back_channel_garbage"] = state_.garbage;
     r["retransmission"] = {{"nack_messages", state_.nack_messages}, {"sequences_asked", state_.nack_sequences},
                            {"retransmitted", state_.retransmitted}, {"not_in_history", state_.retransmit_unknown},
-                           {"other_ssrc", state_.nack_other_ssrc}, {"forwarded", state_.nack_forwarded}};
+                           {"other_ssrc", state_.nack_other_ssrc}, {"forwarded", state_.nack_forwarded},
+                           {"refused_budget", state_.retransmit_refused}};
+    r["back_channel_nodes"] = streamer_->node_report();
+    r["gate"] = {{"accepted", gate_counts_.accepted}, {"forged", gate_counts_.forged}, {"replayed", gate_counts_.replayed},
+                 {"garbage", gate_counts_.garbage}, {"wrong_source", gate_counts_.wrong_source},
+                 {"regions_rejected", gate_counts_.regions_rejected}, {"unknown_node", gate_counts_.unknown_node}};
     nlohmann::json rl = nlohmann::json::array();
     for (const auto& l : state_.region_log)
       rl.push_back({{"seq", l.seq}, {"sent_us", l.sent_us}, {"recv_us", l.recv_us}, {"first_frame", l.first_frame}});
@@ -697,6 +825,32 @@ class RankSession {
     report["back_channel_garbage"] = r0["back_channel_garbage"];
     report["retransmission"] = rt;
     report["regions_log"] = r0["regions_log"];
+    // The back channel: rank 0's gate, every rank's budgets, the nodes in wall order.
+    std::vector<nlohmann::json> per_node(static_cast<std::size_t>(nodes_n_));
+    std::uint64_t keyframe_refused = 0, retransmit_refused = 0, parity_bytes = 0, parity_packets = 0, media_bytes = 0;
+    for (auto& r : ranks)
+      for (auto& n : r["back_channel_nodes"]) {
+        keyframe_refused += n["keyframe_refused"].get<std::uint64_t>();
+        retransmit_refused += n["retransmit_refused"].get<std::uint64_t>();
+        parity_bytes += n["parity_bytes"].get<std::uint64_t>();
+        parity_packets += n["parity_packets"].get<std::uint64_t>();
+        media_bytes += n["media_bytes"].get<std::uint64_t>();
+        per_node[n["node"].get<std::size_t>()] = n;
+      }
+    nlohmann::json bc = r0["gate"];
+    bc["authenticated"] = !cfg_.insecure;
+    bc["refused_budget"] = retransmit_refused + keyframe_refused;
+    bc["retransmit_refused"] = retransmit_refused;
+    bc["keyframe_refused"] = keyframe_refused;
+    bc["min_idr_interval_ms"] = cfg_.min_idr_interval.count();
+    bc["retransmit_share"] = cfg_.retransmit_share;
+    bc["retransmit_depth_bytes"] = cfg_.retransmit_depth_bytes;
+    bc["nodes"] = per_node;
+    report["back_channel"] = std::move(bc);
+    report["fec"] = {{"enabled", cfg_.fec}, {"columns", cfg_.fec_columns}, {"rows", cfg_.fec_rows},
+                     {"block_frames", cfg_.fec_block_frames}, {"parity_packets", parity_packets},
+                     {"parity_bytes", parity_bytes}, {"media_bytes", media_bytes},
+                     {"overhead", media_bytes ? static_cast<double>(parity_bytes) / static_cast<double>(media_bytes) : 0.0}};
     // Stages over every rank and frame.
     std::map<std::string, std::vector<double>> all;
     for (auto& r : ranks)
@@ -746,6 +900,7 @@ class RankSession {
   std::optional<Streamer> streamer_;
   BackChannelState state_;
   std::optional<BackChannelReceiver> back_;
+  GateCounters gate_counts_;
   std::chrono::steady_clock::time_point start_;
   std::int64_t frames_sent_ = 0;
   double seconds_ = 0;

@@ -19,6 +19,7 @@
 #include "gazecast/client/back_channel.hpp"
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/display.hpp"
+#include "gazecast/client/fec.hpp"
 #include "gazecast/client/scene.hpp"
 #include "gazecast/encoder/frame.hpp"
 #include "gazecast/encoder/h264_decoder.hpp"
@@ -113,8 +114,8 @@ struct SharedFlags {
 
 class Receiver {
  public:
-  Receiver(const WallNodeConfig& cfg, DecodeQueue& queue, SharedFlags& flags)
-      : cfg_(cfg), queue_(queue), flags_(flags), socket_(io_), back_(io_), timer_(io_),
+  Receiver(const WallNodeConfig& cfg, DecodeQueue& queue, SharedFlags& flags, KeyFileSealer* sealer)
+      : cfg_(cfg), queue_(queue), flags_(flags), sealer_(sealer), socket_(io_), back_(io_), timer_(io_),
         assembler_(make_assembler_config(cfg)), rng_(cfg.loss_seed * 7919 + static_cast<std::uint64_t>(cfg.node)),
         server_(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port)) {
     const udp::endpoint ep(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.base_port + 2 * cfg.node));
@@ -160,7 +161,10 @@ class Receiver {
     for (const auto& [from, to] : outages_)
       outages.push_back({{"from_us", from}, {"to_us", to < 0 ? nlohmann::json(nullptr) : nlohmann::json(to)},
                          {"ms", to < 0 ? nlohmann::json(nullptr) : nlohmann::json((to - from) / 1000.0)}});
+    const FecStats& fs = fec_.stats();
     return {{"assembler", to_json(assembler_.stats())},
+            {"fec", {{"parity_received", fs.parity_received}, {"recovered", fs.recovered}, {"useful", fec_useful_},
+                     {"parity_garbage", fs.parity_garbage}, {"parity_useless", fs.parity_useless}}},
             {"outages", outages},
             {"first_datagram_us", got_any_ ? nlohmann::json(first_datagram_us_) : nlohmann::json(nullptr)},
             {"drops", drops},
@@ -207,9 +211,26 @@ class Receiver {
       bursts_.emplace_back(burst_start_, now);  // the burst ends with the first datagram let through
       in_burst_ = false;
     }
-    assembler_.push(d, now);
+    // Parity (payload type 97) goes to the FEC decoder only; media to both. What FEC rebuilds
+    // enters the assembler as if it had arrived now.
+    if (!FecDecoder::is_parity(d)) assembler_.push(d, now);
+    for (const auto& r : fec_.push(d)) {
+      // Useful when the assembler took it; a parity that overtook the last packet of its row
+      // (jitter) rebuilds one that is still on its way, and that copy is then a duplicate.
+      const auto accepted = assembler_.stats().packets_accepted;
+      assembler_.push(r, now);
+      if (assembler_.stats().packets_accepted > accepted) ++fec_useful_;
+    }
     drain();
     send_nacks(now);
+  }
+
+  // Sealed with the session key (sender id: the node), or plain with --insecure.
+  void send_back(const BackChannelMsg& m) {
+    const auto plain = encode(m);
+    boost::system::error_code ec;
+    if (sealer_) back_.send_to(asio::buffer(sealer_->seal(static_cast<std::uint16_t>(cfg_.node), plain)), server_, 0, ec);
+    else back_.send_to(asio::buffer(plain), server_, 0, ec);
   }
 
   // Asks the server again for what the assembler misses (RFC 4585 generic NACK entries).
@@ -219,8 +240,7 @@ class Receiver {
       NackMsg m{static_cast<std::uint16_t>(cfg_.node), assembler_.ssrc(), static_cast<std::uint64_t>(now), pack_nacks(seqs)};
       const auto asked = unpack_nacks(m.entries);
       std::erase_if(seqs, [&](std::uint16_t s) { return std::find(asked.begin(), asked.end(), s) != asked.end(); });
-      boost::system::error_code ec;
-      back_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+      send_back(BackChannelMsg{m});
       ++nack_messages_;
     }
   }
@@ -280,8 +300,7 @@ class Receiver {
       // (--wait-nodes) would otherwise never hear one.
       KeyframeRequestMsg m{static_cast<std::uint16_t>(cfg_.node), request_seq_++, static_cast<std::uint64_t>(now),
                            !got_any_};
-      boost::system::error_code ec;
-      back_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+      send_back(BackChannelMsg{m});
       last_request_us_ = now;
       ++keyframe_requests_;
     }
@@ -297,6 +316,9 @@ class Receiver {
   const WallNodeConfig& cfg_;
   DecodeQueue& queue_;
   SharedFlags& flags_;
+  KeyFileSealer* sealer_;  // null: --insecure, plain messages
+  FecDecoder fec_;
+  std::uint64_t fec_useful_ = 0;  // rebuilt datagrams the assembler did not have yet
   asio::io_context io_;
   udp::socket socket_;
   udp::socket back_;
@@ -445,8 +467,8 @@ nlohmann::json wall_stages(const nlohmann::json& swaps) {
 // server, at most twice a frame period.
 class HeadTracker {
  public:
-  explicit HeadTracker(const WallNodeConfig& cfg)
-      : cfg_(cfg), socket_(io_),
+  HeadTracker(const WallNodeConfig& cfg, KeyFileSealer* sealer)
+      : cfg_(cfg), sealer_(sealer), socket_(io_),
         server_(asio::ip::make_address(cfg.address), static_cast<unsigned short>(cfg.back_port)),
         wall_{cfg.wall_width_px, cfg.wall_height_px, cfg.wall_width_m, cfg.wall_height_m}, walkers_(wall_, cfg.users),
         t0_(now_us()) {
@@ -472,7 +494,9 @@ class HeadTracker {
     m.sent_us = static_cast<std::uint64_t>(now);
     m.regions = regions_at((now - t0_) / 1e6);
     boost::system::error_code ec;
-    socket_.send_to(asio::buffer(encode(BackChannelMsg{m})), server_, 0, ec);
+    const auto plain = encode(BackChannelMsg{m});
+    if (sealer_) socket_.send_to(asio::buffer(sealer_->seal(kTrackerSender, plain)), server_, 0, ec);
+    else socket_.send_to(asio::buffer(plain), server_, 0, ec);
     nlohmann::json rj = nlohmann::json::array();
     for (const auto& r : m.regions) rj.push_back({r.x0, r.y0, r.x1, r.y1});
     sends_.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}});
@@ -500,6 +524,7 @@ class HeadTracker {
   }
 
   const WallNodeConfig& cfg_;
+  KeyFileSealer* sealer_;  // null: --insecure
   asio::io_context io_;
   udp::socket socket_;
   udp::endpoint server_;
@@ -675,15 +700,24 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   HeldFrames held;
   SharedFlags flags;
   DecoderStats dstats;
+  // The back channel's key (the server writes it when its back channel listens).
+  std::unique_ptr<KeyFileSealer> sealer;
+  if (!cfg.insecure) {
+    if (cfg.key_file.empty())
+      return Error{"node " + std::to_string(cfg.node) + ": the back channel needs --key-file (the server's session.key) or --insecure"};
+    auto s = KeyFileSealer::open(cfg.key_file, cfg.start_timeout);
+    if (!s) return s.error().wrap("node " + std::to_string(cfg.node));
+    sealer = std::move(s.value());
+  }
   std::optional<Receiver> receiver;
   try {
-    receiver.emplace(cfg, queue, flags);
+    receiver.emplace(cfg, queue, flags, sealer.get());
   } catch (const std::exception& e) {
     return Error{"node " + std::to_string(cfg.node) + ": receive socket on port " +
                  std::to_string(cfg.base_port + 2 * cfg.node) + ": " + e.what()};
   }
   std::thread decode_thread([&] { decode_loop(cfg, queue, held, flags, *decoder, dstats, keep_pictures); });
-  HeadTracker tracker(cfg);
+  HeadTracker tracker(cfg, sealer.get());
   Swapper swapper(cfg, barrier, held, window ? &*window : nullptr);
   swapper.run([&] { return receiver->done() && queue.drained(); }, [&] { tracker.track(); });
   receiver->stop();
@@ -707,7 +741,7 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
   report["decoder_fed_columns"] = {"key", "frame", "crc", "idr"};
   report["decoder_fed"] = std::move(dstats.fed);
   report["config"] = {{"deadline_ms", cfg.deadline.count()}, {"nack_requests", cfg.nack_requests}, {"reorder_window_ms", cfg.reorder_window.count()}, {"fps", cfg.fps}, {"loss", cfg.loss},
-                      {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users},
+                      {"window", cfg.window}, {"tracking", cfg.tracking}, {"users", cfg.users}, {"insecure", cfg.insecure},
                       {"heads", cfg.heads}, {"save_frames", cfg.save_dir.string()}, {"save_every", cfg.save_every}};
   if (cfg.tracking) report["region_sends"] = tracker.take_sends();
   if (cfg.export_qp) report["decoded_qp"] = swapper.take_qps();

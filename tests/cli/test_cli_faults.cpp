@@ -133,6 +133,8 @@ TEST_F(CliFaults, Server) {
   expect_clean_failure("gazecast-server", "--bogus", "--bogus");
   expect_clean_failure("gazecast-server", "--fps 0 --report rep.json", "--fps", {"rep.json"});
   expect_clean_failure("gazecast-server", "--node-width 17 --frames 1 --report rep.json", "--node-width", {"rep.json"});
+  // No session key, nowhere to write one, not --insecure: refused before anything is sent.
+  expect_clean_failure("gazecast-server", "--frames 1 --report rep.json", "--key-file", {"rep.json"});
 }
 
 TEST_F(CliFaults, Wall) {
@@ -140,8 +142,14 @@ TEST_F(CliFaults, Wall) {
   expect_clean_failure("gazecast-wall", "--loss 2 --json-dir jd", "--loss", {"jd"});
   // No server: nothing arrives within the start timeout. An error naming the port, no report.
   std::filesystem::create_directories(dir_ / "jd");
-  expect_clean_failure("gazecast-wall", "--base-port 29990 --start-timeout-ms 300 --json-dir jd", "29990",
+  expect_clean_failure("gazecast-wall", "--base-port 29990 --start-timeout-ms 300 --insecure --json-dir jd", "29990",
                        {"jd/wall_rank0.json"});
+  // No key and not --insecure: the back channel cannot be sealed. Named, no report.
+  expect_clean_failure("gazecast-wall", "--base-port 29990 --start-timeout-ms 300 --json-dir jd", "--key-file",
+                       {"jd/wall_rank0.json"});
+  // A key file that never appears (no server wrote it): named after the wait.
+  expect_clean_failure("gazecast-wall", "--base-port 29990 --start-timeout-ms 300 --key-file none.key --json-dir jd",
+                       "none.key", {"jd/wall_rank0.json"});
 }
 
 TEST_F(CliFaults, Relay) {

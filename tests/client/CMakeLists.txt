@@ -70,3 +70,12 @@ gazecast_add_test(test_pipeline_unit
   LIBS gazecast::client gazecast::renderer
   LABELS gpu
   TIMEOUT 60)
+
+# The back channel under attack against a real gazecast-server (forged, replayed, altered,
+# wrong-source messages; a NACK flood against the retransmission budget; the insecure control).
+gazecast_add_test(test_back_channel_security
+  SOURCES test_back_channel_security.cpp
+  LIBS gazecast::client
+  LABELS fault
+  TIMEOUT 120)
+add_dependencies(test_back_channel_security gazecast-server)

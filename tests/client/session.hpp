@@ -63,7 +63,9 @@ inline Session run_session(const fs::path& dir, int nodes, int frames, std::vect
   std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(bp + 4),
                         std::string("--back-port"), std::to_string(bp), std::string("--frames"), std::to_string(frames),
-                        std::string("--json-dir"), dir.string()})
+                        std::string("--json-dir"), dir.string(),
+                        // The server writes the session key beside the SDP files at start.
+                        std::string("--key-file"), (dir / "session.key").string()})
     wall.push_back(a);
   wall.insert(wall.end(), wall_extra.begin(), wall_extra.end());
   std::vector<std::string> server = {kBin + "/gazecast-server", "--nodes", std::to_string(nodes), "--frames",

@@ -39,7 +39,7 @@ std::vector<std::string> server_args(const fs::path& dir, int bp, std::vector<st
                                 std::to_string(kFrames), "--fps", std::to_string(kFps), "--volume", kVolume, "--zoom",
                                 kZoom, "--mode", "high", "--base-port", std::to_string(bp + 4), "--back-port",
                                 std::to_string(bp), "--wait-nodes", std::to_string(kNodes), "--report",
-                                (dir / "server.json").string()};
+                                (dir / "server.json").string(), "--sdp-dir", dir.string()};  // session.key
   a.insert(a.end(), extra.begin(), extra.end());
   return a;
 }
@@ -59,7 +59,8 @@ std::vector<std::string> wall_args(const fs::path& dir, int bp, std::vector<std:
         std::string("--node-width"), std::to_string(kNodeW), std::string("--node-height"), std::to_string(kNodeH),
         // A frame period is 250 ms: a silence of two is not an outage yet.
         std::string("--outage-ms"), std::string("1000"), std::string("--max-lag"), std::string("32"),
-        std::string("--json-dir"), dir.string(), std::string("--save-frames"), (dir / "save").string()})
+        std::string("--json-dir"), dir.string(), std::string("--save-frames"), (dir / "save").string(),
+        std::string("--key-file"), (dir / "session.key").string()})
     w.push_back(a);
   w.insert(w.end(), extra.begin(), extra.end());
   return w;

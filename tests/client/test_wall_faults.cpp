@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <set>
 
+#include "gazecast/client/back_channel_auth.hpp"
 #include "gazecast/client/clock.hpp"
 #include "session.hpp"
 
@@ -33,12 +34,23 @@ Ports ports() {
   return {bp, bp + 4, bp + 10};
 }
 
+// One session key per test folder, made before any process starts, given to the wall and to
+// every server of the test (a restarted server keeps the key, so the wall's seals stay valid).
+std::string key_for(const fs::path& dir) {
+  const fs::path key = dir / "session.key";
+  if (!fs::exists(key)) {
+    EXPECT_TRUE(gazecast::client::SessionKey::generate().save(key));
+  }
+  return key.string();
+}
+
 std::vector<std::string> wall_command(const Ports& p, int nodes, std::int64_t frames, const fs::path& dir,
                                       std::vector<std::string> extra = {}) {
   std::vector<std::string> w = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(p.wall_base),
                         std::string("--back-port"), std::to_string(p.back), std::string("--frames"),
-                        std::to_string(frames), std::string("--json-dir"), dir.string()})
+                        std::to_string(frames), std::string("--json-dir"), dir.string(), std::string("--key-file"),
+                        key_for(dir)})
     w.push_back(a);  // the shipped --max-lag (6): the faults are tested as a user runs the wall
   w.insert(w.end(), extra.begin(), extra.end());
   return w;
@@ -48,7 +60,7 @@ std::vector<std::string> server_command(const Ports& p, int base, int nodes, std
                                         int wait_nodes) {
   return {kBin + "/gazecast-server", "--nodes", std::to_string(nodes), "--frames", std::to_string(frames),
           "--base-port", std::to_string(base), "--back-port", std::to_string(p.back), "--wait-nodes",
-          std::to_string(wait_nodes), "--report", report.string()};
+          std::to_string(wait_nodes), "--report", report.string(), "--key-file", key_for(report.parent_path())};
 }
 
 struct RelayRun {

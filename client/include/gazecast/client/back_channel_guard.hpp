@@ -64,6 +64,8 @@ class KeyframeLimiter {
   // May node's encoder be asked for an IDR at `now_us`, given its last IDR left at
   // `last_idr_us`? Counts a refusal when not.
   bool allow(std::int64_t now_us, std::int64_t last_idr_us);
+  // The same question without counting (a request still pending from an earlier refusal).
+  bool ready(std::int64_t now_us, std::int64_t last_idr_us) const { return now_us - last_idr_us >= min_interval_us_; }
   std::uint64_t refused() const { return refused_; }
   std::int64_t min_interval_us() const { return min_interval_us_; }
 

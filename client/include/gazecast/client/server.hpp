@@ -64,6 +64,21 @@ struct ServerConfig {
   // After the last frame the back channel stays open this long, so NACKs for the last frames'
   // packets are still answered (longer than the nodes' 40 ms reassembly deadline).
   std::chrono::milliseconds linger{100};
+  // Back channel (docs/PROTOCOL.md, Authentication): messages are sealed with a session key,
+  // read from key_file or, without one, made at start and written to sdp_dir/session.key
+  // (mode 0600). insecure: plain messages as before (stock tools), no source checks; logged.
+  bool insecure = false;
+  std::filesystem::path key_file;
+  // Budgets: key frames at most one per node per min_idr_interval; retransmission per node at
+  // most retransmit_share of the node's own media bytes (plus retransmit_depth_bytes).
+  std::chrono::milliseconds min_idr_interval{50};
+  double retransmit_share = 0.5;
+  double retransmit_depth_bytes = 64 * 1024;
+  // FEC (fec.hpp): XOR parity with every node's stream, announced in its SDP.
+  bool fec = false;
+  int fec_columns = 8;
+  int fec_rows = 1;
+  int fec_block_frames = 4;
   std::filesystem::path sdp_dir;  // node<k>.sdp; empty: none
   std::filesystem::path report;   // JSON report; empty: none
 };

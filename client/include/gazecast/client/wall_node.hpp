@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gazecast/client/back_channel_auth.hpp"
 #include "gazecast/client/swap_barrier.hpp"
 #include "gazecast/common/result.hpp"
 
@@ -61,6 +62,10 @@ struct WallNodeConfig {
   int save_every = 1;
   bool export_qp = false;              // decoder exports per-macroblock QP (in the report)
   std::filesystem::path report;        // JSON report of this node
+  // Back channel: sealed with the session key in key_file (the server's session.key; waited
+  // for up to start_timeout, re-read when the server replaces it), or plain with insecure.
+  bool insecure = false;
+  std::filesystem::path key_file;
 };
 
 // Runs until every node is done (stream end or idle) and returns this node's report. An error
