@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -49,7 +50,15 @@ struct StreamConfig {
   int fps = 60;
   int users = 2;
   std::uint32_t seed = 1;
-  std::vector<std::string> modes = {"low", "medium", "high", "foveated", "budgeted"};
+  std::vector<std::string> modes = {"low", "medium", "high", "foveated", "foveated-acuity", "budgeted"};
+  std::string scenario = "walk";       // walk | walk-away | still | two-users
+  std::string regions;                 // thesis | acuity: only that foveated row (default: both)
+  bool refine = false;                 // progressive refinement of still pictures (foveated rows)
+  int refine_qp = 31;
+  int refine_step = 4;
+  double still_at_s = 0.5;             // still: the camera stops here ...
+  double still_for_s = 5.0;            // ... for this long
+  int content_scale = 1;               // volume: rendered at 1/k of the wall's size, upsampled
   double cap_mbps = 0;           // 0: 30 Mb/s per wall megapixel
   std::string preset = "ultrafast";
   int threads = 1;               // per node encoder
@@ -85,19 +94,91 @@ std::vector<gaze::GazeStream> simulate_users(const WallLayout& layout, int users
   return gaze::simulate_wall_users(p, (frames + 1.0) / fps);
 }
 
-std::vector<foveation::PixelRect> regions_at(const std::vector<gaze::GazeStream>& users, const foveation::Wall& wall,
-                                             int frame) {
-  std::vector<foveation::PixelRect> out;
+
+// What the encoder and the measurement see of the viewers in one frame.
+struct FrameViewers {
+  Gaze gaze;  // regions (thesis) and viewers (acuity)
+};
+
+foveation::Vec3 wall_point(const foveation::Wall& wall, double x_px, double y_px) {
+  return {x_px / wall.pixels_per_metre_x(), wall.height_m - y_px / wall.pixels_per_metre_y(), 0};
+}
+
+// walk / two-users / still: gaze_sim's users. walk-away: one viewer in front of the wall's
+// centre, eye 1.7 m high, looking at the centre, walking from 1 m to 6 m and back over the run.
+FrameViewers viewers_at(const StreamConfig& cfg, const std::vector<gaze::GazeStream>& users, const foveation::Wall& wall,
+                        int frame) {
+  FrameViewers out;
+  auto add = [&](foveation::Vec3 head, foveation::Vec3 look) {
+    out.gaze.viewers.push_back({head, look});
+    foveation::PixelRect r = foveation::foveal_region(wall, head, look);
+    if (!r.empty()) out.gaze.regions.push_back(r);
+  };
+  if (cfg.scenario == "walk-away") {
+    const double phase = cfg.frames > 1 ? static_cast<double>(frame) / (cfg.frames - 1) : 0.0;
+    const double along = phase < 0.5 ? 2 * phase : 2 - 2 * phase;
+    add({0.5 * wall.width_m, 1.7, 1.0 + 5.0 * along}, {0.5 * wall.width_m, 0.5 * wall.height_m, 0});
+    return out;
+  }
   for (const auto& user : users) {
     if (user.samples.empty()) continue;
     const auto& s = user.samples[std::min(user.samples.size() - 1, static_cast<std::size_t>(frame))];
     if (!s.head) continue;
-    const foveation::Vec3 head{s.head->x_m, s.head->y_m, s.head->z_m};
-    const foveation::Vec3 look{s.x_px / wall.pixels_per_metre_x(), wall.height_m - s.y_px / wall.pixels_per_metre_y(), 0};
-    foveation::PixelRect r = foveation::foveal_region(wall, head, look);
-    if (!r.empty()) out.push_back(r);
+    add({s.head->x_m, s.head->y_m, s.head->z_m}, wall_point(wall, s.x_px, s.y_px));
   }
   return out;
+}
+
+// The pixels of node `n` within `radius_deg` of the viewer's gaze direction, as seen from the
+// viewer's eye (an ellipse-like patch on the wall for an oblique view), and with content in the
+// source (luma > 0: the volume's black background is exact at any QP).
+quality::PixelMask gaze_disc(const foveation::Wall& wall, const NodeRegion& n, const foveation::Viewer& v,
+                             const quality::LumaPlane& source, double radius_deg) {
+  quality::PixelMask m(n.width, n.height);
+  const foveation::Vec3 g = v.gaze - v.eye;
+  const double gl = foveation::length(g);
+  if (!(v.eye.z > 0) || !(gl > 0)) return m;
+  const double cos_r = std::cos(foveation::deg_to_rad(radius_deg));
+  // Bounding box: the disc's radius on the wall, stretched by the obliquity, with a margin.
+  const double cos_t = std::max(0.1, v.eye.z / gl);
+  const double reach_m = 2.0 * gl * std::tan(foveation::deg_to_rad(radius_deg)) / (cos_t * cos_t);
+  const double gx = v.gaze.x * wall.pixels_per_metre_x() - n.x, gy = (wall.height_m - v.gaze.y) * wall.pixels_per_metre_y() - n.y;
+  const int x0 = std::max(0, static_cast<int>(gx - reach_m * wall.pixels_per_metre_x()) - 1);
+  const int x1 = std::min(n.width, static_cast<int>(gx + reach_m * wall.pixels_per_metre_x()) + 2);
+  const int y0 = std::max(0, static_cast<int>(gy - reach_m * wall.pixels_per_metre_y()) - 1);
+  const int y1 = std::min(n.height, static_cast<int>(gy + reach_m * wall.pixels_per_metre_y()) + 2);
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) {
+      const foveation::Vec3 d = wall_point(wall, n.x + x + 0.5, n.y + y + 0.5) - v.eye;
+      if (foveation::dot(d, g) >= cos_r * gl * foveation::length(d) && source.at(x, y) > 0) m.set(x, y);
+    }
+  }
+  return m;
+}
+
+// Foveation-weighted SSIM of one viewer, sums over windows: each SSIM window weighted by the
+// share of its pixels the viewer resolves there, min(1, (pixel angle / MAR(e))^2) with the linear
+// MAR model (foveation::sampling_density, linear_mar), seen from the viewer's eye.
+struct Fwqi {
+  double weighted = 0, weights = 0;
+  double value() const { return weights > 0 ? weighted / weights : std::nan(""); }
+};
+void add_fwqi(const foveation::Wall& wall, const NodeRegion& n, const foveation::Viewer& v,
+              const std::vector<quality::SsimWindow>& windows, Fwqi& f) {
+  foveation::AcuityParams a;
+  a.model = foveation::AcuityModel::linear_mar;
+  a.density_floor = 0;
+  const double pitch = std::max(1.0 / wall.pixels_per_metre_x(), 1.0 / wall.pixels_per_metre_y());
+  const foveation::Vec3 g = v.gaze - v.eye;
+  if (!(v.eye.z > 0)) return;
+  for (const auto& w : windows) {
+    const foveation::Vec3 d = wall_point(wall, n.x + w.x0 + 4, n.y + w.y0 + 4) - v.eye;
+    const double e = foveation::angle_between_deg(d, g);
+    const double pixel_deg = foveation::rad_to_deg(pitch / foveation::length(d));
+    const double weight = foveation::sampling_density(a, e, pixel_deg);
+    f.weighted += weight * w.ssim;
+    f.weights += weight;
+  }
 }
 
 // A rendered volume sequence: the renderer's dense raycast of the whole wall frame (RGBA8
@@ -109,8 +190,12 @@ struct VolumeSequence {
   std::vector<ImageRGBA8> frames;
   nlohmann::json info;
 
-  static VolumeSequence render(const StreamConfig& cfg, int width, int height) {
+  static VolumeSequence render(const StreamConfig& cfg, int wall_width, int wall_height) {
     VolumeSequence seq;
+    // --content-scale k: rendered at 1/k of the wall and upsampled (nearest), to keep a thesis
+    // wall's frames affordable on a CPU Vulkan device.
+    const int k_scale = std::max(1, cfg.content_scale);
+    const int width = std::max(16, wall_width / k_scale), height = std::max(16, wall_height / k_scale);
     const int count = std::max(1, std::min(cfg.volume_frames, cfg.frames));
     renderer::ContextOptions co;
     co.device = cfg.vk_device;
@@ -132,7 +217,7 @@ struct VolumeSequence {
       auto t0 = std::chrono::steady_clock::now();
       renderer::Frame f = rnd.render(cam, width, height, ro).value();
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      seq.frames.push_back(std::move(f.image));
+      seq.frames.push_back(upsample(f.image, wall_width, wall_height));
       log::info("stream: rendered volume frame ", k + 1, "/", count, " in ", ms.back(), " ms");
     }
     seq.info = {{"kind", "volume"},
@@ -150,8 +235,23 @@ struct VolumeSequence {
                 {"distinct_frames", count},
                 {"orbit_deg_per_s", cfg.orbit_deg_per_s},
                 {"zoom", cfg.zoom},
+                {"render_size", {width, height}},
+                {"content_scale", k_scale},
                 {"render_ms", to_json(summarize(ms))}};
     return seq;
+  }
+  static ImageRGBA8 upsample(ImageRGBA8& img, int w, int h) {
+    if (img.width == w && img.height == h) return std::move(img);
+    ImageRGBA8 out(w, h);
+    for (int y = 0; y < h; ++y) {
+      const int sy = std::min(img.height - 1, static_cast<int>(static_cast<long>(y) * img.height / h));
+      for (int x = 0; x < w; ++x) {
+        const int sx = std::min(img.width - 1, static_cast<int>(static_cast<long>(x) * img.width / w));
+        std::memcpy(&out.pixels[(static_cast<std::size_t>(y) * w + x) * 4],
+                    &img.pixels[(static_cast<std::size_t>(sy) * img.width + sx) * 4], 4);
+      }
+    }
+    return out;
   }
   // Session frame i: ping-pong over the rendered frames.
   const ImageRGBA8& at(int i) const {
@@ -166,6 +266,8 @@ struct VolumeSequence {
 // The central part of a foveal region where the fovea proper looks: a tenth of the 50 x 50 deg
 // region's half-size, i.e. the central 5 x 5 deg, whatever the QP map's parameters are.
 constexpr double kFoveaFraction = 0.1;
+// Where a viewer looks: the pixels within this angle of the gaze point, seen from the eye.
+constexpr double kViewerFoveaDeg = 2.5;
 foveation::PixelRect core_of(const foveation::PixelRect& r, double core) {
   double hw = 0.5 * (r.x1 - r.x0) * core, hh = 0.5 * (r.y1 - r.y0) * core;
   return {r.centre_x() - hw, r.centre_y() - hh, r.centre_x() + hw, r.centre_y() + hh};
@@ -179,6 +281,7 @@ quality::PixelMask rect_mask(int w, int h, const std::vector<foveation::PixelRec
 }
 
 struct ModeRun {
+  std::string name;  // to_string(mode), or "foveated-acuity"
   Mode mode;
   std::optional<WallEncoder> encoder;
   std::vector<H264Decoder> decoders;
@@ -186,7 +289,10 @@ struct ModeRun {
   std::vector<double> frame_bits;
   std::vector<double> node_encode_ms;
   std::vector<double> plan_ms;
-  quality::QualitySum fovea, region, periphery;
+  quality::QualitySum fovea, core, region, periphery;
+  std::vector<double> viewer_psnr;  // one per viewer and measured frame (content in the disc)
+  std::vector<double> viewer_fwqi;  // one per viewer and measured frame
+  std::vector<double> wall_psnr;    // still scenario: whole-wall PSNR of every frame
   std::map<int, long> tile_qp_count;
   std::vector<int> fovea_best;
 };
@@ -303,12 +409,24 @@ int run(const StreamConfig& cfg) {
     throw ErrorException(Error{"unknown content '" + cfg.content + "' (synthetic|volume)"});
   log::info("stream: ", cfg.content, " content, ", wall_note, "; ", cfg.frames, " frames at ", cfg.fps, " fps, ", cfg.users, " users");
 
+  for (const char* sc : {"walk", "walk-away", "still", "two-users"})
+    if (cfg.scenario == sc) goto scenario_ok;
+  throw ErrorException(Error{"unknown scenario '" + cfg.scenario + "' (walk|walk-away|still|two-users)"});
+scenario_ok:
+  const int users_n = cfg.scenario == "two-users" ? 2 : cfg.users;
   std::vector<ModeRun> runs;
   for (const std::string& name : cfg.modes) {
     ModeRun r;
-    if (!parse_mode(name, r.mode)) throw ErrorException(Error{"unknown mode '" + name + "' (low|medium|high|foveated|budgeted)"});
+    r.name = name;
+    const bool acuity = name == "foveated-acuity";
+    if (!acuity && !parse_mode(name, r.mode))
+      throw ErrorException(Error{"unknown mode '" + name + "' (low|medium|high|foveated|foveated-acuity|budgeted)"});
+    if (acuity) r.mode = Mode::foveated;
+    if (!cfg.regions.empty() && r.mode == Mode::foveated && (acuity ? cfg.regions != "acuity" : cfg.regions != "thesis")) continue;
     SessionConfig s;
     s.mode = r.mode;
+    s.regions = acuity ? Regions::acuity : Regions::thesis;
+    s.refine = {.enabled = cfg.refine && r.mode == Mode::foveated, .target_qp = cfg.refine_qp, .step = cfg.refine_step};
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
     s.fovea = cfg.fovea;
@@ -326,12 +444,21 @@ int run(const StreamConfig& cfg) {
     runs.push_back(std::move(r));
   }
   const foveation::QpMapParams fovea = runs.empty() ? foveation::QpMapParams{} : runs[0].encoder->config().fovea;
+  if (runs.empty()) throw ErrorException(Error{"no mode left to run (--modes and --regions exclude each other)"});
+  // still: the camera stops at still_at_s for still_for_s; content frame of session frame i.
+  const int still_from = cfg.scenario == "still" ? static_cast<int>(std::lround(cfg.still_at_s * cfg.fps)) : cfg.frames;
+  const int still_frames = static_cast<int>(std::lround(cfg.still_for_s * cfg.fps));
+  auto content_index = [&](int i) {
+    if (i < still_from) return i;
+    if (i < still_from + still_frames) return still_from;
+    return i - still_frames;
+  };
 
   const bool volume_content = cfg.content == "volume";
   std::optional<VolumeSequence> volume;
   if (volume_content) volume.emplace(VolumeSequence::render(cfg, layout.width_px, layout.height_px));
   SyntheticScene scene(2048, cfg.seed);
-  const std::vector<gaze::GazeStream> users = simulate_users(layout, cfg.users, cfg.seed, cfg.fps, cfg.frames);
+  const std::vector<gaze::GazeStream> users = simulate_users(layout, users_n, cfg.seed, cfg.fps, cfg.frames);
   ImageRGBA8 synthetic_frame;
   // Rows grouped by mode (gnuplot draws each mode's rows as one unbroken line).
   std::vector<std::ostringstream> csv_rows(runs.size());
@@ -339,16 +466,21 @@ int run(const StreamConfig& cfg) {
   std::vector<double> region_area_fraction;
   for (int i = 0; i < cfg.frames; ++i) {
     const double t = static_cast<double>(i) / cfg.fps;
-    if (!volume_content) scene.render(i, cfg.fps, layout.width_px, layout.height_px, synthetic_frame, cfg.pan_px_per_s);
-    const ImageRGBA8& frame = volume_content ? volume->at(i) : synthetic_frame;
-    const std::vector<foveation::PixelRect> regions = regions_at(users, wall, i);
+    const int ci = content_index(i);
+    if (!volume_content && (i == 0 || ci != content_index(i - 1)))
+      scene.render(ci, cfg.fps, layout.width_px, layout.height_px, synthetic_frame, cfg.pan_px_per_s);
+    const ImageRGBA8& frame = volume_content ? volume->at(ci) : synthetic_frame;
+    const FrameViewers fv = viewers_at(cfg, users, wall, i);
+    const std::vector<foveation::PixelRect>& regions = fv.gaze.regions;
     double area = 0;
     for (const auto& r : regions) area += (r.x1 - r.x0) * (r.y1 - r.y0);
     region_area_fraction.push_back(area / (static_cast<double>(layout.width_px) * layout.height_px));
     const bool measure = i % std::max(1, cfg.quality_every) == 0;
+    const bool measure_wall = cfg.scenario == "still";  // whole-wall PSNR of every frame
+    std::vector<std::vector<quality::PixelMask>> discs(layout.nodes.size());  // [node][viewer]
     std::vector<quality::LumaPlane> sources;
     std::vector<std::vector<foveation::PixelRect>> node_regions(layout.nodes.size()), node_cores(layout.nodes.size());
-    if (measure) {
+    if (measure || measure_wall) {
       auto views = split_frame(RgbaView::of(frame), layout).value();
       for (std::size_t k = 0; k < views.size(); ++k) {
         sources.push_back(quality::luma_plane(quality::RgbView{views[k].data, views[k].width, views[k].height, views[k].stride, 4}).value());
@@ -357,11 +489,14 @@ int run(const StreamConfig& cfg) {
           node_regions[k].push_back(to_node(layout.nodes[k], r));
           node_cores[k].push_back(to_node(layout.nodes[k], core_of(r, kFoveaFraction)));
         }
+        if (measure)
+          for (const auto& v : fv.gaze.viewers)
+            discs[k].push_back(gaze_disc(wall, layout.nodes[k], v, sources.back(), kViewerFoveaDeg));
       }
     }
     for (std::size_t m = 0; m < runs.size(); ++m) {
       ModeRun& r = runs[m];
-      WallFrame wf = r.encoder->encode(RgbaView::of(frame), regions).value();
+      WallFrame wf = r.encoder->encode(RgbaView::of(frame), fv.gaze).value();
       r.frame_bits.push_back(static_cast<double>(wf.total_bits));
       if (r.mode == Mode::budgeted) {
         r.plan_ms.push_back(wf.plan_ms);
@@ -369,27 +504,43 @@ int run(const StreamConfig& cfg) {
           for (int q : node) ++r.tile_qp_count[q];
         r.fovea_best.push_back(wf.fovea_best_qp);
       }
+      quality::QualitySum wall_error;
+      std::vector<quality::QualitySum> viewer_disc(measure ? fv.gaze.viewers.size() : 0);
+      std::vector<Fwqi> viewer_weighted(viewer_disc.size());
       for (std::size_t k = 0; k < wf.nodes.size(); ++k) {
         const EncodedFrame& f = wf.nodes[k];
         r.node_encode_ms.push_back(f.encode_ms);
         if (!r.dumps.empty()) r.dumps[k].write(f.data).value();
         auto pics = r.decoders[k].decode(f.data.data(), f.data.size()).value();
         if (pics.size() != 1) throw ErrorException(Error{"decoder returned " + std::to_string(pics.size()) + " pictures for one frame"});
+        if (!measure && !measure_wall) continue;
+        const quality::LumaPlane shown = quality::luma_plane(yuv420_to_rgba(pics[0].picture.view()).value()).value();
+        if (measure_wall) wall_error.add(quality::measure_error(shown, sources[k]).value());
         if (measure) {
-          const quality::LumaPlane shown = quality::luma_plane(yuv420_to_rgba(pics[0].picture.view()).value()).value();
           quality::PixelMask core = rect_mask(shown.width, shown.height, node_cores[k]);
           quality::PixelMask reg = rect_mask(shown.width, shown.height, node_regions[k]);
-          r.fovea.add(quality::measure(shown, sources[k], &core).value());
+          r.core.add(quality::measure(shown, sources[k], &core).value());
           r.region.add(quality::measure(shown, sources[k], &reg).value());
           reg.invert();
           r.periphery.add(quality::measure(shown, sources[k], &reg).value());
+          const auto windows = quality::ssim_windows(shown, sources[k]).value();
+          for (std::size_t v = 0; v < fv.gaze.viewers.size(); ++v) {
+            viewer_disc[v].add(quality::measure(shown, sources[k], &discs[k][v]).value());
+            add_fwqi(wall, layout.nodes[k], fv.gaze.viewers[v], windows, viewer_weighted[v]);
+          }
         }
+      }
+      if (measure_wall) r.wall_psnr.push_back(wall_error.psnr_db());
+      for (std::size_t v = 0; v < viewer_disc.size(); ++v) {
+        r.fovea.add(viewer_disc[v]);
+        if (viewer_disc[v].pixels > 0) r.viewer_psnr.push_back(viewer_disc[v].psnr_db());
+        if (viewer_weighted[v].weights > 0) r.viewer_fwqi.push_back(viewer_weighted[v].value());
       }
       // Megabits in the last second (the window is partial, and the value a lower bound, before t = 1 s).
       double sum = 0;
       int from = std::max(0, i - cfg.fps + 1);
       for (int j = from; j <= i; ++j) sum += r.frame_bits[static_cast<std::size_t>(j)];
-      csv_rows[m] << i << "," << t << "," << to_string(r.mode) << "," << wf.total_bits << ","
+      csv_rows[m] << i << "," << t << "," << r.name << "," << wf.total_bits << ","
           << wf.total_bits * cfg.fps / 1e6 << "," << sum / 1e6 << "\n";
     }
     if ((i + 1) % std::max(1, cfg.frames / 10) == 0) log::info("stream: frame ", i + 1, "/", cfg.frames);
@@ -407,7 +558,12 @@ int run(const StreamConfig& cfg) {
     double max_w = window_max_mbps(r.frame_bits, cfg.fps, &windows);
     Distribution ems = summarize(r.node_encode_ms);
     auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-    nlohmann::json j = {{"mode", to_string(r.mode)},
+    auto mean = [](const std::vector<double>& v) {
+      double sum = 0;
+      for (double x : v) sum += x;
+      return v.empty() ? std::nan("") : sum / static_cast<double>(v.size());
+    };
+    nlohmann::json j = {{"mode", r.name},
                         {"avg_mbps", avg},
                         {"max_mbps", max_w},
                         {"one_second_windows", windows},
@@ -416,11 +572,15 @@ int run(const StreamConfig& cfg) {
                         {"encode_ms_median", ems.median},
                         {"foveal_psnr_db", num(r.fovea.psnr_db())},
                         {"foveal_ssim", num(r.fovea.ssim())},
+                        {"viewer_foveal_psnr_db", num(mean(r.viewer_psnr))},
+                        {"viewer_fwqi", num(mean(r.viewer_fwqi))},
+                        {"core_psnr_db", num(r.core.psnr_db())},
+                        {"core_ssim", num(r.core.ssim())},
                         {"region_psnr_db", num(r.region.psnr_db())},
                         {"region_ssim", num(r.region.ssim())},
                         {"peripheral_psnr_db", num(r.periphery.psnr_db())},
                         {"peripheral_ssim", num(r.periphery.ssim())},
-                        {"quality", {{"fovea", quality_json(r.fovea)}, {"region", quality_json(r.region)},
+                        {"quality", {{"fovea", quality_json(r.fovea)}, {"core", quality_json(r.core)}, {"region", quality_json(r.region)},
                                      {"periphery", quality_json(r.periphery)}}}};
     if (r.mode == Mode::budgeted) {
       j["cap_mbps"] = cap;
@@ -438,17 +598,95 @@ int run(const StreamConfig& cfg) {
       std::vector<double> fb(r.fovea_best.begin(), r.fovea_best.end());
       j["fovea_best_qp"] = to_json(summarize(fb));
     }
-    if (r.mode == Mode::foveated || r.mode == Mode::budgeted) j["fovea_params"] = {
-        {"best_qp", fovea.best_qp}, {"worst_qp", fovea.worst_qp}, {"core_radius", fovea.core_radius}, {"falloff", fovea.falloff}};
-    else j["qp"] = fixed_qp(r.mode);
-    by_name[to_string(r.mode)] = j;
+    const SessionConfig& sc = r.encoder->config();
+    if (r.name == "foveated-acuity") {
+      j["regions"] = "acuity";
+      j["acuity_params"] = {{"model", foveation::to_string(sc.acuity.acuity.model)}, {"mar_w0_deg", sc.acuity.acuity.mar_w0_deg},
+                            {"mar_slope", sc.acuity.acuity.mar_slope}, {"best_qp", sc.acuity.best_qp}, {"worst_qp", sc.acuity.worst_qp},
+                            {"relation", {{"qp", sc.acuity.relation.qp}, {"detail_px", sc.acuity.relation.detail_px}}}};
+    } else if (r.mode == Mode::foveated || r.mode == Mode::budgeted) {
+      j["regions"] = "thesis";
+      j["fovea_params"] = {{"best_qp", fovea.best_qp}, {"worst_qp", fovea.worst_qp}, {"core_radius", fovea.core_radius}, {"falloff", fovea.falloff}};
+    } else {
+      j["qp"] = fixed_qp(r.mode);
+    }
+    if (sc.refine.enabled) j["refine"] = {{"target_qp", sc.refine.target_qp}, {"step_qp_per_frame", sc.refine.step}};
+    by_name[r.name] = j;
     modes.push_back(j);
-    log::info("stream ", to_string(r.mode), ": avg ", avg, " Mb/s, max(1 s) ", max_w, " Mb/s, fovea PSNR ",
+    log::info("stream ", r.name, ": avg ", avg, " Mb/s, max(1 s) ", max_w, " Mb/s, fovea PSNR ",
               r.fovea.psnr_db(), " dB, periphery PSNR ", r.periphery.psnr_db(), " dB, encode median ", ems.median,
               " ms/node");
   }
 
+  // still: how fast and at what cost each mode reaches fixed medium's whole-wall PSNR after the
+  // camera stops (same frames of the same run), and its largest PSNR step from one frame to the next.
+  if (cfg.scenario == "still" && still_from < cfg.frames) {
+    const ModeRun* medium = nullptr;
+    const ModeRun* low = nullptr;
+    for (const ModeRun& r : runs) {
+      if (r.name == "medium") medium = &r;
+      if (r.name == "low") low = &r;
+    }
+    const int end = std::min(cfg.frames, still_from + still_frames);
+    const int two_s = std::min(end, still_from + 2 * cfg.fps);
+    for (std::size_t m = 0; m < runs.size(); ++m) {
+      const ModeRun& r = runs[m];
+      nlohmann::json& j = modes[m];
+      nlohmann::json reach = nullptr;
+      if (medium) {
+        for (int i = still_from; i < end; ++i) {
+          if (r.wall_psnr[static_cast<std::size_t>(i)] >= medium->wall_psnr[static_cast<std::size_t>(i)]) {
+            reach = static_cast<double>(i - still_from) / cfg.fps;
+            break;
+          }
+        }
+        j["refine_final_psnr_vs_medium_db"] = r.wall_psnr[static_cast<std::size_t>(end - 1)] - medium->wall_psnr[static_cast<std::size_t>(end - 1)];
+      }
+      j["refine_seconds_to_medium"] = reach;  // null: not within the still period
+      if (low) {
+        double bits = 0, low_bits = 0;
+        for (int i = still_from; i < two_s; ++i) {
+          bits += r.frame_bits[static_cast<std::size_t>(i)];
+          low_bits += low->frame_bits[static_cast<std::size_t>(i)];
+        }
+        j["refine_bits_ratio_to_low"] = bits / low_bits;
+      }
+      double jump = 0;
+      for (int i = still_from + 1; i < end; ++i)
+        jump = std::max(jump, r.wall_psnr[static_cast<std::size_t>(i)] - r.wall_psnr[static_cast<std::size_t>(i - 1)]);
+      j["refine_max_psnr_jump_db"] = jump;
+      std::vector<double> still_psnr(r.wall_psnr.begin() + still_from, r.wall_psnr.begin() + end);
+      j["still_wall_psnr_db"] = still_psnr;
+      by_name[r.name] = j;
+    }
+  }
+
   nlohmann::json targets = nlohmann::json::object();
+  if (by_name.count("foveated-acuity")) {
+    const auto& a = by_name["foveated-acuity"];
+    auto over = [&](const char* other, const char* key) -> nlohmann::json {
+      if (!by_name.count(other) || !(by_name[other][key].get<double>() > 0)) return nullptr;
+      return a[key].get<double>() / by_name[other][key].get<double>();
+    };
+    auto check = [&](const std::string& name, nlohmann::json v, double limit) {
+      targets[name] = v;
+      if (!v.is_null()) targets[name + "_ok"] = v.get<double>() <= limit;
+    };
+    check("acuity_over_thesis_bits", over("foveated", "avg_mbps"), 0.70);
+    check("acuity_peak_over_thesis_peak", over("foveated", "max_mbps"), 0.50);
+    check("acuity_over_medium", over("medium", "avg_mbps"), 0.10);
+    check("acuity_over_low", over("low", "avg_mbps"), 1.2);
+    if (by_name.count("foveated") && a["viewer_foveal_psnr_db"].is_number() && by_name["foveated"]["viewer_foveal_psnr_db"].is_number()) {
+      targets["acuity_viewer_foveal_psnr_vs_thesis_db"] =
+          a["viewer_foveal_psnr_db"].get<double>() - by_name["foveated"]["viewer_foveal_psnr_db"].get<double>();
+      targets["acuity_viewer_foveal_psnr_ok"] = targets["acuity_viewer_foveal_psnr_vs_thesis_db"].get<double>() >= 0;
+    }
+    if (a.contains("refine_seconds_to_medium")) {
+      targets["refine_seconds_to_medium"] = a["refine_seconds_to_medium"];
+      targets["refine_seconds_to_medium_ok"] = a["refine_seconds_to_medium"].is_number() && a["refine_seconds_to_medium"].get<double>() <= 2.0;
+    }
+    if (a.contains("refine_bits_ratio_to_low")) check("refine_bits_ratio_to_low", a["refine_bits_ratio_to_low"], 2.0);
+  }
   if (by_name.count("foveated")) {
     const auto& f = by_name["foveated"];
     auto ratio = [&](const char* other) -> nlohmann::json {
@@ -497,7 +735,12 @@ int run(const StreamConfig& cfg) {
                 {"width_m", layout.width_m}, {"height_m", layout.height_m}, {"note", wall_note},
                 {"layout", to_json(layout)}}},
       {"content", content},
-      {"users", {{"count", cfg.users}, {"model", "gaze_sim::simulate_wall_users (seed = --seed, one sample per frame)"},
+      {"scenario", {{"name", cfg.scenario},
+                    {"description", cfg.scenario == "walk-away" ? "one viewer before the wall centre, eye 1.7 m high, looking at the centre, 1 m -> 6 m -> 1 m over the run"
+                                    : cfg.scenario == "still" ? "gaze_sim users; the content stops at still_at_s for still_for_s, then moves on"
+                                    : cfg.scenario == "two-users" ? "two gaze_sim users" : "gaze_sim users walking"},
+                    {"still_at_s", cfg.still_at_s}, {"still_for_s", cfg.still_for_s}, {"refine", cfg.refine}}},
+      {"users", {{"count", cfg.scenario == "walk-away" ? 1 : users_n}, {"model", cfg.scenario == "walk-away" ? "walk-away viewer" : "gaze_sim::simulate_wall_users (seed = --seed, one sample per frame)"},
                  {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
                  {"mean_region_area_fraction_of_wall", area_mean}}},
       {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
@@ -505,8 +748,12 @@ int run(const StreamConfig& cfg) {
                   {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
                   {"quality_metric", "gazecast::quality: luma 0.299 R + 0.587 G + 0.114 B of the rendered frame and of the decoded "
                                      "picture converted back to RGB; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
-                                     "of 8x8 windows on a 4-px grid. fovea = central 5x5 deg (a tenth of the half-size) of each 50x50 deg "
-                                     "region; region = the whole region; periphery = outside all regions"}}},
+                                     "of 8x8 windows on a 4-px grid. fovea (foveal_psnr_db, pooled) and viewer_foveal_psnr_db (mean of one PSNR per viewer "
+                                     "and measured frame): the pixels within 2.5 deg of each viewer's gaze point seen from the viewer's eye, "
+                                     "content pixels only (source luma > 0); viewer_fwqi: per viewer the SSIM windows of the whole wall "
+                                     "weighted by min(1, (pixel angle / MAR(e))^2) from the viewer's eye (linear MAR), mean over viewers and "
+                                     "frames; core = central 5x5 deg (a tenth of the half-size) of each 50x50 deg region, the thesis map's "
+                                     "best-QP core; region = the whole region; periphery = outside all regions"}}},
       {"modes", modes},
       {"targets", targets},
       {"speed_1080p", speed},
@@ -534,7 +781,18 @@ Body add_stream(CLI::App& app) {
   cmd->add_option("--fps", cfg->fps, "frame rate of the session")->check(CLI::Range(1, 240))->capture_default_str();
   cmd->add_option("--users", cfg->users, "simulated users walking in front of the wall")->check(CLI::Range(0, 8))->capture_default_str();
   cmd->add_option("--seed", cfg->seed, "content and walker seed")->capture_default_str();
-  cmd->add_option("--modes", cfg->modes, "modes to run")->delimiter(',')->capture_default_str();
+  cmd->add_option("--modes", cfg->modes, "modes to run (foveated-acuity: foveated with --regions acuity)")->delimiter(',')->capture_default_str();
+  cmd->add_option("--scenario", cfg->scenario, "walk | walk-away (1 -> 6 -> 1 m) | still (camera stops) | two-users")
+      ->check(CLI::IsMember({"walk", "walk-away", "still", "two-users"}))->capture_default_str();
+  cmd->add_option("--regions", cfg->regions, "foveal QPs of the foveated row: thesis (50 deg regions) | acuity (default: both rows)")
+      ->check(CLI::IsMember({"thesis", "acuity"}));
+  cmd->add_flag("--refine", cfg->refine, "progressive refinement of still pictures in the foveated rows");
+  cmd->add_option("--refine-qp", cfg->refine_qp, "refinement target QP (default: medium's)")->check(CLI::Range(0, 51))->capture_default_str();
+  cmd->add_option("--refine-step", cfg->refine_step, "refinement: QP per frame")->check(CLI::Range(1, 51))->capture_default_str();
+  cmd->add_option("--still-at", cfg->still_at_s, "still: the camera stops at this time (s)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  cmd->add_option("--still-for", cfg->still_for_s, "still: and stays still this long (s)")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--content-scale", cfg->content_scale, "volume content: render at 1/k of the wall, upsampled")
+      ->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--cap-mbps", cfg->cap_mbps, "budgeted mode's cap, Mb/s (0: 30 per wall megapixel)")->capture_default_str();
   cmd->add_option("--preset", cfg->preset, "x264 preset")->capture_default_str();
   cmd->add_option("--threads", cfg->threads, "x264 threads per node (0: auto)")->capture_default_str();

@@ -12,5 +12,6 @@ Body add_stream(CLI::App& app);
 Body add_wall(CLI::App& app);
 Body add_adapt(CLI::App& app);
 Body add_peer(CLI::App& app);
+Body add_qp_detail(CLI::App& app);
 
 }  // namespace gazecast::bench

@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   std::vector<std::pair<CLI::App*, gazecast::bench::Body>> subs;
   auto before = app.get_subcommands({}).size();
   for (auto add : {gazecast::bench::add_render, gazecast::bench::add_stream, gazecast::bench::add_wall,
-                    gazecast::bench::add_adapt, gazecast::bench::add_peer}) {
+                    gazecast::bench::add_adapt, gazecast::bench::add_peer, gazecast::bench::add_qp_detail}) {
     auto body = add(app);
     auto all = app.get_subcommands({});
     subs.emplace_back(all.back(), body);

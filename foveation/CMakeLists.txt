@@ -4,7 +4,8 @@ add_library(gazecast_foveation
   src/display.cpp
   src/acuity.cpp
   src/maps.cpp
-  src/wall.cpp)
+  src/wall.cpp
+  src/acuity_qp.cpp)
 add_library(gazecast::foveation ALIAS gazecast_foveation)
 target_include_directories(gazecast_foveation PUBLIC include)
 target_link_libraries(gazecast_foveation PRIVATE gazecast::warnings)

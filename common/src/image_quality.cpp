@@ -159,6 +159,24 @@ Result<QualitySum> measure(const LumaPlane& test, const LumaPlane& reference, co
   return q;
 }
 
+Result<QualitySum> measure_error(const LumaPlane& test, const LumaPlane& reference, const PixelMask* mask) {
+  if (auto st = same_size(test.width, test.height, reference.width, reference.height, "image"); !st) return st.error();
+  if (mask) {
+    if (auto st = same_size(test.width, test.height, mask->width(), mask->height(), "image and mask"); !st)
+      return st.error();
+  }
+  QualitySum q;
+  for (int y = 0; y < test.height; ++y) {
+    for (int x = 0; x < test.width; ++x) {
+      if (mask && !mask->contains(x, y)) continue;
+      const double d = test.at(x, y) - reference.at(x, y);
+      q.sse += d * d;
+      q.pixels += 1;
+    }
+  }
+  return q;
+}
+
 Result<QualitySum> measure(const RgbView& test, const RgbView& reference, const PixelMask* mask) {
   auto a = luma_plane(test);
   if (!a) return a.error();

@@ -6,6 +6,7 @@
 #include <deque>
 #include <numeric>
 #include <queue>
+#include <cstring>
 #include <string>
 
 #include "ffmpeg_util.hpp"
@@ -44,6 +45,18 @@ int fixed_qp(Mode m) {
   return 51;
 }
 
+const char* to_string(Regions r) { return r == Regions::acuity ? "acuity" : "thesis"; }
+
+bool parse_regions(std::string_view text, Regions& out) {
+  for (Regions r : {Regions::thesis, Regions::acuity}) {
+    if (text == to_string(r)) {
+      out = r;
+      return true;
+    }
+  }
+  return false;
+}
+
 Status validate(const SessionConfig& c) {
   if (c.fps <= 0 || c.fps > 1000) return Error{"session: fps must be in 1..1000"};
   const auto& f = c.fovea;
@@ -53,6 +66,17 @@ Status validate(const SessionConfig& c) {
   }
   if (!(f.falloff > 0) || f.core_radius < 0 || f.core_radius >= 1) {
     return Error{"session: foveal fall-off must be > 0 and the core radius in [0, 1)"};
+  }
+  if (c.regions == Regions::acuity) {
+    const auto& a = c.acuity;
+    if (a.best_qp < 0 || a.worst_qp > 51 || a.best_qp > a.worst_qp)
+      return Error{"session: acuity QP bounds must satisfy 0 <= best <= worst <= 51"};
+    if (!a.relation.valid())
+      return Error{"session: the QP-detail relation needs ascending QPs in 0..51 with positive, non-decreasing detail"};
+  }
+  if (c.refine.enabled) {
+    if (c.refine.target_qp < 0 || c.refine.target_qp > 51) return Error{"session: refine target QP must be in 0..51"};
+    if (c.refine.step < 1 || c.refine.step > 51) return Error{"session: refine step must be in 1..51 QP per frame"};
   }
   if (c.mode == Mode::budgeted) {
     const auto& b = c.budget;
@@ -83,7 +107,24 @@ struct NodeState {
   bool fitted_p = false;
   std::int64_t frames = 0;
   bool idr_pending = true;      // the first frame is IDR
+  std::vector<std::uint8_t> last_source;  // refinement: the previous frame's RGBA, tightly packed
+  int still = 0;                // refinement: frames the source has not changed
 };
+
+// Copies `v` into `last` (tightly packed) and says whether it equals what `last` held.
+bool same_as_last(const RgbaView& v, std::vector<std::uint8_t>& last) {
+  const std::size_t row = static_cast<std::size_t>(v.width) * 4;
+  const std::size_t size = row * static_cast<std::size_t>(v.height);
+  bool same = last.size() == size;
+  if (!same) last.assign(size, 0);
+  for (int y = 0; y < v.height; ++y) {
+    const std::uint8_t* src = v.data + static_cast<std::ptrdiff_t>(y) * v.stride;
+    std::uint8_t* dst = last.data() + static_cast<std::size_t>(y) * row;
+    if (same && std::memcmp(src, dst, row) != 0) same = false;
+    if (!same) std::memcpy(dst, src, row);
+  }
+  return same;
+}
 
 }  // namespace
 
@@ -93,16 +134,21 @@ struct WallEncoder::Impl {
   std::vector<NodeState> nodes;
   std::deque<double> window;  // bits of the last fps-1 frames (all nodes)
 
-  foveation::QpMap fovea_map(std::size_t k, const std::vector<foveation::PixelRect>& regions,
-                             const foveation::QpMapParams& p) const {
+  foveation::QpMap fovea_map(std::size_t k, const Gaze& gaze, const foveation::QpMapParams& p) const {
     const NodeRegion& n = layout.nodes[k];
+    if (config.regions == Regions::acuity) {
+      foveation::AcuityQpParams a = config.acuity;
+      // Budgeted under a tight cap raises the best QP; the acuity map's bound follows.
+      a.best_qp = std::min(a.worst_qp, a.best_qp + std::max(0, p.best_qp - config.fovea.best_qp));
+      return foveation::acuity_qp_map(layout.wall(), n.x, n.y, n.width, n.height, gaze.viewers, a);
+    }
     std::vector<foveation::PixelRect> local;
-    for (const auto& r : regions) {
+    for (const auto& r : gaze.regions) {
       if (intersects(n, r)) local.push_back(to_node(n, r));  // translated, not clipped: centres stay
     }
     return foveation::qp_map(n.width, n.height, local, p);
   }
-  Result<WallFrame> encode_budgeted(const std::vector<RgbaView>& views, const std::vector<foveation::PixelRect>& regions);
+  Result<WallFrame> encode_budgeted(const std::vector<RgbaView>& views, const Gaze& gaze);
 };
 
 WallEncoder::WallEncoder(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -123,7 +169,10 @@ void WallEncoder::request_keyframe_all() {
 }
 
 foveation::QpMap WallEncoder::foveal_qp_map(std::size_t node, const std::vector<foveation::PixelRect>& regions) const {
-  return impl_->fovea_map(node, regions, impl_->config.fovea);
+  return impl_->fovea_map(node, Gaze{regions, {}}, impl_->config.fovea);
+}
+foveation::QpMap WallEncoder::foveal_qp_map(std::size_t node, const Gaze& gaze) const {
+  return impl_->fovea_map(node, gaze, impl_->config.fovea);
 }
 
 Result<WallEncoder> WallEncoder::create(const WallLayout& layout, const SessionConfig& config) {
@@ -149,16 +198,37 @@ Result<WallEncoder> WallEncoder::create(const WallLayout& layout, const SessionC
 }
 
 Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const std::vector<foveation::PixelRect>& regions) {
+  return encode(wall_frame, Gaze{regions, {}});
+}
+
+namespace {
+// Refinement step `still` of a foveated map: every macroblock `step` QP per still frame below its
+// foveated QP, not below the target (nor above its foveated QP).
+void refine_map(foveation::QpMap& map, const RefineParams& r, int still) {
+  for (auto& q : map.qp) {
+    const int lowered = std::max(r.target_qp, static_cast<int>(q) - r.step * still);
+    q = static_cast<std::int8_t>(std::min<int>(q, lowered));
+  }
+}
+}  // namespace
+
+Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const Gaze& gaze) {
   Impl& s = *impl_;
   auto views = split_frame(wall_frame, s.layout);
   if (!views) return views.error();
-  if (s.config.mode == Mode::budgeted) return s.encode_budgeted(*views, regions);
+  if (s.config.mode == Mode::budgeted) return s.encode_budgeted(*views, gaze);
   WallFrame out;
   out.fovea_best_qp = s.config.mode == Mode::foveated ? s.config.fovea.best_qp : fixed_qp(s.config.mode);
   for (std::size_t k = 0; k < s.nodes.size(); ++k) {
     Result<EncodedFrame> f = Error{""};
     if (s.config.mode == Mode::foveated) {
-      foveation::QpMap map = s.fovea_map(k, regions, s.config.fovea);
+      foveation::QpMap map = s.fovea_map(k, gaze, s.config.fovea);
+      if (s.config.refine.enabled) {
+        NodeState& n = s.nodes[k];
+        n.still = same_as_last((*views)[k], n.last_source) ? n.still + 1 : 0;
+        if (n.still > 0) refine_map(map, s.config.refine, n.still);
+        out.refine_steps.push_back(n.still);
+      }
       f = s.nodes[k].encoder.encode((*views)[k], &map);
     } else {
       f = s.nodes[k].encoder.encode((*views)[k]);
@@ -170,8 +240,7 @@ Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const std::vec
   return out;
 }
 
-Result<WallFrame> WallEncoder::Impl::encode_budgeted(const std::vector<RgbaView>& views,
-                                                     const std::vector<foveation::PixelRect>& regions) {
+Result<WallFrame> WallEncoder::Impl::encode_budgeted(const std::vector<RgbaView>& views, const Gaze& gaze) {
   auto t0 = std::chrono::steady_clock::now();
   const BudgetParams& bp = config.budget;
   const int tmb = bp.tile_px / 16;  // tile edge in macroblocks
@@ -248,7 +317,7 @@ Result<WallFrame> WallEncoder::Impl::encode_budgeted(const std::vector<RgbaView>
     base_bits = 0;
     for (std::size_t k = 0; k < nodes.size(); ++k) {
       NodeState& n = nodes[k];
-      fmaps[k] = fovea_map(k, regions, fp);
+      fmaps[k] = fovea_map(k, gaze, fp);
       const double kk = n.idr_pending ? n.k_i : n.k_p;
       const int mbw = n.encoder.mb_width(), mbh = n.encoder.mb_height();
       const int tiles_x = (mbw + tmb - 1) / tmb, tiles_y = (mbh + tmb - 1) / tmb;

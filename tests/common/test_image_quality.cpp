@@ -208,3 +208,25 @@ TEST(ImageQuality, SizeMismatchesAreErrors) {
   const std::uint8_t px[2] = {0, 0};
   EXPECT_FALSE(q::luma_plane(q::RgbView{px, 1, 1, 2, 2}).ok());
 }
+
+TEST(ImageQuality, ErrorOnlyMeasureCountsNoWindows) {
+  // 16 x 16 grey 100 with two pixels at 110 (luma error 10 each): SSE 200 over 256 pixels; with
+  // a mask of the top half only one of them counts (SSE 100 over 128 pixels). No SSIM windows.
+  ImageRGBA8 ref = flat(16, 16, 100, 100, 100), test = ref;
+  test.set(1, 1, 110, 110, 110);
+  test.set(3, 12, 110, 110, 110);
+  const auto a = q::luma_plane(test).value(), b = q::luma_plane(ref).value();
+  auto s = q::measure_error(a, b);
+  ASSERT_TRUE(s.ok());
+  EXPECT_NEAR(s->sse, 200.0, 1e-9);
+  EXPECT_EQ(s->pixels, 256);
+  EXPECT_EQ(s->windows, 0);
+  q::PixelMask top(16, 16);
+  top.add_rect(0, 0, 16, 8);
+  auto t = q::measure_error(a, b, &top);
+  ASSERT_TRUE(t.ok());
+  EXPECT_NEAR(t->sse, 100.0, 1e-9);
+  EXPECT_EQ(t->pixels, 128);
+  q::PixelMask wrong(8, 8);
+  EXPECT_FALSE(q::measure_error(a, b, &wrong).ok());
+}

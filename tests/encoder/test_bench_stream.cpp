@@ -8,6 +8,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -85,6 +87,65 @@ TEST(BenchStream, SyntheticContentIsTheDefault) {
   nlohmann::json j = read_json(json);
   expect_contract(j, dump, {"medium"});
   EXPECT_EQ(j["content"]["kind"], "synthetic");
+  fs::remove_all(d);
+}
+
+TEST(BenchStream, StillScenarioWithAcuityMapsAndRefinement) {
+  fs::path d = temp_dir("still");
+  fs::path json = d / "stream.json", csv = d / "stream.csv", dump = d / "dump";
+  // 10 fps: the camera stops at frame 2 for 8 frames (0.8 s); 2 s after the stop reach past the end.
+  CommandResult r = run("--wall " + tiny_layout(d).string() +
+                        " --scenario still --refine --fps 10 --frames 12 --still-at 0.2 --still-for 0.8"
+                        " --modes low,medium,foveated,foveated-acuity --speed-frames 0 --json " + json.string() +
+                        " --csv " + csv.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  nlohmann::json j = read_json(json);
+  expect_contract(j, dump, {"low", "medium", "foveated", "foveated-acuity"});
+  EXPECT_EQ(j["scenario"]["name"], "still");
+  // Bits per frame and mode from the CSV, to recompute the refinement's bit ratio to fixed low.
+  std::map<std::string, std::vector<double>> bits;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::stringstream row(line);
+    std::string frame, t, mode, b;
+    std::getline(row, frame, ',');
+    std::getline(row, t, ',');
+    std::getline(row, mode, ',');
+    std::getline(row, b, ',');
+    bits[mode].push_back(std::stod(b));
+  }
+  ASSERT_EQ(bits["low"].size(), 12u);
+  double low = 0;
+  for (int i = 2; i < 10; ++i) low += bits["low"][static_cast<std::size_t>(i)];
+  for (const auto& m : j["modes"]) {
+    const std::string name = m["mode"];
+    for (const char* key : {"viewer_foveal_psnr_db", "viewer_fwqi", "refine_bits_ratio_to_low", "refine_max_psnr_jump_db"})
+      EXPECT_TRUE(m[key].is_number()) << name << " " << key;
+    EXPECT_TRUE(m.contains("refine_seconds_to_medium")) << name;
+    double own = 0;
+    for (int i = 2; i < 10; ++i) own += bits[name][static_cast<std::size_t>(i)];
+    EXPECT_NEAR(m["refine_bits_ratio_to_low"].get<double>(), own / low, 1e-9 * own / low) << name;
+    EXPECT_GE(m["viewer_fwqi"].get<double>(), -1.0);
+    EXPECT_LE(m["viewer_fwqi"].get<double>(), 1.0);
+  }
+  EXPECT_EQ(j["modes"][1]["refine_seconds_to_medium"], 0.0);  // medium against itself
+  EXPECT_EQ(j["modes"][3]["regions"], "acuity");
+  EXPECT_TRUE(j["modes"][3]["refine"].is_object());
+  EXPECT_TRUE(j["targets"].contains("acuity_over_thesis_bits"));
+  fs::remove_all(d);
+}
+
+TEST(BenchStream, WalkAwayWithOneFoveatedRow) {
+  fs::path d = temp_dir("walkaway");
+  fs::path json = d / "stream.json", dump = d / "dump";
+  CommandResult r = run("--wall " + tiny_layout(d).string() + " --scenario walk-away --regions acuity --frames 3"
+                        " --modes low,foveated,foveated-acuity --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  nlohmann::json j = read_json(json);
+  expect_contract(j, dump, {"low", "foveated-acuity"});  // --regions acuity drops the thesis row
+  EXPECT_EQ(j["users"]["count"], 1);
   fs::remove_all(d);
 }
 

@@ -377,3 +377,41 @@ TEST(WallEncoder, BudgetedStaysUnderTheCapOverEveryOneSecondWindow) {
   EXPECT_GT(mbps(budgeted), mbps(low) * 1.5) << "cap " << cap;
 }
 
+
+TEST(WallEncoder, RefinementLowersTheQpOfAStillPictureStepByStep) {
+  WallLayout l = WallLayout::grid(160, 96, 1.0, 0.6, 1, 1);
+  SessionConfig s;
+  s.mode = Mode::foveated;
+  s.fps = 30;
+  s.encoder.threads = 1;
+  s.refine = {.enabled = true, .target_qp = 31, .step = 8};
+  auto w = WallEncoder::create(l, s);
+  ASSERT_TRUE(w.ok()) << w.error().message;
+  const std::vector<foveation::PixelRect> regions = {{0, 0, 80, 96}};
+  // The foveated map (foveation::qp_map, tested by hand in test_foveation); refinement step n
+  // then asks each macroblock for max(31, its QP - 8 n), never coarser than its own.
+  const foveation::QpMap fov = foveation::qp_map(160, 96, regions, s.fovea);
+  auto expected = [&](int n, std::size_t i) { return std::min<int>(fov.qp[i], std::max(31, fov.qp[i] - 8 * n)); };
+  const ImageRGBA8 still = frame(160, 96, 0), moved = frame(160, 96, 1);
+  auto dec = H264Decoder::create(DecoderOptions{.export_qp = true});
+  ASSERT_TRUE(dec.ok());
+  // Frames 0-3 still (steps 0, 1, 2, 3), frame 4 changed (back to the foveated map), 5 still again.
+  const std::vector<const ImageRGBA8*> seq = {&still, &still, &still, &still, &moved, &moved};
+  const std::vector<int> steps = {0, 1, 2, 3, 0, 1};
+  for (std::size_t f = 0; f < seq.size(); ++f) {
+    auto e = w->encode(RgbaView::of(*seq[f]), regions);
+    ASSERT_TRUE(e.ok()) << e.error().message;
+    ASSERT_EQ(e->refine_steps, std::vector<int>{steps[f]}) << "frame " << f;
+    auto pics = dec->decode(e->nodes[0].data.data(), e->nodes[0].data.size()).value();
+    ASSERT_EQ(pics.size(), 1u);
+    int mismatched = 0;
+    for (std::size_t i = 0; i < fov.qp.size(); ++i) {
+      const int want = expected(steps[f], i);
+      // P frames of a still picture skip many macroblocks (no residual: the QP of the one before).
+      if (std::abs(pics[0].mb_qp[i] - want) > 1 && !(i > 0 && pics[0].mb_qp[i] == pics[0].mb_qp[i - 1])) ++mismatched;
+    }
+    EXPECT_EQ(mismatched, 0) << "frame " << f;
+  }
+  // After 3 steps of 8 every macroblock of the still picture is at 31 or finer.
+  for (std::size_t i = 0; i < fov.qp.size(); ++i) EXPECT_LE(expected(3, i), 31);
+}

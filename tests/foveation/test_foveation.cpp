@@ -2,8 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
 
 #include "gazecast/foveation/acuity.hpp"
+#include "gazecast/foveation/acuity_qp.hpp"
 #include "gazecast/foveation/maps.hpp"
 #include "gazecast/foveation/wall.hpp"
 
@@ -249,4 +253,88 @@ TEST(FoveationQp, RegionLargerThanAMacroblock) {
               {48, 44, 29, 20, 20, 29, 44, 48},
               {48, 44, 29, 20, 20, 29, 44, 48},
               {49, 47, 45, 44, 44, 45, 47, 49}});
+}
+
+// Acuity maps by hand. A 1.6 x 1.6 m wall of 160 x 160 px (1 cm pixels, 10 x 10 macroblocks),
+// linear MAR 0.6 deg + 0.1 deg per deg of eccentricity, relation QP 20/30/40/50 for detail
+// 1/2/4/7 px. A macroblock is judged at its point nearest the gaze point (80, 80) px, the corner
+// of MBs 4 and 5; a point d metres to its side seen from distance z: e = atan(d / z), a pixel
+// subtends 0.01 / hypot(d, z) rad, detail = (0.6 + 0.1 e) / that in degrees.
+namespace {
+fov::AcuityQpParams hand_acuity() {
+  fov::AcuityQpParams p;
+  p.acuity.model = fov::AcuityModel::linear_mar;
+  p.acuity.mar_w0_deg = 0.6;
+  p.acuity.mar_slope = 0.1;
+  p.best_qp = 0;
+  p.worst_qp = 51;
+  p.relation = {.qp = {20, 30, 40, 50}, .detail_px = {1, 2, 4, 7}};
+  return p;
+}
+const fov::Wall kHandWall{160, 160, 1.6, 1.6};
+}  // namespace
+
+TEST(FoveationAcuityQp, RelationLookup) {
+  const auto r = hand_acuity().relation;
+  ASSERT_TRUE(r.valid());
+  EXPECT_EQ(r.coarsest_qp_within(0.5), 20);  // finer than any entry: the finest QP
+  EXPECT_EQ(r.coarsest_qp_within(1.0), 20);
+  EXPECT_EQ(r.coarsest_qp_within(3.9), 30);
+  EXPECT_EQ(r.coarsest_qp_within(100), 50);
+  EXPECT_FALSE((fov::QpDetailRelation{.qp = {30, 20}, .detail_px = {1, 2}}.valid()));
+  EXPECT_FALSE((fov::QpDetailRelation{.qp = {20, 30}, .detail_px = {2, 1}}.valid()));
+  EXPECT_TRUE(fov::QpDetailRelation::measured_default().valid());
+}
+
+TEST(FoveationAcuityQp, NearViewerGetsASmallSharpCore) {
+  // From 1 m: d = 0 -> 1.047 px (QP 20); 0.16 m: e = 9.09 deg, 2.667 px (30); 0.32 m: 17.74 deg,
+  // 4.351 px (40); 0.48 m: 25.64 deg, 6.126 px (40); 0.64 m: 32.62 deg, 8.003 px (50).
+  const fov::Viewer near{{0.8, 0.8, 1.0}, {0.8, 0.8, 0.0}};
+  auto m = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {near}, hand_acuity());
+  ASSERT_EQ(m.mb_width, 10);
+  ASSERT_EQ(m.mb_height, 10);
+  const std::vector<int> row = {50, 40, 40, 30, 20, 20, 30, 40, 40, 50};
+  for (int x = 0; x < 10; ++x) {
+    EXPECT_EQ(m.at(x, 4), row[static_cast<std::size_t>(x)]) << x;
+    EXPECT_EQ(m.at(x, 5), row[static_cast<std::size_t>(x)]) << x;
+    EXPECT_EQ(m.at(4, x), row[static_cast<std::size_t>(x)]) << x;  // the same along the column
+  }
+  // A node starting at wall pixel (80, 0): the same wall, its own macroblock grid.
+  auto node = fov::acuity_qp_map(kHandWall, 80, 0, 80, 160, {near}, hand_acuity());
+  ASSERT_EQ(node.mb_width, 5);
+  for (int x = 0; x < 5; ++x) EXPECT_EQ(node.at(x, 5), row[static_cast<std::size_t>(x + 5)]) << x;
+}
+
+TEST(FoveationAcuityQp, FarViewerGetsACoarserMapAndTwoViewersTheFinest) {
+  // From 4 m: d = 0 -> 4.189 px (QP 40); 0.16 m: 5.793 px (40); 0.32 m: 7.406 px (50).
+  const fov::Viewer far{{0.8, 0.8, 4.0}, {0.8, 0.8, 0.0}};
+  auto m = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {far}, hand_acuity());
+  const std::vector<int> row = {50, 50, 50, 40, 40, 40, 40, 50, 50, 50};
+  for (int x = 0; x < 10; ++x) EXPECT_EQ(m.at(x, 5), row[static_cast<std::size_t>(x)]) << x;
+  // Beside a near viewer looking at the top-left corner, every macroblock takes the finer need.
+  const fov::Viewer corner{{0.0, 1.6, 1.0}, {0.0, 1.6, 0.0}};
+  auto c = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {corner}, hand_acuity());
+  auto both = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {far, corner}, hand_acuity());
+  EXPECT_EQ(c.at(0, 0), 20);  // (0, 0) px is the gaze point itself
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 10; ++x) EXPECT_EQ(both.at(x, y), std::min(m.at(x, y), c.at(x, y)));
+  // Bounds and viewers behind the wall.
+  auto bounded = hand_acuity();
+  bounded.best_qp = 25;
+  bounded.worst_qp = 45;
+  auto b = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {fov::Viewer{{0.8, 0.8, 1.0}, {0.8, 0.8, 0.0}}}, bounded);
+  EXPECT_EQ(b.at(4, 4), 25);
+  EXPECT_EQ(b.at(0, 4), 45);
+  auto none = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {fov::Viewer{{0.8, 0.8, -1.0}, {0.8, 0.8, 0.0}}}, bounded);
+  EXPECT_EQ(none.at(4, 4), 45);
+}
+
+TEST(FoveationAcuityQp, DefaultRelationIsTheMeasuredOne) {
+  // The table compiled into foveation is the one `gazecast-bench qp-detail` wrote.
+  std::ifstream in(std::string(GAZECAST_SOURCE_DIR) + "/docs/benchmarks/data/qp_detail.json");
+  ASSERT_TRUE(in) << "docs/benchmarks/data/qp_detail.json missing";
+  const auto j = nlohmann::json::parse(in);
+  const auto r = fov::QpDetailRelation::measured_default();
+  EXPECT_EQ(j["relation"]["qp"].get<std::vector<int>>(), r.qp);
+  EXPECT_EQ(j["relation"]["detail_px"].get<std::vector<double>>(), r.detail_px);
 }

@@ -118,4 +118,8 @@ inline Result<QualitySum> measure(const ImageRGBA8& test, const ImageRGBA8& refe
   return measure(RgbView::of(test), RgbView::of(reference), mask);
 }
 
+// The squared-error sums of measure() alone (no SSIM windows: ssim_sum = windows = 0), for
+// callers that need a PSNR of every frame of a large picture.
+Result<QualitySum> measure_error(const LumaPlane& test, const LumaPlane& reference, const PixelMask* mask = nullptr);
+
 }  // namespace gazecast::quality

@@ -11,6 +11,7 @@
 #include "gazecast/encoder/frame.hpp"
 #include "gazecast/encoder/h264_encoder.hpp"
 #include "gazecast/encoder/layout.hpp"
+#include "gazecast/foveation/acuity_qp.hpp"
 #include "gazecast/foveation/maps.hpp"
 
 namespace gazecast::encoder {
@@ -47,6 +48,25 @@ struct BudgetParams {
   double safety = 0.8;
 };
 
+// Where the foveated and budgeted modes' foveal QPs come from.
+enum class Regions {
+  thesis,  // the thesis' 50 x 50 deg region per user, best QP in its core, hyperbolic fall-off
+  acuity,  // foveation::acuity_qp_map: the coarsest QP no viewer resolves, from eye, gaze and acuity
+};
+const char* to_string(Regions r);
+bool parse_regions(std::string_view text, Regions& out);
+
+// Progressive refinement of still pictures (foveated mode): while a node's source picture is
+// byte-identical to the previous frame's, every frame lowers each macroblock's QP by `step`
+// below its foveated QP, down to `target_qp` (macroblocks already finer keep theirs): those near
+// the viewers' foveae, already fine, arrive first, the periphery last. A changed picture starts
+// again from the foveated map.
+struct RefineParams {
+  bool enabled = false;
+  int target_qp = 31;  // fixed medium's QP
+  int step = 4;        // QP per frame
+};
+
 struct SessionConfig {
   Mode mode = Mode::foveated;
   int fps = 60;
@@ -56,10 +76,21 @@ struct SessionConfig {
   // medium while the whole stream stays under 1.5x fixed low, also in short (20-frame) runs.
   foveation::QpMapParams fovea{.best_qp = 29, .worst_qp = 51, .core_radius = 0.1, .falloff = 0.08};
   BudgetParams budget;
+  Regions regions = Regions::thesis;
+  // Regions::acuity: bounds and model; best_qp 0 lets the measured relation decide alone.
+  foveation::AcuityQpParams acuity;
+  RefineParams refine;
   // Passed to every node's encoder (width, height, fps and base_qp are set per node and mode).
   EncoderConfig encoder;
 };
 Status validate(const SessionConfig& config);
+
+// What the encoder is told about the viewers each frame: the thesis regions (wall pixels,
+// foveation::foveal_region of each user) and the viewers' eyes and gaze points (acuity maps).
+struct Gaze {
+  std::vector<foveation::PixelRect> regions;
+  std::vector<foveation::Viewer> viewers;
+};
 
 // What one wall frame produced.
 struct WallFrame {
@@ -71,6 +102,7 @@ struct WallFrame {
   double budget_bits = 0;     // budgeted: the frame's budget the plan had to fit
   int fovea_best_qp = 0;      // foveated/budgeted: best QP used (budgeted may raise it under a tight cap)
   double plan_ms = 0;         // budgeted: colour conversion + prediction + knapsack, all nodes
+  std::vector<int> refine_steps;  // foveated with refinement: per node, still frames so far (0: changed)
 };
 
 // Move-only: one H264Encoder per node plus the budget controller's state.
@@ -86,9 +118,13 @@ class WallEncoder {
   // Encodes one wall frame (the layout's wall size). `foveal_regions` are in wall pixels
   // (foveation::foveal_region of each head-tracked user); ignored by the fixed modes.
   Result<WallFrame> encode(const RgbaView& wall_frame, const std::vector<foveation::PixelRect>& foveal_regions);
+  // Same with the viewers (needed by Regions::acuity; the thesis regions ignore them).
+  Result<WallFrame> encode(const RgbaView& wall_frame, const Gaze& gaze);
 
   // The QP map node `node` would get for these regions in foveated mode (all worst outside them).
   foveation::QpMap foveal_qp_map(std::size_t node, const std::vector<foveation::PixelRect>& foveal_regions) const;
+  // The foveal QP map of node `node` under the session's region model (before refinement).
+  foveation::QpMap foveal_qp_map(std::size_t node, const Gaze& gaze) const;
 
   void request_keyframe(std::size_t node);  // one node's client lost its stream
   void request_keyframe_all();
