@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream wall adapt peer)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall adapt peer)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -158,6 +158,24 @@ bench_stream() {
   "$BIN/gazecast-bench" stream --frames 1 --modes low --speed-frames 300 --json "$OUT/stream-speed-1080p.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --frames 60 --quality-every 10 --speed-frames 0 \
     --json "$OUT/stream-thesis-wall.json"
+}
+
+# --- stream-acuity: docs/benchmarks/stream.md, "Acuity maps and refinement" (issue 14), and the
+# QP -> detail relation compiled into foveation (docs/ENCODER.md). Owner: the stream engineer.
+# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: ABOUT_MINUTES at load LOAD.
+bench_stream_acuity() {
+  need gazecast-bench
+  "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk --fps 10 --frames 10 --quality-every 3 \
+    --modes low,medium,foveated,foveated-acuity --speed-frames 0 --json "$OUT/stream-acuity-walk.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk-away --fps 10 --frames 21 --quality-every 10 \
+    --modes foveated,foveated-acuity --speed-frames 0 --json "$OUT/stream-acuity-walk-away.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario still --refine --fps 10 --frames 22 \
+    --still-at 0.1 --still-for 2.1 --quality-every 11 --modes low,medium,foveated-acuity --speed-frames 0 \
+    --json "$OUT/stream-acuity-still.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 8 --volume-frames 3 \
+    --fps 10 --frames 10 --quality-every 3 --modes low,medium,foveated,foveated-acuity --speed-frames 0 \
+    --json "$OUT/stream-acuity-volume.json"
 }
 
 # --- wall: docs/benchmarks/wall.md (gazecast-bench wall: server + mpirun wall on loopback).

@@ -55,7 +55,9 @@ QpMap acuity_qp_map(const Wall& wall, int x0, int y0, int width_px, int height_p
       const double ny = std::clamp(gy, my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
       for (int mx = 0; mx < m.mb_width; ++mx) {
         const double nx = std::clamp(gx, mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
-        const double detail = resolvable_detail_px(wall, v, nx + x0, ny + y0, p.acuity);
+        // A display shows nothing finer than its pixel: a viewer who resolves less than a pixel
+        // needs single pixels kept, no more (the Nyquist limit of sampling_density too).
+        const double detail = std::max(1.0, resolvable_detail_px(wall, v, nx + x0, ny + y0, p.acuity));
         const int q = std::clamp(p.relation.coarsest_qp_within(detail), p.best_qp, p.worst_qp);
         auto& cell = m.qp[static_cast<std::size_t>(my) * m.mb_width + mx];
         cell = static_cast<std::int8_t>(std::min<int>(cell, q));

@@ -318,6 +318,12 @@ TEST(FoveationAcuityQp, FarViewerGetsACoarserMapAndTwoViewersTheFinest) {
   EXPECT_EQ(c.at(0, 0), 20);  // (0, 0) px is the gaze point itself
   for (int y = 0; y < 10; ++y)
     for (int x = 0; x < 10; ++x) EXPECT_EQ(both.at(x, y), std::min(m.at(x, y), c.at(x, y)));
+  // From 0.5 m the gaze point's detail is 0.6 / 1.146 = 0.52 px, finer than a pixel: the display
+  // cannot show it, so single pixels (QP 20) are kept, not the relation's sub-pixel entry (QP 10).
+  auto sub = hand_acuity();
+  sub.relation = {.qp = {10, 20, 30, 40, 50}, .detail_px = {0.5, 1, 2, 4, 7}};
+  const fov::Viewer very_near{{0.8, 0.8, 0.5}, {0.8, 0.8, 0.0}};
+  EXPECT_EQ(fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {very_near}, sub).at(4, 4), 20);
   // Bounds and viewers behind the wall.
   auto bounded = hand_acuity();
   bounded.best_qp = 25;

@@ -55,7 +55,8 @@ double resolvable_detail_px(const Wall& wall, const Viewer& viewer, double x_px,
 
 // One QP per 16x16 macroblock of the wall rectangle [x0, x0 + width) x [y0, y0 + height) (a
 // node; wall pixels), raster order. Per viewer, the macroblock is judged at its point nearest
-// the gaze point (its finest need) and takes relation.coarsest_qp_within(detail); the
+// the gaze point (its finest need) and takes relation.coarsest_qp_within(max(1 px, detail)) (a
+// display shows nothing finer than a pixel); the
 // macroblock takes the finest QP any viewer needs, within [best_qp, worst_qp]. No viewer (or a
 // viewer behind the wall): worst_qp.
 QpMap acuity_qp_map(const Wall& wall, int x0_px, int y0_px, int width_px, int height_px,
