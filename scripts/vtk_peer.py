@@ -20,6 +20,7 @@ import argparse
 import atexit
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -30,12 +31,23 @@ def reply(obj):
     sys.stdout.flush()
 
 
+def die_with_parent():
+    """In the Xvfb child: SIGTERM when this script dies, even by a crash inside VTK (atexit does
+    not run then, and an orphaned Xvfb would stay)."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def start_xvfb(width, height):
     """Starts Xvfb on a free display (it picks the number and writes it to a pipe)."""
     r, w = os.pipe()
     screen = f"{max(width, 1280)}x{max(height, 1024)}x24"
     proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", screen, "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=die_with_parent)
     os.close(w)
     number = b""
     deadline = time.time() + 20
