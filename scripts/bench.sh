@@ -144,12 +144,12 @@ bench_render() {
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
-# About 30 minutes at load 10: synthetic 180 frames ~3 min, rendered Mandelbulb ~8 min, MRI
+# About 30 minutes at load 10: synthetic 60 frames (all six modes) ~4 min at load 13, rendered Mandelbulb ~8 min, MRI
 # ~5 min, 1080p speed ~1 min, thesis wall ~12 min.
 bench_stream() {
   need gazecast-bench
-  "$BIN/gazecast-bench" --log-level info stream --frames 180 --speed-frames 0 \
-    --json "$OUT/stream-synthetic.json" --dump "$SCRATCH/stream-synthetic"
+  "$BIN/gazecast-bench" --log-level info stream --frames 60 --speed-frames 0 \
+    --json "$OUT/stream-synthetic.json"
   "$BIN/gazecast-bench" --log-level info stream --content volume --volume-frames 12 --frames 180 --speed-frames 0 \
     --json "$OUT/stream-mandelbulb.json" --dump "$SCRATCH/stream-mandelbulb"
   "$BIN/gazecast-bench" --log-level info stream --content volume --content-volume "$MRI/ch2better.nii.gz" \
@@ -162,7 +162,7 @@ bench_stream() {
 
 # --- stream-acuity: docs/benchmarks/stream.md, "Acuity maps and refinement" (issue 14), and the
 # QP -> detail relation compiled into foveation (docs/ENCODER.md). Owner: the stream engineer.
-# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: ABOUT_MINUTES at load LOAD.
+# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 25 minutes at load 13-15 (qp-detail 1 min, walk 5 min, walk-away 4 min, still ~12 min, volume ~12 min).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
