@@ -228,6 +228,9 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   std::vector<std::string> server;
   if (c.server_ranks > 1) {
     server = client::mpirun_prefix(c.mpirun, c.server_ranks);
+    // Not pinned to a core each: on a shared machine a rank pinned to the busier core cannot
+    // move away (measured: the rank on core 1 rendered 4x slower than one unpinned process).
+    server.insert(server.end(), {"--bind-to", "none"});
     if (std::getenv("LP_NUM_THREADS")) server.insert(server.end(), {"-x", "LP_NUM_THREADS"});
   }
   for (const std::string& a :
@@ -405,18 +408,21 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                       {"readback", srv["stages_ms"]["readback"]},
                       {"encode", srv["stages_ms"]["encode"]},
                       {"send", srv["stages_ms"]["send"]},
-                      {"decode", p50_p95_max(decode_only)},
-                      {"swap_wait", p50_p95_max(swap_wait)},
+                      // Complete to decoded (the decode queue and the decoder), as before.
+                      {"decode", to_json(summarize(decode))},
+                      {"decoder_call", p50_p95_max(decode_only)},
+                      {"swap_wait", to_json(summarize(swap_wait))},
                       {"server_render_before_capture", to_json(summarize(server_render))},
                       {"capture_to_first_packet", to_json(summarize(encode_send))},
                       {"server_encode_per_node", to_json(summarize(server_encode))},
                       {"reassembly", to_json(summarize(reassembly))},
-                      {"decode", to_json(summarize(decode))},
                       {"decoded_to_display", to_json(summarize(swap_wait))},
                       {"capture_to_display", to_json(lat)}};
   out["swap_skew_ms"] = to_json(summarize(skew));
   out["server_stages_per_rank"] = json::array();
-  for (const auto& r : srv["ranks"]) out["server_stages_per_rank"].push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"stages_ms", r["stages_ms"]}});
+  for (const auto& r : srv["ranks"])
+    out["server_stages_per_rank"].push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"cpu_seconds", r["cpu_seconds"]}, {"stages_ms", r["stages_ms"]}});
+  out["server_cpu_seconds"] = srv["cpu_seconds"];
   if (volume) {
     const json q = wall_psnr(c, run_dir / "save");
     out["wall_psnr_db"] = q["db"];
@@ -446,7 +452,8 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["definitions"] = {
       {"frames_shown_fraction", "frames swapped on every node / frames the server sent (lockstep: all nodes show the same set)"},
       {"server_fps", "frames the server completed (rendered, encoded and sent on every rank) per second of its frame loop"},
-      {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (the decoder's call) and swap_wait (decoded to display: peers, agreement, barrier) per node and shown frame from the wall"},
+      {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (complete to decoded: decode queue and decoder; decoder_call: the decoder alone) and swap_wait (decoded to display: peers, agreement, barrier; = decoded_to_display) per node and shown frame from the wall"},
+      {"server_cpu_seconds", "CPU time (user + system, all threads) of every server rank together over the session, start-up included"},
       {"wall_psnr_db", "luma PSNR (common/image_quality.hpp), pooled over a sample of frames, of rank 0's stitched wall picture (gazecast-wall --save-frames) against the same frame rendered once at the full wall size with the plain camera by an in-process renderer"},
       {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
       {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},

@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall adapt peer)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume adapt peer)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -225,6 +225,21 @@ bench_peer() {
     "$BIN/gazecast-bench" peer --volume "$v" --resolution 1024x1024 --frames 3 \
       --json "$OUT/peer-$name-1024.json" --out-dir "$SCRATCH/peer-$name"
   done
+}
+
+# --- wall-volume: docs/benchmarks/wall.md "Rendered content" (issue 12: the server's ranks render the
+# MRI with the raycaster, LP_NUM_THREADS=1 per process). About 8 minutes at load 13-17: default wall
+# K = 2 vs 1, --mode high vs foveated, the thesis wall at 1/8 node size K = 2 vs 1.
+bench_wall_volume() {
+  need gazecast-bench gazecast-server gazecast-wall
+  local mri=$MRI/ch2better.nii.gz
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 30 --content volume --volume "$mri" \
+    --tf tissue --server-ranks 2 --compare-server-ranks 1 --json "$OUT/wall-volume-n4-k2-vs-k1.json"
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 30 --content volume --volume "$mri" \
+    --tf tissue --server-ranks 2 --mode high --compare-mode foveated --json "$OUT/wall-volume-n4-high-vs-foveated.json"
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 12 \
+    --content volume --volume "$mri" --tf tissue --server-ranks 2 --compare-server-ranks 1 \
+    --json "$OUT/wall-volume-thesis8-k2-vs-k1.json"
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done

@@ -10,6 +10,8 @@
 #include <random>
 #include <thread>
 
+#include <sys/resource.h>
+
 #include <boost/asio.hpp>
 
 #include "gazecast/client/back_channel.hpp"
@@ -766,6 +768,12 @@ class RankSession {
     r["bytes"] = total_bytes_;
     r["idr_frames"] = idr_frames_;
     r["content"] = content_->describe();
+    // This process's CPU time over the whole session (all its threads): with K ranks the work
+    // is divided when the ranks' sum stays at one rank's.
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    r["cpu_seconds"] = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+                       static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
     r["stages_ms"] = {{"render", stage_summary(stages_.render)}, {"readback", stage_summary(stages_.readback)},
                       {"encode", stage_summary(stages_.encode)}, {"send", stage_summary(stages_.send)}};
     std::lock_guard lock(state_.mutex);
@@ -808,6 +816,7 @@ class RankSession {
     const double seconds = r0["seconds"].get<double>();
     report["server_fps"] = seconds > 0 ? r0["frames_sent"].get<double>() / seconds : 0.0;
     std::uint64_t bytes = 0, idr = 0;
+    double cpu = 0;
     nlohmann::json rt = r0["retransmission"];
     for (auto& [k, v] : rt.items()) v = 0;
     nlohmann::json per_rank = nlohmann::json::array();
@@ -815,9 +824,11 @@ class RankSession {
       bytes += r["bytes"].get<std::uint64_t>();
       idr += r["idr_frames"].get<std::uint64_t>();
       for (auto& [k, v] : rt.items()) v = v.get<std::uint64_t>() + r["retransmission"][k].get<std::uint64_t>();
-      per_rank.push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"frames_sent", r["frames_sent"]},
+      cpu += r["cpu_seconds"].get<double>();
+      per_rank.push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"frames_sent", r["frames_sent"]}, {"cpu_seconds", r["cpu_seconds"]},
                           {"stages_ms", r["stages_ms"]}, {"retransmission", r["retransmission"]}});
     }
+    report["cpu_seconds"] = cpu;  // all ranks, start-up (Vulkan, volume upload, shaders) included
     report["bytes"] = bytes;
     report["avg_mbps"] = seconds > 0 ? bytes * 8.0 / seconds / 1e6 : 0.0;
     report["idr_frames"] = idr;

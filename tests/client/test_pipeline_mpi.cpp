@@ -46,7 +46,7 @@ std::vector<std::string> server_args(const fs::path& dir, int bp, std::vector<st
 
 std::vector<std::string> mpi_server(int ranks, std::vector<std::string> args) {
   std::vector<std::string> cmd = client::mpirun_prefix(GAZECAST_MPIRUN, ranks);
-  cmd.insert(cmd.end(), {"-x", "LP_NUM_THREADS"});
+  cmd.insert(cmd.end(), {"--bind-to", "none", "-x", "LP_NUM_THREADS"});  // as gazecast-bench wall runs them
   cmd.insert(cmd.end(), args.begin(), args.end());
   return cmd;
 }
