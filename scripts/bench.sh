@@ -176,6 +176,9 @@ bench_stream_acuity() {
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 8 --volume-frames 3 \
     --fps 10 --frames 10 --quality-every 3 --modes low,medium,foveated,foveated-acuity --speed-frames 0 \
     --json "$OUT/stream-acuity-volume.json"
+  "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 4 --volume-frames 3 \
+    --scenario walk-away --fps 5 --frames 6 --quality-every 5 --modes low,medium,foveated,foveated-acuity \
+    --speed-frames 0 --json "$OUT/stream-acuity-volume-walk-away.json"
 }
 
 # --- wall: docs/benchmarks/wall.md (gazecast-bench wall: server + mpirun wall on loopback).
