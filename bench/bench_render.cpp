@@ -1,11 +1,14 @@
 // gazecast-bench render: the speedup of foveated over regular raycasting (issue 8), the thesis'
 // protocol (METHOD.md section 5) scaled to this machine. Per data set and resolution: random
 // cameras around the volume (distance from "fits the screen" inward, target at the centre) x
-// random gazes on screen x frames per configuration, the median frame time per configuration.
-// The regular frame does not depend on the gaze, so each camera's regular median serves all
-// its gazes; both modes run in the same process on the same device with the same options
-// (early termination and empty-space skipping on). Quality: the foveated image against the
-// regular one of the same camera, in the fovea (2.5 deg), the periphery and per ring.
+// gazes x frames per configuration, the median frame time per configuration. Gazes land on the
+// data (pixels where the camera's regular image is not background: where people look), uniformly
+// on screen (the thesis' protocol) or come from a recording. The regular and the foveated frame
+// alternate within each configuration, so every speedup is one pair measured side by side; both
+// modes run in the same process on the same device with the same options (early termination and
+// empty-space skipping on). Quality: the foveated image against the regular one of the same
+// camera, in the fovea (2.5 deg), its centre (1 deg), over content pixels and all pixels, the
+// periphery and per ring.
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -29,6 +32,7 @@
 #include "gazecast/common/machine.hpp"
 #include "gazecast/common/stats.hpp"
 #include "gazecast/foveation/acuity.hpp"
+#include "gazecast/gaze_sim/read.hpp"
 #include "gazecast/renderer/camera.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
@@ -58,6 +62,11 @@ struct RenderBenchConfig {
   std::string csv_path;   // default: beside the JSON
   std::string out_dir;    // images and plots; default: <json stem>-images beside the JSON
   std::string mask_cache; // default: renderer::default_mask_cache_dir()
+  std::string gaze_on = "content";  // content | uniform
+  std::string gaze_file;            // a recording (any gaze_sim reader); replaces gaze_on
+  double mar_samples = -1;          // density cap (foveation::AcuityParams::mar_samples); < 0: the default
+  double step_start_deg = -2;       // where steps start to coarsen; <= -2: the default
+  bool coarse_periphery = true;
   bool temporal = true;
   bool plots = true;
 };
@@ -86,11 +95,92 @@ struct Config {
   int gaze_x = 0, gaze_y = 0;
   double regular_ms = 0, foveated_ms = 0, speedup = 0;
   double compact_ms = 0, raycast_ms = 0, recon_ms = 0, temporal_ms = 0, fov_gpu_ms = 0;
+  double other_ms = 0;  // host frame time not inside a timed pass (submit, barriers, copies, fence)
+  double upsample_ms = 0;  // the coarse periphery's blit
+  double exact_fraction = 1;  // pixels of the exact region / screen pixels
   std::uint32_t rays = 0;
   double mean_step = 1;
   double samples_regular = 0, samples_foveated = 0;  // mean volume samples per ray cast (untimed frames)
   double fovea_psnr = 0, periphery_psnr = 0, fovea_ssim = 0, periphery_ssim = 0, fwqi = 0;
+  double fovea_content_psnr = 0, central_content_psnr = 0;  // NaN when no content pixel lies there
 };
+
+// A pixel shows content when the regular frame's opacity there is at least this (of 255): the
+// volume, not the background. Gazes "on content" are drawn from such pixels.
+constexpr int kContentAlpha = 26;  // 10% opacity
+
+// Pixels of `img` that show content.
+std::vector<std::size_t> content_pixels(const ImageRGBA8& img) {
+  std::vector<std::size_t> out;
+  const std::size_t n = static_cast<std::size_t>(img.width) * img.height;
+  for (std::size_t i = 0; i < n; ++i)
+    if (img.pixels[4 * i + 3] >= kContentAlpha) out.push_back(i);
+  return out;
+}
+
+// Squared errors over the content pixels near the gaze: pixels that are background in both
+// images are left out (they are exact whenever the gaze lands beside the data and would lift
+// the figure). fovea: within 2.5 deg of the gaze, central: within 1 deg.
+struct ContentQuality {
+  gr::QualitySum fovea, central;
+};
+
+ContentQuality content_quality(const ImageRGBA8& test, const ImageRGBA8& ref, const foveation::View& view, int gx,
+                               int gy, double fovea_deg = 2.5, double central_deg = 1.0) {
+  ContentQuality q;
+  const int reach = static_cast<int>(std::ceil(fovea_deg * view.display.pixels_per_degree() * 2.0)) + 2;
+  for (int y = std::max(0, gy - reach); y < std::min(ref.height, gy + reach); ++y) {
+    for (int x = std::max(0, gx - reach); x < std::min(ref.width, gx + reach); ++x) {
+      const std::uint8_t* a = test.at(x, y);
+      const std::uint8_t* b = ref.at(x, y);
+      if (a[3] < kContentAlpha && b[3] < kContentAlpha) continue;
+      double e = view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy);
+      if (e > fovea_deg) continue;
+      double se = 0;
+      for (int c = 0; c < 3; ++c) se += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
+      q.fovea.sse += se;
+      q.fovea.samples += 3;
+      if (e <= central_deg) {
+        q.central.sse += se;
+        q.central.samples += 3;
+      }
+    }
+  }
+  return q;
+}
+
+// Gazes from a recording, mapped onto the viewport like gazecast-view does (positions scaled to
+// the mask's display when the recording states another screen size, then moved into the centred
+// viewport); samples off the viewport or invalid are skipped. `count` gazes evenly spaced over
+// the usable samples, in time order.
+std::vector<std::array<double, 2>> recording_gazes(const std::string& file, const foveation::View& view, int w, int h,
+                                                   std::size_t count) {
+  gaze::ReadOptions ro;
+  ro.screen_width_px = view.display.width_px;
+  ro.screen_height_px = view.display.height_px;
+  auto rec = gaze::read_recording(file, ro);
+  if (!rec) throw ErrorException(Error{"--gaze: " + rec.error()});
+  const auto& st = rec->stream;
+  std::vector<std::array<double, 2>> on;
+  for (const auto& s : st.samples) {
+    if (!s.valid || !std::isfinite(s.x_px) || !std::isfinite(s.y_px)) continue;
+    double x = s.x_px, y = s.y_px;
+    if (st.screen_width_px > 0 && st.screen_height_px > 0) {
+      x *= static_cast<double>(view.display.width_px) / st.screen_width_px;
+      y *= static_cast<double>(view.display.height_px) / st.screen_height_px;
+    }
+    x -= view.origin_x_px;
+    y -= view.origin_y_px;
+    if (x >= 0 && y >= 0 && x < w && y < h) on.push_back({x, y});
+  }
+  if (on.empty()) {
+    throw ErrorException(Error{"--gaze: " + file + ": no valid sample falls on the " + std::to_string(w) + "x" +
+                               std::to_string(h) + " viewport (of " + std::to_string(st.samples.size()) + " samples)"});
+  }
+  std::vector<std::array<double, 2>> out;
+  for (std::size_t i = 0; i < count; ++i) out.push_back(on[(i * on.size()) / count + on.size() / (2 * count)]);
+  return out;
+}
 
 std::string short_name(const std::string& spec) {
   if (spec.rfind("synthetic:", 0) == 0) return spec.substr(10);
@@ -144,7 +234,7 @@ void mark_gaze(ImageRGBA8& img, int gx, int gy) {
 }
 
 Status write_plots(const fs::path& dir, const std::string& csv_sets, const std::string& csv_rings,
-                   const std::vector<std::string>& series) {
+                   const std::string& csv_passes, const std::vector<std::string>& series) {
   std::ostringstream gp;
   gp << "set terminal pngcairo size 900,520 font ',10'\n"
      << "set datafile separator ','\n"
@@ -166,6 +256,17 @@ Status write_plots(const fs::path& dir, const std::string& csv_sets, const std::
        << series[i] << "'";
   }
   gp << "\n";
+  // The per-pass timeline of the foveated frame: one stacked bar per data set (medians over the
+  // configurations), so the next bottleneck is visible.
+  gp << "set output '" << (dir / "passes.png").string() << "'\n"
+     << "set title 'Foveated frame: median time per pass'\n"
+     << "set xlabel ''\nset ylabel 'ms'\nset xrange [*:*]\nset yrange [0:*]\nset xtics rotate by -20\n"
+     << "set style data histograms\nset style histogram rowstacked\nset style fill solid 0.8 border -1\n"
+     << "set boxwidth 0.6\nset key outside right\n"
+     << "plot '" << csv_passes << "' skip 1 using 3:xtic(2) title 'compaction' lc rgb '#999999', "
+     << "'' skip 1 using 4 title 'raycast' lc rgb '#3366aa', '' skip 1 using 5 title 'reconstruction' lc rgb '#dd8833', "
+     << "'' skip 1 using 6 title 'temporal' lc rgb '#cc4444', '' skip 1 using 7 title 'coarse periphery blit' lc rgb "
+        "'#aa66cc', '' skip 1 using 8 title 'other (host)' lc rgb '#66aa66'\n";
   fs::path script = dir / "plots.gp";
   if (auto s = write_text_atomic(script, gp.str()); !s) return s;
   std::string cmd = "gnuplot '" + script.string() + "' 2>&1";
@@ -212,10 +313,15 @@ int run(const RenderBenchConfig& cfg) {
   std::ostringstream csv;
   csv << "dataset,resolution,camera,gaze_x,gaze_y,regular_ms,foveated_ms,speedup,rays_cast,ray_fraction,compact_ms,"
          "raycast_ms,recon_ms,temporal_ms,foveated_gpu_ms,mean_step_factor,foveal_psnr_db,peripheral_psnr_db,"
-         "foveal_ssim,peripheral_ssim,fwqi,samples_per_ray_regular,samples_per_ray\n";
+         "foveal_ssim,peripheral_ssim,fwqi,samples_per_ray_regular,samples_per_ray,other_ms,foveal_psnr_content_db,"
+         "central_psnr_content_db\n";
   std::ostringstream csv_sets, csv_rings;
   csv_sets << "series,dataset,min,p5,median,p95,max\n";
   csv_rings << "series,dataset,index,ecc_deg,psnr_db,ssim\n";
+  std::ostringstream csv_passes;  // the per-pass timeline (medians), one stacked bar per data set
+  csv_passes << "series,dataset,compact,raycast,reconstruct,temporal,upsample,other,regular\n";
+  const std::string gaze_on = cfg.gaze_file.empty() ? cfg.gaze_on : "file";
+  double mar_samples_used = 0, step_start_used = 0;  // as the masks were built and used
   std::vector<std::string> series;
   std::mt19937_64 rng(cfg.seed);
 
@@ -229,7 +335,13 @@ int run(const RenderBenchConfig& cfg) {
     sc.progress = false;
     auto t0 = std::chrono::steady_clock::now();
     bool built = false;
+    if (cfg.mar_samples >= 0) sc.acuity.mar_samples = cfg.mar_samples;
     auto mask = gr::cached_sampling_mask(sc, cache, &built).value();
+    // Not stored in the mask file: the step profile is the renderer's, the density cap is baked in.
+    mask.acuity.mar_samples = sc.acuity.mar_samples;
+    if (cfg.step_start_deg > -2) mask.acuity.step_start_deg = cfg.step_start_deg;
+    mar_samples_used = mask.acuity.mar_samples;
+    step_start_used = mask.acuity.step_start_deg >= 0 ? mask.acuity.step_start_deg : mask.acuity.fovea_radius_deg;
     double mask_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     log::info("render bench: ", res, " mask with ", mask.ray_count(), " rays ", built ? "built" : "loaded", " in ",
               mask_s, " s");
@@ -249,6 +361,7 @@ int run(const RenderBenchConfig& cfg) {
       fo.render = ro;
       fo.temporal = cfg.temporal;
       fo.count_rays = true;
+      fo.coarse_periphery = cfg.coarse_periphery;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
       // Cameras and gazes for this data set and resolution.
@@ -256,34 +369,61 @@ int run(const RenderBenchConfig& cfg) {
       std::uniform_real_distribution<double> gxd(0.0, w), gyd(0.0, h);
       std::vector<Config> configs;
       gr::FoveatedQuality quality;
+      gr::QualitySum fovea_content, central_content;  // pooled over the configurations
       std::vector<double> frame_ratio;
       bool images_written = false;
       {  // Warm-up: pipelines, caches, first-touch allocations.
         (void)renderer.render(gr::frame_box(vol.half_extent(), aspect), w, h, ro).value();
         (void)fov.render(gr::frame_box(vol.half_extent(), aspect), {w / 2.0, h / 2.0, true}, fo).value();
       }
+      // Gazes from a recording: one list per data set and resolution, configuration i uses gaze i.
+      std::vector<std::array<double, 2>> file_gazes;
+      if (!cfg.gaze_file.empty()) {
+        file_gazes = recording_gazes(cfg.gaze_file, mask.view, w, h,
+                                     static_cast<std::size_t>(cfg.cameras) * static_cast<std::size_t>(cfg.gazes));
+      }
+      auto fo_shown = fo;  // the untimed frame that is scored and kept
+      fo_shown.readback = true;
+      fo_shown.render.count_samples = true;
       for (int c = 0; c < cfg.cameras; ++c) {
         gr::Camera cam = gr::frame_box(vol.half_extent(), aspect, az(rng), el(rng));
         cam.distance *= zoom(rng);
-        std::vector<double> reg;
-        for (int f = 0; f < cfg.frames; ++f) {
-          auto fr = renderer.render(cam, w, h, ro).value();
-          reg.push_back(fr.stats.cpu_ms);
-        }
-        double regular_ms = median_of(reg);
+        // The regular image of this camera (untimed): the reference for quality and, for gazes on
+        // content, where the data is.
         gr::RenderOptions rb = ro;
         rb.readback = true;
         rb.count_samples = true;  // untimed: counting writes host-visible memory
         auto reference_frame = renderer.render(cam, w, h, rb).value();
         ImageRGBA8 reference = std::move(reference_frame.image);
         const double samples_regular = reference_frame.stats.samples_per_ray;
+        const std::vector<std::size_t> content = content_pixels(reference);
+        if (content.empty() && cfg.gaze_on == "content" && file_gazes.empty()) {
+          log::warn("render bench: ", label, " camera ", c, " shows no content; its gazes fall back to uniform");
+        }
         for (int g = 0; g < cfg.gazes; ++g) {
           Config k;
           k.camera = c;
           k.cam = cam;
-          gr::GazeInput gaze{gxd(rng), gyd(rng), true};  // a new gaze: a saccade away from the last one
-          std::vector<double> ms, comp, ray, rec, tmp, gpu;
+          gr::GazeInput gaze{0, 0, true};  // a new gaze: a saccade away from the last one
+          if (!file_gazes.empty()) {
+            const auto& p = file_gazes[static_cast<std::size_t>(c * cfg.gazes + g)];
+            gaze.x_px = p[0];
+            gaze.y_px = p[1];
+          } else if (cfg.gaze_on == "content" && !content.empty()) {
+            std::uniform_int_distribution<std::size_t> pick(0, content.size() - 1);
+            std::size_t i = content[pick(rng)];
+            gaze.x_px = static_cast<double>(i % static_cast<std::size_t>(w)) + 0.5;
+            gaze.y_px = static_cast<double>(i / static_cast<std::size_t>(w)) + 0.5;
+          } else {
+            gaze.x_px = gxd(rng);
+            gaze.y_px = gyd(rng);
+          }
+          // Regular and foveated frames alternate, so the ratio of this configuration compares
+          // frames taken side by side under the same machine load.
+          std::vector<double> reg, ms, comp, ray, rec, tmp, gpu, other, ups;
           for (int f = 0; f < cfg.frames; ++f) {
+            auto rf = renderer.render(cam, w, h, ro).value();
+            reg.push_back(rf.stats.cpu_ms);
             auto fr = fov.render(cam, gaze, fo).value();
             gaze.saccade = false;
             ms.push_back(fr.stats.cpu_ms);
@@ -291,12 +431,17 @@ int run(const RenderBenchConfig& cfg) {
             ray.push_back(fr.stats.raycast_gpu_ms);
             rec.push_back(fr.stats.reconstruct_gpu_ms);
             tmp.push_back(fr.stats.temporal_gpu_ms);
+            ups.push_back(fr.stats.upsample_gpu_ms);
+            k.exact_fraction = static_cast<double>(fr.stats.exact_pixels) / (double(w) * h);
             gpu.push_back(fr.stats.frame_gpu_ms);
+            other.push_back(fr.stats.cpu_ms - (fr.stats.compact_gpu_ms + fr.stats.raycast_gpu_ms +
+                                               fr.stats.reconstruct_gpu_ms + fr.stats.temporal_gpu_ms +
+                                               fr.stats.upsample_gpu_ms));
             k.rays = fr.stats.rays_cast;
             k.gaze_x = fr.stats.gaze_x;
             k.gaze_y = fr.stats.gaze_y;
           }
-          k.regular_ms = regular_ms;
+          k.regular_ms = median_of(reg);
           k.foveated_ms = median_of(ms);
           k.speedup = k.regular_ms / k.foveated_ms;
           k.compact_ms = median_of(comp);
@@ -304,13 +449,10 @@ int run(const RenderBenchConfig& cfg) {
           k.recon_ms = median_of(rec);
           k.temporal_ms = median_of(tmp);
           k.fov_gpu_ms = median_of(gpu);
+          k.other_ms = median_of(other);
+          k.upsample_ms = median_of(ups);
           // The image the viewer sees after these frames (untimed readback).
-          auto shown = fov.render(cam, gaze, [&] {
-                             auto o = fo;
-                             o.readback = true;
-                             o.render.count_samples = true;
-                             return o;
-                           }()).value();
+          auto shown = fov.render(cam, gaze, fo_shown).value();
           k.samples_regular = samples_regular;
           k.samples_foveated = shown.stats.samples_per_ray;
           auto q = gr::compare_foveated(shown.image, reference, mask.view, mask.acuity, k.gaze_x, k.gaze_y);
@@ -320,6 +462,13 @@ int run(const RenderBenchConfig& cfg) {
           k.fovea_ssim = q.fovea.ssim();
           k.periphery_ssim = q.periphery.ssim();
           k.fwqi = q.fwqi();
+          {
+            auto cq = content_quality(shown.image, reference, mask.view, k.gaze_x, k.gaze_y);
+            fovea_content.add(cq.fovea);
+            central_content.add(cq.central);
+            k.fovea_content_psnr = cq.fovea.psnr_db();
+            k.central_content_psnr = cq.central.psnr_db();
+          }
           // Mean step factor of the cast rays (from the mask and the acuity model; compare with
           // the counted samples per ray).
           {
@@ -351,9 +500,12 @@ int run(const RenderBenchConfig& cfg) {
               << k.foveated_ms << ',' << k.speedup << ',' << k.rays << ',' << k.rays / (double(w) * h) << ','
               << k.compact_ms << ',' << k.raycast_ms << ',' << k.recon_ms << ',' << k.temporal_ms << ',' << k.fov_gpu_ms
               << ',' << k.mean_step << ',' << k.fovea_psnr << ',' << k.periphery_psnr << ',' << k.fovea_ssim << ','
-              << k.periphery_ssim << ',' << k.fwqi << ',' << k.samples_regular << ',' << k.samples_foveated << '\n';
+              << k.periphery_ssim << ',' << k.fwqi << ',' << k.samples_regular << ',' << k.samples_foveated << ','
+              << k.other_ms << ',' << k.fovea_content_psnr << ',' << k.central_content_psnr << '\n';
           log::info("render bench: ", label, " camera ", c, " gaze (", k.gaze_x, ",", k.gaze_y, "): regular ",
-                    k.regular_ms, " ms, foveated ", k.foveated_ms, " ms, speedup ", k.speedup, ", ", k.rays, " rays");
+                    k.regular_ms, " ms, foveated ", k.foveated_ms, " ms (raycast ", k.raycast_ms, ", recon ", k.recon_ms,
+                    ", temporal ", k.temporal_ms, "), speedup ", k.speedup, ", ", k.rays, " rays, fovea on content ",
+                    k.fovea_content_psnr, " dB, centre ", k.central_content_psnr, " dB");
           configs.push_back(k);
         }
       }
@@ -371,6 +523,24 @@ int run(const RenderBenchConfig& cfg) {
       auto shares = collect([](const Config& k) { return k.fov_gpu_ms > 0 ? k.recon_ms / k.fov_gpu_ms : std::nan(""); });
       auto fractions = collect([&](const Config& k) { return k.rays / (double(w) * h); });
       auto fovea_psnrs = collect([](const Config& k) { return k.fovea_psnr; });
+      auto finite_min = [](std::vector<double> v) {
+        double m = std::nan("");
+        for (double x : v)
+          if (std::isfinite(x) && !(x >= m)) m = x;
+        return m;
+      };
+      const double pass_compact = median_of(collect([](const Config& k) { return k.compact_ms; }));
+      const double pass_raycast = median_of(collect([](const Config& k) { return k.raycast_ms; }));
+      const double pass_temporal = median_of(collect([](const Config& k) { return k.temporal_ms; }));
+      const double pass_other = median_of(collect([](const Config& k) { return k.other_ms; }));
+      const double pass_upsample = median_of(collect([](const Config& k) { return k.upsample_ms; }));
+      // The passes whose cost follows the pixel count: reconstruction, temporal smoothing and the
+      // coarse periphery's blit, against the whole foveated frame (host time), per configuration.
+      const double fixed_share = median_of(collect([](const Config& k) {
+        return k.foveated_ms > 0 ? (k.recon_ms + k.temporal_ms + k.upsample_ms) / k.foveated_ms : std::nan("");
+      }));
+      csv_passes << series.size() << ",\"" << name << "\\n" << res << "\"," << pass_compact << ',' << pass_raycast << ','
+                 << recon_med << ',' << pass_temporal << ',' << pass_upsample << ',' << pass_other << ',' << reg_med << '\n';
       nlohmann::json rings = nlohmann::json::array();
       for (std::size_t i = 0; i < quality.rings.size(); ++i) {
         const auto& r = quality.rings[i];
@@ -387,6 +557,7 @@ int run(const RenderBenchConfig& cfg) {
       nlohmann::json entry = {
           {"dataset", name},
           {"source", spec},
+          {"gaze_on", gaze_on},
           {"dims", {vol.dims[0], vol.dims[1], vol.dims[2]}},
           {"voxel_format", to_string(vol.format)},
           {"empty_block_fraction", renderer.empty_block_fraction()},
@@ -419,6 +590,18 @@ int run(const RenderBenchConfig& cfg) {
           {"peripheral_ssim", num(quality.periphery.ssim())},
           {"fwqi", num(quality.fwqi())},
           {"foveal_psnr_db_min", num(*std::min_element(fovea_psnrs.begin(), fovea_psnrs.end()))},
+          {"foveal_psnr_content_db", num(fovea_content.psnr_db())},
+          {"central_psnr_content_db", num(central_content.psnr_db())},
+          {"foveal_psnr_content_db_min", num(finite_min(collect([](const Config& k) { return k.fovea_content_psnr; })))},
+          {"central_psnr_content_db_min", num(finite_min(collect([](const Config& k) { return k.central_content_psnr; })))},
+          {"configurations_with_foveal_content", std::count_if(configs.begin(), configs.end(), [](const Config& k) {
+             return std::isfinite(k.fovea_content_psnr);
+           })},
+          {"passes_ms", {{"compact", num(pass_compact)}, {"raycast", num(pass_raycast)}, {"reconstruct", num(recon_med)},
+                         {"temporal", num(pass_temporal)}, {"upsample", num(pass_upsample)},
+                         {"other", num(pass_other)}}},
+          {"exact_fraction_median", num(median_of(collect([](const Config& k) { return k.exact_fraction; })))},
+          {"fixed_share_median", num(fixed_share)},  // (reconstruction + temporal) / foveated frame time
           {"quality_by_eccentricity", rings},
           {"images", {{"regular", (out_dir / (slug(name) + "-" + res + "-regular.png")).string()},
                       {"foveated", (out_dir / (slug(name) + "-" + res + "-foveated.png")).string()},
@@ -427,22 +610,25 @@ int run(const RenderBenchConfig& cfg) {
       };
       results.push_back(entry);
       std::printf("%-24s %-9s speedup min %5.2f p5 %5.2f median %5.2f p95 %5.2f max %5.2f | %6.2f / %6.2f fps | rays "
-                  "%.2f%% | samples/ray %.1f (regular %.1f) | recon %.2f ms (%.1f%%) | fovea %.1f dB SSIM %.3f | periphery SSIM %.3f | "
-                  "FWQI %.3f\n",
+                  "%.2f%% | samples/ray %.1f (regular %.1f) | recon %.2f ms (%.1f%%) | temporal %.2f ms | fovea %.1f dB SSIM %.3f | "
+                  "content: fovea %.1f dB, centre %.1f dB | periphery SSIM %.3f | FWQI %.3f\n",
                   name.c_str(), res.c_str(), sp.min, sp.p5, sp.median, sp.p95, sp.max, 1000.0 / reg_med, 1000.0 / fov_med,
                   100.0 * median_of(fractions), median_of(collect([](const Config& k) { return k.samples_foveated; })),
-                  median_of(collect([](const Config& k) { return k.samples_regular; })), recon_med, 100.0 * median_of(shares), quality.fovea.psnr_db(),
-                  quality.fovea.ssim(), quality.periphery.ssim(), quality.fwqi());
+                  median_of(collect([](const Config& k) { return k.samples_regular; })), recon_med, 100.0 * median_of(shares), pass_temporal, quality.fovea.psnr_db(),
+                  quality.fovea.ssim(), fovea_content.psnr_db(), central_content.psnr_db(), quality.periphery.ssim(),
+                  quality.fwqi());
       std::fflush(stdout);
     }
   }
 
   fs::path sets_csv = out_dir / "speedup.csv", rings_csv = out_dir / "quality_by_eccentricity.csv";
+  fs::path passes_csv = out_dir / "passes.csv";
   (void)write_text_atomic(sets_csv, csv_sets.str());
+  (void)write_text_atomic(passes_csv, csv_passes.str());
   (void)write_text_atomic(rings_csv, csv_rings.str());
   if (auto s = write_text_atomic(csv_path, csv.str()); !s) throw ErrorException(s.error());
   if (cfg.plots) {
-    if (auto s = write_plots(out_dir, sets_csv.string(), rings_csv.string(), series); !s) {
+    if (auto s = write_plots(out_dir, sets_csv.string(), rings_csv.string(), passes_csv.string(), series); !s) {
       log::warn("render bench: plots: ", s.error().message);
     }
   }
@@ -455,14 +641,26 @@ int run(const RenderBenchConfig& cfg) {
       {"frames", cfg.frames},
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
+      {"coarse_periphery", cfg.coarse_periphery},
+      {"mar_samples", mar_samples_used},
+      {"step_start_deg", step_start_used},
       {"early_termination", true},
       {"empty_space_skipping", true},
       {"shading", true},
       {"timing", "host wall time from submit to fence per frame (both modes), median of the frames of a configuration; "
-                 "the regular median of a camera serves all its gazes (the regular frame ignores the gaze)"},
+                 "regular and foveated frames alternate within each configuration, so each speedup is one pair"},
+      {"gaze_on", gaze_on},
+      {"gaze_file", cfg.gaze_file},
+      {"content_alpha", kContentAlpha},
       {"cameras_protocol", "azimuth uniform 0-360 deg, elevation uniform -60..60 deg, distance 0.6-1.0 x the "
                            "distance at which the bounding sphere fits the screen, target at the centre"},
-      {"gazes_protocol", "uniform over the screen; each new gaze counts as a saccade (temporal history restarts)"},
+      {"gazes_protocol", gaze_on == "content"
+                             ? "uniform over the pixels where the camera's regular image shows content (opacity >= "
+                               "content_alpha / 255); each new gaze counts as a saccade (temporal history restarts)"
+                         : gaze_on == "uniform"
+                             ? "uniform over the screen; each new gaze counts as a saccade (temporal history restarts)"
+                             : "from the recording gaze_file, evenly spaced over its valid samples on the viewport; "
+                               "each new gaze counts as a saccade"},
       {"display", "24\" 1920x1080 monitor at 60 cm (the thesis' set-up), the viewport centred on it"},
       {"mask_cache", cache.string()},
   };
@@ -478,7 +676,7 @@ int run(const RenderBenchConfig& cfg) {
       {"datasets", results},
       {"csv", csv_path.string()},
       {"images_dir", out_dir.string()},
-      {"plots", {(out_dir / "speedup.png").string(), (out_dir / "quality.png").string()}},
+      {"plots", {(out_dir / "speedup.png").string(), (out_dir / "quality.png").string(), (out_dir / "passes.png").string()}},
   };
   if (auto s = write_json_atomic(json_path, doc); !s) throw ErrorException(s.error());
   std::printf("JSON: %s\nCSV: %s\nimages and plots: %s\n", json_path.string().c_str(), csv_path.string().c_str(),
@@ -505,6 +703,23 @@ Body add_render(CLI::App& app) {
   cmd->add_option("--csv", cfg->csv_path, "per-configuration CSV (default: beside the JSON)");
   cmd->add_option("--out-dir", cfg->out_dir, "images and plots (default: <json stem>-images beside the JSON)");
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
+  cmd->add_option("--gaze-on", cfg->gaze_on,
+                  "where the gazes land: content (pixels of the regular image that show the data) or uniform (the "
+                  "whole screen, the thesis' protocol)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"content", "uniform"}));
+  cmd->add_option("--gaze", cfg->gaze_file,
+                  "gazes from a recording (Tobii, EyeLink ASC, Pupil, gazecast CSV), mapped onto the viewport; "
+                  "replaces --gaze-on")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--mar-samples", cfg->mar_samples,
+                  "cap the mask's density at (K pixel / MAR(e))^2, K samples per minimum angle of resolution "
+                  "(0: no cap; default: the acuity model's)");
+  cmd->add_option("--step-start-deg", cfg->step_start_deg,
+                  "eccentricity where the step factor starts to grow (-1: the fovea's edge; default: the acuity "
+                  "model's)");
+  cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
+                "reconstruct every pixel exactly (no coarse grid in the far periphery)");
   cmd->add_flag("!--no-temporal", cfg->temporal, "foveated frames without temporal smoothing");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNGs");
   return [cfg] { return run(*cfg); };

@@ -55,11 +55,15 @@ double sampling_density(const AcuityParams& p, double e, double pixel_deg) {
       break;
     }
   }
+  if (p.mar_samples > 0) {
+    double r = p.mar_samples * pixel_deg / mar_deg(p, e);
+    d = std::min(d, r * r);
+  }
   return std::clamp(d, p.density_floor, 1.0);
 }
 
 double step_factor(const AcuityParams& p, double e) {
-  double edge = p.fovea_radius_deg;
+  double edge = p.step_start_deg >= 0 ? p.step_start_deg : p.fovea_radius_deg;
   if (e <= edge) return 1.0;
   double f = (p.mar_w0_deg + p.mar_slope * e) / (p.mar_w0_deg + p.mar_slope * edge);
   return std::clamp(f / p.user_scale, 1.0, p.max_step_factor);

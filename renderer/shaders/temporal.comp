@@ -1,10 +1,13 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Temporal smoothing of the periphery: the mean of the last n (<= 8) reconstructed frames, from
-// a ring of frames and a running per-pixel sum (16 bits per channel), so each pixel costs one
-// ring read and write whatever n is. Inside the fovea the current frame is shown unchanged;
-// over one degree beyond its edge the mean blends in. The host resets the history (bits.z = 0)
-// while the camera or the transfer function changes and on a saccade. Reads the reconstruction
+// Temporal smoothing of the periphery in the exact region (pc.box): the mean of the last n (<= 8)
+// reconstructed frames, from a ring of frames and a running per-pixel sum (16 bits per channel),
+// so each pixel costs one ring read and write whatever n is. Inside the fovea the current frame
+// is shown unchanged; over one degree beyond its edge the mean blends in. The host resets the
+// history (bits.z = 0) while the camera or the transfer function changes and on a saccade.
+// The exact region follows the gaze, so an 8x8 tile may have been coarse in the last frames:
+// each tile keeps (frame serial, frames of history) in two alternating slots, and a tile whose
+// last entry is not from the previous frame starts its history again. Reads the reconstruction
 // from `current`, writes the output image.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
@@ -13,26 +16,29 @@ layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(std430, binding = 10) buffer Ring { uint ring[]; };
 layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
 layout(std430, binding = 12) readonly buffer Current { uint current[]; };
-
-const uint kFrames = 8u;
+layout(std430, binding = 17) buffer TileHistory { uvec2 tile_history[]; };
 
 void main() {
-  ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+  ivec2 px = pc.box.xy + ivec2(gl_GlobalInvocationID.xy);
   if (px.x >= pc.screen.x || px.y >= pc.screen.y) return;
+  uint tiles_x = (uint(pc.screen.x) + 7u) / 8u;
+  uint tiles = tiles_x * ((uint(pc.screen.y) + 7u) / 8u);
+  uint tile = uint(px.y / 8) * tiles_x + uint(px.x / 8);
+  uint frame = pc.frame.x;
+  uvec2 last = tile_history[((frame + 1u) & 1u) * tiles + tile];
+  uint history = last.x == frame - 1u ? min(last.y, pc.bits.z) : 0u;
+  if (gl_LocalInvocationIndex == 0u) tile_history[(frame & 1u) * tiles + tile] = uvec2(frame, min(history + 1u, kFrames));
+
   uint pixel = uint(px.y) * uint(pc.screen.x) + uint(px.x);
   uint npix = uint(pc.screen.x) * uint(pc.screen.y);
   uint packed = current[pixel];
-  uvec4 c = uvec4(packed & 255u, (packed >> 8) & 255u, (packed >> 16) & 255u, packed >> 24);
-  uint history = pc.bits.z;
+  uvec4 c = unpack_rgba8(packed);
   uint slot = pc.bits.w;
   uvec4 sum = c;
   if (history > 0u) {
     uvec2 s = sums[pixel];
     sum += uvec4(s.x & 0xffffu, s.x >> 16, s.y & 0xffffu, s.y >> 16);
-    if (history >= kFrames) {
-      uint old = ring[slot * npix + pixel];
-      sum -= uvec4(old & 255u, (old >> 8) & 255u, (old >> 16) & 255u, old >> 24);
-    }
+    if (history >= kFrames) sum -= unpack_rgba8(ring[slot * npix + pixel]);
   }
   ring[slot * npix + pixel] = packed;
   sums[pixel] = uvec2(sum.r | (sum.g << 16), sum.b | (sum.a << 16));

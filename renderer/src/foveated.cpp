@@ -4,12 +4,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <span>
 #include <string>
 
 #include "gazecast/foveation/acuity.hpp"
 #include "gazecast/gaze_sim/ivt.hpp"
 #include "gazecast_shaders/compact.spv.h"
+#include "gazecast_shaders/coarse.spv.h"
 #include "gazecast_shaders/compact_count.spv.h"
 #include "gazecast_shaders/reconstruct.spv.h"
 #include "gazecast_shaders/scatter.spv.h"
@@ -26,14 +28,18 @@ struct FoveatedPush {
   float geom[4];
   float geom2[4];
   float background[4];
+  std::int32_t box[4];     // exact region origin (x, y), coarse grid width, height
+  std::uint32_t frame[4];  // frame serial, coarse grid step
 };
 static_assert(sizeof(FoveatedPush) <= 128, "push constants must fit the guaranteed 128 bytes");
 
 constexpr std::uint32_t kFlagStepFactors = 1;
 constexpr std::uint32_t kFlagSparse = 2;
 constexpr std::uint32_t kFlagToBuffer = 4;
+constexpr std::uint32_t kFlagTemporal = 8;
 constexpr std::uint32_t kScanBlock = 256;  // mask rays per compaction invocation (shaders' kBlock)
 constexpr int kStepTableSize = 1024;
+constexpr int kCoarseStep = 4;  // pixels per coarse grid point in each axis (far periphery)
 
 enum Binding : std::uint32_t {
   kMaskPos = 0,
@@ -52,7 +58,9 @@ enum Binding : std::uint32_t {
   kFullColours = 13,
   kFullColourTexels = 14,
   kNeighboursFar = 15,
-  kBindings = 16,
+  kCoarseImage = 16,
+  kTileHistory = 17,
+  kBindings = 18,
 };
 
 // The reconstruction reads its per-pixel words and the ray colours through texel buffers, not
@@ -60,7 +68,8 @@ enum Binding : std::uint32_t {
 // per component, a texel buffer with vector gathers (the pass took about 40% less time).
 VkDescriptorType descriptor_type(std::uint32_t binding) {
   switch (binding) {
-    case kImage: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
+    case kImage:
+    case kCoarseImage: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
     case kNeighbours:
     case kNeighboursFar:
     case kFullColourTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
@@ -68,7 +77,7 @@ VkDescriptorType descriptor_type(std::uint32_t binding) {
   }
 }
 
-enum Query : std::uint32_t { kQStart, kQCompact, kQRaycast, kQRecon, kQTemporal, kQueries };
+enum Query : std::uint32_t { kQStart, kQCompact, kQRaycast, kQCoarse, kQUpsample, kQRecon, kQTemporal, kQueries };
 
 bool same_camera(const Camera& a, const Camera& b) {
   return a.target == b.target && a.distance == b.distance && a.azimuth_deg == b.azimuth_deg &&
@@ -80,6 +89,51 @@ void compute_barrier(VkCommandBuffer c, VkAccessFlags dst_access, VkPipelineStag
   b.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
   b.dstAccessMask = dst_access;
   vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, dst_stage, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+
+// Where the coarse periphery may start: beyond the last half-degree ring (eccentricity from the
+// mask centre, the gaze at the viewport centre) in which the mask has more than one ray per
+// (2 * kCoarseStep)^2 pixels - there its rays lie two grid steps apart or more, so the
+// interpolant hardly changes within a grid cell - and never within 1.5 degrees of the fovea's
+// edge. Measured on the mask itself, not its acuity model: a mask denser than its model (one
+// ray per pixel) gets no coarse periphery. Infinity when it has none.
+double coarse_eccentricity(const stippling::SamplingMask& mask) {
+  const foveation::View& v = mask.view;
+  const double gx = 0.5 * mask.screen_width, gy = 0.5 * mask.screen_height;
+  auto ecc = [&](double mx, double my) {
+    return v.eccentricity_deg(mx - mask.screen_width + gx, my - mask.screen_height + gy, gx, gy);
+  };
+  constexpr double kRing = 0.5;
+  std::vector<double> rays_in, pixels_in;
+  auto ring = [&](double e) {
+    auto i = static_cast<std::size_t>(std::max(0.0, e) / kRing);
+    if (i >= rays_in.size()) {
+      rays_in.resize(i + 1, 0.0);
+      pixels_in.resize(i + 1, 0.0);
+    }
+    return i;
+  };
+  for (std::size_t i = 0; i < mask.ray_count(); ++i) {
+    std::size_t at = ring(ecc(mask.ray_x[i], mask.ray_y[i]));
+    rays_in[at] += 1;
+  }
+  constexpr int kEvery = 2;  // pixel areas from every other pixel in each axis
+  for (int y = 0; y < mask.mask_height; y += kEvery) {
+    for (int x = 0; x < mask.mask_width; x += kEvery) {
+      std::size_t at = ring(ecc(x + 0.5, y + 0.5));
+      pixels_in[at] += kEvery * kEvery;
+    }
+  }
+  const double sparse = 1.0 / (4.0 * kCoarseStep * kCoarseStep);
+  double from = mask.acuity.fovea_radius_deg + 1.5;
+  for (std::size_t i = 0; i < rays_in.size(); ++i) {
+    // Rings at the mask's corners hold few pixels; one ray more or less there says nothing.
+    if (pixels_in[i] < 1024) continue;
+    if (rays_in[i] > sparse * pixels_in[i]) from = std::max(from, (static_cast<double>(i) + 1) * kRing);
+  }
+  // Dense out to the mask's last rings (within a degree of its farthest pixel): no coarse part.
+  if (from + 1.0 >= static_cast<double>(rays_in.size()) * kRing) return std::numeric_limits<double>::infinity();
+  return from;
 }
 
 }  // namespace
@@ -97,14 +151,19 @@ struct FoveatedRenderer::Impl {
   float table_per_deg = 1;
 
   Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, current, full_colours;
+  Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
   Buffer image_readback, count_readback;
   UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view;
   Image out;
+  Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, blitted over `out`
+  int coarse_w = 0, coarse_h = 0;
+  double coarse_from_deg = 0;  // beyond this eccentricity the coarse grid is shown
+  bool coarse_supported = false;  // the device blits RGBA8 with linear filtering
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
-  UniquePipeline p_count, p_compact, p_scatter, p_reconstruct, p_temporal;
+  UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal;
   UniqueQueryPool queries;
   bool timestamps_ok = false;
   UniqueFence fence;
@@ -113,6 +172,8 @@ struct FoveatedRenderer::Impl {
   // Temporal state.
   int history = 0;      // frames in the ring before this one (0: restart)
   int ring_slot = 0;    // slot the next frame writes
+  int coarse_history = 0;  // frames in the coarse grid's ring before this one
+  std::uint32_t frame = 0;  // serial number of the frame being recorded
   std::optional<Camera> last_camera;
   std::vector<std::array<float, 4>> last_tf;
 
@@ -122,6 +183,8 @@ struct FoveatedRenderer::Impl {
   bool last_readback = false;
   bool last_count = false;
   bool last_samples = false;
+  bool last_coarse = false;
+  std::size_t last_exact_pixels = 0;
   int last_averaged = 1;
   std::array<int, 2> last_gaze{0, 0};
 
@@ -132,7 +195,37 @@ struct FoveatedRenderer::Impl {
   Status create(const stippling::SamplingMask& mask, int max_slots);
   Status create_pipelines();
   FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
+  // The exact region for the gaze: every pixel within coarse_from_deg of it, as whole 8x8 tiles
+  // ({x0, y0, x1, y1}, pixels, x1/y1 exclusive and clamped to the screen).
+  std::array<int, 4> exact_box(int gx, int gy) const;
 };
+
+std::array<int, 4> FoveatedRenderer::Impl::exact_box(int gx, int gy) const {
+  if (!std::isfinite(coarse_from_deg)) return {0, 0, width, height};
+  // The pixels within an angle of the gaze form a convex conic section around it; search its
+  // boundary along 32 directions and keep the farthest, with a margin for the directions between.
+  const double limit = std::hypot(width, height);
+  double reach = 0;
+  for (int k = 0; k < 32; ++k) {
+    double a = k * (2.0 * 3.14159265358979323846 / 32.0);
+    double dx = std::cos(a), dy = std::sin(a);
+    double lo = 0, hi = limit;
+    if (view.eccentricity_deg(gx + hi * dx, gy + hi * dy, gx, gy) < coarse_from_deg) {
+      reach = limit;
+      break;
+    }
+    for (int i = 0; i < 24; ++i) {
+      double mid = 0.5 * (lo + hi);
+      if (view.eccentricity_deg(gx + mid * dx, gy + mid * dy, gx, gy) < coarse_from_deg) lo = mid;
+      else hi = mid;
+    }
+    reach = std::max(reach, hi);
+  }
+  int r = static_cast<int>(std::ceil(reach * 1.02)) + 2;
+  int x0 = std::max(0, (gx - r) / 8 * 8), y0 = std::max(0, (gy - r) / 8 * 8);
+  int x1 = std::min(width, (gx + r + 8) / 8 * 8), y1 = std::min(height, (gy + r + 8) / 8 * 8);
+  return {x0, y0, x1, y1};
+}
 
 Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int max_slots) {
   if (mask.screen_width <= 0 || mask.screen_height <= 0 || mask.mask_width != 2 * mask.screen_width ||
@@ -219,8 +312,17 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(count, 16, storage | VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                     MemoryUse::device); !s) return s;
   if (auto s = make(colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(ring, pixels * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(sums, pixels * 8ull, storage, MemoryUse::device); !s) return s;
+  // The coarse grid of the far periphery: one point per kCoarseStep x kCoarseStep pixels. Its
+  // ring and sums follow the full-resolution ones in the same buffers.
+  coarse_w = (width + kCoarseStep - 1) / kCoarseStep;
+  coarse_h = (height + kCoarseStep - 1) / kCoarseStep;
+  const std::size_t coarse_points = static_cast<std::size_t>(coarse_w) * coarse_h;
+  coarse_from_deg = coarse_eccentricity(mask);
+  const std::size_t tiles = static_cast<std::size_t>((width + 7) / 8) * static_cast<std::size_t>((height + 7) / 8);
+  if (auto s = make(ring, (pixels + coarse_points) * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(sums, (pixels + coarse_points) * 8ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(tile_history, tiles * 2 * 8ull, storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device); !s)
+    return s;
   if (auto s = make(current, pixels * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(full_colours, rays * 4ull, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, MemoryUse::device); !s)
     return s;
@@ -231,19 +333,34 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   d.type = VK_IMAGE_TYPE_2D;
   d.format = VK_FORMAT_R8G8B8A8_UNORM;
   d.extent = {static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height), 1};
-  d.usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT | VK_IMAGE_USAGE_SAMPLED_BIT;
+  d.usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT |
+            VK_IMAGE_USAGE_SAMPLED_BIT;
   auto img = Image::create(*ctx, d);
   if (!img) return img.error().wrap("foveated: output image");
   out = std::move(img).value();
-  VkImage raw = out.get();
+  d.extent = {static_cast<std::uint32_t>(coarse_w), static_cast<std::uint32_t>(coarse_h), 1};
+  d.usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+  auto cimg = Image::create(*ctx, d);
+  if (!cimg) return cimg.error().wrap("foveated: coarse periphery image");
+  coarse = std::move(cimg).value();
+  VkImage raw = out.get(), raw_coarse = coarse.get();
+  VkBuffer history_buffer = tile_history.get();
   if (auto s = ctx->submit_and_wait([&](VkCommandBuffer c) {
         transition_image(c, raw, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_GENERAL, 0,
                          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+        transition_image(c, raw_coarse, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_GENERAL, 0,
+                         VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+        vkCmdFillBuffer(c, history_buffer, 0, VK_WHOLE_SIZE, 0u);  // frame serial 0: no history
       });
       !s) {
     return s;
   }
   if (auto s = create_pipelines(); !s) return s;
+  VkFormatProperties fp{};
+  vkGetPhysicalDeviceFormatProperties(ctx->physical_device(), VK_FORMAT_R8G8B8A8_UNORM, &fp);
+  const VkFormatFeatureFlags need =
+      VK_FORMAT_FEATURE_BLIT_SRC_BIT | VK_FORMAT_FEATURE_BLIT_DST_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT;
+  coarse_supported = (fp.optimalTilingFeatures & need) == need;
 
   VkDevice dev = ctx->device();
   VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
@@ -300,7 +417,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
                                    &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours,
-                                   &full_colours, &neighbours_far};
+                                   &full_colours, &neighbours_far, nullptr, &tile_history};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
     VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     vi.buffer = buf.get();
@@ -321,6 +438,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   texel_views[kFullColourTexels] = full_colour_view.get();
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
+  VkDescriptorImageInfo coarse_info{VK_NULL_HANDLE, coarse.view(), VK_IMAGE_LAYOUT_GENERAL};
   std::vector<VkWriteDescriptorSet> writes(kBindings, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
   for (std::uint32_t i = 0; i < kBindings; ++i) {
     writes[i].dstSet = set;
@@ -329,6 +447,8 @@ Status FoveatedRenderer::Impl::create_pipelines() {
     writes[i].descriptorType = b[i].descriptorType;
     if (i == kImage) {
       writes[i].pImageInfo = &image_info;
+    } else if (i == kCoarseImage) {
+      writes[i].pImageInfo = &coarse_info;
     } else if (texel_views[i] != VK_NULL_HANDLE) {
       writes[i].pTexelBufferView = &texel_views[i];
     } else {
@@ -367,6 +487,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({compact_count_spv, std::size(compact_count_spv)}, "compact_count", p_count); !s) return s;
   if (auto s = pipeline({compact_spv, std::size(compact_spv)}, "compact", p_compact); !s) return s;
   if (auto s = pipeline({scatter_spv, std::size(scatter_spv)}, "scatter", p_scatter); !s) return s;
+  if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
 
@@ -406,6 +527,10 @@ FoveatedPush FoveatedRenderer::Impl::push(const GazeInput& g, std::uint32_t flag
   p.geom2[1] = static_cast<float>(acuity.fovea_radius_deg);
   p.geom2[2] = table_per_deg;
   p.geom2[3] = static_cast<float>(kStepTableSize);
+  p.box[2] = coarse_w;
+  p.box[3] = coarse_h;
+  p.frame[0] = frame;
+  p.frame[1] = static_cast<std::uint32_t>(kCoarseStep);
   return p;
 }
 
@@ -429,6 +554,14 @@ std::size_t FoveatedRenderer::mask_rays() const { return impl_->rays; }
 int FoveatedRenderer::reconstruction_slots() const { return impl_->used_slots; }
 const Image& FoveatedRenderer::output_image() const { return impl_->out; }
 void FoveatedRenderer::reset_history() { impl_->history = 0; }
+double FoveatedRenderer::coarse_from_deg() const { return impl_->coarse_from_deg; }
+std::array<int, 4> FoveatedRenderer::exact_region(double x_px, double y_px) const {
+  stippling::SamplingMask geometry;
+  geometry.screen_width = impl_->width;
+  geometry.screen_height = impl_->height;
+  auto g = mask_gaze(geometry, x_px, y_px);
+  return impl_->exact_box(g[0], g[1]);
+}
 
 std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x, double y) {
   auto clampi = [](double v, int hi) {
@@ -445,6 +578,7 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   geometry.screen_width = m.width;
   geometry.screen_height = m.height;
   m.last_gaze = mask_gaze(geometry, gaze.x_px, gaze.y_px);
+  ++m.frame;
 
   // Temporal history: restart on a camera or transfer-function change, a saccade, or when off.
   auto tf = m.renderer->transfer_function().table();
@@ -452,21 +586,37 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   m.last_camera = camera;
   m.last_tf = std::move(tf);
   bool temporal = options.temporal && !options.sparse_only;
-  if (changed || gaze.saccade || !temporal) m.history = 0;
+  if (changed || gaze.saccade || !temporal) {
+    m.history = 0;
+    m.coarse_history = 0;
+  }
+
+  // The exact region around the gaze; beyond it the coarse grid (unless it would cover nothing).
+  std::array<int, 4> box{0, 0, m.width, m.height};
+  if (options.coarse_periphery && m.coarse_supported && !options.sparse_only) box = m.exact_box(m.last_gaze[0], m.last_gaze[1]);
+  const bool coarse = box[0] > 0 || box[1] > 0 || box[2] < m.width || box[3] < m.height;
+  if (!coarse || !m.last_coarse) m.coarse_history = 0;  // its ring holds nothing usable
+  m.last_coarse = coarse;
 
   std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
-                        (temporal ? kFlagToBuffer : 0u);
+                        (temporal ? kFlagToBuffer | kFlagTemporal : 0u);
   FoveatedPush pc = m.push(gaze, flags);
   for (int i = 0; i < 3; ++i) pc.background[i] = options.render.background[static_cast<std::size_t>(i)];
   pc.background[3] = 0.0f;
+  pc.box[0] = box[0];
+  pc.box[1] = box[1];
+  FoveatedPush pc_coarse = pc;
+  pc_coarse.bits[2] = static_cast<std::uint32_t>(m.coarse_history);
 
   m.last_timed = m.timestamps_ok && options.timestamps;
   VkQueryPool q = m.queries.get();
-  // Earlier readers of our buffers and image (the previous frame's passes, blits, copies).
+  // Earlier readers of our buffers and images (the previous frame's passes, blits, copies).
   VkMemoryBarrier before{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   before.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-  before.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
-  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &before, 0,
+  before.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+                         VK_ACCESS_TRANSFER_WRITE_BIT;
+  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT,
+                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &before, 0,
                        nullptr, 0, nullptr);
   if (m.last_timed) {
     vkCmdResetQueryPool(c, q, 0, kQueries);
@@ -503,20 +653,45 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
   // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): colours
-  // to mask order, then every pixel from its natural neighbours.
+  // to mask order; the coarse grid of the far periphery (with its own history), blitted over
+  // the whole image with linear filtering; then every pixel of the exact region from its
+  // natural neighbours.
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
-  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc_coarse), &pc_coarse);
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_scatter.get());
   std::uint32_t sgroups = (m.rays + 63) / 64;
   std::uint32_t sx = std::min<std::uint32_t>(sgroups, 65535u);
   vkCmdDispatch(c, sx, (sgroups + sx - 1) / sx, 1);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  if (coarse) {
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_coarse.get());
+    vkCmdDispatch(c, (static_cast<std::uint32_t>(m.coarse_w) + 7) / 8, (static_cast<std::uint32_t>(m.coarse_h) + 7) / 8, 1);
+  }
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
+  if (coarse) {
+    compute_barrier(c, VK_ACCESS_TRANSFER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT);
+    VkImageBlit blit{};
+    blit.srcSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    blit.dstSubresource = blit.srcSubresource;
+    blit.srcOffsets[1] = {m.coarse_w, m.coarse_h, 1};
+    blit.dstOffsets[1] = {m.width, m.height, 1};
+    vkCmdBlitImage(c, m.coarse.get(), VK_IMAGE_LAYOUT_GENERAL, m.out.get(), VK_IMAGE_LAYOUT_GENERAL, 1, &blit,
+                   VK_FILTER_LINEAR);
+    VkMemoryBarrier after_blit{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    after_blit.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    after_blit.dstAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_SHADER_READ_BIT;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &after_blit, 0,
+                         nullptr, 0, nullptr);
+  }
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, q, kQUpsample);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
-  std::uint32_t tx = (static_cast<std::uint32_t>(m.width) + 7) / 8, ty = (static_cast<std::uint32_t>(m.height) + 7) / 8;
+  std::uint32_t tx = (static_cast<std::uint32_t>(box[2] - box[0]) + 7) / 8;
+  std::uint32_t ty = (static_cast<std::uint32_t>(box[3] - box[1]) + 7) / 8;
   vkCmdDispatch(c, tx, ty, 1);
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRecon);
 
-  // 4. Temporal smoothing.
+  // 4. Temporal smoothing of the exact region.
   m.last_temporal = temporal;
   if (temporal) {
     compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
@@ -525,9 +700,11 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
     m.last_averaged = std::min(m.history + 1, kTemporalFrames);
     m.ring_slot = (m.ring_slot + 1) % kTemporalFrames;
     m.history = std::min(m.history + 1, kTemporalFrames);
+    m.coarse_history = coarse ? std::min(m.coarse_history + 1, kTemporalFrames) : 0;
   } else {
     m.last_averaged = 1;
   }
+  m.last_exact_pixels = static_cast<std::size_t>(box[2] - box[0]) * static_cast<std::size_t>(box[3] - box[1]);
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQTemporal);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT,
                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT);
@@ -559,6 +736,7 @@ FoveatedStats FoveatedRenderer::read_stats() const {
   const Impl& m = *impl_;
   FoveatedStats s;
   s.frames_averaged = m.last_averaged;
+  s.exact_pixels = m.last_exact_pixels;
   s.gaze_x = m.last_gaze[0];
   s.gaze_y = m.last_gaze[1];
   if (m.last_count) {
@@ -579,7 +757,8 @@ FoveatedStats FoveatedRenderer::read_stats() const {
   auto ms = [&](Query a, Query b) { return static_cast<double>((ts[b] - ts[a]) & mask) * period; };
   s.compact_gpu_ms = ms(kQStart, kQCompact);
   s.raycast_gpu_ms = ms(kQCompact, kQRaycast);
-  s.reconstruct_gpu_ms = ms(kQRaycast, kQRecon);
+  s.reconstruct_gpu_ms = ms(kQRaycast, kQCoarse) + ms(kQUpsample, kQRecon);
+  s.upsample_gpu_ms = ms(kQCoarse, kQUpsample);
   s.temporal_gpu_ms = m.last_temporal ? ms(kQRecon, kQTemporal) : 0.0;
   s.frame_gpu_ms = ms(kQStart, kQTemporal);
   return s;

@@ -24,7 +24,7 @@ std::string mask_cache_name(const stippling::StippleConfig& c) {
     << c.display.distance_m << ' ' << foveation::to_string(c.acuity.model) << ' ' << c.acuity.user_scale << ' '
     << c.acuity.mar_w0_deg << ' ' << c.acuity.mar_slope << ' ' << c.acuity.gp_alpha << ' ' << c.acuity.gp_e2_deg << ' '
     << c.acuity.gp_ct0 << ' ' << c.acuity.fovea_radius_deg << ' ' << c.acuity.gaussian_sigma_deg << ' '
-    << c.acuity.density_floor << ' ' << c.acuity.max_step_factor << ' ' << c.seed << ' ' << c.target_rays << ' '
+    << c.acuity.density_floor << ' ' << c.acuity.max_step_factor << ' ' << c.acuity.mar_samples << ' ' << c.seed << ' ' << c.target_rays << ' '
     << c.eps0 << ' ' << c.eps_delta << ' ' << c.max_iterations << ' ' << c.slots << ' ' << c.max_slots << ' '
     << c.max_drop;
   std::uint64_t h = 1469598103934665603ull;

@@ -45,6 +45,14 @@ struct AcuityParams {
 
   // Rays may step at most this many times the base step (half a voxel) in the far periphery.
   double max_step_factor = 4.0;
+
+  // Eccentricity (deg) where the step factor starts to grow; negative: the fovea's edge.
+  double step_start_deg = -1.0;
+
+  // Acuity cap on the density: k > 0 caps every model's density at (k * pixel / MAR(e))^2, i.e.
+  // k samples per minimum angle of resolution of the linear model (k = 1: its Nyquist rate).
+  // 0: no cap (the gaussian model then samples the whole fovea at one ray per pixel).
+  double mar_samples = 0.0;
 };
 
 // Minimum angle of resolution in degrees at eccentricity e (linear model, scaled by the user).

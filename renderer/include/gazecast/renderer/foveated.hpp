@@ -51,6 +51,10 @@ struct FoveatedOptions {
   bool readback = false;      // copy the final image to the host
   bool count_rays = false;    // copy the number of cast rays to the host (16 bytes)
   bool timestamps = true;
+  // Reconstruct and smooth the far periphery (beyond the eccentricity where the mask's rays lie
+  // 8 pixels apart or more) on a grid of one point per 4x4 pixels, blitted with linear
+  // filtering; the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
+  bool coarse_periphery = true;
 };
 
 // What one frame needs besides the camera: the gaze (screen pixels, top-left origin; clamped
@@ -67,11 +71,13 @@ struct FoveatedStats {
   double raycast_gpu_ms = -1;
   double reconstruct_gpu_ms = -1;
   double temporal_gpu_ms = -1;  // 0 when the pass was not recorded
+  double upsample_gpu_ms = -1;  // the coarse periphery's blit onto the output (0 when none)
   double frame_gpu_ms = -1;     // first to last timestamp of the frame
   double cpu_ms = -1;           // render(): host time from submit to fence
   std::uint32_t rays_cast = 0;  // count_rays, readback or render.count_samples only
   double samples_per_ray = -1;  // render.count_samples: mean volume samples over the rays cast
   int frames_averaged = 1;      // temporal: frames in the periphery's mean (1 = off)
+  std::size_t exact_pixels = 0; // pixels of the exact region (the rest shows the coarse grid)
   int gaze_x = 0, gaze_y = 0;   // the integer gaze the mask was centred on
 };
 
@@ -106,6 +112,13 @@ class FoveatedRenderer {
   FoveatedStats read_stats() const;
   // Records, submits, waits; reads back what the options ask for.
   Result<FoveatedFrame> render(const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options);
+
+  // With FoveatedOptions::coarse_periphery: the eccentricity (deg) beyond which the coarse grid
+  // may be shown (infinity when the mask is dense everywhere), and the exact region for a gaze,
+  // {x0, y0, x1, y1} in pixels (x1, y1 exclusive): whole 8x8 tiles holding every pixel within
+  // coarse_from_deg() of the gaze; the whole screen when nothing is coarse.
+  double coarse_from_deg() const;
+  std::array<int, 4> exact_region(double x_px, double y_px) const;
 
   // Restart the temporal history (a transfer function edit the renderer cannot see, a cut).
   void reset_history();

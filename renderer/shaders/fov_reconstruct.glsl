@@ -1,0 +1,57 @@
+// The natural-neighbour reconstruction of one screen pixel (coarse.comp and reconstruct.comp).
+// Mask pixel = screen pixel + (W - gaze_x, H - gaze_y). Neighbours that were not cast (origin off
+// screen) drop out and the remaining weights are renormalised. Integer weights, so a constant
+// colour reconstructs exactly. A pixel keeps its largest pc.mask.w (FoveatedRenderer's
+// reconstruction slots, 4 by default) weights: `words` holds up to 4 of them, `words_far` the
+// next 4, read when it keeps more or when none of the kept neighbours was cast (then the further
+// ones stand in). Words and colours are read through texel buffers (vector gathers on llvmpipe,
+// where a storage buffer is read lane by lane). Needs fov_common.glsl.
+layout(binding = 7) uniform usamplerBuffer words;
+layout(binding = 14) uniform usamplerBuffer full_colour;
+layout(binding = 15) uniform usamplerBuffer words_far;
+
+// Branch-free (llvmpipe runs the lanes of a SIMD row in lockstep, so a branch costs both paths):
+// an empty slot has weight 0, a neighbour that was not cast gets weight 0.
+void add_neighbour(uint word, uint ibits, uint imask, inout uvec4 acc, inout uint wsum) {
+  uint col = texelFetch(full_colour, int(word & imask)).r;
+  uint w = col == kNotCast ? 0u : word >> ibits;
+  acc += unpack_rgba8(col) * w;
+  wsum += w;
+}
+
+// RGBA8 of screen pixel px; kSparse shows only the pixels that hold a cast ray (their own weight
+// is the full weight), the background elsewhere.
+uvec4 reconstruct_pixel(ivec2 px) {
+  ivec2 m = px + pc.screen.xy - pc.screen.zw;
+  uint pixel = uint(m.y) * uint(pc.mask.x) + uint(m.x);
+  uint ibits = pc.bits.x;
+  uint imask = ibits >= 32u ? 0xffffffffu : ((1u << ibits) - 1u);
+  uvec4 acc = uvec4(0u);
+  uint wsum = 0u;
+  if ((pc.bits.y & kSparse) != 0u) {
+    uint word = texelFetch(words, int(pixel)).x;
+    uint wfull = ibits >= 32u ? 0u : (0xffffffffu >> ibits);
+    uint col = texelFetch(full_colour, int(word & imask)).r;
+    if ((word >> ibits) == wfull && col != kNotCast) {
+      acc = unpack_rgba8(col);
+      wsum = 1u;
+    }
+  } else {
+    uvec4 near = texelFetch(words, int(pixel));
+    add_neighbour(near.x, ibits, imask, acc, wsum);
+    add_neighbour(near.y, ibits, imask, acc, wsum);
+    add_neighbour(near.z, ibits, imask, acc, wsum);
+    add_neighbour(near.w, ibits, imask, acc, wsum);
+    if (pc.mask.w > 4 || wsum == 0u) {
+      uvec4 far = texelFetch(words_far, int(pixel));
+      add_neighbour(far.x, ibits, imask, acc, wsum);
+      add_neighbour(far.y, ibits, imask, acc, wsum);
+      add_neighbour(far.z, ibits, imask, acc, wsum);
+      add_neighbour(far.w, ibits, imask, acc, wsum);
+    }
+  }
+  // Float division: integer division has no SIMD instruction and is scalarised per lane. A
+  // constant colour still comes back exactly (acc = c * wsum; the relative error of the float
+  // quotient, about 2^-23, cannot move c across a rounding boundary).
+  return wsum > 0u ? uvec4(floor(vec4(acc) * (1.0 / float(wsum)) + 0.5)) : uvec4(round(pc.background * 255.0));
+}
