@@ -28,6 +28,7 @@
 #include "benches.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
+#include "gazecast/common/image_quality.hpp"
 #include "gazecast/common/log.hpp"
 #include "gazecast/common/machine.hpp"
 #include "gazecast/common/stats.hpp"
@@ -56,6 +57,7 @@ struct RenderBenchConfig {
   int cameras = 4;
   int gazes = 4;
   int frames = 3;
+  int regular_frames = 1;  // per configuration, each followed by a foveated frame
   std::uint32_t seed = 1;
   std::string device = "auto";
   std::string json_path = "render.json";
@@ -64,8 +66,9 @@ struct RenderBenchConfig {
   std::string mask_cache; // default: renderer::default_mask_cache_dir()
   std::string gaze_on = "content";  // content | uniform
   std::string gaze_file;            // a recording (any gaze_sim reader); replaces gaze_on
-  double mar_samples = -1;          // density cap (foveation::AcuityParams::mar_samples); < 0: the default
-  double step_start_deg = -2;       // where steps start to coarsen; <= -2: the default
+  double mar_samples = gr::kDefaultMarSamples;     // density cap (foveation::AcuityParams::mar_samples)
+  double density_floor = gr::kDefaultDensityFloor; // the mask's least density
+  double step_start_deg = gr::kDefaultStepStartDeg; // where steps start to coarsen (< 0: fovea edge)
   bool coarse_periphery = true;
   bool temporal = true;
   bool plots = true;
@@ -127,25 +130,19 @@ struct ContentQuality {
 
 ContentQuality content_quality(const ImageRGBA8& test, const ImageRGBA8& ref, const foveation::View& view, int gx,
                                int gy, double fovea_deg = 2.5, double central_deg = 1.0) {
-  ContentQuality q;
+  quality::PixelMask fovea(ref.width, ref.height), central(ref.width, ref.height);
   const int reach = static_cast<int>(std::ceil(fovea_deg * view.display.pixels_per_degree() * 2.0)) + 2;
   for (int y = std::max(0, gy - reach); y < std::min(ref.height, gy + reach); ++y) {
     for (int x = std::max(0, gx - reach); x < std::min(ref.width, gx + reach); ++x) {
-      const std::uint8_t* a = test.at(x, y);
-      const std::uint8_t* b = ref.at(x, y);
-      if (a[3] < kContentAlpha && b[3] < kContentAlpha) continue;
+      if (test.at(x, y)[3] < kContentAlpha && ref.at(x, y)[3] < kContentAlpha) continue;
       double e = view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy);
-      if (e > fovea_deg) continue;
-      double se = 0;
-      for (int c = 0; c < 3; ++c) se += (double(a[c]) - double(b[c])) * (double(a[c]) - double(b[c]));
-      q.fovea.sse += se;
-      q.fovea.samples += 3;
-      if (e <= central_deg) {
-        q.central.sse += se;
-        q.central.samples += 3;
-      }
+      if (e <= fovea_deg) fovea.set(x, y);
+      if (e <= central_deg) central.set(x, y);
     }
   }
+  ContentQuality q;
+  if (auto m = quality::measure(test, ref, &fovea)) q.fovea = *m;
+  if (auto m = quality::measure(test, ref, &central)) q.central = *m;
   return q;
 }
 
@@ -335,13 +332,15 @@ int run(const RenderBenchConfig& cfg) {
     sc.progress = false;
     auto t0 = std::chrono::steady_clock::now();
     bool built = false;
-    if (cfg.mar_samples >= 0) sc.acuity.mar_samples = cfg.mar_samples;
+    sc.acuity.mar_samples = cfg.mar_samples;
+    sc.acuity.density_floor = cfg.density_floor;
     auto mask = gr::cached_sampling_mask(sc, cache, &built).value();
-    // Not stored in the mask file: the step profile is the renderer's, the density cap is baked in.
+    // The density cap is baked into the rays (the mask file does not store it); the step profile
+    // is the renderer's (FoveatedOptions::step_start_deg).
     mask.acuity.mar_samples = sc.acuity.mar_samples;
-    if (cfg.step_start_deg > -2) mask.acuity.step_start_deg = cfg.step_start_deg;
+    mask.acuity.step_start_deg = cfg.step_start_deg;
     mar_samples_used = mask.acuity.mar_samples;
-    step_start_used = mask.acuity.step_start_deg >= 0 ? mask.acuity.step_start_deg : mask.acuity.fovea_radius_deg;
+    step_start_used = cfg.step_start_deg >= 0 ? cfg.step_start_deg : mask.acuity.fovea_radius_deg;
     double mask_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     log::info("render bench: ", res, " mask with ", mask.ray_count(), " rays ", built ? "built" : "loaded", " in ",
               mask_s, " s");
@@ -362,6 +361,7 @@ int run(const RenderBenchConfig& cfg) {
       fo.temporal = cfg.temporal;
       fo.count_rays = true;
       fo.coarse_periphery = cfg.coarse_periphery;
+      fo.step_start_deg = cfg.step_start_deg;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
       // Cameras and gazes for this data set and resolution.
@@ -421,9 +421,12 @@ int run(const RenderBenchConfig& cfg) {
           // Regular and foveated frames alternate, so the ratio of this configuration compares
           // frames taken side by side under the same machine load.
           std::vector<double> reg, ms, comp, ray, rec, tmp, gpu, other, ups;
-          for (int f = 0; f < cfg.frames; ++f) {
-            auto rf = renderer.render(cam, w, h, ro).value();
-            reg.push_back(rf.stats.cpu_ms);
+          for (int f = 0; f < std::max(cfg.frames, cfg.regular_frames); ++f) {
+            if (f < cfg.regular_frames) {
+              auto rf = renderer.render(cam, w, h, ro).value();
+              reg.push_back(rf.stats.cpu_ms);
+            }
+            if (f >= cfg.frames) continue;
             auto fr = fov.render(cam, gaze, fo).value();
             gaze.saccade = false;
             ms.push_back(fr.stats.cpu_ms);
@@ -639,16 +642,19 @@ int run(const RenderBenchConfig& cfg) {
       {"cameras", cfg.cameras},
       {"gazes", cfg.gazes},
       {"frames", cfg.frames},
+      {"regular_frames", cfg.regular_frames},
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
       {"coarse_periphery", cfg.coarse_periphery},
       {"mar_samples", mar_samples_used},
+      {"density_floor", cfg.density_floor},
       {"step_start_deg", step_start_used},
       {"early_termination", true},
       {"empty_space_skipping", true},
       {"shading", true},
       {"timing", "host wall time from submit to fence per frame (both modes), median of the frames of a configuration; "
-                 "regular and foveated frames alternate within each configuration, so each speedup is one pair"},
+                 "every configuration times its own regular_frames regular frames, each right before one of its foveated "
+                 "frames, so each speedup is one pair measured side by side"},
       {"gaze_on", gaze_on},
       {"gaze_file", cfg.gaze_file},
       {"content_alpha", kContentAlpha},
@@ -697,6 +703,10 @@ Body add_render(CLI::App& app) {
   cmd->add_option("--cameras", cfg->cameras, "random cameras per data set")->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--gazes", cfg->gazes, "random gazes per camera")->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--frames", cfg->frames, "frames per configuration (median)")->capture_default_str()->check(CLI::Range(1, 1000));
+  cmd->add_option("--regular-frames", cfg->regular_frames,
+                  "regular frames per configuration (median), each right before one of its foveated frames")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
   cmd->add_option("--seed", cfg->seed, "random seed (cameras, gazes, mask)")->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
   cmd->add_option("--json", cfg->json_path, "JSON report")->capture_default_str();
@@ -714,10 +724,15 @@ Body add_render(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--mar-samples", cfg->mar_samples,
                   "cap the mask's density at (K pixel / MAR(e))^2, K samples per minimum angle of resolution "
-                  "(0: no cap; default: the acuity model's)");
+                  "(0: no cap, the whole fovea at one ray per pixel)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--density-floor", cfg->density_floor, "the mask's least density (rays per pixel)")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-4, 1.0));
   cmd->add_option("--step-start-deg", cfg->step_start_deg,
-                  "eccentricity where the step factor starts to grow (-1: the fovea's edge; default: the acuity "
-                  "model's)");
+                  "eccentricity where the step factor starts to grow (-1: the fovea's edge)")
+      ->capture_default_str();
   cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
                 "reconstruct every pixel exactly (no coarse grid in the far periphery)");
   cmd->add_flag("!--no-temporal", cfg->temporal, "foveated frames without temporal smoothing");

@@ -129,18 +129,20 @@ bench_render_full() {
 }
 
 # --- render: docs/benchmarks/render.md (gazecast-bench render). Owner: the render engineer.
-# About 15 minutes on a quiet machine (1024^2 and 512^2 over three data sets, then 64
-# configurations of two data sets).
+# The issue's command with gazes on the data (default) and uniform gazes (the thesis' protocol),
+# then the same code with the session-2 settings (exact periphery, flat fovea density, steps
+# from the fovea's edge) for the before/after comparison. Each 1024^2 run of the three data sets
+# takes about 8 minutes on a quiet machine (16 regular frames and 48 foveated frames per data
+# set), 25-35 minutes at load 15.
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
     --json "$OUT/render-1024.json" --out-dir "$SCRATCH/render-1024"
-  "$BIN/gazecast-bench" render --resolution 512x512 --cameras 4 --gazes 4 --frames 3 \
-    --json "$OUT/render-512.json" --out-dir "$SCRATCH/render-512"
-  "$BIN/gazecast-bench" render --resolution 1024x1024 --volume "$MRI/ch2better.nii.gz" --cameras 8 --gazes 8 \
-    --frames 3 --json "$OUT/render-mri-64.json" --out-dir "$SCRATCH/render-mri-64" --no-plots
-  "$BIN/gazecast-bench" render --resolution 1024x1024 --volume synthetic:mandelbulb:256 --cameras 8 --gazes 8 \
-    --frames 3 --json "$OUT/render-mandelbulb-64.json" --out-dir "$SCRATCH/render-mandelbulb-64" --no-plots
+  "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 --gaze-on uniform \
+    --json "$OUT/render-1024-uniform.json" --out-dir "$SCRATCH/render-1024-uniform"
+  "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
+    --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --no-coarse-periphery \
+    --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.

@@ -63,9 +63,15 @@ double sampling_density(const AcuityParams& p, double e, double pixel_deg) {
 }
 
 double step_factor(const AcuityParams& p, double e) {
-  double edge = p.step_start_deg >= 0 ? p.step_start_deg : p.fovea_radius_deg;
-  if (e <= edge) return 1.0;
-  double f = (p.mar_w0_deg + p.mar_slope * e) / (p.mar_w0_deg + p.mar_slope * edge);
+  auto mar = [&](double x) { return p.mar_w0_deg + p.mar_slope * x; };
+  const double edge = p.fovea_radius_deg;
+  double f = e <= edge ? 1.0 : mar(e) / mar(edge);
+  if (p.step_start_deg >= 0 && p.step_start_deg < edge && e > p.step_start_deg) {
+    // Coarsening from step_start_deg: the MAR ratio to its value there, up to the fovea's edge;
+    // beyond it the factor stays at least that edge value and follows the usual curve once that
+    // is larger, so the periphery steps no coarser than it does without the early start.
+    f = std::max(f, mar(std::min(e, edge)) / mar(p.step_start_deg));
+  }
   return std::clamp(f / p.user_scale, 1.0, p.max_step_factor);
 }
 

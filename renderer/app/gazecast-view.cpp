@@ -104,6 +104,9 @@ int main(int argc, char** argv) {
     // to a minute) waits until the gaze recording has been read, so a bad recording fails first.
     gazecast::stippling::SamplingMask mask;
     gazecast::stippling::StippleConfig sc;
+    // The foveated renderer's tuned mask (docs/FOVEATED.md): density capped by acuity, floor.
+    sc.acuity.mar_samples = gr::kDefaultMarSamples;
+    sc.acuity.density_floor = gr::kDefaultDensityFloor;
     sc.screen_width = c.width;
     sc.screen_height = c.height;
     sc.seed = c.mask_seed;

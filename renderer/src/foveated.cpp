@@ -149,6 +149,7 @@ struct FoveatedRenderer::Impl {
   foveation::View view;
   foveation::AcuityParams acuity;
   float table_per_deg = 1;
+  double table_start_deg = -1;  // step_start_deg the step table holds
 
   Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, current, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
@@ -195,6 +196,15 @@ struct FoveatedRenderer::Impl {
   Status create(const stippling::SamplingMask& mask, int max_slots);
   Status create_pipelines();
   FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
+  // Step factor against eccentricity, the steps starting to grow at `start_deg`.
+  std::vector<float> step_table_for(double start_deg) const {
+    foveation::AcuityParams a = acuity;
+    a.step_start_deg = start_deg;
+    std::vector<float> t(kStepTableSize);
+    for (int i = 0; i < kStepTableSize; ++i)
+      t[static_cast<std::size_t>(i)] = static_cast<float>(foveation::step_factor(a, i / static_cast<double>(table_per_deg)));
+    return t;
+  }
   // The exact region for the gaze: every pixel within coarse_from_deg of it, as whole 8x8 tiles
   // ({x0, y0, x1, y1}, pixels, x1/y1 exclusive and clamped to the screen).
   std::array<int, 4> exact_box(int gx, int gy) const;
@@ -291,10 +301,8 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   // eccentricity a ray can have (screen corner to opposite screen corner).
   double max_ecc = view.eccentricity_deg(0, 0, width, height) + 1.0;
   table_per_deg = static_cast<float>((kStepTableSize - 1) / max_ecc);
-  std::vector<float> table(kStepTableSize);
-  for (int i = 0; i < kStepTableSize; ++i) {
-    table[static_cast<std::size_t>(i)] = static_cast<float>(foveation::step_factor(acuity, i / static_cast<double>(table_per_deg)));
-  }
+  table_start_deg = acuity.step_start_deg;
+  std::vector<float> table = step_table_for(table_start_deg);
   if (auto s = up(step_table, std::as_bytes(std::span<const float>(table))); !s) return s;
 
   std::uint32_t blocks = (rays + kScanBlock - 1) / kScanBlock;
@@ -625,6 +633,18 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   VkPipelineLayout pl = m.layout.get();
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+
+  if (options.step_start_deg != m.table_start_deg) {
+    // 4 KiB, within vkCmdUpdateBuffer's 64 KiB; the previous frame's compaction read it.
+    m.table_start_deg = options.step_start_deg;
+    std::vector<float> table = m.step_table_for(m.table_start_deg);
+    vkCmdUpdateBuffer(c, m.step_table.get(), 0, table.size() * sizeof(float), table.data());
+    VkMemoryBarrier tb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    tb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    tb.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &tb, 0, nullptr,
+                         0, nullptr);
+  }
 
   // 1. Compaction.
   std::uint32_t blocks = (m.rays + kScanBlock - 1) / kScanBlock;

@@ -105,6 +105,39 @@ TEST(FoveationAcuity, StepFactorGrowsWithEccentricity) {
   EXPECT_DOUBLE_EQ(fov::step_factor(p, 40), p.max_step_factor);
 }
 
+// step_start_deg = 1: inside the fovea the MAR ratio to MAR(1 deg); beyond the edge at least
+// the edge's value, then the usual curve once it is larger.
+TEST(FoveationAcuity, StepFactorsStartingInsideTheFovea) {
+  fov::AcuityParams p;
+  p.step_start_deg = 1.0;
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 0.5), 1.0);
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 1.0), 1.0);
+  // At 2: (1/48 + 0.055) / (1/48 + 0.0275) = 0.075833 / 0.048333 = 1.568966.
+  EXPECT_NEAR(fov::step_factor(p, 2.0), 1.568966, 1e-6);
+  // At the edge 2.5 and beyond: 0.089583 / 0.048333 = 1.853448, while the usual curve is lower
+  // (at 4 deg: (1/48 + 0.11) / 0.089583 = 1.460465).
+  EXPECT_NEAR(fov::step_factor(p, 2.5), 1.853448, 1e-6);
+  EXPECT_NEAR(fov::step_factor(p, 4.0), 1.853448, 1e-6);
+  // At 10 deg the usual curve (3.3023) is larger: the periphery steps as without the early start.
+  EXPECT_NEAR(fov::step_factor(p, 10), 3.3023, 1e-4);
+  EXPECT_DOUBLE_EQ(fov::step_factor(p, 40), p.max_step_factor);
+}
+
+// mar_samples = K caps the density at (K * pixel / MAR(e))^2.
+TEST(FoveationAcuity, DensityCappedBySamplesPerMinimumAngleOfResolution) {
+  fov::AcuityParams p;
+  p.mar_samples = 2.5;
+  const double px = 0.0264;
+  // Centre: (2.5 * 0.0264 / (1/48))^2 = 3.168^2 > 1: one ray per pixel.
+  EXPECT_DOUBLE_EQ(fov::sampling_density(p, 0, px), 1.0);
+  // 2.5 deg: (2.5 * 0.0264 / 0.0895833)^2 = 0.736744^2 = 0.542792 (the gaussian model says 1).
+  EXPECT_NEAR(fov::sampling_density(p, 2.5, px), 0.542792, 1e-6);
+  // 3.5 deg: MAR 0.117083, (0.066 / 0.117083)^2 = 0.317759, below the gaussian's 0.60653.
+  EXPECT_NEAR(fov::sampling_density(p, 3.5, px), 0.317759, 1e-6);
+  // Far out the floor still holds.
+  EXPECT_DOUBLE_EQ(fov::sampling_density(p, 20, px), p.density_floor);
+}
+
 TEST(FoveationMaps, DefaultMaskBudgetMeetsTheThesisFigure) {
   // The thesis' set-up: fewer than 8% of a 1024^2 viewport's pixels get a ray, and the fovea
   // (2.5 deg) gets one ray per pixel.

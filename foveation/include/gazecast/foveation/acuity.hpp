@@ -46,7 +46,9 @@ struct AcuityParams {
   // Rays may step at most this many times the base step (half a voxel) in the far periphery.
   double max_step_factor = 4.0;
 
-  // Eccentricity (deg) where the step factor starts to grow; negative: the fovea's edge.
+  // Eccentricity (deg) inside the fovea where the step factor starts to grow (the MAR ratio to
+  // its value there, up to the fovea's edge; beyond the edge at least that and otherwise the
+  // usual curve); negative: the fovea's edge.
   double step_start_deg = -1.0;
 
   // Acuity cap on the density: k > 0 caps every model's density at (k * pixel / MAR(e))^2, i.e.
@@ -67,7 +69,8 @@ double gp_cutoff_cpd(const AcuityParams& p, double eccentricity_deg);
 double sampling_density(const AcuityParams& p, double eccentricity_deg, double pixel_deg);
 
 // Factor on the base step along a ray at eccentricity e: 1 inside the fovea, growing as the
-// linear MAR grows relative to its value at the foveal edge, at most max_step_factor.
+// linear MAR grows relative to its value at the foveal edge, at most max_step_factor (with
+// step_start_deg: growing from there already, see above).
 double step_factor(const AcuityParams& p, double eccentricity_deg);
 
 }  // namespace gazecast::foveation

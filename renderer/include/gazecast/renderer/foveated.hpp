@@ -43,6 +43,13 @@ inline constexpr int kTemporalFrames = 8;
 // cheaper on lavapipe (docs/FOVEATED.md). 8 reproduces the stored weights exactly.
 inline constexpr int kReconstructionSlots = 4;
 
+// The foveated renderer's tuned defaults (docs/FOVEATED.md, "What was tried"): steps coarsen
+// from 1 deg, and the masks it builds cap their density at 2.5 samples per minimum angle of
+// resolution (exact within about 1.6 deg) with a far-periphery floor of one ray per 128 pixels.
+inline constexpr double kDefaultStepStartDeg = 1.0;
+inline constexpr double kDefaultMarSamples = 2.5;
+inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
+
 struct FoveatedOptions {
   RenderOptions render;       // the raycaster's options (render.readback is ignored)
   bool step_factors = true;   // coarser steps with eccentricity (false: the base step everywhere)
@@ -55,6 +62,10 @@ struct FoveatedOptions {
   // 8 pixels apart or more) on a grid of one point per 4x4 pixels, blitted with linear
   // filtering; the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
   bool coarse_periphery = true;
+  // Where the step factors start to grow (foveation::AcuityParams::step_start_deg; negative: the
+  // fovea's edge, as the mask's acuity model says). 1 deg: steps coarsen inside the fovea's
+  // outer ring already, where the eye resolves 2-4x less than at its centre (docs/FOVEATED.md).
+  double step_start_deg = kDefaultStepStartDeg;
 };
 
 // What one frame needs besides the camera: the gaze (screen pixels, top-left origin; clamped
