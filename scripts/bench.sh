@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume adapt peer)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-delay adapt peer)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -195,6 +195,32 @@ bench_wall() {
     "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss $p --compare-no-nack \
       --json "$OUT/wall-loss$p.json"
   done
+}
+
+# --- wall-delay: docs/benchmarks/wall.md "Links with delay" (issue 17). Owner: the transport-security
+# engineer. 3 nodes, gazecast-relay between server and wall: 5 % random and 5 % burst loss (mean
+# burst 4 datagrams), 10/20/40 ms round trip, the default (40 ms) and the recommended reassembly
+# deadline (nack delay + 2 round trips + a frame period: 60 ms at 20, 100 ms at 40), NACK alone
+# and NACK + FEC; 300 frames each (20 runs), then the issue's two targets at 600 frames. About
+# 8 minutes.
+bench_wall_delay() {
+  need gazecast-bench gazecast-server gazecast-wall gazecast-relay
+  local kind burst rtt d fec tag
+  for kind in random burst; do
+    burst=""; [ $kind = burst ] && burst="--burst 4"
+    for rtt_d in 10:40 20:40 20:60 40:40 40:100; do
+      rtt=${rtt_d%:*}; d=${rtt_d#*:}
+      for fec in "" --fec; do
+        tag=wall-delay-$kind-rtt$rtt-d$d${fec:+-fec}
+        "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 300 --loss 0.05 $burst --rtt-ms $rtt \
+          --deadline-ms $d $fec --json "$OUT/$tag.json" --plot "$SCRATCH/$tag.png"
+      done
+    done
+  done
+  "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss 0.05 --rtt-ms 20 --fec \
+    --json "$OUT/wall-delay-target-random-rtt20-fec.json" --plot "$SCRATCH/target-random.png"
+  "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss 0.05 --burst 4 --rtt-ms 40 \
+    --deadline-ms 100 --fec --json "$OUT/wall-delay-target-burst-rtt40-d100-fec.json" --plot "$SCRATCH/target-burst.png"
 }
 
 # --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering

@@ -79,3 +79,11 @@ gazecast_add_test(test_back_channel_security
   LABELS fault
   TIMEOUT 120)
 add_dependencies(test_back_channel_security gazecast-server)
+
+# FEC on a link with delay: server --fec -> relay (20 ms RTT, 5 % loss) -> 3-node wall.
+gazecast_add_test(test_fec_wall
+  SOURCES test_fec_wall.cpp
+  LIBS gazecast::client
+  LABELS fault
+  TIMEOUT 120)
+add_dependencies(test_fec_wall gazecast-server gazecast-wall gazecast-relay)
