@@ -1,5 +1,7 @@
 #include "gazecast/client/server.hpp"
 
+#include <sys/socket.h>
+
 #include <algorithm>
 #include <atomic>
 #include <csignal>
@@ -120,6 +122,11 @@ class BackChannelReceiver {
       : state_(state), socket_(io_), streams_(std::move(streams)), forward_(std::move(forward)), trusted_(trusted) {
     if (gate) gate_.emplace(std::move(*gate));
     socket_.open(bind_to.protocol());
+    // A wall's NACKs and requests (or a flood of forged ones) come in bursts while this thread
+    // may wait for a core: 1 MiB holds about a thousand of them. Root may exceed rmem_max.
+    int want = 1 << 20;
+    if (setsockopt(socket_.native_handle(), SOL_SOCKET, SO_RCVBUFFORCE, &want, sizeof want) != 0)
+      socket_.set_option(asio::socket_base::receive_buffer_size(want));
     socket_.bind(bind_to);  // no SO_REUSEADDR: a second server on this port must fail, not share it
     receive();
     thread_ = std::thread([this] { io_.run(); });
