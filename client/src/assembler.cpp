@@ -94,9 +94,11 @@ void FrameAssembler::note_seen(std::int64_t seq, std::int64_t now_us) {
 }
 
 std::int64_t FrameAssembler::retry_interval_us() const {
-  // A retry before the answer to the last request could be back only asks twice for the same
-  // packet; on a link with delay the answer is one round trip away, give or take its variation
-  // (RFC 6298's retransmission timeout, srtt + 4 rttvar, without its 1 s floor).
+  // How long the answer to the last request may still be on its way: one round trip, give or
+  // take its variation (RFC 6298's retransmission timeout, srtt + 4 rttvar, without its 1 s
+  // floor). Requests themselves keep the short nack_retry spacing: each is another chance
+  // against a lost retransmission, which on a 20 ms link with a 40 ms deadline only a request
+  // sent in the first 20 ms has.
   if (srtt_us_ == 0) return config_.nack_retry_us;
   return std::max(config_.nack_retry_us, srtt_us_ + 4 * rttvar_us_);
 }
@@ -137,7 +139,7 @@ std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
       continue;
     }
     const bool due = m.requests == 0 ? now_us - m.noticed_us >= config_.nack_delay_us
-                                     : now_us - m.last_request_us >= retry_interval_us();
+                                     : now_us - m.last_request_us >= config_.nack_retry_us;
     if (due && m.requests < config_.nack_max_requests) {
       if (m.requests == 0) {
         ++stats_.nacked_packets;

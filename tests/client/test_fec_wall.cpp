@@ -11,7 +11,7 @@ using namespace wall_test;
 
 namespace {
 
-constexpr int kNodes = 3, kFrames = 300;
+constexpr int kNodes = 3, kFrames = 600;  // the length: a loss event costs a few frames, 2 % of 600 is 12
 
 struct FecRun {
   json server, relay;

@@ -92,7 +92,8 @@ struct AssemblerStats {
   std::uint64_t nack_recovered = 0;      // of which: arrived afterwards
   std::uint64_t nack_probes = 0;         // of nack_requests: probes for the next sequence number
   // Smoothed round trip of a NACK (first request to the packet's arrival; 0: none measured).
-  // Retries wait srtt + 4 rttvar at least, so a link with delay is not asked twice per round trip.
+  // A frame is not given up for the reorder window while srtt + 4 rttvar have not passed since
+  // its last request: on a link with delay the answer is that far away.
   std::int64_t nack_rtt_us = 0;
 };
 nlohmann::json to_json(const AssemblerStats& s);
