@@ -60,31 +60,45 @@ Result<std::vector<RgbaView>> split_frame(const RgbaView& frame, const WallLayou
   return out;
 }
 
+namespace {
+
+// The wall converts every decoded picture: a context per call cost its filter set-up each frame.
+// One cached context per thread and direction (sws_getCachedContext keeps it while the size and
+// formats stay the same), freed when the thread ends.
+SwsContext* cached_context(int width, int height, AVPixelFormat from, AVPixelFormat to) {
+  thread_local detail::SwsPtr to_yuv;
+  thread_local detail::SwsPtr to_rgba;
+  detail::SwsPtr& slot = to == AV_PIX_FMT_YUV420P ? to_yuv : to_rgba;
+  slot.reset(sws_getCachedContext(slot.release(), width, height, from, width, height, to, SWS_BILINEAR,
+                                  nullptr, nullptr, nullptr));
+  return slot.get();
+}
+
+}  // namespace
+
 Result<Yuv420Image> rgba_to_yuv420(const RgbaView& rgba) {
   if (rgba.width <= 0 || rgba.height <= 0 || rgba.data == nullptr) return Error{"rgba_to_yuv420: empty picture"};
-  detail::SwsPtr sws(sws_getContext(rgba.width, rgba.height, AV_PIX_FMT_RGBA, rgba.width, rgba.height,
-                                    AV_PIX_FMT_YUV420P, SWS_BILINEAR, nullptr, nullptr, nullptr));
+  SwsContext* sws = cached_context(rgba.width, rgba.height, AV_PIX_FMT_RGBA, AV_PIX_FMT_YUV420P);
   if (!sws) return Error{"rgba_to_yuv420: libswscale has no RGBA -> YUV420P conversion"};
   Yuv420Image out(rgba.width, rgba.height);
   const std::uint8_t* src[1] = {rgba.data};
   int src_stride[1] = {static_cast<int>(rgba.stride)};
   std::uint8_t* dst[3] = {out.y.data(), out.u.data(), out.v.data()};
   int dst_stride[3] = {out.width, out.chroma_width(), out.chroma_width()};
-  sws_scale(sws.get(), src, src_stride, 0, rgba.height, dst, dst_stride);
+  sws_scale(sws, src, src_stride, 0, rgba.height, dst, dst_stride);
   return out;
 }
 
 Result<ImageRGBA8> yuv420_to_rgba(const Yuv420View& yuv) {
   if (yuv.width <= 0 || yuv.height <= 0 || yuv.planes[0] == nullptr) return Error{"yuv420_to_rgba: empty picture"};
-  detail::SwsPtr sws(sws_getContext(yuv.width, yuv.height, AV_PIX_FMT_YUV420P, yuv.width, yuv.height,
-                                    AV_PIX_FMT_RGBA, SWS_BILINEAR, nullptr, nullptr, nullptr));
+  SwsContext* sws = cached_context(yuv.width, yuv.height, AV_PIX_FMT_YUV420P, AV_PIX_FMT_RGBA);
   if (!sws) return Error{"yuv420_to_rgba: libswscale has no YUV420P -> RGBA conversion"};
   ImageRGBA8 out(yuv.width, yuv.height);
   int src_stride[3] = {static_cast<int>(yuv.strides[0]), static_cast<int>(yuv.strides[1]),
                        static_cast<int>(yuv.strides[2])};
   std::uint8_t* dst[1] = {out.pixels.data()};
   int dst_stride[1] = {out.width * 4};
-  sws_scale(sws.get(), yuv.planes, src_stride, 0, yuv.height, dst, dst_stride);
+  sws_scale(sws, yuv.planes, src_stride, 0, yuv.height, dst, dst_stride);
   return out;
 }
 
