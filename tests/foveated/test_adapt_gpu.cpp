@@ -194,7 +194,16 @@ TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   // 20-40 ms: the band says more about the machine than about the controller (seen at load 17:
   // 15-60% in band across runs). What must hold is that the expensive part is cast with much
   // less work than without adaption, from the prediction, by step and mask level.
-  EXPECT_LT(mean_over(r, 2.5, 4.1, r.work), 0.6 * mean_over(base, 2.5, 4.1, base.work));
+  // That presumes the expensive part misses T without adaption. At 2-10 ms per frame it sometimes
+  // does not (seen in a quiet CI run: the controller then rightly sampled finer than the base),
+  // so the cut is asserted only when the base run shows the premise; the run says which.
+  const double base_expensive_ms = mean_over(base, 2.5, 4.1, base.ms);
+  if (base_expensive_ms > 1.2 * target) {
+    EXPECT_LT(mean_over(r, 2.5, 4.1, r.work), 0.6 * mean_over(base, 2.5, 4.1, base.work));
+  } else {
+    std::printf("foveated: no adaption took %.1f ms on the expensive part against T = %.1f ms: no cut needed, "
+                "cut not checked\n", base_expensive_ms, target);
+  }
   Band a = band(r, target);
   std::printf("foveated: %.0f%% of frames in [0.4 T, 1.6 T], %.0f%% above, median %.2f T (T = %.1f ms)\n",
               100 * a.in_band, 100 * a.over, a.median, target);
