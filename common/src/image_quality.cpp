@@ -133,32 +133,6 @@ Result<std::vector<SsimWindow>> ssim_windows(const LumaPlane& test, const LumaPl
   return out;
 }
 
-Result<QualitySum> measure(const LumaPlane& test, const LumaPlane& reference, const PixelMask* mask) {
-  if (auto st = same_size(test.width, test.height, reference.width, reference.height, "image"); !st) return st.error();
-  if (mask) {
-    if (auto st = same_size(test.width, test.height, mask->width(), mask->height(), "image and mask"); !st)
-      return st.error();
-  }
-  QualitySum q;
-  for (int y = 0; y < test.height; ++y) {
-    for (int x = 0; x < test.width; ++x) {
-      if (mask && !mask->contains(x, y)) continue;
-      const double d = test.at(x, y) - reference.at(x, y);
-      q.sse += d * d;
-      q.pixels += 1;
-    }
-  }
-  constexpr int c = kSsimWindow / 2;
-  for (int y0 = 0; y0 + kSsimWindow <= test.height; y0 += kSsimStep) {
-    for (int x0 = 0; x0 + kSsimWindow <= test.width; x0 += kSsimStep) {
-      if (mask && !mask->contains(x0 + c, y0 + c)) continue;
-      q.ssim_sum += window_ssim(test, reference, x0, y0);
-      q.windows += 1;
-    }
-  }
-  return q;
-}
-
 Result<QualitySum> measure_error(const LumaPlane& test, const LumaPlane& reference, const PixelMask* mask) {
   if (auto st = same_size(test.width, test.height, reference.width, reference.height, "image"); !st) return st.error();
   if (mask) {
@@ -172,6 +146,21 @@ Result<QualitySum> measure_error(const LumaPlane& test, const LumaPlane& referen
       const double d = test.at(x, y) - reference.at(x, y);
       q.sse += d * d;
       q.pixels += 1;
+    }
+  }
+  return q;
+}
+
+Result<QualitySum> measure(const LumaPlane& test, const LumaPlane& reference, const PixelMask* mask) {
+  auto err = measure_error(test, reference, mask);
+  if (!err) return err.error();
+  QualitySum q = *err;
+  constexpr int c = kSsimWindow / 2;
+  for (int y0 = 0; y0 + kSsimWindow <= test.height; y0 += kSsimStep) {
+    for (int x0 = 0; x0 + kSsimWindow <= test.width; x0 += kSsimStep) {
+      if (mask && !mask->contains(x0 + c, y0 + c)) continue;
+      q.ssim_sum += window_ssim(test, reference, x0, y0);
+      q.windows += 1;
     }
   }
   return q;
