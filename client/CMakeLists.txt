@@ -9,12 +9,13 @@ add_library(gazecast_protocol
   src/back_channel_auth.cpp
   src/back_channel_guard.cpp
   src/fec.cpp
+  src/samples_payload.cpp
   src/sdp.cpp)
 add_library(gazecast::protocol ALIAS gazecast_protocol)
 target_include_directories(gazecast_protocol PUBLIC include)
 target_link_libraries(gazecast_protocol
   PUBLIC gazecast::common gazecast::foveation
-  PRIVATE gazecast::sodium gazecast::warnings)
+  PRIVATE gazecast::sodium gazecast::zstd gazecast::warnings)
 
 # gazecast::client: the powerwall side (UDP receive, decode thread, swap barrier, display) and
 # the streaming server (its content from gazecast::renderer); Boost.Asio for sockets, MPI for

@@ -8,7 +8,7 @@
 namespace gazecast::client {
 namespace {
 
-enum : std::uint8_t { kTypeRegions = 1, kTypeKeyframe = 2, kTypeBye = 3, kTypeNack = 4 };
+enum : std::uint8_t { kTypeRegions = 1, kTypeKeyframe = 2, kTypeBye = 3, kTypeNack = 4, kTypeGaze = 16 };
 
 struct Writer {
   std::vector<std::uint8_t> out;
@@ -117,6 +117,14 @@ std::vector<std::uint8_t> encode(const BackChannelMsg& msg) {
       w.u16(n->entries[i].pid);
       w.u16(n->entries[i].blp);
     }
+  } else if (const auto* g = std::get_if<GazeSampleMsg>(&msg)) {
+    header(w, kTypeGaze);
+    w.u32(g->seq);
+    w.u64(g->capture_us);
+    w.f32(g->x_px);
+    w.f32(g->y_px);
+    w.u8(static_cast<std::uint8_t>((g->valid ? 1 : 0) | (g->saccade ? 2 : 0)));
+    w.u64(g->mask_hash);
   }
   return w.out;
 }
@@ -180,6 +188,21 @@ std::optional<BackChannelMsg> decode_back_channel(std::span<const std::uint8_t> 
         e.blp = r.u16();
         m.entries.push_back(e);
       }
+      return m;
+    }
+    case kTypeGaze: {
+      GazeSampleMsg m;
+      m.seq = r.u32();
+      m.capture_us = r.u64();
+      m.x_px = r.f32();
+      m.y_px = r.f32();
+      const std::uint8_t flags = r.u8();
+      m.mask_hash = r.u64();
+      if (!r.ok || r.pos != d.size()) return fail(error, "bad gaze sample length");
+      if (flags > 3) return fail(error, "unknown gaze sample flags");
+      m.valid = (flags & 1) != 0;
+      m.saccade = (flags & 2) != 0;
+      if (m.valid && (!std::isfinite(m.x_px) || !std::isfinite(m.y_px))) return fail(error, "gaze position not finite");
       return m;
     }
     default:

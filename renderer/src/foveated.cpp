@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <span>
 #include <string>
@@ -196,6 +197,30 @@ struct FoveatedRenderer::Impl {
   Status create(const stippling::SamplingMask& mask, int max_slots);
   Status create_pipelines();
   FoveatedPush push(const GazeInput& g, std::uint32_t flags) const;
+  // The remote session's host copies (created on first use): the cast colours read back, and
+  // the received colours in mask order uploaded.
+  Buffer samples_readback, samples_upload;
+
+  // What one frame records, decided before any command: the pushes, the exact region, whether
+  // the coarse grid and the temporal pass run.
+  struct FramePlan {
+    FoveatedPush pc{}, pc_coarse{};
+    std::array<int, 4> box{};
+    bool coarse = false;
+    bool temporal = false;
+  };
+  // After last_gaze is set and frame advanced: the history restarts when `restart` (camera or
+  // transfer function changed, saccade) or when temporal smoothing is off.
+  FramePlan plan_frame(bool restart, const FoveatedOptions& options);
+  // The earlier-readers barrier, the first timestamp and our descriptor set and pushes bound.
+  void record_begin(VkCommandBuffer c, const FramePlan& plan);
+  // Compaction and the raycast of the compacted list.
+  Status record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan, const FoveatedOptions& options);
+  // From full_colours (mask order) to the output image: coarse grid and blit, reconstruction,
+  // temporal smoothing, readback copies.
+  void record_reconstruction(VkCommandBuffer c, const FramePlan& plan, const FoveatedOptions& options);
+  Status submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms);
+
   // Step factor against eccentricity, the steps starting to grow at `start_deg`.
   std::vector<float> step_table_for(double start_deg) const {
     foveation::AcuityParams a = acuity;
@@ -332,7 +357,9 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(tile_history, tiles * 2 * 8ull, storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device); !s)
     return s;
   if (auto s = make(current, pixels * 4ull, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(full_colours, rays * 4ull, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, MemoryUse::device); !s)
+  if (auto s = make(full_colours, rays * 4ull,
+                    storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                    MemoryUse::device); !s)
     return s;
   if (auto s = make(image_readback, pixels * 4ull, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
   if (auto s = make(count_readback, 16, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback); !s) return s;
@@ -579,22 +606,11 @@ std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x, doub
   return {clampi(x, mask.screen_width), clampi(y, mask.screen_height)};
 }
 
-Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const GazeInput& gaze,
-                                const FoveatedOptions& options) {
-  Impl& m = *impl_;
-  stippling::SamplingMask geometry;
-  geometry.screen_width = m.width;
-  geometry.screen_height = m.height;
-  m.last_gaze = mask_gaze(geometry, gaze.x_px, gaze.y_px);
-  ++m.frame;
-
-  // Temporal history: restart on a camera or transfer-function change, a saccade, or when off.
-  auto tf = m.renderer->transfer_function().table();
-  bool changed = !m.last_camera || !same_camera(*m.last_camera, camera) || tf != m.last_tf;
-  m.last_camera = camera;
-  m.last_tf = std::move(tf);
+FoveatedRenderer::Impl::FramePlan FoveatedRenderer::Impl::plan_frame(bool restart, const FoveatedOptions& options) {
+  Impl& m = *this;
+  FramePlan plan;
   bool temporal = options.temporal && !options.sparse_only;
-  if (changed || gaze.saccade || !temporal) {
+  if (restart || !temporal) {
     m.history = 0;
     m.coarse_history = 0;
   }
@@ -608,15 +624,24 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
 
   std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
                         (temporal ? kFlagToBuffer | kFlagTemporal : 0u);
-  FoveatedPush pc = m.push(gaze, flags);
+  FoveatedPush pc = m.push(GazeInput{}, flags);
   for (int i = 0; i < 3; ++i) pc.background[i] = options.render.background[static_cast<std::size_t>(i)];
   pc.background[3] = 0.0f;
   pc.box[0] = box[0];
   pc.box[1] = box[1];
   FoveatedPush pc_coarse = pc;
   pc_coarse.bits[2] = static_cast<std::uint32_t>(m.coarse_history);
-
   m.last_timed = m.timestamps_ok && options.timestamps;
+  plan.pc = pc;
+  plan.pc_coarse = pc_coarse;
+  plan.box = box;
+  plan.coarse = coarse;
+  plan.temporal = temporal;
+  return plan;
+}
+
+void FoveatedRenderer::Impl::record_begin(VkCommandBuffer c, const FramePlan& plan) {
+  Impl& m = *this;
   VkQueryPool q = m.queries.get();
   // Earlier readers of our buffers and images (the previous frame's passes, blits, copies).
   VkMemoryBarrier before{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
@@ -632,8 +657,14 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   }
   VkPipelineLayout pl = m.layout.get();
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
-  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
+}
 
+Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan,
+                                           const FoveatedOptions& options) {
+  Impl& m = *this;
+  (void)plan;
+  VkQueryPool q = m.queries.get();
   if (options.step_start_deg != m.table_start_deg) {
     // 4 KiB, within vkCmdUpdateBuffer's 64 KiB; the previous frame's compaction read it.
     m.table_start_deg = options.step_start_deg;
@@ -670,19 +701,54 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   ro.timestamps = options.timestamps;
   if (auto s = m.renderer->record_rays(c, camera, m.width, m.height, gr, ro); !s) return s;
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
+  return ok_status();
+}
+
+Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const GazeInput& gaze,
+                                const FoveatedOptions& options) {
+  Impl& m = *impl_;
+  if (!m.renderer) return Error{"foveated: a reconstruction-only renderer cannot cast rays"};
+  stippling::SamplingMask geometry;
+  geometry.screen_width = m.width;
+  geometry.screen_height = m.height;
+  m.last_gaze = mask_gaze(geometry, gaze.x_px, gaze.y_px);
+  ++m.frame;
+
+  // Temporal history: restart on a camera or transfer-function change, a saccade, or when off.
+  auto tf = m.renderer->transfer_function().table();
+  bool changed = !m.last_camera || !same_camera(*m.last_camera, camera) || tf != m.last_tf;
+  m.last_camera = camera;
+  m.last_tf = std::move(tf);
+  const Impl::FramePlan plan = m.plan_frame(changed || gaze.saccade, options);
+
+  m.record_begin(c, plan);
+  if (auto s = m.record_cast(c, camera, plan, options); !s) return s;
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
   // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): colours
   // to mask order; the coarse grid of the far periphery (with its own history), blitted over
   // the whole image with linear filtering; then every pixel of the exact region from its
   // natural neighbours.
+  VkPipelineLayout pl = m.layout.get();
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
-  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc_coarse), &pc_coarse);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc_coarse), &plan.pc_coarse);
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_scatter.get());
   std::uint32_t sgroups = (m.rays + 63) / 64;
   std::uint32_t sx = std::min<std::uint32_t>(sgroups, 65535u);
   vkCmdDispatch(c, sx, (sgroups + sx - 1) / sx, 1);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  m.record_reconstruction(c, plan, options);
+  return ok_status();
+}
+
+void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const FramePlan& plan,
+                                                   const FoveatedOptions& options) {
+  Impl& m = *this;
+  VkQueryPool q = m.queries.get();
+  VkPipelineLayout pl = m.layout.get();
+  const auto& box = plan.box;
+  const bool coarse = plan.coarse;
+  const bool temporal = plan.temporal;
   if (coarse) {
     vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_coarse.get());
     vkCmdDispatch(c, (static_cast<std::uint32_t>(m.coarse_w) + 7) / 8, (static_cast<std::uint32_t>(m.coarse_h) + 7) / 8, 1);
@@ -704,7 +770,7 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
                          nullptr, 0, nullptr);
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, q, kQUpsample);
-  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
   vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
   std::uint32_t tx = (static_cast<std::uint32_t>(box[2] - box[0]) + 7) / 8;
   std::uint32_t ty = (static_cast<std::uint32_t>(box[3] - box[1]) + 7) / 8;
@@ -749,7 +815,6 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
     vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
                          nullptr);
   }
-  return ok_status();
 }
 
 FoveatedStats FoveatedRenderer::read_stats() const {
@@ -817,6 +882,194 @@ Result<FoveatedFrame> FoveatedRenderer::render(const Camera& camera, const GazeI
     std::memcpy(frame.image.pixels.data(), m.image_readback.mapped(), frame.image.pixels.size());
   }
   return frame;
+}
+
+Status FoveatedRenderer::Impl::submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms) {
+  VkDevice dev = ctx->device();
+  vkResetCommandBuffer(cmd, 0);
+  VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  vkBeginCommandBuffer(cmd, &bi);
+  if (auto s = record_fn(cmd); !s) {
+    vkEndCommandBuffer(cmd);
+    return s;
+  }
+  VkResult r = vkEndCommandBuffer(cmd);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkEndCommandBuffer", r);
+  VkFence f = fence.get();
+  vkResetFences(dev, 1, &f);
+  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  si.commandBufferCount = 1;
+  si.pCommandBuffers = &cmd;
+  auto t0 = std::chrono::steady_clock::now();
+  r = vkQueueSubmit(ctx->queue(), 1, &si, f);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkQueueSubmit", r);
+  r = vkWaitForFences(dev, 1, &f, VK_TRUE, UINT64_MAX);
+  if (r != VK_SUCCESS) return vk_error("foveated: vkWaitForFences", r);
+  if (cpu_ms) *cpu_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return ok_status();
+}
+
+Result<FoveatedRenderer> FoveatedRenderer::create_reconstructor(const VulkanContext& ctx,
+                                                               const stippling::SamplingMask& mask,
+                                                               int reconstruction_slots) {
+  auto impl = std::make_unique<Impl>();
+  impl->ctx = &ctx;
+  impl->renderer = nullptr;
+  if (auto s = impl->create(mask, reconstruction_slots); !s) return s.error();
+  return FoveatedRenderer(std::move(impl));
+}
+
+Result<CastSamples> FoveatedRenderer::cast_samples(const Camera& camera, const GazeInput& gaze,
+                                                   const FoveatedOptions& options) {
+  Impl& m = *impl_;
+  if (!m.renderer) return Error{"foveated: a reconstruction-only renderer cannot cast rays"};
+  if (!m.samples_readback.get()) {
+    auto b = Buffer::create(*m.ctx, m.rays * 4ull, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::readback);
+    if (!b) return b.error().wrap("foveated: samples readback buffer");
+    m.samples_readback = std::move(b).value();
+  }
+  stippling::SamplingMask geometry;
+  geometry.screen_width = m.width;
+  geometry.screen_height = m.height;
+  m.last_gaze = mask_gaze(geometry, gaze.x_px, gaze.y_px);
+  ++m.frame;
+  auto tf = m.renderer->transfer_function().table();
+  const bool changed = !m.last_camera || !same_camera(*m.last_camera, camera) || tf != m.last_tf;
+  m.last_camera = camera;
+  m.last_tf = std::move(tf);
+  const bool temporal = options.temporal && !options.sparse_only;
+  CastSamples out;
+  out.restart_history = changed || gaze.saccade || !temporal;
+  out.gaze_x = m.last_gaze[0];
+  out.gaze_y = m.last_gaze[1];
+  // The plan's pushes and timestamps only: no reconstruction is recorded, so the history
+  // counters this instance keeps mean nothing here.
+  const Impl::FramePlan plan = m.plan_frame(out.restart_history, options);
+  double cpu = 0;
+  auto s = m.submit_and_wait(
+      [&](VkCommandBuffer c) -> Status {
+        m.record_begin(c, plan);
+        if (auto st = m.record_cast(c, camera, plan, options); !st) return st;
+        VkMemoryBarrier to_copy{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+        to_copy.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+        to_copy.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
+        vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &to_copy, 0,
+                             nullptr, 0, nullptr);
+        VkBufferCopy all{0, 0, m.rays * 4ull};
+        vkCmdCopyBuffer(c, m.colours.get(), m.samples_readback.get(), 1, &all);
+        VkBufferCopy bc{0, 0, 16};
+        vkCmdCopyBuffer(c, m.count.get(), m.count_readback.get(), 1, &bc);
+        VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+        host.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+        host.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+        vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
+                             nullptr);
+        m.last_readback = false;
+        m.last_count = true;
+        m.last_samples = options.render.count_samples;
+        m.last_temporal = false;
+        return ok_status();
+      },
+      &cpu);
+  if (!s) return s.error();
+  m.count_readback.invalidate();
+  std::uint32_t words[4];
+  std::memcpy(words, m.count_readback.mapped(), sizeof(words));
+  const std::uint32_t n = std::min(words[3], m.rays);
+  m.samples_readback.invalidate();
+  out.colours.resize(n);
+  std::memcpy(out.colours.data(), m.samples_readback.mapped(), n * 4ull);
+  out.stats = read_stats();
+  out.stats.cpu_ms = cpu;
+  out.stats.reconstruct_gpu_ms = 0;
+  out.stats.upsample_gpu_ms = 0;
+  out.stats.temporal_gpu_ms = 0;
+  return out;
+}
+
+Result<FoveatedFrame> FoveatedRenderer::reconstruct_samples(const ReceivedSamples& in, const FoveatedOptions& options) {
+  Impl& m = *impl_;
+  if (in.mask_colours.size() != m.rays)
+    return Error{"foveated: " + std::to_string(in.mask_colours.size()) + " received colours for a mask of " +
+                 std::to_string(m.rays) + " rays"};
+  if (!m.samples_upload.get()) {
+    auto b = Buffer::create(*m.ctx, m.rays * 4ull, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::upload);
+    if (!b) return b.error().wrap("foveated: samples upload buffer");
+    m.samples_upload = std::move(b).value();
+  }
+  std::memcpy(m.samples_upload.mapped(), in.mask_colours.data(), m.rays * 4ull);
+  stippling::SamplingMask geometry;
+  geometry.screen_width = m.width;
+  geometry.screen_height = m.height;
+  m.last_gaze = mask_gaze(geometry, in.gaze_x, in.gaze_y);
+  ++m.frame;
+  const Impl::FramePlan plan = m.plan_frame(in.restart_history, options);
+  double cpu = 0;
+  auto s = m.submit_and_wait(
+      [&](VkCommandBuffer c) -> Status {
+        m.record_begin(c, plan);
+        VkQueryPool q = m.queries.get();
+        VkBufferCopy all{0, 0, m.rays * 4ull};
+        vkCmdCopyBuffer(c, m.samples_upload.get(), m.full_colours.get(), 1, &all);
+        VkMemoryBarrier up{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+        up.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+        up.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+        vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &up, 0,
+                             nullptr, 0, nullptr);
+        if (m.last_timed) {  // no compaction, no raycast: their intervals are the upload
+          vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCompact);
+          vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
+        }
+        VkPipelineLayout pl = m.layout.get();
+        vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc_coarse), &plan.pc_coarse);
+        FoveatedOptions o = options;
+        o.count_rays = false;
+        o.render.count_samples = false;
+        m.record_reconstruction(c, plan, o);
+        m.last_count = false;
+        return ok_status();
+      },
+      &cpu);
+  if (!s) return s.error();
+  FoveatedFrame frame;
+  frame.stats = read_stats();
+  frame.stats.cpu_ms = cpu;
+  std::uint32_t cast = 0;
+  for (std::uint32_t c : in.mask_colours) cast += c != kSampleNotCast ? 1u : 0u;
+  frame.stats.rays_cast = cast;
+  if (m.last_readback) {
+    m.image_readback.invalidate();
+    frame.image = ImageRGBA8(m.width, m.height);
+    std::memcpy(frame.image.pixels.data(), m.image_readback.mapped(), frame.image.pixels.size());
+  }
+  return frame;
+}
+
+std::vector<std::uint32_t> mask_order_samples(const stippling::SamplingMask& mask, int gaze_x, int gaze_y,
+                                              std::span<const std::uint32_t> cast, std::span<const std::uint8_t> received,
+                                              const ImageRGBA8* previous) {
+  std::vector<std::uint32_t> out(mask.ray_count(), kSampleNotCast);
+  const auto on = stippling::rays_on_screen(mask, gaze_x, gaze_y);
+  const bool have_prev = previous && previous->width == mask.screen_width && previous->height == mask.screen_height;
+  for (std::size_t k = 0; k < on.size() && k < cast.size(); ++k) {
+    const std::uint32_t i = on[k];
+    std::uint32_t col = kSampleNotCast;
+    if (received.empty() || received[k]) {
+      col = cast[k];
+    } else if (have_prev) {
+      // The ray's pixel in the previous picture: where the eye saw this part of the screen last.
+      const int sx = static_cast<int>(mask.ray_x[i]) + gaze_x - mask.screen_width;
+      const int sy = static_cast<int>(mask.ray_y[i]) + gaze_y - mask.screen_height;
+      const std::uint8_t* p = previous->at(sx, sy);
+      col = p[0] | (p[1] << 8) | (p[2] << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
+    } else {
+      continue;  // nothing to show there yet: the reconstruction leaves the ray out
+    }
+    if (col == kSampleNotCast) col ^= 1u;  // as the scatter pass does (shaders/scatter.comp)
+    out[i] = col;
+  }
+  return out;
 }
 
 SaccadeDetector::SaccadeDetector(double pixels_per_degree, double threshold_deg_s, std::int64_t window_us)

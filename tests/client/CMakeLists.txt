@@ -4,6 +4,13 @@ gazecast_add_test(test_protocol
   LABELS unit
   TIMEOUT 60)
 
+# The remote session's samples payload and gaze message (issue 16).
+gazecast_add_test(test_samples_payload
+  SOURCES test_samples_payload.cpp
+  LIBS gazecast::protocol
+  LABELS unit
+  TIMEOUT 60)
+
 gazecast_add_test(test_wall_unit
   SOURCES test_wall_unit.cpp
   LIBS gazecast::client

@@ -12,7 +12,14 @@ gazecast_add_test(test_foveated_gpu
   LABELS gpu
   TIMEOUT 600)
 
-add_custom_target(test_foveated DEPENDS test_foveated_unit test_foveated_gpu)
+# The remote session's server and client halves of a frame (issue 16).
+gazecast_add_test(test_remote_gpu
+  SOURCES test_remote_gpu.cpp
+  LIBS gazecast::foveated
+  LABELS gpu
+  TIMEOUT 300)
+
+add_custom_target(test_foveated DEPENDS test_foveated_unit test_foveated_gpu test_remote_gpu)
 
 # Runs the built gazecast-view from GAZECAST_BIN_DIR (headless sessions, a window under Xvfb).
 gazecast_add_test(test_view_cli

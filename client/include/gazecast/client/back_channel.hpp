@@ -54,7 +54,20 @@ struct NackMsg {
 std::vector<NackEntry> pack_nacks(std::vector<std::uint16_t> sequences);
 std::vector<std::uint16_t> unpack_nacks(const std::vector<NackEntry>& entries);
 
-using BackChannelMsg = std::variant<FovealRegionsMsg, KeyframeRequestMsg, ByeMsg, NackMsg>;
+// A remote viewer's gaze (issue 16): sent every client frame; the server renders its next frame
+// for the newest one and echoes capture_us in that frame's samples (gaze-to-photon latency on the
+// client's own clock). mask_hash names the client's mask (a server with another mask answers
+// with its own identity and renders nothing for it).
+struct GazeSampleMsg {
+  std::uint32_t seq = 0;
+  std::uint64_t capture_us = 0;  // the client's steady clock when the gaze was captured
+  float x_px = 0, y_px = 0;      // screen pixels, top-left origin
+  bool valid = true;
+  bool saccade = false;          // the client's saccade detector fired since its last message
+  std::uint64_t mask_hash = 0;
+};
+
+using BackChannelMsg = std::variant<FovealRegionsMsg, KeyframeRequestMsg, ByeMsg, NackMsg, GazeSampleMsg>;
 
 std::vector<std::uint8_t> encode(const BackChannelMsg& msg);
 std::optional<BackChannelMsg> decode_back_channel(std::span<const std::uint8_t> datagram, std::string* error = nullptr);

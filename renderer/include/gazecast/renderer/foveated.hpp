@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "gazecast/common/image.hpp"
@@ -97,6 +98,25 @@ struct FoveatedFrame {
   ImageRGBA8 image;  // readback only: colour over the background, A = opacity
 };
 
+// The remote session (issue 16): the server casts the rays for a viewer's gaze and sends their
+// colours; the client, holding the same mask, reconstructs and smooths them on its own device.
+// A mask-order colour of a ray without a sample (not cast, or lost with no stand-in): the
+// reconstruction leaves it out and renormalises (shaders/fov_common.glsl kNotCast).
+inline constexpr std::uint32_t kSampleNotCast = 0x00ff00ffu;
+
+struct CastSamples {
+  int gaze_x = 0, gaze_y = 0;        // the integer gaze the mask was centred on (mask_gaze)
+  bool restart_history = false;      // camera / transfer function changed, saccade, or temporal off
+  std::vector<std::uint32_t> colours;  // cast order = mask order of the on-screen rays; RGBA8 packed
+  FoveatedStats stats;               // compaction and raycast only (the other passes 0)
+};
+
+struct ReceivedSamples {
+  int gaze_x = 0, gaze_y = 0;
+  bool restart_history = false;
+  std::span<const std::uint32_t> mask_colours;  // mask_rays() colours, kSampleNotCast where none
+};
+
 class FoveatedRenderer {
  public:
   // The mask must serve a width x height screen (mask.screen_width/height); its view and
@@ -105,6 +125,10 @@ class FoveatedRenderer {
   static Result<FoveatedRenderer> create(const VulkanContext& ctx, Renderer& renderer,
                                          const stippling::SamplingMask& mask,
                                          int reconstruction_slots = kReconstructionSlots);
+  // The client's side of the remote session: reconstruction and temporal smoothing only, no
+  // volume (record(), render() and cast_samples() return an error).
+  static Result<FoveatedRenderer> create_reconstructor(const VulkanContext& ctx, const stippling::SamplingMask& mask,
+                                                       int reconstruction_slots = kReconstructionSlots);
   FoveatedRenderer(FoveatedRenderer&&) noexcept;
   FoveatedRenderer& operator=(FoveatedRenderer&&) noexcept;
   FoveatedRenderer(const FoveatedRenderer&) = delete;
@@ -123,6 +147,14 @@ class FoveatedRenderer {
   FoveatedStats read_stats() const;
   // Records, submits, waits; reads back what the options ask for.
   Result<FoveatedFrame> render(const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options);
+
+  // The server's half of a frame: compaction and raycast for the gaze, the cast colours read
+  // back (no reconstruction, no temporal pass). Reconstructing them with reconstruct_samples on
+  // another instance (same mask, same options, frames in the same order) gives render()'s image.
+  Result<CastSamples> cast_samples(const Camera& camera, const GazeInput& gaze, const FoveatedOptions& options);
+  // The client's half: the mask-order colours uploaded, then the reconstruction, coarse
+  // periphery and temporal passes as render() runs them; options.readback copies the image.
+  Result<FoveatedFrame> reconstruct_samples(const ReceivedSamples& samples, const FoveatedOptions& options);
 
   // With FoveatedOptions::coarse_periphery: the eccentricity (deg) beyond which the coarse grid
   // may be shown (infinity when the mask is dense everywhere), and the exact region for a gaze,
@@ -147,6 +179,14 @@ class FoveatedRenderer {
 // casts, in mask order, the rays whose origin pixel (mx, my) lands on screen pixel
 // (mx - W + gaze_x, my - H + gaze_y).
 std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x_px, double y_px);
+
+// The cast colours of a frame (cast order, as CastSamples::colours) moved to mask order for
+// reconstruct_samples. `received` (one byte per cast ray; empty: all arrived) marks the rays
+// whose colour came; a missing one takes the previous picture's pixel under the ray (the client
+// shows that picture now, so nothing freezes or goes black), or stays kSampleNotCast without it.
+std::vector<std::uint32_t> mask_order_samples(const stippling::SamplingMask& mask, int gaze_x, int gaze_y,
+                                              std::span<const std::uint32_t> cast, std::span<const std::uint8_t> received,
+                                              const ImageRGBA8* previous);
 
 // Online saccade detection with gaze_sim's I-VT over a short sliding window of samples: feed
 // every sample; saccade() is true when the newest valid sample is labelled a saccade, and
