@@ -134,7 +134,7 @@ int main(int argc, char** argv) {
   write(root / "assembler" / "gen-loss-dup", lossy);
 
   const client::BackChannelMsg msgs[] = {
-      client::FovealRegionsMsg{3, 123456, {{10, 20, 310, 220}, {900, 0, 1028, 128}}},
+      client::FovealRegionsMsg{3, 123456, {{10, 20, 310, 220}, {900, 0, 1028, 128}}, {{{3, 1.75, 1.5}, {3, 1.125, 0}}}},
       client::KeyframeRequestMsg{2, 9, 555, true},
       client::ByeMsg{1, 777},
   };

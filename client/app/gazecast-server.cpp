@@ -42,6 +42,14 @@ int main(int argc, char** argv) {
   app.add_option("--best-qp", e.best_qp, "foveated: QP in the foveal core")->check(CLI::Range(0, 51));
   app.add_option("--worst-qp", e.worst_qp, "foveated: QP outside every region")->check(CLI::Range(0, 51));
   app.add_option("--qp", e.fixed_qp, "fixed: QP of every macroblock")->check(CLI::Range(0, 51));
+  app.add_option("--regions", e.regions,
+                 "foveated / budgeted: thesis (a 50 x 50 deg region per user) | acuity (per macroblock the coarsest QP "
+                 "no viewer resolves, from the eyes and gaze points the wall sends; within --best-qp..--worst-qp)")
+      ->check(CLI::IsMember({"thesis", "acuity"}));
+  app.add_flag("--refine", e.refine, "foveated: refine a still picture step by step to --refine-qp (docs/ENCODER.md)");
+  app.add_option("--refine-qp", e.refine_qp, "--refine: QP every macroblock reaches while the picture is still")
+      ->check(CLI::Range(0, 51));
+  app.add_option("--refine-step", e.refine_step, "--refine: QP lowered per still frame")->check(CLI::Range(1, 51));
   client::ContentConfig& content = c.content;
   app.add_option("--content", content.kind, "what the wall shows: volume (the Vulkan raycaster) | synthetic (no renderer)")
       ->check(CLI::IsMember({"synthetic", "volume"}));
@@ -77,6 +85,9 @@ int main(int argc, char** argv) {
     e.intra_refresh = !idr_only;
     c.wait_timeout = std::chrono::milliseconds(wait_ms);
     if (e.best_qp > e.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");
+    if (e.refine && e.mode != "foveated") throw CLI::ValidationError("--refine", "needs --mode foveated");
+    if ((app.count("--refine-qp") || app.count("--refine-step")) && !e.refine)
+      throw CLI::ValidationError("--refine-qp", "--refine-qp and --refine-step need --refine");
     // --volume alone means volume content.
     if (!content.volume.empty() && app.count("--content") == 0) content.kind = "volume";
     if (content.kind == "volume" && content.volume.empty())

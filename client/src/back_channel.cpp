@@ -96,6 +96,14 @@ std::vector<std::uint8_t> encode(const BackChannelMsg& msg) {
       w.f32(static_cast<float>(rect.x1));
       w.f32(static_cast<float>(rect.y1));
     }
+    const std::size_t v = std::min(r->viewers.size(), kMaxViewers);
+    w.u16(static_cast<std::uint16_t>(v));
+    for (std::size_t i = 0; i < v; ++i)
+      for (const auto& p : {r->viewers[i].eye, r->viewers[i].gaze}) {
+        w.f32(static_cast<float>(p.x));
+        w.f32(static_cast<float>(p.y));
+        w.f32(static_cast<float>(p.z));
+      }
   } else if (const auto* k = std::get_if<KeyframeRequestMsg>(&msg)) {
     header(w, kTypeKeyframe);
     w.u16(k->node);
@@ -154,7 +162,21 @@ std::optional<BackChannelMsg> decode_back_channel(std::span<const std::uint8_t> 
           return fail(error, "region coordinate not finite");
         m.regions.push_back(rect);
       }
-      if (r.pos != d.size()) return fail(error, "trailing bytes after regions");
+      const std::size_t v = r.u16();
+      if (!r.ok) return fail(error, "truncated regions message (no viewer count)");
+      if (v > kMaxViewers) return fail(error, "too many viewers");
+      if (d.size() - r.pos != v * 24) return fail(error, "bad viewers length");
+      for (std::size_t i = 0; i < v; ++i) {
+        foveation::Viewer viewer;
+        for (auto* p : {&viewer.eye, &viewer.gaze}) {
+          p->x = r.f32();
+          p->y = r.f32();
+          p->z = r.f32();
+          if (!std::isfinite(p->x) || !std::isfinite(p->y) || !std::isfinite(p->z))
+            return fail(error, "viewer coordinate not finite");
+        }
+        m.viewers.push_back(viewer);
+      }
       return m;
     }
     case kTypeKeyframe: {

@@ -59,6 +59,24 @@ RegionCheck check_regions(const std::vector<foveation::PixelRect>& regions, doub
   return {};
 }
 
+RegionCheck check_viewers(const std::vector<foveation::Viewer>& viewers, double w, double h) {
+  for (std::size_t i = 0; i < viewers.size(); ++i) {
+    const auto& [eye, gaze] = viewers[i];
+    const std::string which = "viewer " + std::to_string(i) + ": ";
+    // decode_back_channel already refuses non-finite values; this holds for any caller.
+    for (double c : {eye.x, eye.y, eye.z, gaze.x, gaze.y, gaze.z})
+      if (!std::isfinite(c)) return {false, which + "coordinate not finite"};
+    if (!(eye.z > 0) || eye.z > 100) return {false, which + "eye not in front of the wall (0 < z <= 100 m)"};
+    // A person stands beside or far below a small wall (a monitor): at least 10 m either way.
+    const double mx = std::max(2 * w, 10.0), my = std::max(2 * h, 10.0);
+    if (eye.x < -mx || eye.x > w + mx || eye.y < -my || eye.y > h + my)
+      return {false, which + "eye too far off the wall (more than two wall sizes or 10 m)"};
+    if (gaze.x < -w || gaze.x > 2 * w || gaze.y < -h || gaze.y > 2 * h || std::abs(gaze.z) > 1)
+      return {false, which + "gaze point more than a wall size off the wall"};
+  }
+  return {};
+}
+
 }  // namespace gazecast::client
 
 namespace gazecast::client {
@@ -129,7 +147,8 @@ std::optional<BackChannelMsg> BackChannelGate::admit(std::span<const std::uint8_
     }
   }
   if (const auto* r = std::get_if<FovealRegionsMsg>(&*msg)) {
-    const RegionCheck c = check_regions(r->regions, cfg_.wall_width_px, cfg_.wall_height_px);
+    RegionCheck c = check_regions(r->regions, cfg_.wall_width_px, cfg_.wall_height_px);
+    if (c.ok) c = check_viewers(r->viewers, cfg_.wall_width_m, cfg_.wall_height_m);
     if (!c.ok) {
       ++counters_.regions_rejected;
       if (why) *why = c.reason;

@@ -242,6 +242,7 @@ struct FrameOrder {
   std::uint32_t ts0 = 0;          // RTP timestamp of frame 0, the same on every rank's streams
   std::int64_t regions_seq = -1;
   std::vector<foveation::PixelRect> regions;
+  std::vector<foveation::Viewer> viewers;     // the same message's eyes and gaze points
   std::vector<std::int64_t> keyframe_wanted;  // per node: newest request's sent_us, -1: none
 };
 
@@ -267,6 +268,8 @@ std::vector<std::uint8_t> encode(const FrameOrder& o) {
   put(out, o.regions_seq);
   put(out, static_cast<std::uint32_t>(o.regions.size()));
   for (const auto& r : o.regions) put(out, r);
+  put(out, static_cast<std::uint32_t>(o.viewers.size()));
+  for (const auto& v : o.viewers) put(out, v);
   put(out, static_cast<std::uint32_t>(o.keyframe_wanted.size()));
   for (auto k : o.keyframe_wanted) put(out, k);
   return out;
@@ -280,6 +283,8 @@ FrameOrder decode_order(const std::vector<std::uint8_t>& in) {
   o.regions_seq = take<std::int64_t>(in, at);
   o.regions.resize(take<std::uint32_t>(in, at));
   for (auto& r : o.regions) r = take<foveation::PixelRect>(in, at);
+  o.viewers.resize(take<std::uint32_t>(in, at));
+  for (auto& v : o.viewers) v = take<foveation::Viewer>(in, at);
   o.keyframe_wanted.resize(take<std::uint32_t>(in, at));
   for (auto& k : o.keyframe_wanted) k = take<std::int64_t>(in, at);
   return o;
@@ -294,6 +299,7 @@ FrameOrder take_order(BackChannelState& state, std::int64_t frame, bool stop, st
   std::lock_guard lock(state.mutex);
   if (state.regions) {
     o.regions = state.regions->regions;
+    o.viewers = state.regions->viewers;
     o.regions_seq = state.regions->seq;
     for (auto& l : state.region_log)
       if (l.first_frame < 0 && l.seq <= static_cast<std::uint32_t>(o.regions_seq)) l.first_frame = frame;
@@ -310,7 +316,8 @@ struct NodeEncoded {
   std::vector<std::uint8_t> annex_b;
   bool idr = false;
   double encode_ms = 0;  // colour conversion included (H264Encoder::encode)
-  std::optional<foveation::QpMap> qp;  // the map the node was encoded with (foveated modes)
+  std::optional<foveation::QpMap> qp;  // the foveal map the node was encoded with (foveated modes, before refinement)
+  int refine_step = -1;                // --refine: still frames so far (0: the picture changed); -1: not refining
 };
 
 // gazecast::encoder's WallEncoder over this rank's nodes only: the layout keeps the wall's size
@@ -330,6 +337,13 @@ class RankEncoder {
     sc.fps = c.fps;
     sc.fovea.best_qp = e.best_qp;
     sc.fovea.worst_qp = e.worst_qp;
+    if (!encoder::parse_regions(e.regions, sc.regions)) return Error{"server: unknown regions '" + e.regions + "'"};
+    // The acuity map keeps within the same bounds as the thesis regions' QPs.
+    sc.acuity.best_qp = e.best_qp;
+    sc.acuity.worst_qp = e.worst_qp;
+    sc.refine.enabled = e.refine;
+    sc.refine.target_qp = e.refine_qp;
+    sc.refine.step = e.refine_step;
     // Each rank budgets its share of the cap (nodes are equal in size).
     sc.budget.cap_mbps = e.budget_mbps * static_cast<double>(nodes.size()) / static_cast<double>(wall.nodes.size());
     sc.encoder.slice_max_size = static_cast<int>(c.max_payload);
@@ -343,8 +357,8 @@ class RankEncoder {
     return RankEncoder(std::move(we).value(), nodes, mode == encoder::Mode::foveated || mode == encoder::Mode::budgeted);
   }
 
-  Result<std::vector<NodeEncoded>> encode(const ImageRGBA8& wall_frame, const std::vector<foveation::PixelRect>& regions) {
-    auto wf = wall_.encode(encoder::RgbaView::of(wall_frame), regions);
+  Result<std::vector<NodeEncoded>> encode(const ImageRGBA8& wall_frame, const encoder::Gaze& gaze) {
+    auto wf = wall_.encode(encoder::RgbaView::of(wall_frame), gaze);
     if (!wf) return wf.error();
     std::vector<NodeEncoded> out;
     for (std::size_t i = 0; i < wf->nodes.size(); ++i) {
@@ -354,7 +368,8 @@ class RankEncoder {
       n.annex_b = std::move(e.data);
       n.idr = e.idr;
       n.encode_ms = e.encode_ms;
-      if (foveal_) n.qp = wall_.foveal_qp_map(i, regions);
+      if (foveal_) n.qp = wall_.foveal_qp_map(i, gaze);
+      if (i < wf->refine_steps.size()) n.refine_step = wf->refine_steps[i];
       out.push_back(std::move(n));
     }
     return out;
@@ -391,17 +406,18 @@ struct NodeStream {
 
 // The bounding box (in macroblocks) of the QP map's macroblocks better than `worst`.
 nlohmann::json fovea_summary(const foveation::QpMap& qp, int worst) {
-  int x0 = qp.mb_width, y0 = qp.mb_height, x1 = -1, y1 = -1, qmin = 99;
+  int x0 = qp.mb_width, y0 = qp.mb_height, x1 = -1, y1 = -1, qmin = 99, qmax = -1;
   for (int my = 0; my < qp.mb_height; ++my)
     for (int mx = 0; mx < qp.mb_width; ++mx) {
       const int q = qp.at(mx, my);
       qmin = std::min(qmin, q);
+      qmax = std::max(qmax, q);
       if (q < worst) {
         x0 = std::min(x0, mx); y0 = std::min(y0, my); x1 = std::max(x1, mx); y1 = std::max(y1, my);
       }
     }
   if (x1 < 0) return nullptr;
-  return {{"mb", {x0, y0, x1 + 1, y1 + 1}}, {"min_qp", qmin}};
+  return {{"mb", {x0, y0, x1 + 1, y1 + 1}}, {"min_qp", qmin}, {"max_qp", qmax}};
 }
 
 // This rank's node streams: RTP packetising, the retransmission history, paced UDP sending and
@@ -514,7 +530,8 @@ class Streamer {
     n.packets += packets.size();
     return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"parity_bytes", parity_bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms},
                           {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
-                          {"fovea", e.qp ? fovea_summary(*e.qp, cfg_.encoding.worst_qp) : nlohmann::json(nullptr)}};
+                          {"fovea", e.qp ? fovea_summary(*e.qp, cfg_.encoding.worst_qp) : nlohmann::json(nullptr)},
+                          {"refine_step", e.refine_step >= 0 ? nlohmann::json(e.refine_step) : nlohmann::json(nullptr)}};
   }
 
  private:
@@ -625,6 +642,8 @@ class RankSession {
       gate->nodes = nodes_n_;
       gate->wall_width_px = layout_.width_px;
       gate->wall_height_px = layout_.height_px;
+      gate->wall_width_m = cfg_.wall_width_m;
+      gate->wall_height_m = cfg_.wall_height_m;
     } else {
       trusted = udp::endpoint(asio::ip::make_address(cfg_.address), static_cast<unsigned short>(cfg_.back_port));
     }
@@ -740,7 +759,7 @@ class RankSession {
       if (streamer_->wants_keyframe(k, asked, frame, capture)) encoder_->request_keyframe(k);
     }
     const auto t_enc = std::chrono::steady_clock::now();
-    auto encoded = encoder_->encode(frame_, order.regions);
+    auto encoded = encoder_->encode(frame_, encoder::Gaze{order.regions, order.viewers});
     if (!encoded) return encoded.error();
     const double encode_ms = ms_since(t_enc);
     const std::uint32_t ts = order.ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg_.fps);
@@ -810,7 +829,8 @@ class RankSession {
     const ServerEncoding& e = cfg_.encoding;
     report["config"] = {{"columns", cfg_.columns}, {"rows", cfg_.rows}, {"node_width", cfg_.node_width},
                         {"node_height", cfg_.node_height}, {"fps", cfg_.fps}, {"frames", cfg_.frames},
-                        {"mode", e.mode}, {"best_qp", e.best_qp}, {"worst_qp", e.worst_qp},
+                        {"mode", e.mode}, {"best_qp", e.best_qp}, {"worst_qp", e.worst_qp}, {"regions", e.regions},
+                        {"refine", e.refine}, {"refine_qp", e.refine_qp}, {"refine_step", e.refine_step},
                         {"fixed_qp", e.fixed_qp}, {"intra_refresh", e.intra_refresh},
                         {"keyframe_interval", e.keyframe_interval}, {"max_payload", cfg_.max_payload},
                         {"rate_mbps", cfg_.rate_mbps}, {"base_port", cfg_.base_port}, {"back_port", cfg_.back_port},

@@ -17,6 +17,7 @@
 
 #include "gazecast/client/assembler.hpp"
 #include "gazecast/client/back_channel.hpp"
+#include "gazecast/client/back_channel_guard.hpp"
 #include "gazecast/client/clock.hpp"
 #include "gazecast/client/display.hpp"
 #include "gazecast/client/fec.hpp"
@@ -492,22 +493,35 @@ class HeadTracker {
     FovealRegionsMsg m;
     m.seq = ++seq_;
     m.sent_us = static_cast<std::uint64_t>(now);
-    m.regions = regions_at((now - t0_) / 1e6);
+    sample_at((now - t0_) / 1e6, m);
     boost::system::error_code ec;
     const auto plain = encode(BackChannelMsg{m});
     if (sealer_) socket_.send_to(asio::buffer(sealer_->seal(kTrackerSender, plain)), server_, 0, ec);
     else socket_.send_to(asio::buffer(plain), server_, 0, ec);
     nlohmann::json rj = nlohmann::json::array();
     for (const auto& r : m.regions) rj.push_back({r.x0, r.y0, r.x1, r.y1});
-    sends_.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}});
+    nlohmann::json vj = nlohmann::json::array();
+    for (const auto& v : m.viewers) vj.push_back({{"eye", {v.eye.x, v.eye.y, v.eye.z}}, {"gaze", {v.gaze.x, v.gaze.y, v.gaze.z}}});
+    sends_.push_back({{"seq", m.seq}, {"sent_us", m.sent_us}, {"regions", rj}, {"viewers", vj}});
   }
   nlohmann::json take_sends() { return std::move(sends_); }
 
  private:
-  // The foveal regions of all users at time t (seconds since the node started).
-  std::vector<foveation::PixelRect> regions_at(double t) const {
-    if (cfg_.heads != "gaze_sim") return walkers_.regions_at(t);
-    std::vector<foveation::PixelRect> out;
+  // The foveal regions and the viewers (eye, gaze point) of all users at time t (seconds since
+  // the node started). Walkers look straight ahead. Viewers are kept as the float32 the message
+  // carries, so the record of what was sent is what the server got.
+  void sample_at(double t, FovealRegionsMsg& m) const {
+    auto as_sent = [](foveation::Vec3 p) {
+      return foveation::Vec3{static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)};
+    };
+    if (cfg_.heads != "gaze_sim") {
+      m.regions = walkers_.regions_at(t);
+      for (const auto& h : walkers_.heads_at(t)) {
+        const foveation::Viewer v{as_sent(h), as_sent({h.x, h.y, 0})};
+        if (check_viewers({v}, wall_.width_m, wall_.height_m).ok) m.viewers.push_back(v);
+      }
+      return;
+    }
     for (const auto& user : sim_users_) {
       if (user.samples.empty()) continue;
       const auto i = std::min(user.samples.size() - 1, static_cast<std::size_t>(std::max(0.0, t * cfg_.fps)));
@@ -518,9 +532,12 @@ class HeadTracker {
       if (smp.valid)
         look = foveation::Vec3{smp.x_px / wall_.pixels_per_metre_x(), wall_.height_m - smp.y_px / wall_.pixels_per_metre_y(), 0};
       auto r = foveation::foveal_region(wall_, head, look);
-      if (!r.empty()) out.push_back(r);
+      if (!r.empty()) m.regions.push_back(r);
+      // A viewer the server would refuse (behind the wall, looking far off it) would cost the
+      // whole message: leave just that viewer out.
+      const foveation::Viewer v{as_sent(head), as_sent(look.value_or(foveation::Vec3{head.x, head.y, 0}))};
+      if (check_viewers({v}, wall_.width_m, wall_.height_m).ok) m.viewers.push_back(v);
     }
-    return out;
   }
 
   const WallNodeConfig& cfg_;

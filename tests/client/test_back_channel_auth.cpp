@@ -259,3 +259,48 @@ TEST(RegionSanity, AbsurdRegionsAreRejectedAndTheMapSurvivesTheRest) {
   auto map = gazecast::foveation::qp_map(320, 240, {{-40, -20, 60, 80}}, qp);
   EXPECT_EQ(map.mb_width, 20);
 }
+
+TEST(ViewerSanity, ViewersBehindOrFarOffTheWallAreRejected) {
+  using gazecast::foveation::Viewer;
+  const double w = 6.0, h = 2.25;
+  EXPECT_TRUE(check_viewers({{{3, 1.7, 1}, {3, 1.1, 0}}}, w, h).ok);
+  EXPECT_TRUE(check_viewers({{{-1, 1.7, 6}, {-0.5, 2.5, 0}}}, w, h).ok);  // standing beside it, looking just off it
+  EXPECT_TRUE(check_viewers({}, w, h).ok);
+  EXPECT_TRUE(check_viewers({{{0.3, 1.7, 0.6}, {0.3, 0.2, 0}}}, 0.6, 0.34).ok);  // at a monitor, eye above it
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<std::pair<Viewer, std::string>> bad = {
+      {{{3, 1.7, 0}, {3, 1, 0}}, "eye not in front of the wall (0 < z <= 100 m)"},
+      {{{3, 1.7, -1}, {3, 1, 0}}, "eye not in front of the wall (0 < z <= 100 m)"},
+      {{{3, 1.7, 101}, {3, 1, 0}}, "eye not in front of the wall (0 < z <= 100 m)"},
+      {{{18.5, 1.7, 2}, {3, 1, 0}}, "eye too far off the wall (more than two wall sizes or 10 m)"},
+      {{{3, -10.5, 2}, {3, 1, 0}}, "eye too far off the wall (more than two wall sizes or 10 m)"},
+      {{{3, 1.7, 2}, {12.5, 1, 0}}, "gaze point more than a wall size off the wall"},
+      {{{3, 1.7, 2}, {3, 1, 2}}, "gaze point more than a wall size off the wall"},
+      {{{3, nan, 2}, {3, 1, 0}}, "coordinate not finite"}};
+  for (const auto& [v, why] : bad) {
+    auto c = check_viewers({{{3, 1.7, 1}, {3, 1.1, 0}}, v}, w, h);
+    EXPECT_FALSE(c.ok) << why;
+    EXPECT_EQ(c.reason, "viewer 1: " + why);
+  }
+  // The server's gate applies it to the regions message: one bad viewer, and the whole sample
+  // (regions too) is refused and counted with the regions.
+  GateConfig g;
+  g.insecure = true;
+  g.wall_width_px = 960;
+  g.wall_height_px = 360;
+  g.wall_width_m = w;
+  g.wall_height_m = h;
+  BackChannelGate gate(g);
+  FovealRegionsMsg m;
+  m.seq = 1;
+  m.regions = {{100, 50, 200, 150}};
+  m.viewers = {{{3, 1.7, 1}, {3, 1.1, 0}}};
+  EXPECT_TRUE(gate.admit(encode(BackChannelMsg{m}), "127.0.0.1:9"));
+  m.seq = 2;
+  m.viewers.push_back({{3, 1.7, -0.5}, {3, 1.1, 0}});
+  std::string why;
+  EXPECT_FALSE(gate.admit(encode(BackChannelMsg{m}), "127.0.0.1:9", &why));
+  EXPECT_EQ(why, "viewer 1: eye not in front of the wall (0 < z <= 100 m)");
+  EXPECT_EQ(gate.counters().accepted, 1u);
+  EXPECT_EQ(gate.counters().regions_rejected, 1u);
+}

@@ -130,8 +130,11 @@ AttackCounts attack(Server& srv, bool secure, int attack_messages) {
   const SessionKey wrong_key = SessionKey::generate();
   MessageSealer wrong(wrong_key, kTrackerSender);
   auto next_attack = [&](int i) -> Bytes {
-    // A high seq: obeyed, it would win over the tracker's regions at once.
-    const std::uint32_t evil_seq = 1'000'000u + static_cast<std::uint32_t>(i);
+    // A high seq: obeyed, it would win over the tracker's regions at once, and over the altered
+    // copies of genuine messages below (on an --insecure server those are obeyed too, and one
+    // with a bit flipped in the seq's top byte carries 2^24 + a few: the control below failed
+    // whenever the rng's byte landed there).
+    const std::uint32_t evil_seq = (1u << 30) + static_cast<std::uint32_t>(i);
     switch (i % 6) {
       case 0: ++sent.forged; return wrong.seal(regions(evil_seq, kBad));                    // another key
       case 1: ++sent.forged; return wrong.seal(key_request(static_cast<std::uint16_t>(i % kNodes), 0, false));

@@ -486,6 +486,65 @@ TEST(BackChannel, RoundTripAndRejects) {
   EXPECT_FALSE(decode_back_channel(nan));
 }
 
+// The regions message carries every tracked viewer's eye and gaze point (wall frame, metres) for
+// the server's acuity maps; float32 on the wire.
+TEST(BackChannel, ViewersRoundTripAndMalformedViewersAreRejected) {
+  FovealRegionsMsg r;
+  r.seq = 7;
+  r.sent_us = 99;
+  r.regions = {{10, 20, 110, 220}};
+  r.viewers = {{{3.0, 1.7, 1.0}, {3.0, 1.125, 0}}, {{0.5, 1.6, 2.25}, {-0.75, 2.0, 0}}};
+  const Bytes bytes = encode(BackChannelMsg{r});
+  // header 6, seq 4, sent 8, region count 2 + 16, viewer count 2 + 2 x 24
+  ASSERT_EQ(bytes.size(), 6u + 4 + 8 + 2 + 16 + 2 + 48);
+  auto back = decode_back_channel(bytes);
+  ASSERT_TRUE(back);
+  const auto* rr = std::get_if<FovealRegionsMsg>(&*back);
+  ASSERT_TRUE(rr);
+  ASSERT_EQ(rr->regions.size(), 1u);
+  ASSERT_EQ(rr->viewers.size(), 2u);
+  EXPECT_DOUBLE_EQ(rr->viewers[0].eye.z, 1.0);
+  EXPECT_DOUBLE_EQ(rr->viewers[0].gaze.y, 1.125);
+  EXPECT_DOUBLE_EQ(rr->viewers[1].eye.z, 2.25);
+  EXPECT_DOUBLE_EQ(rr->viewers[1].gaze.x, -0.75);
+  EXPECT_FLOAT_EQ(static_cast<float>(rr->viewers[1].eye.y), 1.6f);
+  // No viewers (nobody tracked) is a count of 0, not a missing field.
+  FovealRegionsMsg none;
+  none.regions = r.regions;
+  const Bytes nb = encode(BackChannelMsg{none});
+  ASSERT_EQ(nb.size(), 6u + 4 + 8 + 2 + 16 + 2);
+  auto nback = decode_back_channel(nb);
+  ASSERT_TRUE(nback);
+  EXPECT_TRUE(std::get<FovealRegionsMsg>(*nback).viewers.empty());
+  // Every truncation fails, the cut after the regions (the old message's end) included.
+  std::string why;
+  for (std::size_t len = 0; len < bytes.size(); ++len)
+    EXPECT_FALSE(decode_back_channel(std::span<const std::uint8_t>(bytes.data(), len))) << len;
+  EXPECT_FALSE(decode_back_channel(std::span<const std::uint8_t>(bytes.data(), 6 + 4 + 8 + 2 + 16), &why));
+  EXPECT_EQ(why, "truncated regions message (no viewer count)");
+  Bytes extra = bytes;
+  extra.push_back(0);
+  EXPECT_FALSE(decode_back_channel(extra, &why));
+  EXPECT_EQ(why, "bad viewers length");
+  const std::size_t count_at = 6 + 4 + 8 + 2 + 16;
+  Bytes more = bytes;
+  more[count_at + 1] = 3;  // says 3 viewers, carries 2
+  EXPECT_FALSE(decode_back_channel(more, &why));
+  EXPECT_EQ(why, "bad viewers length");
+  Bytes many = bytes;
+  many[count_at] = 0x01;  // 258 viewers
+  many[count_at + 1] = 0x02;
+  EXPECT_FALSE(decode_back_channel(many, &why));
+  EXPECT_EQ(why, "too many viewers");
+  for (std::size_t field = 0; field < 12; ++field) {
+    Bytes nan = bytes;
+    nan[count_at + 2 + 4 * field] = 0x7f;  // exponent all ones: NaN or infinity
+    nan[count_at + 2 + 4 * field + 1] = 0xc0;
+    EXPECT_FALSE(decode_back_channel(nan, &why)) << field;
+    EXPECT_EQ(why, "viewer coordinate not finite") << field;
+  }
+}
+
 TEST(Sdp, NamesPortCodecAndParameterSets) {
   SdpParams p;
   p.port = 6000;

@@ -2,6 +2,7 @@
 // and the foveal back channel end to end.
 #include <cstdlib>
 
+#include "gazecast/foveation/acuity_qp.hpp"
 #include "session.hpp"
 
 using namespace wall_test;
@@ -89,6 +90,112 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
   EXPECT_EQ(best, best_qp);
 }
 
+// --regions acuity: the server shapes each node's map from the viewers' eyes and gaze points
+// that the tracking rank sends with the regions (docs/PROTOCOL.md, type 1).
+TEST(WallSession, AcuityRegionsShapeTheQpMapFromTheViewersEyesAndGaze) {
+  auto dir = fresh_dir("acuity");
+  Session s = run_session(dir, 2, 90, {"--users", "2", "--export-qp"}, {"--regions", "acuity"});
+  ASSERT_EQ(s.ranks.size(), 2u);
+  ASSERT_EQ(s.server["config"]["regions"], "acuity");
+  const int best_qp = s.server["config"]["best_qp"].get<int>(), worst_qp = s.server["config"]["worst_qp"].get<int>();
+  ASSERT_EQ(best_qp, 22);  // the server's defaults bound the acuity map
+  ASSERT_EQ(worst_qp, 40);
+  // seq -> viewers, from the tracking rank's record (float32-exact: what the server received).
+  std::map<std::int64_t, std::vector<gazecast::foveation::Viewer>> sent;
+  for (const auto& m : s.ranks[0]["region_sends"]) {
+    auto& vs = sent[m["seq"].get<std::int64_t>()];
+    for (const auto& v : m["viewers"])
+      vs.push_back({{v["eye"][0].get<double>(), v["eye"][1].get<double>(), v["eye"][2].get<double>()},
+                    {v["gaze"][0].get<double>(), v["gaze"][1].get<double>(), v["gaze"][2].get<double>()}});
+  }
+  const gazecast::foveation::Wall wall{640, 240, 6.0, 2.25};  // the wall's and server's defaults
+  gazecast::foveation::AcuityQpParams ap;
+  ap.best_qp = best_qp;
+  ap.worst_qp = worst_qp;
+  int maps = 0, gaze_nodes = 0, graded = 0;
+  for (const auto& f : s.server["frames"]) {
+    const std::int64_t seq = f["regions_seq"].get<std::int64_t>();
+    if (seq < 0 || !sent.count(seq)) continue;
+    const auto& viewers = sent[seq];
+    ASSERT_EQ(viewers.size(), 2u) << "seq " << seq;
+    for (int node = 0; node < 2; ++node) {
+      const auto want = gazecast::foveation::acuity_qp_map(wall, node * 320, 0, 320, 240, viewers, ap);
+      const auto& fovea = f["nodes"][static_cast<std::size_t>(node)]["fovea"];
+      const int wmin = *std::min_element(want.qp.begin(), want.qp.end());
+      const int wmax = *std::max_element(want.qp.begin(), want.qp.end());
+      if (wmin >= worst_qp) {
+        EXPECT_TRUE(fovea.is_null()) << "frame " << f["index"] << ", node " << node;
+        continue;
+      }
+      ASSERT_FALSE(fovea.is_null()) << "frame " << f["index"] << ", node " << node;
+      EXPECT_EQ(fovea["min_qp"].get<int>(), wmin) << "frame " << f["index"] << ", node " << node;
+      EXPECT_EQ(fovea["max_qp"].get<int>(), wmax) << "frame " << f["index"] << ", node " << node;
+      if (wmax > wmin) ++graded;
+      ++maps;
+      // Where a viewer looks (walkers look straight ahead, 0.5-2.5 m away), a 9.4 mm pixel
+      // subtends >= 0.2 deg, ten times the foveal angle of resolution (1/48 deg): single pixels
+      // are resolved, and the measured relation keeps them up to QP 23 (docs/ENCODER.md).
+      for (const auto& v : viewers) {
+        const double gx = v.gaze.x / 6.0 * 640;
+        if (gx >= node * 320 && gx < (node + 1) * 320) {
+          EXPECT_EQ(fovea["min_qp"].get<int>(), 23) << "frame " << f["index"] << ", node " << node;
+          ++gaze_nodes;
+        }
+      }
+    }
+  }
+  EXPECT_GT(maps, 100);
+  EXPECT_GT(gaze_nodes, 50);
+  EXPECT_GT(graded, 50);  // not one QP everywhere: coarser away from the gaze
+  // In the bitstream: the finest decoded QP is the acuity map's 23, not the thesis core's 22.
+  int best = 99, coarsest = -1;
+  for (const auto& rank : s.ranks)
+    for (const auto& q : rank["decoded_qp"])
+      if (!q[1].is_null()) {
+        best = std::min(best, q[1]["min"].get<int>());
+        coarsest = std::max(coarsest, q[1]["max"].get<int>());
+      }
+  EXPECT_EQ(best, 23);
+  EXPECT_GT(coarsest, 23);
+  EXPECT_LE(coarsest, worst_qp);
+}
+
+// --refine: a still camera (the raycaster's volume, orbit speed 0) gives byte-identical node
+// pictures, so every still frame lowers the QP map by --refine-step (4) down to --refine-qp (31),
+// while the walkers' acuity maps keep moving; the wall decodes the refined QPs.
+TEST(WallSession, RefineLowersAStillPicturesQpToTheTargetOnTheWall) {
+  auto dir = fresh_dir("refine");
+  // Small nodes and volume: lavapipe renders every frame, on a machine that may be busy (a
+  // second-long frame must not read as the end of the stream). A 3 m wall keeps the 9.4 mm
+  // pixels of the test above, so the acuity map is coarser than 31 in the periphery.
+  Session s = run_session(dir, 2, 14,
+                          {"--users", "2", "--export-qp", "--fps", "8", "--node-width", "160", "--node-height", "96",
+                           "--wall-width-m", "3", "--wall-height-m", "0.9", "--idle-timeout-ms", "10000"},
+                          {"--regions", "acuity", "--refine", "--fps", "8", "--node-width", "160", "--node-height", "96",
+                           "--wall-width-m", "3", "--wall-height-m", "0.9", "--volume", "synthetic:mandelbulb:32", "--zoom", "2.5", "--orbit-deg-per-s", "0"});
+  ASSERT_EQ(s.ranks.size(), 2u);
+  ASSERT_EQ(s.server["config"]["refine"], true);
+  ASSERT_EQ(s.server["config"]["refine_qp"], 31);
+  for (const auto& f : s.server["frames"])
+    for (const auto& n : f["nodes"]) EXPECT_EQ(n["refine_step"], f["index"]) << "frame " << f["index"];
+  // Decoded: frame 0 is the acuity map alone (coarser than 31 away from the gaze, up to the
+  // server's worst 40); from frame 3 (40 - 3 x 4 < 31) every macroblock is at 31 or finer.
+  int first_max = -1, refined_max = -1, refined_frames = 0;
+  for (const auto& rank : s.ranks)
+    for (const auto& q : rank["decoded_qp"]) {
+      if (q[1].is_null()) continue;
+      const std::int64_t index = q[0].get<std::int64_t>();
+      const int qmax = q[1]["max"].get<int>();
+      if (index == 0) first_max = std::max(first_max, qmax);
+      if (index >= 3) {
+        refined_max = std::max(refined_max, qmax);
+        ++refined_frames;
+      }
+    }
+  EXPECT_GT(first_max, 31);
+  EXPECT_GT(refined_frames, 8);
+  EXPECT_LE(refined_max, 31);
+}
 
 TEST(WallSession, GlfwWindowsUnderXvfbSwapTogether) {
   const std::string xvfb = GAZECAST_XVFB;

@@ -1,6 +1,6 @@
 #pragma once
 // Messages from the wall to the server (UDP datagrams, big-endian, docs/PROTOCOL.md):
-// the foveal regions of the tracked users, key-frame requests (also a node's "hello" at
+// the foveal regions and the eyes and gaze points of the tracked users, key-frame requests (also a node's "hello" at
 // start-up) and a node's goodbye. Parsing checks every length.
 #include <cstdint>
 #include <optional>
@@ -9,6 +9,7 @@
 #include <variant>
 #include <vector>
 
+#include "gazecast/foveation/acuity_qp.hpp"
 #include "gazecast/foveation/maps.hpp"
 
 namespace gazecast::client {
@@ -16,11 +17,16 @@ namespace gazecast::client {
 inline constexpr std::uint32_t kBackChannelMagic = 0x475A4243;  // "GZBC"
 inline constexpr std::uint8_t kBackChannelVersion = 1;
 inline constexpr std::size_t kMaxRegions = 64;
+inline constexpr std::size_t kMaxViewers = 64;
 
+// One tracking sample of all users: the thesis' foveal regions (one per user whose region meets
+// the wall) and every tracked viewer's eye and gaze point (the acuity maps need both; a user's
+// region and viewer need not share an index, since empty regions are left out).
 struct FovealRegionsMsg {
   std::uint32_t seq = 0;           // increases with every new set
   std::uint64_t sent_us = 0;       // sender's steady clock, microseconds
   std::vector<foveation::PixelRect> regions;  // wall pixels
+  std::vector<foveation::Viewer> viewers;     // wall frame, metres (foveation::Viewer)
 };
 
 struct KeyframeRequestMsg {

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "gazecast/foveation/acuity_qp.hpp"
 #include "gazecast/foveation/maps.hpp"
 
 namespace gazecast::client {
@@ -83,6 +84,10 @@ struct RegionCheck {
   std::string reason;  // empty when ok
 };
 RegionCheck check_regions(const std::vector<foveation::PixelRect>& regions, double wall_width_px, double wall_height_px);
+// Viewer sanity (metres, wall frame): every eye in front of the wall (0 < z <= 100 m) and at most
+// two wall sizes (or 10 m, if more) beyond its edges sideways, every gaze point within one wall size of the wall's edges
+// and within 1 m of its plane; otherwise the whole message is rejected, as for regions.
+RegionCheck check_viewers(const std::vector<foveation::Viewer>& viewers, double wall_width_m, double wall_height_m);
 
 }  // namespace gazecast::client
 
@@ -102,6 +107,7 @@ struct GateConfig {
   std::optional<SessionKey> key;   // required unless insecure
   int nodes = 1;
   double wall_width_px = 960, wall_height_px = 240;
+  double wall_width_m = 6.0, wall_height_m = 2.25;  // viewer sanity
 };
 
 struct GateCounters {

@@ -34,6 +34,14 @@ struct ServerEncoding {
   int best_qp = 22;
   int worst_qp = 40;
   int fixed_qp = 30;
+  // foveated / budgeted: thesis (50 x 50 deg region per user, best_qp in its core) or acuity
+  // (per macroblock the coarsest QP no viewer resolves, from the eyes and gaze points on the back
+  // channel; within best_qp..worst_qp). encoder::Regions.
+  std::string regions = "thesis";
+  // foveated: refine still pictures step by step to refine_qp (encoder::RefineParams).
+  bool refine = false;
+  int refine_qp = 31;
+  int refine_step = 4;
   bool intra_refresh = true;
   int keyframe_interval = 60;
 };
