@@ -132,8 +132,9 @@ bench_render_full() {
 # The issue's command with gazes on the data (default) and uniform gazes (the thesis' protocol),
 # then the same code with the session-2 settings (exact periphery, flat fovea density, steps
 # from the fovea's edge) for the before/after comparison. Each 1024^2 run of the three data sets
-# takes about 8 minutes on a quiet machine (16 regular frames and 48 foveated frames per data
-# set), 25-35 minutes at load 15.
+# (16 regular frames and 48 foveated frames per data set) takes about 2.5 minutes at high priority
+# (the three: 410-413 s on 2026-12-17, the benchmark's scheduler group at nice -19), 25-35 minutes
+# at load 15 without it.
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
@@ -146,8 +147,9 @@ bench_render() {
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
-# About 30 minutes at load 10: synthetic 60 frames (all six modes) ~4 min at load 13, rendered Mandelbulb ~8 min, MRI
-# ~5 min, 1080p speed ~1 min, thesis wall ~12 min.
+# About 9 minutes at high priority (550 s on 2026-12-17, the scheduler group at nice -19): synthetic 60 frames
+# (all six modes) under 1 min, rendered Mandelbulb and MRI ~1 min each, 1080p speed ~1 min, thesis wall ~6 min.
+# About 30 minutes at load 10 without it (thesis wall ~12 min).
 bench_stream() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level info stream --frames 60 --speed-frames 0 \
@@ -245,8 +247,9 @@ bench_adapt() {
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
 # engineer. gazecast dense and foveated beside VTK's fixed-point CPU and OpenGL (llvmpipe under
 # its own Xvfb) ray casters, 1024^2, 3 frames each after a warm-up, interleaved; needs
-# python3-vtk9. About 4 minutes per volume on a quiet machine, 12-15 minutes each at load 16-17
-# (VTK's GPU mapper on llvmpipe is the slowest: ~4 s a frame quiet, 50-75 s at load 17).
+# python3-vtk9. About 1.5 minutes for both volumes at high priority (84-91 s on 2026-12-17, the
+# scheduler group at nice -19), 12-15 minutes each at load 16-17 without it (VTK's GPU mapper on
+# llvmpipe is the slowest: ~4 s a frame at high priority, 50-75 s at load 17).
 bench_peer() {
   need gazecast-bench
   local v
