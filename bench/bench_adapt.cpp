@@ -59,6 +59,7 @@ struct AdaptBenchConfig {
   std::string tf = "default";  // before the sequence's first switch
   double max_step = 8;
   int probes = 24;
+  bool count_samples = false;
   std::string device = "auto";
   std::string json_path = "adapt.json";
   std::string mask_cache;
@@ -73,7 +74,7 @@ struct FrameRecord {
   double predictor_ms = 0;
   gr::Knobs knobs;
   int passes = 1;
-  double est_samples = 0;
+  double est_samples = 0, est_shaded = 0, est_jumps = 0, measured_samples = -1;
   double psnr = 0, ssim = 0;
   bool tf_change = false;
 };
@@ -184,6 +185,10 @@ int run(const AdaptBenchConfig& cfg) {
   int default_level = 0;
   for (std::size_t i = 0; i < scales.size(); ++i) {
     stippling::StippleConfig sc;
+    // The foveated renderer's tuned mask, as gazecast-view builds it (docs/FOVEATED.md): density
+    // capped by acuity and floored; the density scale multiplies the acuity on top.
+    sc.acuity.mar_samples = gr::kDefaultMarSamples;
+    sc.acuity.density_floor = gr::kDefaultDensityFloor;
     sc.screen_width = w;
     sc.screen_height = h;
     sc.acuity.user_scale = scales[i];
@@ -221,6 +226,7 @@ int run(const AdaptBenchConfig& cfg) {
     ao.config.max_step = cfg.max_step;
     ao.predictor = predictor;
     ao.probes = cfg.probes;
+    ao.count_samples = cfg.count_samples;
     ao.render = ro;
     std::vector<gr::FoveationLevel> levels;
     for (std::size_t i = 0; i < fov.size(); ++i) levels.push_back({&fov[i], &masks[i], scales[i]});
@@ -251,6 +257,9 @@ int run(const AdaptBenchConfig& cfg) {
       r.knobs = f.knobs;
       r.passes = f.passes;
       r.est_samples = f.estimated_samples_per_ray;
+      r.est_shaded = f.estimated_shaded_per_ray;
+      r.est_jumps = f.estimated_jumps_per_ray;
+      r.measured_samples = f.measured_samples_per_ray;
       if (mode == gr::AdaptMode::none) {
         reference.push_back(std::move(f.image));
         r.psnr = quality::kPsnrCapDb;
@@ -281,7 +290,8 @@ int run(const AdaptBenchConfig& cfg) {
   nlohmann::json modes = nlohmann::json::array();
   std::ostringstream csv;
   csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
-         "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change\n";
+         "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change,estimated_shaded_per_ray,estimated_jumps_per_ray,"
+         "measured_samples_per_ray\n";
   std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
               "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
   for (auto& run : runs) {
@@ -308,7 +318,7 @@ int run(const AdaptBenchConfig& cfg) {
       csv << gr::to_string(run.mode) << ',' << i << ',' << r.t_s << ',' << r.ms << ',' << r.predicted << ','
           << r.alternative << ',' << r.knobs.step_factor << ',' << r.knobs.resolution_scale << ',' << fs_ << ','
           << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
-          << r.tf_change << '\n';
+          << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << '\n';
     }
     const double n = static_cast<double>(run.frames.size());
     auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };
@@ -360,10 +370,13 @@ int run(const AdaptBenchConfig& cfg) {
       {"resolution", std::to_string(w) + "x" + std::to_string(h)},
       {"foveated", cfg.foveated},
       {"foveation_scales", scales},
+      {"mask_mar_samples", gr::kDefaultMarSamples},
+      {"mask_density_floor", gr::kDefaultDensityFloor},
       {"predictor", gr::to_string(predictor)},
       {"fps", cfg.fps},
       {"frames_per_mode", frames},
       {"max_step_factor", cfg.max_step},
+      {"count_samples", cfg.count_samples},
       {"machine", to_json(describe_machine())},
       {"device", ctx.info().name},
       {"load_average_start", load_at_start},
@@ -401,6 +414,8 @@ Body add_adapt(CLI::App& app) {
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
   cmd->add_option("--probes", cfg->probes, "cost-model probe rays per side")->capture_default_str()->check(CLI::Range(2, 256));
+  cmd->add_flag("--count-samples", cfg->count_samples,
+                "diagnostic: the renderer counts its samples (CSV measured_samples_per_ray; a store per ray)");
   cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
   cmd->add_option("--json", cfg->json_path, "JSON report (plot and per-frame CSV in <stem>-plots/ beside it)")
       ->capture_default_str();

@@ -64,7 +64,7 @@ CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind
 
 double CostPredictor::work(const FrameSituation& s, const Knobs& k) {
   const CoverageLevel& l = level_of(s, k);
-  return rays_cast(s, k) * (l.samples_per_ray / std::max(k.step_factor, 1e-3) + 1.0);
+  return rays_cast(s, k) * (l.samples_per_ray / std::max(k.step_factor, 1e-3) + l.jumps_per_ray + kRaySetupUnits);
 }
 
 std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs& k) {
@@ -114,8 +114,13 @@ AdaptController::AdaptController(AdaptConfig config) : config_(config) {}
 double AdaptController::aim_ms() const {
   const double t = config_.target_ms;
   if (static_cast<int>(ratios_.size()) < std::max(3, config_.margin_window / 4)) return config_.start_aim * t;
-  double q = quantile(std::vector<double>(ratios_.begin(), ratios_.end()), config_.margin_quantile);
-  return std::clamp(t / std::max(q, 1e-6), 0.6 * t, t);
+  std::vector<double> logs;
+  for (double r : ratios_) logs.push_back(std::log(std::max(r, 1e-6)));
+  const double m = quantile(logs, 0.5);
+  std::vector<double> dev;
+  for (double l : logs) dev.push_back(std::fabs(l - m));
+  const double sd = 1.4826 * quantile(dev, 0.5);
+  return std::clamp(t * std::exp(-(m + config_.margin_z * sd)), 0.6 * t, t);
 }
 
 // Equation 4.2: the step whose predicted time meets the aim, by linear extrapolation (time taken
@@ -189,16 +194,35 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   // by sqrt(r) up to 1.7x (2x costs the unit test's ideal model more than 10% RMSE in the
   // frames after the jump, at 20% finer per frame); the next frame, measured, corrects it.
   double aim = aim_ms();
+  planned_jump_ = false;
   if (last_work_ > 0) {
     double r = CostPredictor::work(s, last_) / last_work_;
-    if (r > 1.5) aim /= std::min(1.7, std::sqrt(r));
+    if (r > 1.5) {
+      aim /= std::min(1.7, std::sqrt(r));
+      planned_jump_ = true;
+    }
   }
   auto predicted = [&](const Knobs& q) { return predictor.predict_ms(s, q).value_or(aim); };
+  // The last frame as evidence: when this frame's work at the last knobs is about the last
+  // frame's (nothing visible changed), the finest step its measured time says fits the aim, with
+  // time proportional to 1 / step - an overestimate for a finer step, since the jumps and the
+  // rays' setup do not grow with it.
+  double evidence_step = -1;
+  if (last_work_ > 0 && last_ms_ > 0) {
+    double ratio = CostPredictor::work(s, last_) / last_work_;
+    if (ratio > 0.85 && ratio < 1.18) evidence_step = last_.step_factor * last_ms_ * ratio / aim;
+  }
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;
-    // Damping (4.4.1) applies when sampling gets finer; coarser steps are taken at once.
     if (q.resolution_scale >= last_.resolution_scale && q.foveation_level == last_.foveation_level) {
-      floor = std::max(floor, c.finer_limit * last_.step_factor);
+      // Damping (4.4.1) applies when sampling gets finer, coarser steps are taken at once: at
+      // most finer_limit per frame on the model's word alone (a model that underestimates a
+      // configuration it has not measured must not cost a lag); further only as far as the last
+      // frame's measurement at the same work supports (the step is then the coarser of what the
+      // model and the measurement say, so both must agree it fits).
+      double damped = c.finer_limit * last_.step_factor;
+      if (evidence_step > 0) damped = std::min(damped, evidence_step);
+      floor = std::max(floor, damped);
     } else {
       floor = std::max(floor, last_.step_factor);  // a finer resolution or denser mask: hold the step
     }
@@ -211,14 +235,30 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
     return q;
   };
 
+  // When nothing visible changed since the last frame, its measured time is evidence against a
+  // pessimistic model too: at the same resolution and mask, never sample coarser than it says
+  // fits. This keeps a model that extrapolates pessimistically to unseen steps from holding the
+  // step where it is (seen on the Mandelbulb sequence: the step stayed at 3.6 for 12 frames at
+  // 55% of T); a switch it can see is left to the model. Only well below the aim: an escape from
+  // a stuck model, not fine tuning on one noisy frame. Applied before the resolution and mask
+  // logic (a stuck model must not lower them) and again to what it settled on.
+  auto apply_evidence = [&](Knobs q) {
+    if (evidence_step > 0 && q.resolution_scale == last_.resolution_scale &&
+        q.foveation_level == last_.foveation_level && evidence_step < 0.85 * last_.step_factor &&
+        evidence_step < q.step_factor) {
+      q.step_factor = std::clamp(evidence_step, finest_step(q), c.max_step);
+    }
+    return q;
+  };
+
   // Foveation level: the default, or - when it cannot hold the aim at the coarsest step - a
-  // sparser one; when it is idle at the finest step, a denser one (one level per frame).
+  // sparser one; when it is idle at denser_mask_step or finer, a denser one (one level per frame).
   k.resolution_scale = s.dense ? std::min(1.0, last_.resolution_scale + c.resolution_quantum) : 1.0;
   if (!c.resolution_knob || !s.dense) k.resolution_scale = 1.0;
   if (!s.dense && c.foveation_knob && s.levels.size() > 1) {
     int lvl = std::clamp(last_.foveation_level, 0, static_cast<int>(s.levels.size()) - 1);
     k.foveation_level = lvl;
-    Knobs q = solve(k);
+    Knobs q = apply_evidence(solve(k));
     if (q.step_factor >= c.max_step && predicted(q) > aim) {
       // Levels are ordered by density scale: lower index = fewer rays.
       while (lvl > 0) {
@@ -229,7 +269,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
         q = r;
         if (predicted(r) <= aim) break;
       }
-    } else if (q.step_factor <= c.min_step * 1.0001 && lvl + 1 < static_cast<int>(s.levels.size())) {
+    } else if (q.step_factor <= c.denser_mask_step * 1.0001 && lvl + 1 < static_cast<int>(s.levels.size())) {
       Knobs r = k;
       r.foveation_level = lvl + 1;
       r = solve(r);
@@ -241,23 +281,9 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       r = solve(r);
       if (predicted(r) <= aim && r.step_factor < c.max_step) q = r;
     }
-    return q;
+    return apply_evidence(q);
   }
-  Knobs q = solve(k);
-  // When nothing visible changed since the last frame (same knobs would do about the same
-  // work), the last frame's measured time is evidence too: never sample coarser than it says
-  // fits (time proportional to 1 / step). This keeps a model that extrapolates pessimistically
-  // to unseen steps from holding the step where it is (seen on the Mandelbulb sequence: the
-  // step stayed at 3.6 for 12 frames at 55% of T); a switch it can see is left to the model.
-  if (last_work_ > 0 && last_ms_ > 0 && q.resolution_scale == last_.resolution_scale &&
-      q.foveation_level == last_.foveation_level) {
-    double ratio = CostPredictor::work(s, last_) / last_work_;
-    // Only well below the aim: an escape from a stuck model, not fine tuning on one noisy frame.
-    if (ratio > 0.85 && ratio < 1.18 && last_ms_ * ratio < 0.85 * aim) {
-      double measured = last_.step_factor * last_ms_ * ratio / aim;
-      if (measured < q.step_factor) q.step_factor = std::clamp(measured, finest_step(q), c.max_step);
-    }
-  }
+  Knobs q = apply_evidence(solve(k));
   if (s.dense && c.resolution_knob) {
     // Image space only once ray space is exhausted (the thesis found ray-space adaption the
     // better image, 4.5.6): lower the resolution in quanta until the aim is met.
@@ -273,7 +299,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       q = solve(r);
     }
   }
-  return q;
+  return apply_evidence(q);
 }
 
 std::optional<Knobs> AdaptController::second_pass(const FrameSituation& s, const Knobs& first, double first_ms) const {
@@ -293,7 +319,10 @@ void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional
   last_ms_ = frame_ms;
   last_work_ = work;
   started_ = true;
-  if (predicted_ms && *predicted_ms > 0 && frame_ms > 0) {
+  // A frame whose work jumped is the model meeting something new, not the noise the margin is for.
+  const bool jumped = planned_jump_;
+  planned_jump_ = false;
+  if (predicted_ms && *predicted_ms > 0 && frame_ms > 0 && !jumped) {
     ratios_.push_back(frame_ms / *predicted_ms);
     while (static_cast<int>(ratios_.size()) > config_.margin_window) ratios_.pop_front();
   }

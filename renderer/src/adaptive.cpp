@@ -44,7 +44,7 @@ struct AdaptiveRenderer::Impl {
     const RenderOptions& ro = options.render;
     if (!foveated()) {
       auto e = cost.estimate(camera, width, height, dense_probes, ro.early_termination, ro.termination_alpha);
-      s.levels = {{1.0, static_cast<double>(width) * height, e.samples_per_ray}};
+      s.levels = {{1.0, static_cast<double>(width) * height, e.samples_per_ray, e.shaded_per_ray, e.jumps_per_ray}};
       s.dense = true;
       s.box_depth = e.box_depth;
       s.hit_fraction = e.hit_fraction;
@@ -77,7 +77,8 @@ struct AdaptiveRenderer::Impl {
         probes.push_back({static_cast<float>(x), static_cast<float>(y), f});
       }
       auto e = cost.estimate(camera, width, height, probes, ro.early_termination, ro.termination_alpha);
-      s.levels.push_back({levels[li].density_scale, static_cast<double>(on_screen), e.samples_per_ray});
+      s.levels.push_back({levels[li].density_scale, static_cast<double>(on_screen), e.samples_per_ray,
+                          e.shaded_per_ray, e.jumps_per_ray});
       if (static_cast<int>(li) == default_level) {
         s.box_depth = e.box_depth;
         s.hit_fraction = e.hit_fraction;
@@ -93,17 +94,22 @@ struct AdaptiveRenderer::Impl {
             std::max(16, static_cast<int>(std::lround(height * k.resolution_scale)))};
   }
 
+  struct PassResult {
+    double ms = 0;
+    std::uint32_t rays = 0;
+    double samples_per_ray = -1;  // count_samples only
+  };
   // One pass: host submit -> fence time, rays cast.
-  Result<std::pair<double, std::uint32_t>> pass(const Camera& camera, const GazeInput& gaze, const Knobs& k) {
+  Result<PassResult> pass(const Camera& camera, const GazeInput& gaze, const Knobs& k) {
     RenderOptions ro = options.render;
     ro.step_scale = static_cast<float>(k.step_factor);
     ro.readback = false;
-    ro.count_samples = false;
+    ro.count_samples = options.count_samples;
     if (!foveated()) {
       auto sz = cast_size(k);
       auto f = renderer->render(camera, sz[0], sz[1], ro);
       if (!f) return f.error();
-      return std::pair<double, std::uint32_t>{f->stats.cpu_ms, static_cast<std::uint32_t>(sz[0] * sz[1])};
+      return PassResult{f->stats.cpu_ms, static_cast<std::uint32_t>(sz[0] * sz[1]), f->stats.samples_per_ray};
     }
     FoveatedOptions fo = options.foveated;
     fo.render = ro;
@@ -112,7 +118,7 @@ struct AdaptiveRenderer::Impl {
     const FoveationLevel& lv = levels[static_cast<std::size_t>(std::clamp(k.foveation_level, 0, static_cast<int>(levels.size()) - 1))];
     auto f = lv.renderer->render(camera, gaze, fo);
     if (!f) return f.error();
-    return std::pair<double, std::uint32_t>{f->stats.cpu_ms, 0u};
+    return PassResult{f->stats.cpu_ms, 0u, f->stats.samples_per_ray};
   }
 
   // Untimed: copies the shown image (GENERAL layout) to the host.
@@ -218,31 +224,34 @@ void AdaptiveRenderer::observe(const AdaptivePlan& plan, const Knobs& shown, dou
 Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeInput& gaze, bool readback) {
   AdaptivePlan p = plan(camera, gaze);
   AdaptiveFrame f;
+  f.situation = p.situation;
   f.knobs = p.knobs;
   f.predicted_ms = p.predicted_ms;
   f.alternative_ms = p.alternative_ms;
   auto first = impl_->pass(camera, gaze, p.knobs);
   if (!first) return first.error();
-  f.frame_ms = first->first;
-  f.rays = first->second;
+  f.frame_ms = first->ms;
+  f.rays = first->rays;
+  f.measured_samples_per_ray = first->samples_per_ray;
   double extra_ms = 0;
   auto t_train = Clock::now();
   if (impl_->options.mode == AdaptMode::two_pass) {
-    impl_->train(p.situation, p.knobs, first->first);
-    if (auto k2 = impl_->controller.second_pass(p.situation, p.knobs, first->first)) {
+    impl_->train(p.situation, p.knobs, first->ms);
+    if (auto k2 = impl_->controller.second_pass(p.situation, p.knobs, first->ms)) {
       auto pred2 = impl_->active.predict_ms(p.situation, *k2);
       auto alt2 = impl_->alternative.predict_ms(p.situation, *k2);
       extra_ms += ms_since(t_train);
       auto second = impl_->pass(camera, gaze, *k2);
       if (!second) return second.error();
       t_train = Clock::now();
-      f.frame_ms += second->first;
-      f.rays = second->second;
+      f.frame_ms += second->ms;
+      f.rays = second->rays;
+      f.measured_samples_per_ray = second->samples_per_ray;
       f.knobs = *k2;
       f.passes = 2;
       if (f.predicted_ms && pred2) f.predicted_ms = *f.predicted_ms + *pred2;
       if (f.alternative_ms && alt2) f.alternative_ms = *f.alternative_ms + *alt2;
-      impl_->train(p.situation, *k2, second->first);
+      impl_->train(p.situation, *k2, second->ms);
     }
     impl_->controller.observe(f.knobs, f.frame_ms, f.predicted_ms, CostPredictor::work(p.situation, f.knobs));
   } else {
@@ -253,6 +262,8 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
   const auto& lv = p.situation.levels[static_cast<std::size_t>(
       std::clamp(f.knobs.foveation_level, 0, static_cast<int>(p.situation.levels.size()) - 1))];
   f.estimated_samples_per_ray = lv.samples_per_ray / std::max(f.knobs.step_factor, 1e-3);
+  f.estimated_shaded_per_ray = std::max(0.0, lv.shaded_per_ray) / std::max(f.knobs.step_factor, 1e-3);
+  f.estimated_jumps_per_ray = lv.jumps_per_ray;
   if (impl_->foveated()) f.rays = static_cast<std::uint32_t>(lv.rays);
   if (readback) {
     auto img = impl_->read_back(f.knobs);

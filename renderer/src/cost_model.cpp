@@ -9,7 +9,7 @@ VolumeCostModel VolumeCostModel::create(const Volume& v, int cell_voxels) {
   VolumeCostModel m;
   m.dims_ = v.dims;
   m.half_ = v.half_extent();
-  m.cell_ = std::max(1, cell_voxels);
+  m.cell_ = std::clamp(cell_voxels, 1, 16);  // 16^3 voxels fit a bin's uint16 count
   for (int a = 0; a < 3; ++a) m.cell_counts_[a] = (v.dims[a] + m.cell_ - 1) / m.cell_;
   m.cells_ = static_cast<std::size_t>(m.cell_counts_[0]) * m.cell_counts_[1] * m.cell_counts_[2];
   m.histograms_.assign(m.cells_ * kBins, 0);
@@ -23,41 +23,52 @@ VolumeCostModel VolumeCostModel::create(const Volume& v, int cell_voxels) {
       }
     }
   }
-  m.ranges_ = compute_block_ranges(v);
+  m.ranges_ = compute_block_ranges(v, kSkipBlockSize);
   m.base_step_ = 0.5 * v.min_voxel_world();
   m.log_transmittance_.assign(m.cells_, 0.0f);
-  m.occupied_.assign(m.ranges_.count(), 1);
+  m.visible_.assign(m.cells_, 1.0f);
+  m.distance_.assign(m.ranges_.count(), 0);
   return m;
 }
 
 void VolumeCostModel::set_transfer_function(const TransferFunction& tf) {
   auto table = tf.table();
-  // Mean (1 - alpha) of the table entries each histogram bin spans.
-  std::array<double, kBins> bin_trans{};
+  // Mean (1 - alpha) of the table entries each histogram bin spans, and their visible share.
+  std::array<double, kBins> bin_trans{}, bin_visible{};
   for (int b = 0; b < kBins; ++b) {
     int i0 = b * (kTableSize - 1) / kBins, i1 = (b + 1) * (kTableSize - 1) / kBins;
-    double s = 0;
-    for (int i = i0; i <= i1; ++i) s += 1.0 - std::clamp(table[static_cast<std::size_t>(i)][3], 0.0f, 1.0f);
+    double s = 0, vis = 0;
+    for (int i = i0; i <= i1; ++i) {
+      float a = std::clamp(table[static_cast<std::size_t>(i)][3], 0.0f, 1.0f);
+      s += 1.0 - a;
+      vis += a > 0.0f ? 1.0 : 0.0;
+    }
     bin_trans[static_cast<std::size_t>(b)] = s / (i1 - i0 + 1);
+    bin_visible[static_cast<std::size_t>(b)] = vis / (i1 - i0 + 1);
   }
   for (std::size_t c = 0; c < cells_; ++c) {
-    double n = 0, s = 0;
+    double n = 0, s = 0, vis = 0;
     for (int b = 0; b < kBins; ++b) {
       double k = histograms_[c * kBins + static_cast<std::size_t>(b)];
       n += k;
       s += k * bin_trans[static_cast<std::size_t>(b)];
+      vis += k * bin_visible[static_cast<std::size_t>(b)];
     }
     log_transmittance_[c] = n > 0 ? static_cast<float>(std::log(std::max(s / n, 1e-30))) : 0.0f;
+    visible_[c] = n > 0 ? static_cast<float>(vis / n) : 0.0f;
   }
   // The renderer's rule (renderer.cpp upload_transfer_function): a block is empty when no
-  // table entry its value range can reach is opaque.
+  // table entry its value range can reach is opaque; the shader reads each block's Chebyshev
+  // distance to the nearest occupied one.
+  std::vector<std::uint8_t> occupied(ranges_.count());
   for (std::size_t b = 0; b < ranges_.count(); ++b) {
     int i0 = std::max(0, static_cast<int>(std::floor(ranges_.min[b] * (kTableSize - 1))) - 1);
     int i1 = std::min(kTableSize - 1, static_cast<int>(std::ceil(ranges_.max[b] * (kTableSize - 1))) + 1);
     bool visible = false;
     for (int i = i0; i <= i1 && !visible; ++i) visible = table[static_cast<std::size_t>(i)][3] > 0.0f;
-    occupied_[b] = visible ? 1 : 0;
+    occupied[b] = visible ? 1 : 0;
   }
+  distance_ = chebyshev_block_distance(occupied, ranges_.blocks);
 }
 
 CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int height, std::span<const ProbeRay> probes,
@@ -66,18 +77,24 @@ CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int heig
   e.probes = static_cast<int>(probes.size());
   if (probes.empty() || cells_ == 0) return e;
   const Vec3f eye = camera.eye();
-  // March in half-cell steps: fine enough to see every cell a ray crosses.
-  double voxel = 2.0 * half_[0] / dims_[0];
-  for (int a = 1; a < 3; ++a) voxel = std::min(voxel, 2.0 * half_[a] / dims_[a]);
-  const double march = 0.5 * cell_ * voxel;
+  std::array<double, 3> voxel_world{};
+  for (int a = 0; a < 3; ++a) voxel_world[a] = 2.0 * half_[a] / dims_[a];
+  const double voxel = std::min({voxel_world[0], voxel_world[1], voxel_world[2]});
+  // Inside occupied blocks: one-voxel steps (a skipping block is kSkipBlockSize voxels, a cell
+  // cell_), each sampled at its middle.
+  const double march = voxel;
+  const int bs = ranges_.block_size;
   const double stop_log = early_termination ? std::log(std::max(1e-30, 1.0 - double(termination_alpha))) : -1e300;
-  double sum_samples = 0, sum_depth = 0;
+  const double inv_base = 1.0 / base_step_;
+  double sum_samples = 0, sum_shaded = 0, sum_jumps = 0, sum_depth = 0;
   int hits = 0;
   for (const ProbeRay& p : probes) {
     Vec3f d = camera.ray_direction(p.x, p.y, width, height);
     double t0 = 0, t1 = 1e30;
     bool miss = false;
+    std::array<double, 3> inv{};
     for (int a = 0; a < 3; ++a) {
+      inv[a] = std::fabs(d[a]) < 1e-12 ? 1e30 : 1.0 / d[a];
       if (std::fabs(d[a]) < 1e-12) {
         if (std::fabs(eye[a]) > half_[a]) miss = true;
         continue;
@@ -90,9 +107,10 @@ CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int heig
     if (miss || t1 <= t0) continue;
     ++hits;
     sum_depth += t1 - t0;
-    double log_trans = 0.0, occupied_len = 0;
-    const double inv_base = 1.0 / base_step_;
-    for (double t = t0; t < t1; t += march) {
+    double log_trans = 0.0, occupied_len = 0, shaded_len = 0;
+    int jumps = 0;
+    double t = t0;
+    while (t < t1) {
       double len = std::min(march, t1 - t);
       double tm = t + 0.5 * len;
       int vx[3];
@@ -100,22 +118,43 @@ CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int heig
         double tc = (eye[a] + tm * d[a] + half_[a]) / (2.0 * half_[a]);
         vx[a] = std::clamp(static_cast<int>(tc * dims_[a]), 0, dims_[a] - 1);
       }
-      std::size_t block = (static_cast<std::size_t>(vx[2] / kBlockSize) * ranges_.blocks[1] + vx[1] / kBlockSize) *
-                              ranges_.blocks[0] + vx[0] / kBlockSize;
-      if (!occupied_[block]) continue;  // skipped: no samples, no opacity
+      int b[3] = {vx[0] / bs, vx[1] / bs, vx[2] / bs};
+      std::size_t block = (static_cast<std::size_t>(b[2]) * ranges_.blocks[1] + b[1]) * ranges_.blocks[0] + b[0];
+      if (std::uint32_t dist = distance_[block]; dist != 0) {
+        // raycast.comp: every block within dist - 1 of this one is empty; leave that cube.
+        const int r = static_cast<int>(dist) - 1;
+        double t_exit = 1e30;
+        for (int a = 0; a < 3; ++a) {
+          double lo = std::max(b[a] - r, 0) * bs * voxel_world[a] - half_[a];
+          double hi = std::min((b[a] + r + 1) * bs, dims_[a]) * voxel_world[a] - half_[a];
+          double ea = (lo - eye[a]) * inv[a], eb = (hi - eye[a]) * inv[a];
+          t_exit = std::min(t_exit, std::max(ea, eb));
+        }
+        ++jumps;
+        t = std::max(t_exit, t) + 1e-3 * voxel;
+        continue;
+      }
       std::size_t cell = (static_cast<std::size_t>(vx[2] / cell_) * cell_counts_[1] + vx[1] / cell_) * cell_counts_[0] +
                          vx[0] / cell_;
       occupied_len += len;
+      shaded_len += len * visible_[cell];
       log_trans += static_cast<double>(log_transmittance_[cell]) * len * inv_base;
+      t += march;
       if (log_trans < stop_log) break;
     }
-    double samples = occupied_len / (base_step_ * std::max(p.step_factor, 1e-3f));
+    const double per = 1.0 / (base_step_ * std::max(p.step_factor, 1e-3f));
+    double samples = occupied_len * per;
     sum_samples += samples;
+    sum_shaded += shaded_len * per;
+    sum_jumps += jumps;
     e.max_samples = std::max(e.max_samples, samples);
   }
-  e.hit_fraction = static_cast<double>(hits) / static_cast<double>(probes.size());
-  e.samples_per_ray = sum_samples / static_cast<double>(probes.size());
-  e.box_depth = sum_depth / static_cast<double>(probes.size());
+  const double n = static_cast<double>(probes.size());
+  e.hit_fraction = hits / n;
+  e.samples_per_ray = sum_samples / n;
+  e.shaded_per_ray = sum_shaded / n;
+  e.jumps_per_ray = sum_jumps / n;
+  e.box_depth = sum_depth / n;
   return e;
 }
 

@@ -1,9 +1,14 @@
-// The frame-time adaption on lavapipe (issue 15, label gpu, small): a short interaction sequence
-// with a switch to an expensive transfer function, replayed without adaption to choose the
-// target (the median frame), then with the predictive controller: the frames stay in the
-// target's band (fewer late frames than without adaption), the expensive part - from its first
-// frame, before it was measured - is cast with much less work, and
-// foveated frames (two mask levels) cast the expensive part with much less work. 128^2, a 96^3 volume, ~200 frames.
+// The frame-time adaption on lavapipe (issue 15, label gpu, small): the cost model's samples
+// against the renderer's own count; a short interaction sequence with a switch to an expensive
+// transfer function, replayed without adaption to choose the target (1.5x the cheap part), then
+// with the predictive controller. Frame times of 2-40 ms on a shared machine are the machine's
+// as much as the controller's (a preempted frame takes 20-40 ms), so what is asserted is the
+// closed loop on the times the controller measured, which load cannot make wrong: after a frame
+// measured well under its aim the next samples finer (the budget is used), after a late frame it
+// never samples finer at the same work, and - from the prediction, before anything under the new
+// function was measured - the switch frame is cast with much less work. Fewer frames over
+// 1.6 T than without adaption is asserted too (no adaption misses by 2x there). 128^2, a 96^3
+// volume, about 100 frames per test.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -22,6 +27,7 @@
 #include "gazecast/common/stats.hpp"
 #include "gazecast/renderer/adaptive.hpp"
 #include "gazecast/renderer/camera_path.hpp"
+#include "gazecast/renderer/cost_model.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/renderer.hpp"
 #include "gazecast/renderer/transfer_function.hpp"
@@ -58,7 +64,8 @@ gr::CameraPath short_sequence(const fs::path& dir) {
 }
 
 struct Replay {
-  std::vector<double> ms, step, t, work;
+  std::vector<double> ms, step, t, work, aim;
+  std::vector<gr::AdaptiveFrame> frames;  // without images
 };
 
 Replay replay(gr::Renderer& renderer, gr::AdaptiveRenderer& adaptive, const gr::CameraPath& path, double fps) {
@@ -84,8 +91,56 @@ Replay replay(gr::Renderer& renderer, gr::AdaptiveRenderer& adaptive, const gr::
     out.step.push_back(f->knobs.step_factor);
     out.work.push_back(f->rays * f->estimated_samples_per_ray);
     out.t.push_back(t);
+    out.aim.push_back(adaptive.controller().aim_ms());
+    out.frames.push_back(std::move(f).value());
   }
   return out;
+}
+
+// Sampling finer: a smaller step, a higher resolution or a denser mask.
+bool finer(const gr::Knobs& next, const gr::Knobs& last) {
+  return next.step_factor < last.step_factor * 0.999 || next.resolution_scale > last.resolution_scale + 1e-9 ||
+         next.foveation_level > last.foveation_level;
+}
+bool coarser_or_same(const gr::Knobs& next, const gr::Knobs& last) {
+  return next.step_factor >= last.step_factor * 0.999 && next.resolution_scale <= last.resolution_scale + 1e-9 &&
+         next.foveation_level <= last.foveation_level;
+}
+
+// The closed loop on what the controller measured. For consecutive frames i, i+1 whose work at
+// frame i's knobs is about the same (within the controller's own 0.85-1.18: nothing visible
+// changed much), with aim_i the predictive aim after frame i:
+//  - frame i measured under 0.6 aim_i and not at the finest sampling: frame i+1 samples finer;
+//  - frame i measured over 1.25 T: frame i+1 does not sample finer.
+// Returns how many frames each rule applied to.
+std::pair<int, int> expect_closed_loop(const Replay& r, const gr::AdaptiveRenderer& a, double target, const char* what) {
+  const std::vector<double>& aims = r.aim;
+  const auto& c = a.controller().config();
+  int fast = 0, late = 0;
+  for (std::size_t i = 0; i + 1 < r.frames.size(); ++i) {
+    const auto& f = r.frames[i];
+    const auto& n = r.frames[i + 1];
+    double w = gr::CostPredictor::work(f.situation, f.knobs);
+    double ratio = gr::CostPredictor::work(n.situation, f.knobs) / w;
+    if (!(ratio > 0.85 && ratio < 1.18)) continue;
+    bool finest = f.knobs.step_factor <= c.min_step * 1.0001 &&
+                  (a.foveated() ? f.knobs.foveation_level + 1 >= static_cast<int>(f.situation.levels.size())
+                                : f.knobs.resolution_scale >= 1.0);
+    if (f.frame_ms < 0.6 * aims[i] && !finest) {
+      ++fast;
+      EXPECT_TRUE(finer(n.knobs, f.knobs)) << what << ": frame " << i << " took " << f.frame_ms << " ms (aim " << aims[i]
+                                           << ") at step " << f.knobs.step_factor << ", the next sampled at step "
+                                           << n.knobs.step_factor;
+    }
+    if (f.frame_ms > 1.25 * target) {
+      ++late;
+      EXPECT_TRUE(coarser_or_same(n.knobs, f.knobs)) << what << ": frame " << i << " took " << f.frame_ms
+                                                     << " ms (T " << target << ") at step " << f.knobs.step_factor
+                                                     << ", the next sampled finer, at step " << n.knobs.step_factor;
+    }
+  }
+  std::printf("%s: closed loop checked on %d fast and %d late frames\n", what, fast, late);
+  return {fast, late};
 }
 
 double mean_over(const Replay& r, double t0, double t1, const std::vector<double>& v) {
@@ -130,6 +185,50 @@ void expect_holds(const Replay& adapted, const Replay& none, double target, cons
 
 }  // namespace
 
+// The cost model walks a ray the way raycast.comp does (4^3 skipping blocks, distance-field
+// jumps, samples only in occupied blocks, early termination): its samples per ray at step 1 are
+// checked against the samples the renderer counts for the same view, under transfer functions
+// that leave much of the volume empty (the default, bone), nothing empty (haze) and opaque
+// surfaces (early termination decides).
+TEST(AdaptGpu, CostModelSamplesMatchWhatTheRendererTakes) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  { std::ofstream(tmp.path / "opaque.txt") << "0 0.8 0.7 0.6 0.35\n1 1 1 1 0.35\n"; }
+  const std::string haze = (fs::path(GAZECAST_SOURCE_DIR) / "renderer" / "transfer_functions" / "haze.txt").string();
+  const std::string opaque = (tmp.path / "opaque.txt").string();
+  auto model = gr::VolumeCostModel::create(vol);
+  auto probes = gr::grid_probes(kSize, kSize, 24);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec("default").value()).value();
+  for (const std::string& spec : {std::string("default"), std::string("bone"), haze, opaque}) {
+    auto tf = gr::transfer_function_from_spec(spec).value();
+    ASSERT_TRUE(renderer.set_transfer_function(tf).ok());
+    model.set_transfer_function(tf);
+    for (double az : {0.0, 50.0, 130.0}) {
+      for (float dist : {2.5f, 1.6f}) {
+        gr::Camera cam;
+        cam.azimuth_deg = static_cast<float>(az);
+        cam.elevation_deg = 20;
+        cam.distance = dist;
+        gr::RenderOptions ro;
+        ro.count_samples = true;
+        auto f = renderer.render(cam, kSize, kSize, ro).value();
+        auto e = model.estimate(cam, kSize, kSize, probes);
+        std::printf("%-10s az %5.0f d %.1f: renderer %.1f samples/ray, model %.1f (shaded %.1f, jumps %.1f)\n",
+                    fs::path(spec).filename().c_str(), az, dist, f.stats.samples_per_ray, e.samples_per_ray,
+                    e.shaded_per_ray, e.jumps_per_ray);
+        // Deterministic on both sides (no timing): within 15%. The model's cells average the
+        // opacity over 4^3 voxels (expected transmittance), so it terminates a little late on
+        // opaque surfaces (+9-12% seen); a model of 16^3 blocks counts the transparent
+        // samples of the occupied big blocks the renderer skips in small ones.
+        EXPECT_NEAR(e.samples_per_ray / f.stats.samples_per_ray, 1.0, 0.15) << spec << " az " << az << " d " << dist;
+        EXPECT_LE(e.shaded_per_ray, e.samples_per_ray + 1e-9);
+      }
+    }
+  }
+}
+
 TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
@@ -151,9 +250,14 @@ TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
 
   o.mode = gr::AdaptMode::predictive;
   o.config.target_ms = target;
+  // The first frame at the coarsest step: frames far under the aim that the loop must follow.
+  o.config.start_step = o.config.max_step;
   auto pred = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
   Replay r = replay(renderer, pred, path, 12);
   expect_holds(r, base, target, "dense");
+  auto [fast, late] = expect_closed_loop(r, pred, target, "dense");
+  EXPECT_GE(fast, 1) << "the coarse start gives frames far under the aim";
+  (void)late;
   // Chosen from the prediction: already the first frame after the switch, before anything under
   // the new function was measured, is cast with far less work than without adaption.
   std::size_t sw = 0;
@@ -188,22 +292,18 @@ TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   const double target = 1.5 * mean_over(base, 0.0, 2.0, base.ms);
   o.mode = gr::AdaptMode::predictive;
   o.config.target_ms = target;
+  o.config.start_step = o.config.max_step;
   auto pred = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 1, o).value();
   Replay r = replay(renderer, pred, path, 12);
   // Foveated frames at this size take 2-10 ms, and on the shared machine a preempted frame takes
   // 20-40 ms: the band says more about the machine than about the controller (seen at load 17:
-  // 15-60% in band across runs). What must hold is that the expensive part is cast with much
-  // less work than without adaption, from the prediction, by step and mask level.
-  // That presumes the expensive part misses T without adaption. At 2-10 ms per frame it sometimes
-  // does not (seen in a quiet CI run: the controller then rightly sampled finer than the base),
-  // so the cut is asserted only when the base run shows the premise; the run says which.
-  const double base_expensive_ms = mean_over(base, 2.5, 4.1, base.ms);
-  if (base_expensive_ms > 1.2 * target) {
-    EXPECT_LT(mean_over(r, 2.5, 4.1, r.work), 0.6 * mean_over(base, 2.5, 4.1, base.work));
-  } else {
-    std::printf("foveated: no adaption took %.1f ms on the expensive part against T = %.1f ms: no cut needed, "
-                "cut not checked\n", base_expensive_ms, target);
-  }
+  // 15-60% in band across runs), and whether the haze part misses T without adaption at all
+  // depends on it too (a quiet CI run: it did not). The closed loop on the measured times does
+  // not: after a frame far under its aim the next samples finer - by step or a denser mask -,
+  // after a late one it never samples finer.
+  auto [fast, late] = expect_closed_loop(r, pred, target, "foveated");
+  EXPECT_GE(fast, 1) << "the coarse start gives frames far under the aim";
+  (void)late;
   Band a = band(r, target);
   std::printf("foveated: %.0f%% of frames in [0.4 T, 1.6 T], %.0f%% above, median %.2f T (T = %.1f ms)\n",
               100 * a.in_band, 100 * a.over, a.median, target);

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <vector>
 
@@ -166,6 +168,7 @@ RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, i
     ctl.observe(k, ms, predicted, gr::CostPredictor::work(s, k));
     out.ms.push_back(ms);
     out.step.push_back(k.step_factor);
+    if (std::getenv("ADAPT_DEBUG") && mode == gr::AdaptMode::predictive) std::printf("%d ms %.1f pred %.1f step %.3f aim %.1f\n", i, ms, predicted.value_or(-1), k.step_factor, ctl.aim_ms());
   }
   return out;
 }
@@ -219,10 +222,12 @@ TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
   gr::CostPredictor pred;
   gr::FrameSituation s;
   s.levels = {{1.0, 65536.0, 40.0}};
-  // Teach it a cost of 10 ms per unit of 1/step (a trivially cheap frame at step 4).
+  // Teach it a cost of about 10 ms per unit of 1/step (a trivially cheap frame at step 4). The
+  // last frame did twice this frame's work (the view changed): its time says nothing about this
+  // one, so the model alone decides - at most 20% finer per frame.
   gr::Knobs k{4.0, 1.0, 0};
   pred.train(s, k, 20.0);
-  ctl.observe(k, 20.0, std::nullopt, gr::CostPredictor::work(s, k));
+  ctl.observe(k, 20.0, std::nullopt, 2.0 * gr::CostPredictor::work(s, k));
   gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
   EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "at most 20% finer per frame";
   // A much heavier frame: coarser in one go, beyond 1.25x.
@@ -231,6 +236,27 @@ TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
   EXPECT_GT(coarse.step_factor, 4.0 * 1.25);
   EXPECT_LE(coarse.step_factor, cfg.max_step);
   EXPECT_LE(pred.predict_ms(s, coarse).value(), ctl.aim_ms() * 1.03);
+}
+
+TEST(AdaptController, GoesFinerThanTheDampingOnlyAsFarAsTheLastMeasuredFrameSupports) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  gr::CostPredictor pred;
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  gr::Knobs k{4.0, 1.0, 0};
+  pred.train(s, k, 20.0);
+  // Same work as the last frame, measured at 20 ms with step 4: time proportional to 1 / step
+  // says step 4 x 20 / aim fits; the model (trained on that frame) agrees about as far. (A
+  // model that disagrees is overruled only when the measurement is well below the aim: the
+  // next test.)
+  gr::AdaptController ctl(cfg);
+  ctl.observe(k, 20.0, std::nullopt, gr::CostPredictor::work(s, k));
+  const double supported = 4.0 * 20.0 / ctl.aim_ms();
+  gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_LT(next.step_factor, 0.8 * 4.0) << "beyond the damping, on the measurement";
+  EXPECT_GE(next.step_factor, supported - 1e-9) << "never finer than the measurement supports";
+  EXPECT_LE(pred.predict_ms(s, next).value(), ctl.aim_ms() * 1.0001) << "and never finer than the model says fits";
 }
 
 TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {
@@ -245,7 +271,7 @@ TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {
   // ...but the last frame at step 4, same work, took 50 ms (the machine got faster).
   ctl.observe(k, 50.0, 200.0, gr::CostPredictor::work(s, k));
   gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
-  EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "finer, by the damping limit";
+  EXPECT_NEAR(next.step_factor, 4.0 * 50.0 / ctl.aim_ms(), 1e-9) << "finer, as far as the measured frame supports";
   // With a visible change (4x the samples) the model decides: coarser.
   s.levels = {{1.0, 65536.0, 160.0}};
   EXPECT_GT(ctl.plan(gr::AdaptMode::predictive, s, pred).step_factor, 4.0);

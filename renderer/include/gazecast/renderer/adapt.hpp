@@ -38,6 +38,8 @@ struct CoverageLevel {
   double density_scale = 1.0;
   double rays = 0;
   double samples_per_ray = 0;
+  double shaded_per_ray = -1;  // of the samples, those at visible values (< 0: unknown); diagnostic
+  double jumps_per_ray = 0;    // empty-space jumps (each costs about a sample: work())
 };
 
 // What is known about the next frame before it is drawn.
@@ -68,7 +70,13 @@ class CostPredictor {
   PredictorKind kind() const { return kind_; }
   std::size_t dictionary_size() const { return krls_.dictionary_size(); }
 
-  // Work units: rays cast x (samples per ray at this step + 1 for the ray's own setup).
+  // Work units: rays cast x (samples per ray at this step + empty-space jumps + the ray's own
+  // setup). Weights from dense 256^2 frames on lavapipe under the default, bone, haze and an
+  // opaque function (test_adapt_gpu's views, fastest of 5): a sample cost about 5 ms per 65536
+  // rays whether shaded or not (the six gradient fetches hardly show: the loop's own overhead
+  // and the lanes waiting on the bundle's longest ray dominate), a jump about the same, a ray's
+  // setup about two samples.
+  static constexpr double kRaySetupUnits = 2.0;
   static double work(const FrameSituation& s, const Knobs& k);
   // KRLS inputs, each on a scale of tens (the thesis' gamma assumes such scales).
   static std::vector<double> features(const FrameSituation& s, const Knobs& k);
@@ -86,13 +94,21 @@ struct AdaptConfig {
   double target_ms = 33.3;
   double none_step = 1.0;      // "none": this step factor everywhere
   double start_step = 2.0;     // an adapting mode's first frame (nothing measured yet)
-  double min_step = 0.5, max_step = 8.0;
+  // Finest step: a quarter voxel. Finer than the renderer's usual half voxel so that the cheap
+  // parts of a sequence (a fifth of T without adaption on the Mandelbulb's) can still use the
+  // budget; foveated frames move to a denser mask before sampling finer than denser_mask_step.
+  double min_step = 0.25, max_step = 8.0;
+  double denser_mask_step = 0.5;
   double finer_limit = 0.8;    // thesis 4.4.1: the next step is at least 0.8x the last
   bool resolution_knob = true; // dense frames: below max_step, lower the resolution
   double min_resolution = 0.5, resolution_quantum = 0.125;
-  // Predictive: aim below the target by the spread of recent errors - at T divided by this
-  // quantile of the recent measured / predicted ratios (at most T, at least 0.6 T).
-  double margin_quantile = 0.97;
+  // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
+  // m is the median and s the robust deviation (1.4826 x the median absolute deviation) of the
+  // log of the last margin_window measured / predicted ratios (at most T, at least 0.6 T). z =
+  // 1.645 leaves about 5% of frames over T for log-normal errors; median and MAD let one
+  // preempted frame widen the margin by little instead of for the whole window (a quantile near
+  // the top of 24 ratios is their maximum).
+  double margin_z = 1.645;
   int margin_window = 24;
   double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
   double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T
@@ -123,6 +139,7 @@ class AdaptController {
   double last_ms_ = -1;
   double last_work_ = -1;
   bool started_ = false;
+  bool planned_jump_ = false;  // the last plan saw its work jump (its error is not noise)
   std::deque<double> ratios_;  // measured / predicted
 };
 

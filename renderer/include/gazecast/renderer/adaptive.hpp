@@ -28,6 +28,9 @@ struct AdaptiveOptions {
   AdaptConfig config;
   PredictorKind predictor = PredictorKind::krls;
   int probes = 24;              // dense: a probes x probes grid; foveated: about probes^2 cast rays
+  // Diagnostic: the renderer counts the samples it takes (a store per ray in the shader; the
+  // count is read back after the timed part), to check the cost model against.
+  bool count_samples = false;
   RenderOptions render;         // step_scale is the controller's
   FoveatedOptions foveated;     // foveated frames (render inside it is replaced by `render`)
 };
@@ -48,6 +51,7 @@ struct AdaptivePlan {
 };
 
 struct AdaptiveFrame {
+  FrameSituation situation;             // what the frame was planned on
   Knobs knobs;                          // of the image shown
   double frame_ms = 0;                  // all passes, host submit -> fence
   std::optional<double> predicted_ms;   // prediction of the frame (two-pass: of its passes, summed)
@@ -55,6 +59,9 @@ struct AdaptiveFrame {
   double predictor_ms = 0;              // plan + training, host time
   int passes = 1;
   double estimated_samples_per_ray = 0; // of the shown pass, at its step
+  double estimated_shaded_per_ray = 0;  // of those, at visible values
+  double estimated_jumps_per_ray = 0;
+  double measured_samples_per_ray = -1; // count_samples: what the shown pass took (-1: not counted)
   std::uint32_t rays = 0;               // rays cast by the shown pass
   ImageRGBA8 image;                     // readback only: viewport size (scaled up if cast smaller)
 };

@@ -1,11 +1,15 @@
 #pragma once
 // What a frame will cost, estimated before it is drawn (issue 15; thesis chapter 4.2): the
-// volume is summarised once into coarse cells (8^3 voxels) with a value histogram each, and the
-// renderer's 16^3 empty-space blocks; a transfer function turns every cell's histogram into its
-// mean transmittance per base step (thesis: opacity histograms H_alpha), and a few hundred probe
-// rays are marched through the cells on the CPU - skipping the blocks the renderer skips and
-// stopping where the expected accumulated opacity passes the early-termination threshold - to
-// give the samples a ray will take (thesis: D'_ERT - D_front, from its ERT pre-pass).
+// volume is summarised once into cells (4^3 voxels, the renderer's skipping block) with a value
+// histogram each, and the renderer's skipping blocks (kSkipBlockSize^3, the same per-block value
+// ranges); a transfer function turns every cell's histogram into its mean transmittance per base
+// step (thesis: opacity histograms H_alpha) and the share of its voxels that are visible, and the
+// blocks into the renderer's Chebyshev distance field. A few hundred probe rays are then marched
+// on the CPU the way raycast.comp walks a ray - a jump out of the empty cube of blocks the
+// distance field names, samples only inside occupied blocks - stopping where the expected
+// accumulated opacity passes the early-termination threshold, to give the samples a ray will take
+// (thesis: D'_ERT - D_front, from its ERT pre-pass), how many of them are shaded (alpha > 0: the
+// shader's six-fetch gradient) and the jumps.
 //
 // The thesis draws random opacities from the block histograms on the GPU; here the expected
 // transmittance is used (deterministic, no PRNG), which is exact for cells of uniform opacity and
@@ -31,6 +35,8 @@ struct ProbeRay {
 
 struct CostEstimate {
   double samples_per_ray = 0;  // mean over probes of the samples at step scale 1
+  double shaded_per_ray = 0;   // of them, the ones at a visible (alpha > 0) value
+  double jumps_per_ray = 0;    // empty-space jumps (distance-field reads that skip)
   double max_samples = 0;      // the longest probe's (the wavefront's straggler)
   double box_depth = 0;        // mean world length of the probes inside the volume box
   double hit_fraction = 0;     // probes that enter the box
@@ -40,8 +46,9 @@ struct CostEstimate {
 class VolumeCostModel {
  public:
   VolumeCostModel() = default;
-  static VolumeCostModel create(const Volume& volume, int cell_voxels = 8);
-  // Cell transmittances and block occupancy (the renderer's rule) under a transfer function.
+  static VolumeCostModel create(const Volume& volume, int cell_voxels = kSkipBlockSize);
+  // Cell transmittances and visible shares, block occupancy and the distance field (the
+  // renderer's rules, renderer.cpp upload_transfer_function) under a transfer function.
   void set_transfer_function(const TransferFunction& tf);
   CostEstimate estimate(const Camera& camera, int width, int height, std::span<const ProbeRay> probes,
                         bool early_termination = true, float termination_alpha = 0.99f) const;
@@ -55,10 +62,11 @@ class VolumeCostModel {
   int cell_ = 8;
   std::array<int, 3> cell_counts_{0, 0, 0};
   std::size_t cells_ = 0;
-  std::vector<std::uint32_t> histograms_;  // cells_ x kBins
+  std::vector<std::uint16_t> histograms_;  // cells_ x kBins (cells of at most 16^3 voxels)
   std::vector<float> log_transmittance_;   // per cell: log of the mean transmittance per base step
-  BlockRanges ranges_;
-  std::vector<std::uint8_t> occupied_;     // per 16^3 block
+  std::vector<float> visible_;             // per cell: share of its voxels with alpha > 0
+  BlockRanges ranges_;                     // the renderer's skipping blocks (kSkipBlockSize^3)
+  std::vector<std::uint32_t> distance_;    // per block: Chebyshev distance to an occupied one
   double base_step_ = 0;
 };
 
