@@ -208,9 +208,13 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   // time proportional to 1 / step - an overestimate for a finer step, since the jumps and the
   // rays' setup do not grow with it.
   double evidence_step = -1;
+  bool was_late = false;  // the last frame, at about this work, went over T: sample no finer
   if (last_work_ > 0 && last_ms_ > 0) {
     double ratio = CostPredictor::work(s, last_) / last_work_;
-    if (ratio > 0.85 && ratio < 1.18) evidence_step = last_.step_factor * last_ms_ * ratio / aim;
+    if (ratio > 0.85 && ratio < 1.18) {
+      evidence_step = last_.step_factor * last_ms_ * ratio / aim;
+      was_late = last_ms_ * ratio > target;
+    }
   }
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;
@@ -222,6 +226,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       // model and the measurement say, so both must agree it fits).
       double damped = c.finer_limit * last_.step_factor;
       if (evidence_step > 0) damped = std::min(damped, evidence_step);
+      if (was_late) damped = last_.step_factor;
       floor = std::max(floor, damped);
     } else {
       floor = std::max(floor, last_.step_factor);  // a finer resolution or denser mask: hold the step
@@ -253,7 +258,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
 
   // Foveation level: the default, or - when it cannot hold the aim at the coarsest step - a
   // sparser one; when it is idle at denser_mask_step or finer, a denser one (one level per frame).
-  k.resolution_scale = s.dense ? std::min(1.0, last_.resolution_scale + c.resolution_quantum) : 1.0;
+  k.resolution_scale = s.dense ? std::min(1.0, last_.resolution_scale + (was_late ? 0.0 : c.resolution_quantum)) : 1.0;
   if (!c.resolution_knob || !s.dense) k.resolution_scale = 1.0;
   if (!s.dense && c.foveation_knob && s.levels.size() > 1) {
     int lvl = std::clamp(last_.foveation_level, 0, static_cast<int>(s.levels.size()) - 1);
@@ -269,13 +274,16 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
         q = r;
         if (predicted(r) <= aim) break;
       }
-    } else if (q.step_factor <= c.denser_mask_step * 1.0001 && lvl + 1 < static_cast<int>(s.levels.size())) {
+    } else if (q.step_factor <= c.denser_mask_step * 1.0001 && lvl + 1 < static_cast<int>(s.levels.size()) &&
+               !was_late) {
       Knobs r = k;
       r.foveation_level = lvl + 1;
       r = solve(r);
       if (predicted(r) <= aim) q = r;
-    } else if (lvl != s.default_level) {
-      // Drift back to the default mask when it fits.
+    } else if (lvl < s.default_level || (lvl > s.default_level && q.step_factor > 2.0 * c.denser_mask_step)) {
+      // Drift back to the default mask when it fits: from a sparser one whenever, from a denser
+      // one only once its step has grown past twice denser_mask_step (hysteresis; fewer rays at
+      // the same step while the budget is there would sample coarser for nothing).
       Knobs r = k;
       r.foveation_level = lvl + (s.default_level > lvl ? 1 : -1);
       r = solve(r);

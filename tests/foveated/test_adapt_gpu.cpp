@@ -289,7 +289,10 @@ TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   auto none = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 1, o).value();
   ASSERT_TRUE(none.foveated());
   Replay base = replay(renderer, none, path, 12);
-  const double target = 1.5 * mean_over(base, 0.0, 2.0, base.ms);
+  // A foveated frame's cost is mostly reconstruction, which the step does not change: at 1.5x
+  // the cheap part a frame at the coarsest step may not be far under the aim. At 3x it is (it
+  // costs at most a cheap frame at step 1, a third of T, where "far under" is 0.6 x 0.85 T).
+  const double target = 3.0 * mean_over(base, 0.0, 2.0, base.ms);
   o.mode = gr::AdaptMode::predictive;
   o.config.target_ms = target;
   o.config.start_step = o.config.max_step;
