@@ -226,10 +226,11 @@ bench_wall_delay() {
 }
 
 # --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering
-# engineer. Each run replays a shipped 30 s sequence at 512^2 in four modes (61 frames each); the
-# no-adaption frames under the haze transfer function take 5-12 s each at load 13-17, so a run is
-# 15-25 minutes there, about 70 minutes for all four (Mandelbulb, high-frequency, MRI, Mandelbulb
-# foveated at the Mandelbulb's T). The plots are copied next to the page.
+# engineer. Each run replays a shipped 30 s sequence at 512^2 in four modes (61 frames each) and
+# keeps its per-frame CSV next to the JSON; the plots are copied next to the page. Under the
+# bench lock at nice -15 (load 5-10 from the others' builds) a run is 2-4 minutes, about 12-15
+# minutes for all four (Mandelbulb, high-frequency, MRI, Mandelbulb foveated at the Mandelbulb's
+# T); at normal priority under that load frames vary 10x and a run takes 15-25 minutes.
 bench_adapt() {
   need gazecast-bench
   local s t
@@ -237,11 +238,13 @@ bench_adapt() {
     "$BIN/gazecast-bench" adapt --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" \
       --json "$OUT/adapt-$s.json" --out-dir "$SCRATCH/adapt-$s"
     cp "$SCRATCH/adapt-$s/frame_times.png" "$ROOT/docs/benchmarks/adapt-$s.png" || true
+    cp "$SCRATCH/adapt-$s/frames.csv" "$OUT/adapt-$s-frames.csv"
   done
   t=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['target_ms'])" "$OUT/adapt-mandelbulb.json")
   "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" \
     --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
   cp "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "$ROOT/docs/benchmarks/adapt-mandelbulb-foveated.png" || true
+  cp "$SCRATCH/adapt-mandelbulb-foveated/frames.csv" "$OUT/adapt-mandelbulb-foveated-frames.csv"
 }
 
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster

@@ -189,16 +189,17 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   }
 
   // Predictive. A frame whose work at the last knobs jumps by r > 1.5x (a transfer-function
-  // switch, a fast zoom) is one the model has not measured: its cost per unit there is a guess
-  // (the haze switch of the Mandelbulb sequence cost 2.4x what was predicted), so it aims lower,
-  // by sqrt(r) up to 1.7x (2x costs the unit test's ideal model more than 10% RMSE in the
-  // frames after the jump, at 20% finer per frame); the next frame, measured, corrects it.
+  // switch, a fast zoom) is one the model has not measured: its cost per unit there is a guess,
+  // so it aims lower, by r^(1/4) up to 1.25x; the next frame, measured, corrects it. (With the
+  // cost model of 16^3 blocks the haze switch of the Mandelbulb sequence cost 2.4x its
+  // prediction and this margin was sqrt(r) up to 1.7x; counting the renderer's 4^3 blocks, the
+  // same frame was predicted within 4%, and the wide margin only cost a frame at 0.57 T.)
   double aim = aim_ms();
   planned_jump_ = false;
   if (last_work_ > 0) {
     double r = CostPredictor::work(s, last_) / last_work_;
     if (r > 1.5) {
-      aim /= std::min(1.7, std::sqrt(r));
+      aim /= std::min(1.25, std::pow(r, 0.25));
       planned_jump_ = true;
     }
   }
@@ -218,7 +219,9 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   }
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;
-    if (q.resolution_scale >= last_.resolution_scale && q.foveation_level == last_.foveation_level) {
+    const bool same = q.resolution_scale == last_.resolution_scale && q.foveation_level == last_.foveation_level;
+    const bool denser = q.resolution_scale > last_.resolution_scale || q.foveation_level > last_.foveation_level;
+    if (same) {
       // Damping (4.4.1) applies when sampling gets finer, coarser steps are taken at once: at
       // most finer_limit per frame on the model's word alone (a model that underestimates a
       // configuration it has not measured must not cost a lag); further only as far as the last
@@ -228,6 +231,10 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       if (evidence_step > 0) damped = std::min(damped, evidence_step);
       if (was_late) damped = last_.step_factor;
       floor = std::max(floor, damped);
+    } else if (!denser) {
+      // A lower resolution or sparser mask: the step may get finer by the damping (the last
+      // frame's time was measured with more rays, so it is no evidence here).
+      floor = std::max(floor, was_late ? last_.step_factor : c.finer_limit * last_.step_factor);
     } else {
       floor = std::max(floor, last_.step_factor);  // a finer resolution or denser mask: hold the step
     }

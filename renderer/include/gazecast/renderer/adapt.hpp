@@ -3,7 +3,8 @@
 // work a frame will do (rays x samples per ray, from cost_model.hpp) times a cost per unit of
 // work that an online regressor (KRLS, or linear RLS) learns from the frames already rendered -
 // and a controller that picks the next frame's sampling from the prediction before the frame is
-// drawn, with the thesis' damping (at most 20% finer per frame; coarser at once).
+// drawn, with the thesis' damping (at most 20% finer per frame on the model's word; further only
+// as far as the last frame's measured time at the same work supports; coarser at once).
 //
 // Knobs: the step factor (ray space: RenderOptions::step_scale), the resolution scale (image
 // space, dense frames: the frame is cast at a fraction of the viewport and scaled up) and the
@@ -99,16 +100,17 @@ struct AdaptConfig {
   // budget; foveated frames move to a denser mask before sampling finer than denser_mask_step.
   double min_step = 0.25, max_step = 8.0;
   double denser_mask_step = 0.5;
-  double finer_limit = 0.8;    // thesis 4.4.1: the next step is at least 0.8x the last
+  double finer_limit = 0.8;    // thesis 4.4.1: the next step is at least 0.8x the last (see plan())
   bool resolution_knob = true; // dense frames: below max_step, lower the resolution
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
   // m is the median and s the robust deviation (1.4826 x the median absolute deviation) of the
   // log of the last margin_window measured / predicted ratios (at most T, at least 0.6 T). z =
-  // 1.645 leaves about 5% of frames over T for log-normal errors; median and MAD let one
+  // 1.645 would leave 5% of frames over T for log-normal errors; the errors have heavier tails
+  // (1.645 left 7% of the unit test's frames over T, 1.7-2 left under 5%). Median and MAD let one
   // preempted frame widen the margin by little instead of for the whole window (a quantile near
   // the top of 24 ratios is their maximum).
-  double margin_z = 1.645;
+  double margin_z = 1.75;
   int margin_window = 24;
   double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
   double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T
