@@ -60,6 +60,12 @@ struct WallBenchConfig {
   std::string camera = "orbit";
   double zoom = 1;
   int server_ranks = 1;         // mpirun -np K gazecast-server (1: no mpirun)
+  // The server's processes run at this nice value (-1: 10 with volume content, else 0). Here the
+  // wall and the server share two cores, where in use they are separate machines: a rendering
+  // rank that keeps both cores busy delays every hop of the wall's swap agreement by a
+  // scheduler slice (measured: capture-to-swap p95 33-146 ms at nice 0, 19 ms at +10 on the
+  // same code). A lower priority for the throughput work keeps the display's latency its own.
+  int server_nice = -1;
   int psnr_frames = 4;          // volume: stitched wall frames compared with the single render
   std::string compare_mode;     // also run with this --mode; both in the report, with ratios
   int compare_server_ranks = 0; // also run with this many server ranks
@@ -85,6 +91,11 @@ std::string tail_of(const fs::path& p) {
   std::ifstream in(p);
   std::string s((std::istreambuf_iterator<char>(in)), {});
   return s.size() > 2000 ? s.substr(s.size() - 2000) : s;
+}
+
+int effective_server_nice(const WallBenchConfig& c) {
+  if (c.server_nice >= 0) return c.server_nice;
+  return c.content == "volume" ? 10 : 0;
 }
 
 Result<json> load_json(const fs::path& p) {
@@ -233,6 +244,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
     server.insert(server.end(), {"--bind-to", "none"});
     if (std::getenv("LP_NUM_THREADS")) server.insert(server.end(), {"-x", "LP_NUM_THREADS"});
   }
+  if (const int nice = effective_server_nice(c); nice > 0) server.insert(server.end(), {"nice", "-n", std::to_string(nice)});
   for (const std::string& a :
        {(bin / "gazecast-server").string(), std::string("--nodes"), std::to_string(c.nodes), std::string("--frames"),
         std::to_string(c.frames), std::string("--fps"), std::to_string(c.fps), std::string("--node-width"),
@@ -406,6 +418,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["server_fps"] = srv["server_fps"];
   out["stages_ms"] = {{"render", srv["stages_ms"]["render"]},
                       {"readback", srv["stages_ms"]["readback"]},
+                      {"convert", srv["stages_ms"]["convert"]},
                       {"encode", srv["stages_ms"]["encode"]},
                       {"send", srv["stages_ms"]["send"]},
                       // Complete to decoded (the decode queue and the decoder), as before.
@@ -441,7 +454,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
                    {"node_height", c.node_height}, {"deadline_ms", c.deadline_ms}, {"nack_requests", c.nack_requests}, {"users", c.users}, {"heads", c.heads},
                    {"mode", c.mode}, {"loss", c.loss}, {"loss_seed", c.loss_seed}, {"window", c.window},
                    {"content", c.content}, {"volume", c.volume}, {"tf", c.tf}, {"camera", c.camera}, {"zoom", c.zoom},
-                   {"server_ranks", c.server_ranks}, {"lp_num_threads", std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : ""},
+                   {"server_ranks", c.server_ranks}, {"server_nice", effective_server_nice(c)}, {"lp_num_threads", std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : ""},
                    {"burst", c.burst}, {"rtt_ms", c.rtt_ms}, {"jitter_ms", c.jitter_ms}, {"fec", c.fec}, {"fec_columns", c.fec_columns},
                    {"fec_rows", c.fec_rows}, {"fec_block_frames", c.fec_block_frames}, {"insecure", c.insecure},
                    {"server", srv["config"]}};
@@ -452,7 +465,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["definitions"] = {
       {"frames_shown_fraction", "frames swapped on every node / frames the server sent (lockstep: all nodes show the same set)"},
       {"server_fps", "frames the server completed (rendered, encoded and sent on every rank) per second of its frame loop"},
-      {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (complete to decoded: decode queue and decoder; decoder_call: the decoder alone) and swap_wait (decoded to display: peers, agreement, barrier; = decoded_to_display) per node and shown frame from the wall"},
+      {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), convert (RGBA -> YUV 4:2:0, part of encode), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (complete to decoded: decode queue and decoder; decoder_call: the decoder alone) and swap_wait (decoded to display: peers, agreement, barrier; = decoded_to_display) per node and shown frame from the wall"},
       {"server_cpu_seconds", "CPU time (user + system, all threads) of every server rank together over the session, start-up included"},
       {"wall_psnr_db", "luma PSNR (common/image_quality.hpp), pooled over a sample of frames, of rank 0's stitched wall picture (gazecast-wall --save-frames) against the same frame rendered once at the full wall size with the plain camera by an in-process renderer"},
       {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
@@ -607,6 +620,10 @@ Body add_wall(CLI::App& app) {
   cmd->add_option("--fec-columns", cfg->fec_columns, "FEC: packets per parity row")->check(CLI::Range(1, 64));
   cmd->add_option("--fec-rows", cfg->fec_rows, "FEC: rows per block (2 or more: column parity too)")->check(CLI::Range(1, 64));
   cmd->add_option("--fec-block-frames", cfg->fec_block_frames, "FEC: frames per block")->check(CLI::Range(1, 60));
+  cmd->add_option("--server-nice", cfg->server_nice,
+                  "nice increment of the server's processes, so the wall's latency is not the server's CPU load on a "
+                  "shared machine (default: 10 with --content volume, else 0)")
+      ->check(CLI::Range(0, 19));
   cmd->add_flag("--insecure", cfg->insecure, "unauthenticated back channel (server and wall --insecure)");
   return [cfg] {
     if (cfg->content == "volume" && cfg->volume.empty())

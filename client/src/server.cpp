@@ -315,7 +315,8 @@ struct NodeEncoded {
   int node = 0;  // global index
   std::vector<std::uint8_t> annex_b;
   bool idr = false;
-  double encode_ms = 0;  // colour conversion included (H264Encoder::encode)
+  double encode_ms = 0;   // colour conversion included (H264Encoder::encode)
+  double convert_ms = 0;  // its RGBA -> YUV part
   std::optional<foveation::QpMap> qp;  // the foveal map the node was encoded with (foveated modes, before refinement)
   int refine_step = -1;                // --refine: still frames so far (0: the picture changed); -1: not refining
 };
@@ -351,7 +352,7 @@ class RankEncoder {
     sc.encoder.keyframe_interval = e.keyframe_interval;
     sc.encoder.preset = "ultrafast";
     sc.encoder.threads = 1;  // one process encodes all its nodes; frame threads would add latency
-    if (e.mode == "fixed") sc.encoder.base_qp = e.fixed_qp;
+    if (e.mode == "fixed") sc.fixed_qp_override = e.fixed_qp;
     auto we = encoder::WallEncoder::create(mine, sc);
     if (!we) return we.error().wrap("encoder library");
     return RankEncoder(std::move(we).value(), nodes, mode == encoder::Mode::foveated || mode == encoder::Mode::budgeted);
@@ -368,6 +369,7 @@ class RankEncoder {
       n.annex_b = std::move(e.data);
       n.idr = e.idr;
       n.encode_ms = e.encode_ms;
+      n.convert_ms = e.convert_ms;
       if (foveal_) n.qp = wall_.foveal_qp_map(i, gaze);
       if (i < wf->refine_steps.size()) n.refine_step = wf->refine_steps[i];
       out.push_back(std::move(n));
@@ -528,7 +530,7 @@ class Streamer {
     if (e.idr) n.last_idr_us = now_us();
     n.bytes += bytes;
     n.packets += packets.size();
-    return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"parity_bytes", parity_bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms},
+    return nlohmann::json{{"node", e.node}, {"bytes", bytes}, {"parity_bytes", parity_bytes}, {"packets", packets.size()}, {"encode_ms", e.encode_ms}, {"convert_ms", e.convert_ms},
                           {"idr", e.idr}, {"crc", access_unit_crc(e.annex_b)},
                           {"fovea", e.qp ? fovea_summary(*e.qp, cfg_.encoding.worst_qp) : nlohmann::json(nullptr)},
                           {"refine_step", e.refine_step >= 0 ? nlohmann::json(e.refine_step) : nlohmann::json(nullptr)}};
@@ -595,7 +597,7 @@ Result<std::optional<SessionKey>> session_key(const ServerConfig& cfg) {
 // ---- One rank's session -----------------------------------------------------------------------
 
 struct StageSamples {
-  std::vector<double> render, readback, encode, send;
+  std::vector<double> render, readback, convert, encode, send;
 };
 
 nlohmann::json stage_summary(const std::vector<double>& v) {
@@ -762,6 +764,8 @@ class RankSession {
     auto encoded = encoder_->encode(frame_, encoder::Gaze{order.regions, order.viewers});
     if (!encoded) return encoded.error();
     const double encode_ms = ms_since(t_enc);
+    double convert_ms = 0;  // of all this rank's nodes, part of encode_ms
+    for (const auto& e : *encoded) convert_ms += e.convert_ms;
     const std::uint32_t ts = order.ts0 + static_cast<std::uint32_t>(frame * kRtpClock / cfg_.fps);
     const auto t_send = std::chrono::steady_clock::now();
     nlohmann::json nj = nlohmann::json::array();
@@ -776,11 +780,12 @@ class RankSession {
     const double send_ms = ms_since(t_send);
     stages_.render.push_back(times->render_ms);
     stages_.readback.push_back(times->readback_ms);
+    stages_.convert.push_back(convert_ms);
     stages_.encode.push_back(encode_ms);
     stages_.send.push_back(send_ms);
     frames_json_.push_back({{"index", frame}, {"capture_us", capture}, {"render_ms", (capture - render_start) / 1000.0},
                             {"raycast_ms", times->render_ms}, {"readback_ms", times->readback_ms},
-                            {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
+                            {"convert_ms", convert_ms}, {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
                             {"regions_seq", order.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
     return ok_status();
   }
@@ -801,7 +806,8 @@ class RankSession {
     r["cpu_seconds"] = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
                        static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
     r["stages_ms"] = {{"render", stage_summary(stages_.render)}, {"readback", stage_summary(stages_.readback)},
-                      {"encode", stage_summary(stages_.encode)}, {"send", stage_summary(stages_.send)}};
+                      {"convert", stage_summary(stages_.convert)}, {"encode", stage_summary(stages_.encode)},
+                      {"send", stage_summary(stages_.send)}};
     std::lock_guard lock(state_.mutex);
     r["keyframe_requests"] = state_.keyframe_requests;
     r["back_channel_garbage"] = state_.garbage;
@@ -895,6 +901,7 @@ class RankSession {
       for (const auto& f : r["frames"]) {
         all["render"].push_back(f["raycast_ms"].get<double>());
         all["readback"].push_back(f["readback_ms"].get<double>());
+        all["convert"].push_back(f["convert_ms"].get<double>());
         all["encode"].push_back(f["encode_ms"].get<double>());
         all["send"].push_back(f["send_ms"].get<double>());
       }
@@ -916,7 +923,7 @@ class RankSession {
         const nlohmann::json& rf = *it->second;
         for (const auto& n : rf["nodes"]) nodes.push_back(n);
         stages.push_back({{"rank", r}, {"capture_us", rf["capture_us"]}, {"raycast_ms", rf["raycast_ms"]},
-                          {"readback_ms", rf["readback_ms"]}, {"encode_ms", rf["encode_ms"]}, {"send_ms", rf["send_ms"]}});
+                          {"readback_ms", rf["readback_ms"]}, {"convert_ms", rf["convert_ms"]}, {"encode_ms", rf["encode_ms"]}, {"send_ms", rf["send_ms"]}});
       }
       f["nodes"] = std::move(nodes);
       if (ranks.size() > 1) f["ranks"] = std::move(stages);

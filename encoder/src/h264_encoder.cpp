@@ -193,7 +193,10 @@ Result<EncodedFrame> H264Encoder::encode(const RgbaView& rgba, const foveation::
     convert(0);
     other.join();
   }
-  return s.encode_frame(qp, t0);
+  const double convert_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  auto out = s.encode_frame(qp, t0);
+  if (out) out->convert_ms = convert_ms;
+  return out;
 }
 
 Result<EncodedFrame> H264Encoder::encode(const Yuv420View& yuv, const foveation::QpMap* qp) {

@@ -59,6 +59,8 @@ bool parse_regions(std::string_view text, Regions& out) {
 
 Status validate(const SessionConfig& c) {
   if (c.fps <= 0 || c.fps > 1000) return Error{"session: fps must be in 1..1000"};
+  if (c.fixed_qp_override < -1 || c.fixed_qp_override > 51)
+    return Error{"session: the fixed QP must be in 0..51, got " + std::to_string(c.fixed_qp_override)};
   const auto& f = c.fovea;
   if (f.best_qp < 0 || f.best_qp > 51 || f.worst_qp < 0 || f.worst_qp > 51 || f.best_qp > f.worst_qp) {
     return Error{"session: foveal QPs must satisfy 0 <= best <= worst <= 51, got best " + std::to_string(f.best_qp) +
@@ -188,7 +190,7 @@ Result<WallEncoder> WallEncoder::create(const WallLayout& layout, const SessionC
     ec.width = layout.nodes[k].width;
     ec.height = layout.nodes[k].height;
     ec.fps = config.fps;
-    ec.base_qp = fixed_qp(config.mode);
+    ec.base_qp = config.fixed_qp_override >= 0 ? config.fixed_qp_override : fixed_qp(config.mode);
     if (config.mode == Mode::foveated || config.mode == Mode::budgeted) ec.base_qp = config.fovea.worst_qp;
     auto enc = H264Encoder::create(ec);
     if (!enc) return enc.error().wrap("node " + std::to_string(k) + " ('" + layout.nodes[k].name + "')");

@@ -153,8 +153,13 @@ TEST_F(TwoServerRanks, EveryFrameIsShownAndEachRankSentOnlyItsNodes) {
     ASSERT_EQ(f["nodes"].size(), 3u);
     for (int k = 0; k < 3; ++k) EXPECT_EQ(f["nodes"][static_cast<std::size_t>(k)]["node"], k);
   }
-  for (const auto& stage : {"render", "readback", "encode", "send"})
+  for (const auto& stage : {"render", "readback", "convert", "encode", "send"})
     EXPECT_FALSE(run_->server["stages_ms"][stage].is_null()) << stage;
+  // The colour conversion is timed inside each frame's encode: a real part of it, never more.
+  for (const auto& f : run_->server["frames"]) {
+    EXPECT_GT(f["convert_ms"].get<double>(), 0.0);
+    EXPECT_LE(f["convert_ms"].get<double>(), f["encode_ms"].get<double>());
+  }
   for (int r = 0; r < kNodes; ++r) {
     const json& rank = run_->ranks[static_cast<std::size_t>(r)];
     EXPECT_EQ(rank["swaps"].size(), static_cast<std::size_t>(kFrames)) << "node " << r << ":\n" << tail(*dir_ / "wall.log");

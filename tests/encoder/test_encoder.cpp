@@ -222,6 +222,24 @@ TEST(Encoder, FixedModesGiveUniformQp) {
   }
 }
 
+// The server reports colour conversion as its own stage: a part of the encode's time, measured
+// only for RGBA input (a YUV picture needs none).
+TEST(Encoder, ColourConversionIsTimedAsPartOfTheEncode) {
+  auto enc = H264Encoder::create(small_config(30));
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  const ImageRGBA8 img = frame(320, 240, 0);
+  auto f = enc->encode(RgbaView::of(img));
+  ASSERT_TRUE(f.ok()) << f.error().message;
+  EXPECT_GT(f->convert_ms, 0.0);
+  EXPECT_LE(f->convert_ms, f->encode_ms);
+  auto yuv = rgba_to_yuv420(RgbaView::of(img));
+  ASSERT_TRUE(yuv.ok()) << yuv.error().message;
+  auto g = enc->encode(yuv->view());
+  ASSERT_TRUE(g.ok()) << g.error().message;
+  EXPECT_EQ(g->convert_ms, 0.0);
+  EXPECT_GT(g->encode_ms, 0.0);
+}
+
 TEST(Encoder, SlicesFitTheDatagramAndNalsCoverTheFrame) {
   EncoderConfig c = small_config(11);  // high quality: many slices per frame
   c.slice_max_size = 600;
@@ -334,6 +352,33 @@ TEST(WallEncoder, FoveatedMapFollowsTheRegionAcrossNodes) {
     EXPECT_LE(std::abs(pics[0].qp_at(border, 7) - s.fovea.best_qp), 1) << "node " << k;
     EXPECT_LE(std::abs(pics[0].qp_at(far, 7) - s.fovea.worst_qp), 1) << "node " << k;
   }
+}
+
+// gazecast-server --mode fixed --qp N: every macroblock of every node at N, not the mode's QP.
+TEST(WallEncoder, FixedQpOverrideReachesEveryMacroblock) {
+  WallLayout l = WallLayout::grid(320, 240, 2.0, 1.5, 2, 1);
+  SessionConfig s;
+  s.mode = Mode::medium;
+  s.fps = 30;
+  s.encoder.threads = 1;
+  s.fixed_qp_override = 40;
+  auto w = WallEncoder::create(l, s);
+  ASSERT_TRUE(w.ok()) << w.error().message;
+  auto f = w->encode(RgbaView::of(frame(320, 240, 0)), std::vector<foveation::PixelRect>{});
+  ASSERT_TRUE(f.ok()) << f.error().message;
+  ASSERT_EQ(f->nodes.size(), 2u);
+  for (const auto& n : f->nodes) {
+    auto dec = H264Decoder::create();
+    auto pics = dec->decode(n.data.data(), n.data.size()).value();
+    for (auto& p : dec->flush().value()) pics.push_back(std::move(p));
+    ASSERT_EQ(pics.size(), 1u);
+    ASSERT_FALSE(pics[0].mb_qp.empty());
+    for (int q : pics[0].mb_qp) ASSERT_EQ(q, 40);
+  }
+  s.fixed_qp_override = 52;
+  auto bad = WallEncoder::create(l, s);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("fixed QP"), std::string::npos) << bad.error().message;
 }
 
 TEST(WallEncoder, BudgetedStaysUnderTheCapOverEveryOneSecondWindow) {

@@ -47,6 +47,7 @@ struct EncodedFrame {
   std::int64_t frame_index = 0;    // 0, 1, 2, ... in encode() order (zerolatency: no reordering)
   bool idr = false;                // contains an IDR slice (a decoder can start here)
   double encode_ms = 0;            // wall-clock time of encode(), colour conversion included
+  double convert_ms = 0;           // the RGBA -> YUV 4:2:0 conversion's part of encode_ms
 
   std::size_t bits() const { return data.size() * 8; }
 };

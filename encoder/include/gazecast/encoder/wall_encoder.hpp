@@ -80,6 +80,9 @@ struct SessionConfig {
   // Regions::acuity: bounds and model; best_qp 0 lets the measured relation decide alone.
   foveation::AcuityQpParams acuity;
   RefineParams refine;
+  // Fixed modes (low, medium, high): this QP for every macroblock instead of the mode's own
+  // (gazecast-server --mode fixed --qp N); -1 keeps the mode's.
+  int fixed_qp_override = -1;
   // Passed to every node's encoder (width, height, fps and base_qp are set per node and mode).
   EncoderConfig encoder;
 };
