@@ -29,6 +29,7 @@ add_library(gazecast_client
   src/display.cpp
   src/server.cpp
   src/server_group.cpp
+  src/strips.cpp
   src/wall_content.cpp
   src/wall_node.cpp
   src/process.cpp

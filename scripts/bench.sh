@@ -41,8 +41,14 @@ done
 mkdir -p "$OUT"
 BIN=$BUILD/bin
 # Large by-products (masks, dumps, images) go to scratch space, not into the repository.
-SCRATCH=$(mktemp -d "${TMPDIR:-/tmp}/gazecast-bench.XXXXXX")
-trap 'rm -rf "$SCRATCH"' EXIT
+# GAZECAST_BENCH_SCRATCH=DIR keeps them (the pages' images and plots are copied from there).
+if [ -n "${GAZECAST_BENCH_SCRATCH:-}" ]; then
+  SCRATCH=$GAZECAST_BENCH_SCRATCH
+  mkdir -p "$SCRATCH"
+else
+  SCRATCH=$(mktemp -d "${TMPDIR:-/tmp}/gazecast-bench.XXXXXX")
+  trap 'rm -rf "$SCRATCH"' EXIT
+fi
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$SCRATCH/xdg}
 mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 MRI=/usr/share/mricron/templates
@@ -265,16 +271,18 @@ bench_peer() {
 }
 
 # --- wall-volume: docs/benchmarks/wall.md "Rendered content" (issue 12: the server's ranks render the
-# MRI with the raycaster, LP_NUM_THREADS=1 per process). About 8 minutes at load 13-17: default wall
-# K = 2 vs 1, --mode high vs foveated, the thesis wall at 1/8 node size K = 2 vs 1.
+# MRI with the raycaster, LP_NUM_THREADS=1 per process). About 3 minutes on a quiet machine: default
+# wall K = 2 vs 1, --mode high vs foveated, the thesis wall at 1/8 node size K = 2 vs 1. 120 frames
+# (36 on the thesis wall) so the first two frames' start-up (40-65 ms: first decode, first swap
+# round) are under the 5% a p95 looks past; with 30 frames they were the p95.
 bench_wall_volume() {
   need gazecast-bench gazecast-server gazecast-wall
   local mri=$MRI/ch2better.nii.gz
-  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 30 --content volume --volume "$mri" \
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
     --tf tissue --server-ranks 2 --compare-server-ranks 1 --json "$OUT/wall-volume-n4-k2-vs-k1.json"
-  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 30 --content volume --volume "$mri" \
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
     --tf tissue --server-ranks 2 --mode high --compare-mode foveated --json "$OUT/wall-volume-n4-high-vs-foveated.json"
-  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 12 \
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 36 \
     --content volume --volume "$mri" --tf tissue --server-ranks 2 --compare-server-ranks 1 \
     --json "$OUT/wall-volume-thesis8-k2-vs-k1.json"
 }

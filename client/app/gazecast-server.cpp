@@ -58,6 +58,11 @@ int main(int argc, char** argv) {
   app.add_option("--camera", content.camera, "volume content: orbit, or a camera path file (docs/FORMATS.md)");
   app.add_option("--orbit-deg-per-s", content.orbit_deg_per_s, "orbit camera speed")->check(CLI::Range(-3600.0, 3600.0));
   app.add_option("--zoom", content.zoom, "orbit camera: distance = whole-volume framing / zoom")->check(CLI::PositiveNumber);
+  app.add_option("--balance", c.balance,
+                 "volume content with several ranks: strips (each rank renders a full-height strip of the wall, "
+                 "borders moved every frame towards equal render time, pixels sent to each node's rank) | nodes "
+                 "(each rank renders its own nodes)")
+      ->check(CLI::IsMember({"strips", "nodes"}));
   app.add_option("--device", content.device, "Vulkan device: auto | gpu | cpu | index | name");
   bool idr_only = false;
   app.add_flag("--periodic-idr", idr_only, "an IDR every keyframe interval instead of intra refresh");

@@ -25,6 +25,7 @@
 #include "gazecast/client/retransmit.hpp"
 #include "gazecast/client/sdp.hpp"
 #include "gazecast/client/server_group.hpp"
+#include "gazecast/client/strips.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/log.hpp"
 #include "gazecast/common/stats.hpp"
@@ -597,7 +598,7 @@ Result<std::optional<SessionKey>> session_key(const ServerConfig& cfg) {
 // ---- One rank's session -----------------------------------------------------------------------
 
 struct StageSamples {
-  std::vector<double> render, readback, convert, encode, send;
+  std::vector<double> render, readback, exchange, convert, encode, send;
 };
 
 nlohmann::json stage_summary(const std::vector<double>& v) {
@@ -622,6 +623,10 @@ class RankSession {
     auto content = make_wall_content(cc, layout_, own_);
     if (!content) return content.error();
     content_ = std::move(content).value();
+    if (cfg_.balance != "strips" && cfg_.balance != "nodes")
+      return Error{"server: unknown balance '" + cfg_.balance + "' (strips | nodes)"};
+    use_strips_ = cfg_.balance == "strips" && content_->supports_strips();
+    if (use_strips_) strips_ = equal_strips(layout_.width_px, group_.size(), kStripQuantum);
     auto enc = RankEncoder::create(cfg_, layout_, own_);
     if (!enc) return enc.error();
     encoder_.emplace(std::move(enc).value());
@@ -746,7 +751,11 @@ class RankSession {
   Status one_frame(const FrameOrder& order) {
     const std::int64_t frame = order.frame;
     const std::int64_t render_start = now_us();
-    auto times = content_->render(frame, frame_);
+    const std::vector<int> strips = strips_;
+    const auto t_render = std::chrono::steady_clock::now();
+    auto times = use_strips_ ? content_->render_strip(frame, strips[group_.rank()], strips[group_.rank() + 1], frame_)
+                             : content_->render(frame, frame_);
+    const double strip_ms = ms_since(t_render);
     // Every rank has rendered its part (or one failed, and all stop): the distributed frame is
     // captured now, as a single rank's is once all its nodes are rendered. A rank done early
     // waits here instead of sending its nodes ahead of the others' (the wall shows a frame only
@@ -755,6 +764,14 @@ class RankSession {
       failure_shared_ = true;
       return failed == group_.rank() ? times.error().wrap("rank " + std::to_string(failed)) : Error{""};
     }
+    const auto t_exchange = std::chrono::steady_clock::now();
+    if (use_strips_) {
+      // Every rank's strip is rendered: pixels go to their nodes' ranks, and the borders move for
+      // the next frame (every rank computes the same ones from the same times).
+      if (auto st = exchange_strip_pixels(strips); !st) return st.error();
+      strips_ = next_strips(strips, group_.all_gather(strip_ms), group_.all_sum(strip_bin_work(strips, times->column_work)));
+    }
+    const double exchange_ms = ms_since(t_exchange);
     const std::int64_t capture = now_us();  // the frame is ready: latency starts here
     for (int k : own_) {
       const std::int64_t asked = order.keyframe_wanted.empty() ? -1 : order.keyframe_wanted[static_cast<std::size_t>(k)];
@@ -780,13 +797,84 @@ class RankSession {
     const double send_ms = ms_since(t_send);
     stages_.render.push_back(times->render_ms);
     stages_.readback.push_back(times->readback_ms);
+    stages_.exchange.push_back(exchange_ms);
     stages_.convert.push_back(convert_ms);
     stages_.encode.push_back(encode_ms);
     stages_.send.push_back(send_ms);
     frames_json_.push_back({{"index", frame}, {"capture_us", capture}, {"render_ms", (capture - render_start) / 1000.0},
                             {"raycast_ms", times->render_ms}, {"readback_ms", times->readback_ms},
+                            {"strip", use_strips_ ? nlohmann::json::array({strips[group_.rank()], strips[group_.rank() + 1]}) : nlohmann::json()},
+                            {"strip_ms", strip_ms}, {"exchange_ms", exchange_ms},
                             {"convert_ms", convert_ms}, {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
                             {"regions_seq", order.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
+    return ok_status();
+  }
+
+  // This rank's strip's work per column, binned by kStripQuantum columns across the whole wall
+  // (zeros outside the strip), for the all-sum that gives every rank the wall's profile.
+  std::vector<double> strip_bin_work(const std::vector<int>& strips, const std::vector<double>& column_work) const {
+    std::vector<double> bins(static_cast<std::size_t>((layout_.width_px + kStripQuantum - 1) / kStripQuantum), 0.0);
+    const int x0 = strips[group_.rank()];
+    for (std::size_t i = 0; i < column_work.size(); ++i)
+      bins[static_cast<std::size_t>((x0 + static_cast<int>(i)) / kStripQuantum)] += column_work[i];
+    return bins;
+  }
+
+  // Balanced by the counted work (samples and rays), not by the ranks' times: the ranks share one
+  // kind of machine, and a strip's time jitters by 10-30% from frame to frame here (other
+  // processes), which moved the borders back and forth by more than the imbalance they corrected.
+  // The times decide only where no work was counted.
+  std::vector<int> next_strips(const std::vector<int>& strips, const std::vector<double>& ms,
+                               const std::vector<double>& bin_work) const {
+    std::vector<double> work(ms.size(), 0.0);
+    for (std::size_t r = 0; r + 1 < strips.size(); ++r)
+      for (int x = strips[r]; x < strips[r + 1]; x += kStripQuantum)
+        work[r] += bin_work[static_cast<std::size_t>(x / kStripQuantum)];
+    for (double w : work)
+      if (!(w > 0)) return rebalance_strips(strips, ms, kStripQuantum, kStripDamping);
+    return rebalance_strips(strips, work, kStripQuantum, kStripDamping, bin_work);
+  }
+
+  encoder::NodeRegion node_region(int k) const { return layout_.nodes[static_cast<std::size_t>(k)]; }
+  static WallRect rect_of(const encoder::NodeRegion& n) { return {n.x, n.y, n.width, n.height}; }
+
+  // Collective (balanced strips): the parts of other ranks' nodes inside this rank's strip go to
+  // those ranks, the parts of ours inside theirs come here. Both sides walk the same nodes and
+  // strips in the same order, so only pixel rows travel.
+  Status exchange_strip_pixels(const std::vector<int>& strips) {
+    const int me = group_.rank(), ranks = group_.size();
+    if (ranks == 1) return ok_status();
+    std::vector<std::vector<std::uint8_t>> out(static_cast<std::size_t>(ranks));
+    for (int q = 0; q < ranks; ++q) {
+      if (q == me) continue;
+      for (int k : nodes_of_rank(nodes_n_, ranks, q)) {
+        const WallRect p = strip_part(rect_of(node_region(k)), strips[me], strips[me + 1]);
+        if (p.empty()) continue;
+        auto& o = out[static_cast<std::size_t>(q)];
+        const std::size_t row = static_cast<std::size_t>(p.width) * 4;
+        for (int y = p.y; y < p.y + p.height; ++y) {
+          const std::uint8_t* src = frame_.at(p.x, y);
+          o.insert(o.end(), src, src + row);
+        }
+      }
+    }
+    auto in = group_.all_to_all(std::move(out));
+    for (int from = 0; from < ranks; ++from) {
+      if (from == me) continue;
+      const auto& b = in[static_cast<std::size_t>(from)];
+      std::size_t at = 0;
+      for (int k : own_) {
+        const WallRect p = strip_part(rect_of(node_region(k)), strips[from], strips[from + 1]);
+        if (p.empty()) continue;
+        const std::size_t row = static_cast<std::size_t>(p.width) * 4;
+        if (at + row * static_cast<std::size_t>(p.height) > b.size())
+          return Error{"server: rank " + std::to_string(from) + " sent " + std::to_string(b.size()) +
+                       " bytes of strip pixels, fewer than node " + std::to_string(k) + " needs"};
+        for (int y = p.y; y < p.y + p.height; ++y, at += row) std::memcpy(frame_.at(p.x, y), b.data() + at, row);
+      }
+      if (at != b.size())
+        return Error{"server: rank " + std::to_string(from) + " sent " + std::to_string(b.size() - at) + " bytes of strip pixels too many"};
+    }
     return ok_status();
   }
 
@@ -806,6 +894,7 @@ class RankSession {
     r["cpu_seconds"] = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
                        static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
     r["stages_ms"] = {{"render", stage_summary(stages_.render)}, {"readback", stage_summary(stages_.readback)},
+                      {"exchange", stage_summary(stages_.exchange)},
                       {"convert", stage_summary(stages_.convert)}, {"encode", stage_summary(stages_.encode)},
                       {"send", stage_summary(stages_.send)}};
     std::lock_guard lock(state_.mutex);
@@ -841,7 +930,8 @@ class RankSession {
                         {"keyframe_interval", e.keyframe_interval}, {"max_payload", cfg_.max_payload},
                         {"rate_mbps", cfg_.rate_mbps}, {"base_port", cfg_.base_port}, {"back_port", cfg_.back_port},
                         {"content", cfg_.content.kind}, {"volume", cfg_.content.volume},
-                        {"transfer_function", cfg_.content.transfer_function}, {"camera", cfg_.content.camera}};
+                        {"transfer_function", cfg_.content.transfer_function}, {"camera", cfg_.content.camera},
+                        {"balance", use_strips_ ? "strips" : "nodes"}};
     report["server_ranks"] = group_.size();
     report["content"] = r0["content"];
     report["frames_sent"] = r0["frames_sent"];
@@ -901,6 +991,7 @@ class RankSession {
       for (const auto& f : r["frames"]) {
         all["render"].push_back(f["raycast_ms"].get<double>());
         all["readback"].push_back(f["readback_ms"].get<double>());
+        all["exchange"].push_back(f["exchange_ms"].get<double>());
         all["convert"].push_back(f["convert_ms"].get<double>());
         all["encode"].push_back(f["encode_ms"].get<double>());
         all["send"].push_back(f["send_ms"].get<double>());
@@ -923,7 +1014,8 @@ class RankSession {
         const nlohmann::json& rf = *it->second;
         for (const auto& n : rf["nodes"]) nodes.push_back(n);
         stages.push_back({{"rank", r}, {"capture_us", rf["capture_us"]}, {"raycast_ms", rf["raycast_ms"]},
-                          {"readback_ms", rf["readback_ms"]}, {"convert_ms", rf["convert_ms"]}, {"encode_ms", rf["encode_ms"]}, {"send_ms", rf["send_ms"]}});
+                          {"readback_ms", rf["readback_ms"]}, {"strip", rf["strip"]}, {"strip_ms", rf["strip_ms"]},
+                          {"exchange_ms", rf["exchange_ms"]}, {"convert_ms", rf["convert_ms"]}, {"encode_ms", rf["encode_ms"]}, {"send_ms", rf["send_ms"]}});
       }
       f["nodes"] = std::move(nodes);
       if (ranks.size() > 1) f["ranks"] = std::move(stages);
@@ -940,6 +1032,13 @@ class RankSession {
   std::vector<int> own_;
   std::mt19937 rng_;
   std::unique_ptr<WallContent> content_;
+  // Balanced strips: this frame's column borders (group size + 1), the same on every rank.
+  static constexpr int kStripQuantum = 8;
+  // All the way: the work shape is measured, so the target is close; rounding to the quantum with
+  // a damping below 1 left a 12% imbalance standing (the half step rounded back to the border).
+  static constexpr double kStripDamping = 1.0;
+  bool use_strips_ = false;
+  std::vector<int> strips_;
   std::optional<RankEncoder> encoder_;
   ImageRGBA8 frame_;
   std::optional<Streamer> streamer_;

@@ -19,6 +19,11 @@ class SoloGroup final : public ServerGroup {
   std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override {
     return {std::vector<std::uint8_t>(mine.begin(), mine.end())};
   }
+  std::vector<double> all_sum(std::vector<double> mine) override { return mine; }
+  std::vector<double> all_gather(double mine) override { return {mine}; }
+  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) override {
+    return to_each;
+  }
   int first_failed(bool failed) override { return failed ? 0 : -1; }
   void abort_job(int) override {}
 };
@@ -68,6 +73,49 @@ class MpiGroup final : public ServerGroup {
     for (int r = 0; r < size; ++r) {
       auto b = all.begin() + offsets[static_cast<std::size_t>(r)];
       out.emplace_back(b, b + sizes[static_cast<std::size_t>(r)]);
+    }
+    return out;
+  }
+
+  std::vector<double> all_sum(std::vector<double> mine) override {
+    std::vector<double> sum(mine.size());
+    MPI_Request req;
+    MPI_Iallreduce(mine.data(), sum.data(), static_cast<int>(mine.size()), MPI_DOUBLE, MPI_SUM, comm(), &req);
+    wait(req, "all-sum");
+    return sum;
+  }
+
+  std::vector<double> all_gather(double mine) override {
+    std::vector<double> all(static_cast<std::size_t>(comm_.size()));
+    MPI_Request req;
+    MPI_Iallgather(&mine, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, comm(), &req);
+    wait(req, "all-gather");
+    return all;
+  }
+
+  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) override {
+    const int size = comm_.size();
+    to_each.resize(static_cast<std::size_t>(size));
+    std::vector<int> send_n(static_cast<std::size_t>(size)), recv_n(static_cast<std::size_t>(size));
+    for (int q = 0; q < size; ++q) send_n[static_cast<std::size_t>(q)] = static_cast<int>(to_each[static_cast<std::size_t>(q)].size());
+    MPI_Request req;
+    MPI_Ialltoall(send_n.data(), 1, MPI_INT, recv_n.data(), 1, MPI_INT, comm(), &req);
+    wait(req, "all-to-all sizes");
+    std::vector<int> send_off(static_cast<std::size_t>(size)), recv_off(static_cast<std::size_t>(size));
+    std::vector<std::uint8_t> send, recv;
+    for (int q = 0; q < size; ++q) {
+      send_off[static_cast<std::size_t>(q)] = static_cast<int>(send.size());
+      send.insert(send.end(), to_each[static_cast<std::size_t>(q)].begin(), to_each[static_cast<std::size_t>(q)].end());
+      recv_off[static_cast<std::size_t>(q)] = static_cast<int>(recv.size());
+      recv.resize(recv.size() + static_cast<std::size_t>(recv_n[static_cast<std::size_t>(q)]));
+    }
+    MPI_Ialltoallv(send.data(), send_n.data(), send_off.data(), MPI_BYTE, recv.data(), recv_n.data(), recv_off.data(),
+                   MPI_BYTE, comm(), &req);
+    wait(req, "all-to-all");
+    std::vector<std::vector<std::uint8_t>> out(static_cast<std::size_t>(size));
+    for (int q = 0; q < size; ++q) {
+      auto b = recv.begin() + recv_off[static_cast<std::size_t>(q)];
+      out[static_cast<std::size_t>(q)].assign(b, b + recv_n[static_cast<std::size_t>(q)]);
     }
     return out;
   }

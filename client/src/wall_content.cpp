@@ -83,9 +83,11 @@ class VolumeScene {
     return renderer_->set_transfer_function(*t);
   }
 
-  Result<renderer::Frame> render(const renderer::Camera& cam, int width, int height, ContentTimes& times) {
+  Result<renderer::Frame> render(const renderer::Camera& cam, int width, int height, ContentTimes& times,
+                                 bool count_samples = false) {
     renderer::RenderOptions ro;
     ro.readback = true;
+    ro.count_samples = count_samples;
     const auto t0 = std::chrono::steady_clock::now();
     auto f = renderer_->render(cam, width, height, ro);
     if (!f) return f.error().wrap("render");
@@ -93,6 +95,17 @@ class VolumeScene {
     const double cast = f->stats.raycast_gpu_ms >= 0 ? std::min(total, f->stats.raycast_gpu_ms) : total;
     times.render_ms += cast;
     times.readback_ms += total - cast;
+    if (count_samples) {
+      // Per column: samples over the rows, plus a few samples' worth per ray (its set-up and
+      // empty-space jumps, which take no sample), so empty columns are not free.
+      constexpr double kRayWork = 4;
+      const auto counts = renderer_->sample_counts(static_cast<std::size_t>(width) * height);
+      times.column_work.assign(static_cast<std::size_t>(width), kRayWork * height);
+      if (counts.size() == static_cast<std::size_t>(width) * height)
+        for (int y = 0; y < height; ++y)
+          for (int x = 0; x < width; ++x)
+            times.column_work[static_cast<std::size_t>(x)] += counts[static_cast<std::size_t>(y) * width + x];
+    }
     return f;
   }
 
@@ -141,6 +154,19 @@ class VolumeContent final : public WallContent {
       const auto row = static_cast<std::size_t>(n.width) * 4;
       for (int y = 0; y < n.height; ++y) std::memcpy(wall.at(n.x, n.y + y), f->image.at(0, y), row);
     }
+    return t;
+  }
+  bool supports_strips() const override { return true; }
+  Result<ContentTimes> render_strip(std::int64_t frame, int x0, int x1, ImageRGBA8& wall) override {
+    ContentTimes t;
+    if (x0 < 0 || x1 > layout_.width_px || x1 <= x0) return Error{"strip [" + std::to_string(x0) + ", " + std::to_string(x1) + ") is outside the wall"};
+    if (auto st = scene_.prepare(frame); !st) return st.error();
+    const renderer::Camera cam = scene_.camera().at(frame);
+    const int w = x1 - x0, h = layout_.height_px;
+    auto f = scene_.render(renderer::sub_frustum(cam, layout_.width_px, layout_.height_px, x0, 0), w, h, t, true);
+    if (!f) return f.error().wrap("strip [" + std::to_string(x0) + ", " + std::to_string(x1) + ")");
+    const auto row = static_cast<std::size_t>(w) * 4;
+    for (int y = 0; y < h; ++y) std::memcpy(wall.at(x0, y), f->image.at(0, y), row);
     return t;
   }
   nlohmann::json describe() const override {

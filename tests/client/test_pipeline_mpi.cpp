@@ -155,6 +155,20 @@ TEST_F(TwoServerRanks, EveryFrameIsShownAndEachRankSentOnlyItsNodes) {
   }
   for (const auto& stage : {"render", "readback", "convert", "encode", "send"})
     EXPECT_FALSE(run_->server["stages_ms"][stage].is_null()) << stage;
+  // Balanced strips (the default): every frame, the ranks' strips tile the wall's columns in
+  // rank order. Node 1 (columns 160-320, rank 1's) straddles the equal split at 240, so its
+  // pixels come from both ranks: the stitched-wall tests below check that exchange.
+  EXPECT_EQ(run_->server["config"]["balance"], "strips");
+  for (const auto& f : run_->server["frames"]) {
+    ASSERT_EQ(f["ranks"].size(), 2u);
+    int x = 0;
+    for (const auto& r : f["ranks"]) {
+      ASSERT_TRUE(r["strip"].is_array()) << r.dump();
+      EXPECT_EQ(r["strip"][0].get<int>(), x);
+      x = r["strip"][1].get<int>();
+    }
+    EXPECT_EQ(x, kNodes * kNodeW);
+  }
   // The colour conversion is timed inside each frame's encode: a real part of it, never more.
   for (const auto& f : run_->server["frames"]) {
     EXPECT_GT(f["convert_ms"].get<double>(), 0.0);

@@ -63,6 +63,10 @@ struct ServerConfig {
   int burst_packets = 8;      // ...and depth
   ServerEncoding encoding;
   ContentConfig content;      // its fps is taken from `fps`
+  // How the ranks divide the rendering (volume content; synthetic content draws whole frames):
+  // "strips" (balanced full-height strips whose borders follow the measured cost, the pixels
+  // then sent to each node's rank: strips.hpp) or "nodes" (each rank renders its own nodes).
+  std::string balance = "strips";
   // Wait for a hello from this many nodes before the first frame (0: start at once).
   int wait_nodes = 0;
   std::chrono::milliseconds wait_timeout{15000};

@@ -25,6 +25,13 @@ class ServerGroup {
   virtual std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> from_rank0) = 0;
   // Every rank's bytes, in rank order, on rank 0 (empty elsewhere).
   virtual std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) = 0;
+  // The element-wise sum over every rank's vector (all of the same length), on every rank.
+  virtual std::vector<double> all_sum(std::vector<double> mine) = 0;
+  // Every rank's value, in rank order, on every rank.
+  virtual std::vector<double> all_gather(double mine) = 0;
+  // `to_each[q]` goes to rank q (size() entries; this rank's own entry is returned as it is);
+  // returns what each rank sent to this one, in rank order.
+  virtual std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) = 0;
   // The lowest rank whose `failed` is true, or -1 when none failed.
   virtual int first_failed(bool failed) = 0;
   // A rank that cannot go on in the middle of a session (the others wait for it in a

@@ -39,6 +39,9 @@ struct ContentConfig {
 struct ContentTimes {
   double render_ms = 0;    // raycast (GPU timestamps when the device has them, else host time)
   double readback_ms = 0;  // the rest of the render call: copy to host memory, fence, copy out
+  // render_strip: the work per column of the strip (volume samples over its rows, plus a
+  // constant per ray for its set-up and empty-space jumps), the shape of its cost.
+  std::vector<double> column_work;
 };
 
 class WallContent {
@@ -47,6 +50,13 @@ class WallContent {
   // Makes frame `frame` in `wall_frame` (wall size; only the regions of this rank's nodes are
   // written).
   virtual Result<ContentTimes> render(std::int64_t frame, ImageRGBA8& wall_frame) = 0;
+  // Balanced strips (strips.hpp; volume content only): makes the wall's columns [x0, x1) of
+  // frame `frame`, full height, in `wall_frame` - whichever nodes they belong to.
+  virtual bool supports_strips() const { return false; }
+  virtual Result<ContentTimes> render_strip(std::int64_t frame, int x0, int x1, ImageRGBA8& wall_frame) {
+    (void)frame, (void)x0, (void)x1, (void)wall_frame;
+    return Error{"this content renders whole nodes only"};
+  }
   virtual nlohmann::json describe() const = 0;
 };
 
