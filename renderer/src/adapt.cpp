@@ -298,6 +298,14 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
     }
     return apply_evidence(q);
   }
+  if (s.dense && c.resolution_knob && !was_late && k.resolution_scale < 1.0) {
+    // Back to full resolution at once when the model says it fits at the held step (after the
+    // haze part of the Mandelbulb sequence one quantum per frame left three frames at 0.35-0.47 T).
+    Knobs full = k;
+    full.resolution_scale = 1.0;
+    full = solve(full);
+    if (predicted(full) <= aim) k.resolution_scale = 1.0;
+  }
   Knobs q = apply_evidence(solve(k));
   if (s.dense && c.resolution_knob) {
     // Image space only once ray space is exhausted (the thesis found ray-space adaption the

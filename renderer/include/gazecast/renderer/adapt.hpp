@@ -94,7 +94,7 @@ class CostPredictor {
 struct AdaptConfig {
   double target_ms = 33.3;
   double none_step = 1.0;      // "none": this step factor everywhere
-  double start_step = 2.0;     // an adapting mode's first frame (nothing measured yet)
+  double start_step = 1.0;     // an adapting mode's first frame (nothing measured yet): the renderer's default, as "none"
   // Finest step: a quarter voxel. Finer than the renderer's usual half voxel so that the cheap
   // parts of a sequence (a fifth of T without adaption on the Mandelbulb's) can still use the
   // budget; foveated frames move to a denser mask before sampling finer than denser_mask_step.
