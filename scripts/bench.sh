@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-delay adapt peer)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-volume-pairs wall-delay adapt peer)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -285,6 +285,28 @@ bench_wall_volume() {
   LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 36 \
     --content volume --volume "$mri" --tf tissue --server-ranks 2 --compare-server-ranks 1 \
     --json "$OUT/wall-volume-thesis8-k2-vs-k1.json"
+}
+# --- wall-volume-pairs: docs/benchmarks/wall.md "Rendered content", the K = 2 / K = 1 ratio as
+# alternating pairs (which order runs first is the first rank count), since one pair's ratio moves
+# with whatever else the machine does. About 6 minutes on a quiet machine: three pairs each way
+# on the default wall (120 frames), two each way on the thesis wall at 1/8 (36 frames).
+bench_wall_volume_pairs() {
+  need gazecast-bench gazecast-server gazecast-wall
+  local mri=$MRI/ch2better.nii.gz i
+  for i in 1 2 3; do
+    LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
+      --tf tissue --server-ranks 2 --compare-server-ranks 1 --json "$OUT/wall-volume-n4-k2-vs-k1-pair$i.json"
+    LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
+      --tf tissue --server-ranks 1 --compare-server-ranks 2 --json "$OUT/wall-volume-n4-k1-vs-k2-pair$i.json"
+  done
+  for i in 1 2; do
+    LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 36 \
+      --content volume --volume "$mri" --tf tissue --server-ranks 2 --compare-server-ranks 1 \
+      --json "$OUT/wall-volume-thesis8-k2-vs-k1-pair$i.json"
+    LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 9 --node-width 150 --node-height 512 --frames 36 \
+      --content volume --volume "$mri" --tf tissue --server-ranks 1 --compare-server-ranks 2 \
+      --json "$OUT/wall-volume-thesis8-k1-vs-k2-pair$i.json"
+  done
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done

@@ -820,19 +820,28 @@ class RankSession {
     return bins;
   }
 
-  // Balanced by the counted work (samples and rays), not by the ranks' times: the ranks share one
-  // kind of machine, and a strip's time jitters by 10-30% from frame to frame here (other
-  // processes), which moved the borders back and forth by more than the imbalance they corrected.
-  // The times decide only where no work was counted.
+  // Balanced by the counted work (samples and rays) times each rank's speed (ms per unit of work,
+  // a slow average over frames), not by the ranks' times alone: a strip's time jitters by 10-30%
+  // from frame to frame here (other processes), which moved the borders back and forth by more
+  // than the imbalance they corrected; but a rank can be slower for as long as a session (its
+  // core shared with the wall's processes: 58 vs 76 ms per strip at equal work), which the
+  // average follows. The times decide alone where no work was counted.
   std::vector<int> next_strips(const std::vector<int>& strips, const std::vector<double>& ms,
-                               const std::vector<double>& bin_work) const {
+                               const std::vector<double>& bin_work) {
     std::vector<double> work(ms.size(), 0.0);
     for (std::size_t r = 0; r + 1 < strips.size(); ++r)
       for (int x = strips[r]; x < strips[r + 1]; x += kStripQuantum)
         work[r] += bin_work[static_cast<std::size_t>(x / kStripQuantum)];
-    for (double w : work)
-      if (!(w > 0)) return rebalance_strips(strips, ms, kStripQuantum, kStripDamping);
-    return rebalance_strips(strips, work, kStripQuantum, kStripDamping, bin_work);
+    for (std::size_t r = 0; r < work.size(); ++r)
+      if (!(work[r] > 0) || !(ms[r] > 0)) return rebalance_strips(strips, ms, kStripQuantum, kStripDamping);
+    if (rank_speed_.size() != work.size()) rank_speed_.assign(work.size(), 0.0);
+    std::vector<double> cost(work.size());
+    for (std::size_t r = 0; r < work.size(); ++r) {
+      const double speed = ms[r] / work[r];
+      rank_speed_[r] = rank_speed_[r] > 0 ? (1 - kSpeedWeight) * rank_speed_[r] + kSpeedWeight * speed : speed;
+      cost[r] = work[r] * rank_speed_[r];
+    }
+    return rebalance_strips(strips, cost, kStripQuantum, kStripDamping, bin_work);
   }
 
   encoder::NodeRegion node_region(int k) const { return layout_.nodes[static_cast<std::size_t>(k)]; }
@@ -1039,6 +1048,8 @@ class RankSession {
   static constexpr double kStripDamping = 1.0;
   bool use_strips_ = false;
   std::vector<int> strips_;
+  static constexpr double kSpeedWeight = 0.1;  // the newest frame's share of a rank's speed average
+  std::vector<double> rank_speed_;             // per rank, ms per unit of counted work
   std::optional<RankEncoder> encoder_;
   ImageRGBA8 frame_;
   std::optional<Streamer> streamer_;
