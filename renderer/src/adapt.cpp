@@ -102,8 +102,15 @@ void CostPredictor::train(const FrameSituation& s, const Knobs& k, double measur
   double w = work(s, k);
   if (!(w > 0)) return;
   double sigma = measured_ms / (w * 1e-6);
-  if (samples_ == 0) sigma0_ = sigma_recent_ = sigma;
-  sigma_recent_ = 0.7 * sigma_recent_ + 0.3 * sigma;
+  if (samples_ == 0) sigma0_ = sigma;
+  // The median of the last 3: one preempted frame (or a first frame that paid for something
+  // once) must not set the clamp for the frames after it. An EMA of weight 0.3 did: after a
+  // first foveated frame at 50x the cost per unit the predictions decayed by 0.7 a frame and
+  // held the mask at its sparsest for 10 frames of test_adapt_gpu. (Longer windows follow the
+  // unit test's hidden 1.4x slowdown too slowly: 5-6% of its frames over T.)
+  recent_sigmas_.push_back(sigma);
+  while (recent_sigmas_.size() > 3) recent_sigmas_.pop_front();
+  sigma_recent_ = quantile(std::vector<double>(recent_sigmas_.begin(), recent_sigmas_.end()), 0.5);
   ++samples_;
   krls_.train(features(s, k), sigma / sigma0_ - 1.0);
   linear_.train(linear_inputs(s, k), measured_ms);
@@ -287,8 +294,10 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       r.foveation_level = lvl + 1;
       r = solve(r);
       if (predicted(r) <= aim) q = r;
-    } else if (lvl < s.default_level || (lvl > s.default_level && q.step_factor > 2.0 * c.denser_mask_step)) {
-      // Drift back to the default mask when it fits: from a sparser one whenever, from a denser
+    } else if ((lvl < s.default_level && !was_late) ||
+               (lvl > s.default_level && q.step_factor > 2.0 * c.denser_mask_step)) {
+      // Drift back to the default mask when it fits: from a sparser one unless the last frame was
+      // late (that would sample finer: more rays at the same step), from a denser
       // one only once its step has grown past twice denser_mask_step (hysteresis; fewer rays at
       // the same step while the budget is there would sample coarser for nothing).
       Knobs r = k;

@@ -110,7 +110,8 @@ bool coarser_or_same(const gr::Knobs& next, const gr::Knobs& last) {
 // The closed loop on what the controller measured. For consecutive frames i, i+1 whose work at
 // frame i's knobs is about the same (within the controller's own 0.85-1.18: nothing visible
 // changed much), with aim_i the predictive aim after frame i:
-//  - frame i measured under 0.6 aim_i and not at the finest sampling: frame i+1 samples finer;
+//  - frame i measured under 0.6 aim_i and not at the finest sampling that fits: frame i+1
+//    samples finer;
 //  - frame i measured over 1.25 T: frame i+1 does not sample finer.
 // Returns how many frames each rule applied to.
 std::pair<int, int> expect_closed_loop(const Replay& r, const gr::AdaptiveRenderer& a, double target, const char* what) {
@@ -123,9 +124,22 @@ std::pair<int, int> expect_closed_loop(const Replay& r, const gr::AdaptiveRender
     double w = gr::CostPredictor::work(f.situation, f.knobs);
     double ratio = gr::CostPredictor::work(n.situation, f.knobs) / w;
     if (!(ratio > 0.85 && ratio < 1.18)) continue;
-    bool finest = f.knobs.step_factor <= c.min_step * 1.0001 &&
-                  (a.foveated() ? f.knobs.foveation_level + 1 >= static_cast<int>(f.situation.levels.size())
-                                : f.knobs.resolution_scale >= 1.0);
+    // At the finest step the only finer choice is a denser mask (dense frames: none at full
+    // resolution). It is required only when it clearly fits on the measured cost: frame i's time
+    // scaled by the denser mask's work, under 0.8 x the aim (the model may judge it a little
+    // differently; a frame at the finest step under 0.6 aim on a sparse mask may rightly stay).
+    bool finest = false;
+    if (f.knobs.step_factor <= c.min_step * 1.0001) {
+      if (!a.foveated()) {
+        finest = f.knobs.resolution_scale >= 1.0;
+      } else if (f.knobs.foveation_level + 1 >= static_cast<int>(f.situation.levels.size())) {
+        finest = true;
+      } else {
+        gr::Knobs denser = f.knobs;
+        denser.foveation_level += 1;
+        finest = f.frame_ms * gr::CostPredictor::work(n.situation, denser) / w > 0.8 * aims[i];
+      }
+    }
     if (f.frame_ms < 0.6 * aims[i] && !finest) {
       ++fast;
       EXPECT_TRUE(finer(n.knobs, f.knobs)) << what << ": frame " << i << " took " << f.frame_ms << " ms (aim " << aims[i]

@@ -87,7 +87,8 @@ class CostPredictor {
   Krls krls_;
   LinearRls linear_;
   double sigma0_ = 1.0;        // the first frame's cost per unit of work (ns)
-  double sigma_recent_ = 1.0;  // moving average of the measured cost per unit (weight 0.3)
+  double sigma_recent_ = 1.0;  // median of the last 3 measured costs per unit
+  std::deque<double> recent_sigmas_;
   std::size_t samples_ = 0;
 };
 
