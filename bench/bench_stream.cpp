@@ -52,6 +52,17 @@ struct StreamConfig {
   std::uint32_t seed = 1;
   std::vector<std::string> modes = {"low", "medium", "high", "foveated", "foveated-acuity", "budgeted"};
   std::string scenario = "walk";       // walk | walk-away | still | two-users
+  // The thesis rows' regions: clipped (foveation::foveal_region, the bounding box of the view
+  // pyramid clipped to the wall; the default so far) or gaze (foveation::gaze_centred_region:
+  // centred on the gaze point, as thesis 6.2.1 describes it).
+  std::string thesis_region = "clipped";
+  // foveated-acuity (docs/benchmarks/stream.md): Geisler-Perry's eccentric threshold, and a
+  // floor of the thesis map's best QP within the 2.5 deg where the viewer foveal PSNR is measured
+  // (without it a far viewer's fovea gets coarse QPs: perceptually fine, 5 dB below the thesis
+  // core in per-pixel PSNR).
+  std::string acuity_threshold = "eccentric";  // foveal | eccentric (AcuityQpParams::Threshold)
+  double acuity_floor_deg = 2.5;               // AcuityQpParams::floor_deg / floor_qp
+  int acuity_floor_qp = 29;
   std::string regions;                 // thesis | acuity: only that foveated row (default: both)
   bool refine = false;                 // progressive refinement of still pictures (foveated rows)
   int refine_qp = 31;
@@ -111,7 +122,8 @@ FrameViewers viewers_at(const StreamConfig& cfg, const std::vector<gaze::GazeStr
   FrameViewers out;
   auto add = [&](foveation::Vec3 head, foveation::Vec3 look) {
     out.gaze.viewers.push_back({head, look});
-    foveation::PixelRect r = foveation::foveal_region(wall, head, look);
+    foveation::PixelRect r = cfg.thesis_region == "gaze" ? foveation::gaze_centred_region(wall, head, look)
+                                                         : foveation::foveal_region(wall, head, look);
     if (!r.empty()) out.gaze.regions.push_back(r);
   };
   if (cfg.scenario == "walk-away") {
@@ -426,6 +438,10 @@ scenario_ok:
     SessionConfig s;
     s.mode = r.mode;
     s.regions = acuity ? Regions::acuity : Regions::thesis;
+    s.acuity.threshold = cfg.acuity_threshold == "eccentric" ? foveation::AcuityQpParams::Threshold::eccentric
+                                                             : foveation::AcuityQpParams::Threshold::foveal;
+    s.acuity.floor_deg = cfg.acuity_floor_deg;
+    s.acuity.floor_qp = cfg.acuity_floor_qp;
     s.refine = {.enabled = cfg.refine && r.mode == Mode::foveated, .target_qp = cfg.refine_qp, .step = cfg.refine_step};
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
@@ -473,7 +489,9 @@ scenario_ok:
     const FrameViewers fv = viewers_at(cfg, users, wall, i);
     const std::vector<foveation::PixelRect>& regions = fv.gaze.regions;
     double area = 0;
-    for (const auto& r : regions) area += (r.x1 - r.x0) * (r.y1 - r.y0);
+    for (const auto& r : regions)  // the part on the wall (gaze-centred regions are not clipped)
+      area += std::max(0.0, std::min<double>(r.x1, layout.width_px) - std::max(0.0, r.x0)) *
+              std::max(0.0, std::min<double>(r.y1, layout.height_px) - std::max(0.0, r.y0));
     region_area_fraction.push_back(area / (static_cast<double>(layout.width_px) * layout.height_px));
     const bool measure = i % std::max(1, cfg.quality_every) == 0;
     const bool measure_wall = cfg.scenario == "still";  // whole-wall PSNR of every frame
@@ -556,6 +574,14 @@ scenario_ok:
     for (double b : r.frame_bits) total += b;
     double avg = r.frame_bits.empty() ? 0 : total / r.frame_bits.size() * cfg.fps / 1e6;
     double max_w = window_max_mbps(r.frame_bits, cfg.fps, &windows);
+    // Frame 0 is every node's IDR (the session's start), in every mode alike: a 1-s window that
+    // holds it says more about the key frame than about the map. The peak without it:
+    nlohmann::json max_after = nullptr, avg_after = nullptr;
+    if (r.frame_bits.size() > 1) avg_after = (total - r.frame_bits[0]) / (r.frame_bits.size() - 1) * cfg.fps / 1e6;
+    if (static_cast<int>(r.frame_bits.size()) > cfg.fps) {
+      int later = 0;
+      max_after = window_max_mbps(std::vector<double>(r.frame_bits.begin() + 1, r.frame_bits.end()), cfg.fps, &later);
+    }
     Distribution ems = summarize(r.node_encode_ms);
     auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     auto mean = [](const std::vector<double>& v) {
@@ -567,6 +593,8 @@ scenario_ok:
                         {"avg_mbps", avg},
                         {"max_mbps", max_w},
                         {"one_second_windows", windows},
+                        {"avg_mbps_after_first_frame", avg_after},
+                        {"max_mbps_after_first_frame", max_after},
                         {"bits_per_frame", to_json(summarize(r.frame_bits))},
                         {"encode_ms_per_node", to_json(ems)},
                         {"encode_ms_median", ems.median},
@@ -603,6 +631,7 @@ scenario_ok:
       j["regions"] = "acuity";
       j["acuity_params"] = {{"model", foveation::to_string(sc.acuity.acuity.model)}, {"mar_w0_deg", sc.acuity.acuity.mar_w0_deg},
                             {"mar_slope", sc.acuity.acuity.mar_slope}, {"best_qp", sc.acuity.best_qp}, {"worst_qp", sc.acuity.worst_qp},
+                            {"threshold", cfg.acuity_threshold}, {"floor_deg", cfg.acuity_floor_deg}, {"floor_qp", cfg.acuity_floor_qp},
                             {"relation", {{"qp", sc.acuity.relation.qp}, {"detail_px", sc.acuity.relation.detail_px}}}};
     } else if (r.mode == Mode::foveated || r.mode == Mode::budgeted) {
       j["regions"] = "thesis";
@@ -665,7 +694,9 @@ scenario_ok:
   if (by_name.count("foveated-acuity")) {
     const auto& a = by_name["foveated-acuity"];
     auto over = [&](const char* other, const char* key) -> nlohmann::json {
-      if (!by_name.count(other) || !(by_name[other][key].get<double>() > 0)) return nullptr;
+      if (!by_name.count(other) || !by_name[other][key].is_number() || !a[key].is_number() ||
+          !(by_name[other][key].get<double>() > 0))
+        return nullptr;
       return a[key].get<double>() / by_name[other][key].get<double>();
     };
     auto check = [&](const std::string& name, nlohmann::json v, double limit) {
@@ -674,6 +705,13 @@ scenario_ok:
     };
     check("acuity_over_thesis_bits", over("foveated", "avg_mbps"), 0.70);
     check("acuity_peak_over_thesis_peak", over("foveated", "max_mbps"), 0.50);
+    if (a["avg_mbps_after_first_frame"].is_number()) {
+      check("acuity_over_thesis_bits_after_first_frame", over("foveated", "avg_mbps_after_first_frame"), 0.70);
+      check("acuity_over_low_after_first_frame", over("low", "avg_mbps_after_first_frame"), 1.2);
+      check("acuity_over_medium_after_first_frame", over("medium", "avg_mbps_after_first_frame"), 0.10);
+    }
+    if (a["max_mbps_after_first_frame"].is_number())
+      check("acuity_peak_over_thesis_peak_after_first_frame", over("foveated", "max_mbps_after_first_frame"), 0.50);
     check("acuity_over_medium", over("medium", "avg_mbps"), 0.10);
     check("acuity_over_low", over("low", "avg_mbps"), 1.2);
     if (by_name.count("foveated") && a["viewer_foveal_psnr_db"].is_number() && by_name["foveated"]["viewer_foveal_psnr_db"].is_number()) {
@@ -739,7 +777,8 @@ scenario_ok:
                     {"description", cfg.scenario == "walk-away" ? "one viewer before the wall centre, eye 1.7 m high, looking at the centre, 1 m -> 6 m -> 1 m over the run"
                                     : cfg.scenario == "still" ? "gaze_sim users; the content stops at still_at_s for still_for_s, then moves on"
                                     : cfg.scenario == "two-users" ? "two gaze_sim users" : "gaze_sim users walking"},
-                    {"still_at_s", cfg.still_at_s}, {"still_for_s", cfg.still_for_s}, {"refine", cfg.refine}}},
+                    {"still_at_s", cfg.still_at_s}, {"still_for_s", cfg.still_for_s}, {"refine", cfg.refine},
+                    {"thesis_region", cfg.thesis_region}}},
       {"users", {{"count", cfg.scenario == "walk-away" ? 1 : users_n}, {"model", cfg.scenario == "walk-away" ? "walk-away viewer" : "gaze_sim::simulate_wall_users (seed = --seed, one sample per frame)"},
                  {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
                  {"mean_region_area_fraction_of_wall", area_mean}}},
@@ -786,6 +825,16 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::IsMember({"walk", "walk-away", "still", "two-users"}))->capture_default_str();
   cmd->add_option("--regions", cfg->regions, "foveal QPs of the foveated row: thesis (50 deg regions) | acuity (default: both rows)")
       ->check(CLI::IsMember({"thesis", "acuity"}));
+  cmd->add_option("--thesis-region", cfg->thesis_region,
+                  "the thesis rows' 50 x 50 deg regions: clipped (view pyramid's box clipped to the wall) | gaze (centred on the gaze point, thesis 6.2.1)")
+      ->check(CLI::IsMember({"clipped", "gaze"}))->capture_default_str();
+  cmd->add_option("--acuity-threshold", cfg->acuity_threshold,
+                  "foveated-acuity: visibility threshold of the QP-detail relation: foveal (CT0 everywhere) | eccentric "
+                  "(Geisler-Perry's rise with eccentricity)")
+      ->check(CLI::IsMember({"foveal", "eccentric"}))->capture_default_str();
+  cmd->add_option("--acuity-floor-deg", cfg->acuity_floor_deg, "foveated-acuity: within this eccentricity at most --acuity-floor-qp (0: none)")
+      ->check(CLI::Range(0.0, 90.0))->capture_default_str();
+  cmd->add_option("--acuity-floor-qp", cfg->acuity_floor_qp, "foveated-acuity: the floor's QP")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_flag("--refine", cfg->refine, "progressive refinement of still pictures in the foveated rows");
   cmd->add_option("--refine-qp", cfg->refine_qp, "refinement target QP (default: medium's)")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_option("--refine-step", cfg->refine_step, "refinement: QP per frame")->check(CLI::Range(1, 51))->capture_default_str();

@@ -55,4 +55,12 @@ PixelRect foveal_region(const Wall& wall, Vec3 head, std::optional<Vec3> look_at
   return r;
 }
 
+PixelRect gaze_centred_region(const Wall& wall, Vec3 head, std::optional<Vec3> look_at, const FovealRegionParams& p) {
+  if (!(head.z > 0) || !wall.valid()) return {};
+  const Vec3 target = look_at.value_or(Vec3{head.x, head.y, 0.0});
+  const double d = length(target - head);
+  const double hw = d * std::tan(deg_to_rad(0.5 * p.width_deg)), hh = d * std::tan(deg_to_rad(0.5 * p.height_deg));
+  return {wall.to_px_x(target.x - hw), wall.to_px_y(target.y + hh), wall.to_px_x(target.x + hw), wall.to_px_y(target.y - hh)};
+}
+
 }  // namespace gazecast::foveation

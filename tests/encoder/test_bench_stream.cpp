@@ -127,6 +127,19 @@ TEST(BenchStream, StillScenarioWithAcuityMapsAndRefinement) {
     double own = 0;
     for (int i = 2; i < 10; ++i) own += bits[name][static_cast<std::size_t>(i)];
     EXPECT_NEAR(m["refine_bits_ratio_to_low"].get<double>(), own / low, 1e-9 * own / low) << name;
+    // Without frame 0 (every node's IDR): the mean of frames 1..11, and the best 1-s (10-frame)
+    // window among frames 1..11.
+    const auto& fb = bits[name];
+    double after = 0, best = 0;
+    for (std::size_t i = 1; i < fb.size(); ++i) after += fb[i];
+    for (std::size_t i = 1; i + 10 <= fb.size(); ++i) {
+      double w = 0;
+      for (std::size_t k = i; k < i + 10; ++k) w += fb[k];
+      best = std::max(best, w);
+    }
+    EXPECT_NEAR(m["avg_mbps_after_first_frame"].get<double>(), after / 11 * 10 / 1e6, 1e-9 * after) << name;
+    EXPECT_NEAR(m["max_mbps_after_first_frame"].get<double>(), best / 1e6, 1e-9 * best) << name;
+    EXPECT_LT(m["avg_mbps_after_first_frame"].get<double>(), m["avg_mbps"].get<double>()) << name;
     EXPECT_GE(m["viewer_fwqi"].get<double>(), -1.0);
     EXPECT_LE(m["viewer_fwqi"].get<double>(), 1.0);
   }
@@ -141,11 +154,15 @@ TEST(BenchStream, WalkAwayWithOneFoveatedRow) {
   fs::path d = temp_dir("walkaway");
   fs::path json = d / "stream.json", dump = d / "dump";
   CommandResult r = run("--wall " + tiny_layout(d).string() + " --scenario walk-away --regions acuity --frames 3"
-                        " --modes low,foveated,foveated-acuity --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+                        " --modes low,foveated,foveated-acuity --speed-frames 0 --thesis-region gaze --json " + json.string() +
+                        " --dump " + dump.string());
   ASSERT_EQ(r.code, 0) << r.output;
   nlohmann::json j = read_json(json);
   expect_contract(j, dump, {"low", "foveated-acuity"});  // --regions acuity drops the thesis row
   EXPECT_EQ(j["users"]["count"], 1);
+  EXPECT_EQ(j["scenario"]["thesis_region"], "gaze");
+  EXPECT_EQ(j["modes"][1]["acuity_params"]["threshold"], "eccentric");
+  EXPECT_EQ(j["modes"][1]["acuity_params"]["floor_qp"], 29);
   fs::remove_all(d);
 }
 

@@ -196,6 +196,29 @@ TEST(FoveationWall, ObliqueViewStretchesTheRegion) {
   EXPECT_GT(oblique.centre_x(), straight.centre_x());
 }
 
+TEST(FoveationWall, GazeCentredRegionKeepsItsCentreOnTheGazePoint) {
+  auto wall = fov::Wall::thesis();  // 1800 px/m across, 4096 / 2.25 = 1820.44 px/m up
+  // Looking straight at (3, 1.125) from 2 m: half-sizes 2 m * tan(25 deg) = 0.93262 m, as the
+  // clipped box of the view pyramid (which it fits inside the wall here).
+  auto r = fov::gaze_centred_region(wall, {3.0, 1.125, 2.0});
+  EXPECT_NEAR(r.x0, (3 - 0.93262) * 1800, 0.1);
+  EXPECT_NEAR(r.x1, (3 + 0.93262) * 1800, 0.1);
+  EXPECT_NEAR(r.y0, (2.25 - 1.125 - 0.93262) * 4096 / 2.25, 0.1);
+  EXPECT_NEAR(r.y1, (2.25 - 1.125 + 0.93262) * 4096 / 2.25, 0.1);
+  // From (1, 1.7, 2) at (4, 1.125): distance sqrt(9 + 0.330625 + 4) = 3.65111 m, half-size
+  // 1.70254 m; the centre stays the gaze point (7200, 2048) although the region reaches past the
+  // wall's top and bottom (not clipped), where the clipped pyramid box's centre moves away.
+  auto o = fov::gaze_centred_region(wall, {1.0, 1.7, 2.0}, fov::Vec3{4.0, 1.125, 0.0});
+  EXPECT_NEAR(o.centre_x(), 7200, 1e-6);
+  EXPECT_NEAR(o.centre_y(), 2048, 1e-6);
+  EXPECT_NEAR(o.x1 - o.x0, 2 * 1.70254 * 1800, 0.5);
+  EXPECT_LT(o.y0, 0);
+  EXPECT_GT(o.y1, 4096);
+  auto clipped = fov::foveal_region(wall, {1.0, 1.7, 2.0}, fov::Vec3{4.0, 1.125, 0.0});
+  EXPECT_GT(std::abs(clipped.centre_x() - 7200), 100);
+  EXPECT_TRUE(fov::gaze_centred_region(wall, {3.0, 1.1, -1.0}).empty());  // behind the wall
+}
+
 TEST(FoveationQp, FallOffIsMonotone) {
   fov::QpMapParams p;
   EXPECT_EQ(fov::qp_at_normalised_distance(p, 0), p.best_qp);
@@ -368,6 +391,23 @@ TEST(FoveationAcuityQp, FarViewerGetsACoarserMapAndTwoViewersTheFinest) {
   EXPECT_EQ(none.at(4, 4), 45);
 }
 
+TEST(FoveationAcuityQp, FovealFloorCapsTheQpWithinItsEccentricity) {
+  // The far viewer above (4 m, 10 mm pixels): row 5 is 50, 50, 50, 40, 40, 40, 40, 50, 50, 50.
+  // Macroblocks 3..6 reach within 0.16 m of the gaze (atan(0.16 / 4) = 2.29 deg <= 2.5), 2 and 7
+  // only 0.32 m (4.57 deg): a floor of QP 35 within 2.5 deg caps 3..6 and leaves the rest.
+  const fov::Viewer far{{0.8, 0.8, 4.0}, {0.8, 0.8, 0.0}};
+  auto p = hand_acuity();
+  p.floor_deg = 2.5;
+  p.floor_qp = 35;
+  auto m = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {far}, p);
+  const std::vector<int> row = {50, 50, 50, 35, 35, 35, 35, 50, 50, 50};
+  for (int x = 0; x < 10; ++x) EXPECT_EQ(m.at(x, 5), row[static_cast<std::size_t>(x)]) << x;
+  p.floor_qp = 45;  // a floor coarser than the map changes nothing
+  auto n = fov::acuity_qp_map(kHandWall, 0, 0, 160, 160, {far}, p);
+  EXPECT_EQ(n.at(4, 5), 40);
+  EXPECT_EQ(n.at(3, 5), 40);
+}
+
 TEST(FoveationAcuityQp, DefaultRelationIsTheMeasuredOne) {
   // The table compiled into foveation is the one `gazecast-bench qp-detail` wrote.
   std::ifstream in(std::string(GAZECAST_SOURCE_DIR) + "/docs/benchmarks/data/qp_detail.json");
@@ -376,4 +416,64 @@ TEST(FoveationAcuityQp, DefaultRelationIsTheMeasuredOne) {
   const auto r = fov::QpDetailRelation::measured_default();
   EXPECT_EQ(j["relation"]["qp"].get<std::vector<int>>(), r.qp);
   EXPECT_EQ(j["relation"]["detail_px"].get<std::vector<double>>(), r.detail_px);
+  // The RMS table: 255 x 10^(-PSNR/20) of the worse class per QP and block size (4 digits kept).
+  const auto scales = j["config"]["scales_px"].get<std::vector<double>>();
+  ASSERT_EQ(r.scales_px, scales);
+  ASSERT_EQ(r.rms.size(), r.qp.size());
+  const auto& classes = j["classes"];
+  for (std::size_t i = 0; i < r.qp.size(); ++i)
+    for (std::size_t k = 0; k < scales.size(); ++k) {
+      double worst = 1e9;
+      for (const auto& [name, rows] : classes.items()) {
+        ASSERT_EQ(rows[i]["qp"].get<int>(), r.qp[i]);
+        worst = std::min(worst, rows[i]["block_mean_psnr_db"][std::to_string(static_cast<int>(scales[k]))].get<double>());
+      }
+      EXPECT_NEAR(r.rms[i][k], 255 * std::pow(10.0, -worst / 20), 5e-4 * r.rms[i][k]) << "QP " << r.qp[i] << ", " << scales[k] << " px";
+    }
+  // At CT0 the table gives detail_px again.
+  for (double px : {1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0, 24.0, 32.0, 48.0, 64.0, 100.0})
+    EXPECT_EQ(r.coarsest_qp_within(px, fov::QpDetailRelation::kCt0Rms), r.coarsest_qp_within(px)) << px;
+}
+
+// AcuityQpParams::Threshold::eccentric: the threshold rises with eccentricity as Geisler-Perry's
+// CT0 exp(alpha f e / e2) at f = 1 / (2 MAR(e)); a hand-made RMS table then gives the QPs.
+TEST(FoveationAcuityQp, EccentricThresholdRisesWithEccentricityAndCoarsensThePeriphery) {
+  fov::AcuityQpParams p;  // linear MAR 1/48 deg + 0.0275 e; alpha 0.106, e2 2.3 deg
+  EXPECT_DOUBLE_EQ(fov::visibility_threshold_rms(p, 10.0), 255.0 / 64);  // foveal: CT0 everywhere
+  p.threshold = fov::AcuityQpParams::Threshold::eccentric;
+  EXPECT_NEAR(fov::visibility_threshold_rms(p, 0.0), 255.0 / 64, 1e-12);
+  // 2.5 deg: MAR 0.0895833 deg, f = 5.58140 c/deg, exp(0.106 * 5.58140 * 2.5 / 2.3) = 1.90232.
+  EXPECT_NEAR(fov::visibility_threshold_rms(p, 2.5), 3.984375 * 1.90232, 1e-3);
+  // 20 deg: MAR 0.570833 deg, f = 0.875912 c/deg, rise 2.24199.
+  EXPECT_NEAR(fov::visibility_threshold_rms(p, 20.0), 3.984375 * 2.24199, 1e-3);
+  fov::QpDetailRelation r{.qp = {20, 30, 40, 50}, .detail_px = {1, 2, 4, 8}, .scales_px = {1, 2, 4, 8},
+                          .rms = {{2, 1, 1, 1}, {6, 3, 2, 1}, {12, 6, 3.5, 2}, {20, 9, 5, 3}}};
+  ASSERT_TRUE(r.valid());
+  // At CT0 (3.98): details 1, 2, 4, 8 px, as detail_px. At 7.58 (2.5 deg): 1, 1, 2, 4 px.
+  EXPECT_EQ(r.coarsest_qp_within(2, 3.984375), 30);
+  EXPECT_EQ(r.coarsest_qp_within(2, 7.5795), 40);
+  EXPECT_EQ(r.coarsest_qp_within(1, 7.5795), 30);
+  EXPECT_EQ(r.coarsest_qp_within(4, 7.5795), 50);
+  EXPECT_EQ(r.coarsest_qp_within(0.5, 7.5795), 20);  // finer than any: the finest QP
+  // Running maximum over QP: a coarser QP never counts as keeping finer detail.
+  fov::QpDetailRelation bumpy{.qp = {20, 30}, .detail_px = {1, 2}, .scales_px = {1, 2}, .rms = {{5, 1}, {3, 1}}};
+  EXPECT_EQ(bumpy.coarsest_qp_within(1, 4), 20);
+  // A viewer 1 m before the thesis wall looking at (3, 1.125): the macroblock holding the gaze
+  // point keeps CT0 (QP 23, single pixels). The one 20 deg to the side (0.364 m, 1.064 m from the
+  // eye; a pixel there subtends 0.0299 deg) needs MAR(20) / 0.0299 = 19.1 px: at CT0 the measured
+  // relation's QP 44 (16 px), at 8.93 RMS (29.1 dB) QP 50, whose 16-px block means are at 29.5 dB
+  // (docs/benchmarks/data/qp_detail.json).
+  const auto wall = fov::Wall::thesis();
+  const fov::Viewer v{{3.0, 1.125, 1.0}, {3.0, 1.125, 0.0}};
+  fov::AcuityQpParams foveal;
+  auto fm = fov::acuity_qp_map(wall, 0, 0, 10800, 4096, {v}, foveal);
+  auto em = fov::acuity_qp_map(wall, 0, 0, 10800, 4096, {v}, p);
+  const int gx = 5400 / 16, gy = 2048 / 16;
+  EXPECT_EQ(fm.at(gx, gy), 23);
+  EXPECT_EQ(em.at(gx, gy), 23);
+  const int side = static_cast<int>(std::tan(20.0 * std::acos(-1.0) / 180) * 1800 / 16);  // 20 deg to the right
+  EXPECT_EQ(fm.at(gx + side, gy), 44);
+  EXPECT_EQ(em.at(gx + side, gy), 50);
+  EXPECT_GT(em.at(gx + side, gy), fm.at(gx + side, gy));
+  for (std::size_t i = 0; i < em.qp.size(); ++i) ASSERT_GE(em.qp[i], fm.qp[i]);  // never finer anywhere
 }

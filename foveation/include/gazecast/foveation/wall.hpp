@@ -37,4 +37,15 @@ struct FovealRegionParams {
 PixelRect foveal_region(const Wall& wall, Vec3 head, std::optional<Vec3> look_at = std::nullopt,
                         const FovealRegionParams& params = {});
 
+// The thesis' foveal region as its method describes it (thesis 6.2.1: macroblock quality by the
+// distance "to the gaze points of the observers", i.e. to the region's centre): centred on the
+// gaze point `look_at` (default: the foot of the perpendicular), width_deg x height_deg seen from
+// `head` at the gaze point's distance d (half-sizes d tan(width/2), d tan(height/2)), NOT
+// clipped to the wall, so its centre stays the gaze point when it reaches past the wall's edges.
+// foveal_region's clipped bounding box of the view pyramid moves the centre away from the gaze
+// (clipping, and the pyramid's asymmetric footprint for an oblique view). Empty when the head is
+// behind the wall.
+PixelRect gaze_centred_region(const Wall& wall, Vec3 head, std::optional<Vec3> look_at = std::nullopt,
+                              const FovealRegionParams& params = {});
+
 }  // namespace gazecast::foveation
