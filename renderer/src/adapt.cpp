@@ -354,7 +354,11 @@ void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional
   // A frame whose work jumped is the model meeting something new, not the noise the margin is for.
   const bool jumped = planned_jump_;
   planned_jump_ = false;
-  if (predicted_ms && *predicted_ms > 0 && frame_ms > 0 && !jumped) {
+  // Nor are the first frames', while the regressor has seen only a few (on the Mandelbulb run
+  // their +-30% errors held the aim at 0.6 T for the next 12 frames; a shorter window than 24
+  // instead left 7% of the unit test's frames over T).
+  ++observed_;
+  if (predicted_ms && *predicted_ms > 0 && frame_ms > 0 && !jumped && observed_ > config_.margin_learning_frames) {
     ratios_.push_back(frame_ms / *predicted_ms);
     while (static_cast<int>(ratios_.size()) > config_.margin_window) ratios_.pop_front();
   }

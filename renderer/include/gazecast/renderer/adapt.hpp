@@ -113,6 +113,7 @@ struct AdaptConfig {
   // the top of 24 ratios is their maximum).
   double margin_z = 1.75;
   int margin_window = 24;
+  int margin_learning_frames = 4;  // the first frames' errors are the regressor learning: not counted
   double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
   double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T
   double tolerance = 0.02;     // the step search stops within 2% of the aim
@@ -142,7 +143,8 @@ class AdaptController {
   double last_ms_ = -1;
   double last_work_ = -1;
   bool started_ = false;
-  bool planned_jump_ = false;  // the last plan saw its work jump (its error is not noise)
+  bool planned_jump_ = false;
+  int observed_ = 0;  // the last plan saw its work jump (its error is not noise)
   std::deque<double> ratios_;  // measured / predicted
 };
 
