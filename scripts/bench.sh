@@ -174,7 +174,7 @@ bench_stream() {
 # QP -> detail relation compiled into foveation (docs/ENCODER.md). Owner: the stream engineer.
 # The thesis rows use regions centred on the gaze point (--thesis-region gaze, thesis 6.2.1); the
 # acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg).
-# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 25 minutes at load 13-15 (qp-detail 1 min, walk 5 min, walk-away 4 min, still ~12 min, volume ~12 min).
+# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 7 minutes at nice -15, load 7-8 (25 minutes at load 13-15 without priority).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
