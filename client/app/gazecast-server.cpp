@@ -46,6 +46,12 @@ int main(int argc, char** argv) {
                  "foveated / budgeted: thesis (a 50 x 50 deg region per user) | acuity (per macroblock the coarsest QP "
                  "no viewer resolves, from the eyes and gaze points the wall sends; within --best-qp..--worst-qp)")
       ->check(CLI::IsMember({"thesis", "acuity"}));
+  app.add_option("--acuity-threshold", e.acuity_threshold,
+                 "--regions acuity: visibility threshold: foveal (CT0 everywhere) | eccentric (Geisler-Perry's rise with eccentricity)")
+      ->check(CLI::IsMember({"foveal", "eccentric"}));
+  app.add_option("--acuity-floor-deg", e.acuity_floor_deg, "--regions acuity: within this eccentricity at most --acuity-floor-qp (0: none)")
+      ->check(CLI::Range(0.0, 90.0));
+  app.add_option("--acuity-floor-qp", e.acuity_floor_qp, "--regions acuity: the floor's QP")->check(CLI::Range(0, 51));
   app.add_flag("--refine", e.refine, "foveated: refine a still picture step by step to --refine-qp (docs/ENCODER.md)");
   app.add_option("--refine-qp", e.refine_qp, "--refine: QP every macroblock reaches while the picture is still")
       ->check(CLI::Range(0, 51));

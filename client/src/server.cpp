@@ -343,6 +343,10 @@ class RankEncoder {
     // The acuity map keeps within the same bounds as the thesis regions' QPs.
     sc.acuity.best_qp = e.best_qp;
     sc.acuity.worst_qp = e.worst_qp;
+    sc.acuity.threshold = e.acuity_threshold == "eccentric" ? foveation::AcuityQpParams::Threshold::eccentric
+                                                            : foveation::AcuityQpParams::Threshold::foveal;
+    sc.acuity.floor_deg = e.acuity_floor_deg;
+    sc.acuity.floor_qp = e.acuity_floor_qp;
     sc.refine.enabled = e.refine;
     sc.refine.target_qp = e.refine_qp;
     sc.refine.step = e.refine_step;
@@ -934,6 +938,8 @@ class RankSession {
     report["config"] = {{"columns", cfg_.columns}, {"rows", cfg_.rows}, {"node_width", cfg_.node_width},
                         {"node_height", cfg_.node_height}, {"fps", cfg_.fps}, {"frames", cfg_.frames},
                         {"mode", e.mode}, {"best_qp", e.best_qp}, {"worst_qp", e.worst_qp}, {"regions", e.regions},
+                        {"acuity_threshold", e.acuity_threshold}, {"acuity_floor_deg", e.acuity_floor_deg},
+                        {"acuity_floor_qp", e.acuity_floor_qp},
                         {"refine", e.refine}, {"refine_qp", e.refine_qp}, {"refine_step", e.refine_step},
                         {"fixed_qp", e.fixed_qp}, {"intra_refresh", e.intra_refresh},
                         {"keyframe_interval", e.keyframe_interval}, {"max_payload", cfg_.max_payload},

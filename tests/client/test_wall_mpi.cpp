@@ -94,7 +94,10 @@ TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
 // that the tracking rank sends with the regions (docs/PROTOCOL.md, type 1).
 TEST(WallSession, AcuityRegionsShapeTheQpMapFromTheViewersEyesAndGaze) {
   auto dir = fresh_dir("acuity");
-  Session s = run_session(dir, 2, 90, {"--users", "2", "--export-qp"}, {"--regions", "acuity"});
+  // The bench's acuity settings: the eccentric threshold and a QP 29 floor within 2.5 deg.
+  Session s = run_session(dir, 2, 90, {"--users", "2", "--export-qp"},
+                          {"--regions", "acuity", "--acuity-threshold", "eccentric", "--acuity-floor-deg", "2.5",
+                           "--acuity-floor-qp", "29"});
   ASSERT_EQ(s.ranks.size(), 2u);
   ASSERT_EQ(s.server["config"]["regions"], "acuity");
   const int best_qp = s.server["config"]["best_qp"].get<int>(), worst_qp = s.server["config"]["worst_qp"].get<int>();
@@ -112,6 +115,11 @@ TEST(WallSession, AcuityRegionsShapeTheQpMapFromTheViewersEyesAndGaze) {
   gazecast::foveation::AcuityQpParams ap;
   ap.best_qp = best_qp;
   ap.worst_qp = worst_qp;
+  ASSERT_EQ(s.server["config"]["acuity_threshold"], "eccentric");
+  ap.threshold = gazecast::foveation::AcuityQpParams::Threshold::eccentric;
+  ap.floor_deg = s.server["config"]["acuity_floor_deg"].get<double>();
+  ap.floor_qp = s.server["config"]["acuity_floor_qp"].get<int>();
+  ASSERT_EQ(ap.floor_qp, 29);
   int maps = 0, gaze_nodes = 0, graded = 0;
   for (const auto& f : s.server["frames"]) {
     const std::int64_t seq = f["regions_seq"].get<std::int64_t>();

@@ -38,6 +38,13 @@ struct ServerEncoding {
   // (per macroblock the coarsest QP no viewer resolves, from the eyes and gaze points on the back
   // channel; within best_qp..worst_qp). encoder::Regions.
   std::string regions = "thesis";
+  // acuity: the relation's visibility threshold (foveal: CT0 everywhere | eccentric: Geisler-
+  // Perry's rise with eccentricity) and a floor (at most acuity_floor_qp within acuity_floor_deg
+  // of a gaze; 0: none), foveation::AcuityQpParams. gazecast-bench stream's acuity row uses
+  // eccentric, 2.5 deg, QP 29.
+  std::string acuity_threshold = "foveal";
+  double acuity_floor_deg = 0;
+  int acuity_floor_qp = 51;
   // foveated: refine still pictures step by step to refine_qp (encoder::RefineParams).
   bool refine = false;
   int refine_qp = 31;
