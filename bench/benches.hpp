@@ -13,5 +13,6 @@ Body add_wall(CLI::App& app);
 Body add_adapt(CLI::App& app);
 Body add_peer(CLI::App& app);
 Body add_qp_detail(CLI::App& app);
+Body add_remote(CLI::App& app);
 
 }  // namespace gazecast::bench

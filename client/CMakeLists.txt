@@ -33,11 +33,14 @@ add_library(gazecast_client
   src/wall_content.cpp
   src/wall_node.cpp
   src/process.cpp
-  src/relay.cpp)
+  src/relay.cpp
+  src/remote.cpp
+  src/remote_session.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)
 target_link_libraries(gazecast_client
   PUBLIC gazecast::protocol gazecast::common gazecast::foveation gazecast::gaze_sim gazecast::encoder gazecast::renderer
+         gazecast::foveated
          Boost::headers Threads::Threads
   PRIVATE MPI::MPI_CXX glfw gazecast::warnings)
 
@@ -45,5 +48,7 @@ add_executable(gazecast-server app/gazecast-server.cpp)
 target_link_libraries(gazecast-server PRIVATE gazecast::client gazecast::common gazecast::warnings)
 add_executable(gazecast-wall app/gazecast-wall.cpp)
 target_link_libraries(gazecast-wall PRIVATE gazecast::client gazecast::common gazecast::warnings)
+add_executable(gazecast-client app/gazecast-client.cpp)
+target_link_libraries(gazecast-client PRIVATE gazecast::client gazecast::common gazecast::warnings)
 add_executable(gazecast-relay app/gazecast-relay.cpp)
 target_link_libraries(gazecast-relay PRIVATE gazecast::client gazecast::common gazecast::warnings)

@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-volume-pairs wall-delay adapt peer)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-volume-pairs wall-delay adapt peer remote)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -309,6 +309,16 @@ bench_wall_volume_pairs() {
       --content volume --volume "$mri" --tf tissue --server-ranks 1 --compare-server-ranks 2 \
       --json "$OUT/wall-volume-thesis8-k1-vs-k2-pair$i.json"
   done
+}
+
+# --- remote: docs/benchmarks/remote.md (gazecast-bench remote, issue 16). Owner: the remote-session
+# engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
+# medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
+# loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
+# table. RUNTIME_PLACEHOLDER
+bench_remote() {
+  need gazecast-bench
+  "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done

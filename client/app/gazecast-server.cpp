@@ -1,21 +1,68 @@
 // gazecast-server: streams a wall's frames to its display nodes as RTP/H.264 over UDP. Started
 // by mpirun (mpirun -np K gazecast-server ...), the ranks split the nodes among themselves.
+#include <cstring>
 #include <optional>
 
 #include "gazecast/client/mpi_barrier.hpp"
+#include "gazecast/client/remote_session.hpp"
 #include "gazecast/client/server.hpp"
 #include "gazecast/client/server_group.hpp"
 #include "gazecast/common/app.hpp"
 #include "gazecast/common/log.hpp"
 
+namespace {
+
+// gazecast-server --remote (issue 16): one remote viewer, foveated samples instead of pixels.
+int remote_main(int argc, char** argv) {
+  using namespace gazecast;
+  client::RemoteServeConfig c;
+  bool remote = false;
+  std::string send_to, coder = "zstd-delta", mask, report;
+  CLI::App app{"gazecast-server --remote: render the sampling mask's rays for a remote viewer's gaze and send their "
+               "colours (docs/PROTOCOL.md, Samples payload) to gazecast-client",
+               "gazecast-server --remote"};
+  add_log_level_option(app);
+  app.add_flag("--remote", remote, "the remote session (this mode)")->required();
+  app.add_option("--volume", c.volume, "a volume file (.nii, .nii.gz, .mhd, .mha, .dat) or synthetic:<kind>[:<size>]")
+      ->required();
+  app.add_option("--mask", mask, "the sampling mask file (gazecast-stipple; the client needs the same file)")
+      ->required()->check(CLI::ExistingFile);
+  app.add_option("--tf", c.transfer_function, "transfer function preset or file")->capture_default_str();
+  app.add_option("--address", c.address, "address to listen on")->capture_default_str();
+  app.add_option("--port", c.port, "UDP port for the client's gaze and NACKs")->capture_default_str()->check(CLI::Range(0, 65535));
+  app.add_option("--send-to", send_to, "HOST:PORT the stream goes to (default: where the gaze comes from; a relay in tests)");
+  app.add_option("--frames", c.frames, "stop after serving this many frames (0: no limit)")->check(CLI::NonNegativeNumber);
+  app.add_option("--idle-exit-s", c.idle_exit_s, "stop this long after the last gaze (0: never)")->check(CLI::NonNegativeNumber);
+  app.add_option("--orbit-deg-per-frame", c.orbit_deg_per_frame, "camera orbit per frame served")->capture_default_str();
+  app.add_option("--rate-mbps", c.rate_mbps, "pacing rate")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--coder", coder, "samples coder: zstd-delta | raw")->capture_default_str()
+      ->check(CLI::IsMember({"zstd-delta", "raw"}));
+  app.add_option("--device", c.device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
+  app.add_option("--report", report, "JSON summary of the session");
+  return run_app(app, argc, argv, [&] {
+    c.mask_file = mask;
+    c.report = report;
+    c.coder = coder == "raw" ? client::SamplesCoder::raw : client::SamplesCoder::zstd_delta;
+    if (!send_to.empty()) c.send_to = client::parse_endpoint(send_to).value();
+    log::set_prefix("server");
+    client::serve_remote(c).value();
+    return kExitOk;
+  });
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace gazecast;
+  for (int i = 1; i < argc; ++i)
+    if (std::strcmp(argv[i], "--remote") == 0) return remote_main(argc, argv);
   // MPI only under mpirun: a plain `gazecast-server` is one rank and needs no MPI runtime.
   std::optional<client::MpiEnvironment> mpi;
   if (client::launched_by_mpirun()) mpi.emplace(argc, argv);
   client::ServerConfig c;
   client::ServerEncoding& e = c.encoding;
-  CLI::App app{"gazecast-server: encode every display node's region and stream it as RTP/H.264 (RFC 6184)",
+  CLI::App app{"gazecast-server: encode every display node's region and stream it as RTP/H.264 (RFC 6184); "
+               "with --remote, one remote viewer's foveated samples instead (gazecast-server --remote --help)",
                "gazecast-server"};
   add_log_level_option(app);
   app.add_option("--columns", c.columns, "wall nodes per row")->check(CLI::Range(1, 64));

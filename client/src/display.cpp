@@ -72,4 +72,10 @@ void Window::draw(const ImageRGBA8& image) {
 void Window::swap() { glfwSwapBuffers(impl_->window); }
 bool Window::should_close() const { return glfwWindowShouldClose(impl_->window) != 0; }
 
+std::array<double, 2> Window::cursor() const {
+  std::array<double, 2> p{0, 0};
+  glfwGetCursorPos(impl_->window, &p[0], &p[1]);
+  return p;
+}
+
 }  // namespace gazecast::client

@@ -11,6 +11,14 @@ gazecast_add_test(test_samples_payload
   LABELS unit
   TIMEOUT 60)
 
+# The remote session as processes: gazecast-server --remote, gazecast-client, gazecast-relay.
+gazecast_add_test(test_remote_cli
+  SOURCES test_remote_cli.cpp
+  LIBS gazecast::client nlohmann_json::nlohmann_json
+  LABELS integration
+  TIMEOUT 300)
+add_dependencies(test_remote_cli gazecast-server gazecast-client gazecast-relay)
+
 gazecast_add_test(test_wall_unit
   SOURCES test_wall_unit.cpp
   LIBS gazecast::client

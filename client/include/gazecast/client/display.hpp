@@ -1,6 +1,7 @@
 #pragma once
 // A node's window: GLFW (X11; under CI, Xvfb), the decoded picture drawn 1:1 with
 // glDrawPixels. The GL entry points are fetched through GLFW, so nothing links libGL directly.
+#include <array>
 #include <memory>
 #include <string>
 
@@ -20,6 +21,8 @@ class Window {
   void draw(const ImageRGBA8& image);
   void swap();
   bool should_close() const;
+  // The cursor in window pixels (top-left origin), as of the last swap's event poll.
+  std::array<double, 2> cursor() const;
 
  private:
   struct Impl;

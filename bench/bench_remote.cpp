@@ -1,0 +1,781 @@
+// gazecast-bench remote (issue 16): the remote eye-tracked session against sending pixels, on
+// the same gaze and camera sequence, over real UDP on loopback (server and client in threads of
+// this process, each with its own Vulkan device). Modes:
+//   samples        the server casts the mask's rays for the client's gaze and sends their colours
+//                  (zstd-delta payload); the client reconstructs and smooths them
+//   foveated-h264  the server renders the whole foveated frame and sends it as H.264 with the
+//                  foveal QP map around the same gaze (the wall's defaults), the client decodes
+//   medium-h264    the same frame at fixed QP 31
+// Lockstep: the client captures a gaze, sends it, waits for the frame rendered for it and shows
+// it; gaze-to-photon is capture to picture ready on the client's clock. Each mode also runs at
+// 1% and 5% random loss (gazecast's LossyRelay on the stream), with NACK. Quality against the
+// dense render of the same frame on every --quality-every-th frame. A coder table compares the
+// samples coders: raw, zstd-delta and x264 over the samples packed into a picture with a QP that
+// follows eccentricity.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "benches.hpp"
+#include "gazecast/client/assembler.hpp"
+#include "gazecast/client/h264_rtp.hpp"
+#include "gazecast/client/relay.hpp"
+#include "gazecast/client/remote.hpp"
+#include "gazecast/client/samples_payload.hpp"
+#include "gazecast/common/files.hpp"
+#include "gazecast/common/image_quality.hpp"
+#include "gazecast/common/log.hpp"
+#include "gazecast/common/machine.hpp"
+#include "gazecast/common/stats.hpp"
+#include "gazecast/encoder/frame.hpp"
+#include "gazecast/encoder/h264_decoder.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
+#include "gazecast/foveation/maps.hpp"
+#include "gazecast/gaze_sim/read.hpp"
+#include "gazecast/gaze_sim/source.hpp"
+#include "gazecast/renderer/foveated.hpp"
+#include "gazecast/renderer/foveated_mask.hpp"
+#include "gazecast/renderer/foveated_quality.hpp"
+#include "gazecast/renderer/renderer.hpp"
+#include "gazecast/renderer/transfer_function.hpp"
+#include "gazecast/renderer/volume.hpp"
+#include "gazecast/stippling/mask.hpp"
+#include "gazecast/stippling/stipple.hpp"
+
+namespace gazecast::bench {
+namespace {
+
+namespace fs = std::filesystem;
+namespace gr = gazecast::renderer;
+namespace gc = gazecast::client;
+
+struct RemoteConfig {
+  std::string volume;  // default synthetic:mandelbulb:256
+  std::string tf = "default";
+  std::string gaze_file;  // default: the simulator
+  int width = 1024, height = 1024;
+  int frames = 30;
+  int quality_every = 5;
+  double fps = 60;              // nominal rate for bits per second
+  double orbit_deg_per_frame = 0.5;
+  std::vector<std::string> modes = {"samples", "foveated-h264", "medium-h264"};
+  std::vector<double> losses = {0.01, 0.05};
+  int medium_qp = 31;
+  double region_deg = 10;       // foveated-h264: the foveal region's half-size around the gaze
+  double deadline_ms = 60;      // after a frame's first datagram
+  double rate_mbps = 400;       // pacing
+  bool no_coders = false;       // skip the coder table
+  std::uint32_t seed = 1;
+  std::string device = "auto";
+  std::string mask_cache;
+  double diagonal_in = 0;       // the display's diagonal for width x height pixels (0: the stippler's default display)
+  std::string json_path = "remote.json";
+};
+
+constexpr int kContentAlpha = 26;
+
+// The foveal QP ramp the wall streams with today (encoder::SessionConfig's defaults).
+foveation::QpMapParams wall_fovea() { return encoder::SessionConfig{}.fovea; }  // as bench render: 10% opacity is content
+
+nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+// Foveal content pixels (within fovea_deg of the gaze, content in the reference, or also in the
+// test when use_test) and their squared errors.
+gr::QualitySum foveal_content(const ImageRGBA8& test, const ImageRGBA8& ref, const foveation::View& view, int gx, int gy,
+                              bool use_test, double fovea_deg = 2.5) {
+  quality::PixelMask fovea(ref.width, ref.height);
+  const int reach = static_cast<int>(std::ceil(fovea_deg * view.display.pixels_per_degree() * 2.0)) + 2;
+  for (int y = std::max(0, gy - reach); y < std::min(ref.height, gy + reach); ++y) {
+    for (int x = std::max(0, gx - reach); x < std::min(ref.width, gx + reach); ++x) {
+      const bool content = ref.at(x, y)[3] >= kContentAlpha || (use_test && test.at(x, y)[3] >= kContentAlpha);
+      if (!content) continue;
+      if (view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy) <= fovea_deg) fovea.set(x, y);
+    }
+  }
+  gr::QualitySum q;
+  if (auto m = quality::measure(test, ref, &fovea)) q = *m;
+  return q;
+}
+
+struct Gaze {
+  double x = 0, y = 0;
+  bool valid = true;
+  bool saccade = false;
+};
+
+// The per-frame gaze: the simulator (frame-locked at fps) or a recording mapped onto the viewport.
+std::vector<Gaze> gaze_sequence(const RemoteConfig& cfg, const stippling::SamplingMask& mask) {
+  std::vector<Gaze> out;
+  std::unique_ptr<gaze::GazeSource> src;
+  double sx = 1, sy = 1, ox = 0, oy = 0;
+  if (cfg.gaze_file.empty()) {
+    gaze::ViewingParams vp;
+    vp.seed = cfg.seed;
+    vp.width_px = cfg.width;
+    vp.height_px = cfg.height;
+    vp.pixels_per_degree = mask.view.display.pixels_per_degree();
+    src = std::make_unique<gaze::SimulatedSource>(vp, gaze::PlaybackClock::frame_locked, cfg.fps);
+  } else {
+    gaze::ReadOptions ro;
+    ro.screen_width_px = mask.view.display.width_px;
+    ro.screen_height_px = mask.view.display.height_px;
+    auto rec = gaze::read_recording(cfg.gaze_file, ro);
+    if (!rec) throw ErrorException(Error{"--gaze: " + rec.error()});
+    if (rec->stream.screen_width_px > 0 && rec->stream.screen_height_px > 0) {
+      sx = static_cast<double>(mask.view.display.width_px) / rec->stream.screen_width_px;
+      sy = static_cast<double>(mask.view.display.height_px) / rec->stream.screen_height_px;
+    }
+    ox = mask.view.origin_x_px;
+    oy = mask.view.origin_y_px;
+    gaze::PlaybackOptions po;
+    po.clock = gaze::PlaybackClock::frame_locked;
+    po.frame_rate_hz = cfg.fps;
+    po.loop = true;
+    po.hold_last_valid = true;
+    src = std::make_unique<gaze::PlaybackSource>(std::move(rec->stream), po);
+  }
+  gr::SaccadeDetector saccades(mask.view.display.pixels_per_degree());
+  Gaze last{cfg.width / 2.0, cfg.height / 2.0, true, false};
+  for (int k = 0; k < cfg.frames; ++k) {
+    auto s = src->sample_at(0);
+    Gaze g = last;
+    g.saccade = false;
+    if (s && s->valid && std::isfinite(s->x_px) && std::isfinite(s->y_px)) {
+      g.x = std::clamp(s->x_px * sx - ox, 0.0, cfg.width - 1.0);
+      g.y = std::clamp(s->y_px * sy - oy, 0.0, cfg.height - 1.0);
+      gaze::GazeSample in = *s;
+      in.x_px = g.x;
+      in.y_px = g.y;
+      saccades.add(in);
+      g.saccade = saccades.took_saccade();
+    }
+    out.push_back(g);
+    last = g;
+  }
+  return out;
+}
+
+gr::Camera camera_at(const gr::Camera& base, const RemoteConfig& cfg, int k) {
+  gr::Camera c = base;
+  c.azimuth_deg += static_cast<float>(cfg.orbit_deg_per_frame * k);
+  return c;
+}
+
+foveation::QpMap foveal_qp_map(const RemoteConfig& cfg, const foveation::View& view, int gx, int gy) {
+  const double r = cfg.region_deg * view.display.pixels_per_degree();
+  foveation::PixelRect rect{gx - r, gy - r, gx + r, gy + r};
+  return foveation::qp_map(cfg.width, cfg.height, {rect}, wall_fovea());
+}
+
+struct FrameRecord {
+  bool shown = false;
+  bool complete = false;
+  double rays_fraction = 1;  // samples: rays that arrived (after repair) / cast
+  double latency_ms = NAN;
+  double client_ms = NAN;
+  int gaze_x = 0, gaze_y = 0;
+  ImageRGBA8 image;          // kept on quality frames only
+};
+
+struct RunResult {
+  std::vector<double> bytes;      // per frame sent (first transmissions)
+  std::vector<double> server_ms;  // per frame
+  std::vector<FrameRecord> frames;
+  gc::RemoteServerCounters server;
+  std::uint64_t relay_dropped = 0;
+  std::size_t nacked = 0, repaired = 0;
+  nlohmann::json client_counters;  // what the client's socket saw (diagnosis of lost frames)
+  double shown_fraction() const {
+    double n = 0;
+    for (const auto& f : frames) n += f.shown ? 1 : 0;
+    return frames.empty() ? NAN : n / static_cast<double>(frames.size());
+  }
+  double complete_fraction() const {
+    double n = 0;
+    for (const auto& f : frames) n += f.complete ? 1 : 0;
+    return frames.empty() ? NAN : n / static_cast<double>(frames.size());
+  }
+};
+
+struct Shared {
+  RemoteConfig cfg;
+  gr::VulkanContext* server_ctx = nullptr;
+  gr::VulkanContext* client_ctx = nullptr;
+  gr::Renderer* renderer = nullptr;
+  const stippling::SamplingMask* mask = nullptr;
+  std::uint64_t mask_hash = 0;
+  gr::Camera base_camera;
+  std::vector<Gaze> gazes;
+  gr::FoveatedOptions fo;
+};
+
+// Lockstep: a frame not seen at all this long after its gaze was sent counts as not shown (the
+// server renders a 1024^2 frame in well under a second on lavapipe, even under load).
+constexpr std::int64_t kFrameTimeoutUs = 5'000'000;
+constexpr std::int64_t kProbeUs = 25'000;
+constexpr int kProbeCount = 4;
+
+bool quality_frame(const RemoteConfig& cfg, int k) { return cfg.quality_every > 0 && k % cfg.quality_every == 0; }
+
+// The server's half of one run: serves every gaze until the client's last frame.
+void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, RunResult& result, std::string& error) {
+  try {
+    const RemoteConfig& cfg = sh.cfg;
+    auto fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
+    std::optional<encoder::H264Encoder> enc;
+    std::optional<gc::H264Packetizer> pack;
+    if (mode != "samples") {
+      encoder::EncoderConfig ec;
+      ec.width = cfg.width;
+      ec.height = cfg.height;
+      ec.fps = static_cast<int>(cfg.fps);
+      ec.base_qp = mode == "medium-h264" ? cfg.medium_qp : wall_fovea().worst_qp;
+      ec.threads = 1;
+      enc.emplace(encoder::H264Encoder::create(ec).value());
+      gc::PacketizerConfig pc;
+      pc.ssrc = 0x48323634;  // "H264"
+      pack.emplace(pc);
+    }
+    std::int64_t last_seq = -1;
+    for (;;) {
+      auto g = server.wait_gaze(last_seq, std::chrono::milliseconds(20000));
+      if (!g) throw ErrorException(Error{"server: no gaze for 20 s"});
+      last_seq = g->seq;
+      const int k = static_cast<int>(g->seq);
+      if (k >= cfg.frames) break;  // the client's goodbye
+      const auto t0 = std::chrono::steady_clock::now();
+      const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
+      gr::GazeInput gi{g->x_px, g->y_px, g->saccade};
+      gc::SentFrame sent;
+      if (mode == "samples") {
+        auto cast = fov.cast_samples(cam, gi, sh.fo).value();
+        gc::SamplesFrameInfo info;
+        info.frame_index = static_cast<std::uint32_t>(k);
+        info.gaze_x = static_cast<std::int16_t>(cast.gaze_x);
+        info.gaze_y = static_cast<std::int16_t>(cast.gaze_y);
+        info.gaze_capture_us = g->capture_us;
+        info.restart_history = cast.restart_history;
+        sent = server.send_samples(info, cast.colours).value();
+      } else {
+        gr::FoveatedOptions o = sh.fo;
+        o.readback = true;
+        auto frame = fov.render(cam, gi, o).value();
+        std::optional<foveation::QpMap> qp;
+        if (mode == "foveated-h264") qp = foveal_qp_map(cfg, sh.mask->view, frame.stats.gaze_x, frame.stats.gaze_y);
+        auto coded = enc->encode(encoder::RgbaView::of(frame.image), qp ? &*qp : nullptr).value();
+        auto nals = gc::split_annex_b(coded.data);
+        // The RTP timestamp carries the gaze's capture time (90 kHz is not needed here): the
+        // client matches the frame to the gaze it sent, as the samples header's echo does.
+        auto dgs = pack->packetize(nals, static_cast<std::uint32_t>(k), g->capture_us, static_cast<std::uint32_t>(k));
+        sent = server.send_datagrams(dgs).value();
+      }
+      result.bytes.push_back(static_cast<double>(sent.bytes));
+      result.server_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+  } catch (const std::exception& e) {
+    error = e.what();
+  }
+}
+
+RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
+  const RemoteConfig& cfg = sh.cfg;
+  RunResult result;
+  // Server first (any free port), then the client that sends to it, then the relay that
+  // forwards the stream to the client; the server learns where its stream goes last.
+  gc::RemoteServerConfig sc;
+  sc.rate_mbps = cfg.rate_mbps;
+  auto server = gc::RemoteServer::start(sc, sh.mask_hash).value();
+  gc::RemoteClientConfig cc;
+  cc.server = {"127.0.0.1", server->port()};
+  cc.deadline_us = static_cast<std::int64_t>(cfg.deadline_ms * 1000);
+  auto client = gc::RemoteClient::create(cc, sh.mask_hash).value();
+  std::unique_ptr<gc::LossyRelay> relay;
+  if (loss > 0) {
+    int relay_port = 0;
+    {
+      auto probe = gc::UdpSocket::bind("127.0.0.1", 0).value();  // a free port for the relay to bind
+      relay_port = probe.port();
+    }
+    gc::RelayConfig rc;
+    rc.listen_base = relay_port;
+    rc.forward_base = client.port();
+    rc.impair.drop = loss;
+    rc.seed = cfg.seed + 17;
+    relay = gc::LossyRelay::start(rc).value();
+    server->set_destination(gc::Endpoint{"127.0.0.1", relay_port}).value();
+  } else {
+    server->set_destination(gc::Endpoint{"127.0.0.1", client.port()}).value();
+  }
+  std::string server_error;
+  std::thread server_thread([&] { serve(sh, mode, *server, result, server_error); });
+
+  auto recon = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
+  auto decoder = encoder::H264Decoder::create().value();
+  gc::AssemblerConfig ac;
+  ac.deadline_us = cc.deadline_us;
+  gc::FrameAssembler assembler(ac);
+  ImageRGBA8 previous;
+  std::vector<std::uint8_t> buf;
+  std::optional<std::uint16_t> next_seq;  // H.264: the sequence number after the newest datagram
+  gr::FoveatedOptions show = sh.fo;
+  show.readback = true;
+  try {
+    for (int k = 0; k < cfg.frames; ++k) {
+      const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
+      gc::GazeSampleMsg m;
+      m.capture_us = static_cast<std::uint64_t>(gc::now_us());
+      m.x_px = static_cast<float>(g.x);
+      m.y_px = static_cast<float>(g.y);
+      m.valid = g.valid;
+      m.saccade = g.saccade;
+      client.send_gaze(m).value();
+      FrameRecord rec;
+      if (mode == "samples") {
+        auto fr = client.receive_frame(kFrameTimeoutUs).value();
+        if (fr) {
+          const auto t0 = std::chrono::steady_clock::now();
+          auto colours = gr::mask_order_samples(*sh.mask, fr->info.gaze_x, fr->info.gaze_y, fr->colours,
+                                                fr->complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(fr->received),
+                                                previous.width > 0 ? &previous : nullptr);
+          auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours}, show).value();
+          const double recon_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+          rec.shown = true;
+          rec.complete = fr->complete;
+          rec.rays_fraction = fr->info.rays_cast ? static_cast<double>(fr->rays_received) / fr->info.rays_cast : 1.0;
+          rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
+          rec.client_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0 + recon_ms;
+          rec.gaze_x = fr->info.gaze_x;
+          rec.gaze_y = fr->info.gaze_y;
+          result.nacked += fr->nacked;
+          result.repaired += fr->repaired;
+          previous = std::move(img.image);
+        }
+      } else {
+        const std::int64_t start = gc::now_us();
+        std::int64_t last_heard = start, last_probe = start;
+        bool done = false;
+        while (!done && gc::now_us() - start < kFrameTimeoutUs) {
+          auto n = client.receive_datagram(buf, 2000);
+          const std::int64_t now = gc::now_us();
+          if (n) {
+            if (auto pkt = gc::parse_rtp(std::span<const std::uint8_t>(buf.data(), *n))) {
+              const std::uint16_t next = static_cast<std::uint16_t>(pkt->header.sequence + 1);
+              if (!next_seq || static_cast<std::int16_t>(next - *next_seq) > 0) next_seq = next;
+            }
+            last_heard = now;
+            assembler.push(std::span<const std::uint8_t>(buf.data(), *n), now);
+          } else if (next_seq && now - last_heard > kProbeUs && now - last_probe > kProbeUs) {
+            // Silence: a frame lost whole leaves no gap to see. Ask for the next few sequence
+            // numbers; the server answers those it has sent (the rest: not in its history).
+            last_probe = now;
+            std::vector<std::uint16_t> probe;
+            for (int i = 0; i < kProbeCount; ++i) probe.push_back(static_cast<std::uint16_t>(*next_seq + i));
+            client.send_nack(assembler.ssrc(), probe).value();
+          }
+          assembler.poll(now);
+          auto nacks = assembler.take_nacks(now);
+          if (!nacks.empty()) {
+            result.nacked += nacks.size();
+            client.send_nack(assembler.ssrc(), nacks).value();
+          }
+          for (auto& d : assembler.take_drops())
+            if (d.frame_index == static_cast<std::uint32_t>(k)) done = true;
+          for (auto& f : assembler.take_frames()) {
+            if (f.frame_index != static_cast<std::uint32_t>(k)) continue;
+            done = true;
+            auto pics = decoder.decode(f.data.annex_b.data(), f.data.annex_b.size());
+            if (!pics || pics->empty()) break;
+            auto rgba = encoder::yuv420_to_rgba(pics->back().picture.view());
+            if (!rgba) break;
+            rec.shown = true;
+            rec.complete = !pics->back().damaged;
+            rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
+            rec.client_ms = static_cast<double>(gc::now_us() - f.first_packet_us) / 1000.0;
+            previous = std::move(rgba).value();
+          }
+        }
+        auto gz = gr::mask_gaze(*sh.mask, g.x, g.y);
+        rec.gaze_x = gz[0];
+        rec.gaze_y = gz[1];
+      }
+      if (rec.shown && quality_frame(cfg, k)) rec.image = previous;
+      result.frames.push_back(std::move(rec));
+    }
+  } catch (...) {
+    gc::GazeSampleMsg bye;
+    bye.capture_us = static_cast<std::uint64_t>(gc::now_us());
+    (void)client.send_gaze(bye);
+    server_thread.join();
+    throw;
+  }
+  // Goodbye: a gaze past the last frame ends the server loop. The frame counter is the seq.
+  for (int extra = 0; extra < 1; ++extra) {
+    gc::GazeSampleMsg bye;
+    bye.capture_us = static_cast<std::uint64_t>(gc::now_us());
+    client.send_gaze(bye).value();
+  }
+  server_thread.join();
+  result.server = server->counters();
+  {
+    const auto c = client.counters();
+    result.client_counters = {{"datagrams", c.datagrams}, {"garbage", c.garbage}, {"stale", c.stale},
+                              {"nack_requests", c.nack_requests}};
+    if (mode != "samples") result.client_counters["h264_assembler"] = gc::to_json(assembler.stats());
+  }
+  server->stop();
+  if (relay) {
+    relay->stop();
+    auto c = relay->counters();
+    result.relay_dropped = c.dropped_random + c.dropped_burst;
+  }
+  if (!server_error.empty()) throw ErrorException(Error{mode + " server: " + server_error});
+  return result;
+}
+
+// Samples packed into a picture: rays in cast order, 256 per 16x16 macroblock (Morton order
+// inside it, so neighbouring rays stay neighbours), macroblocks in raster order.
+struct Packing {
+  int width = 1024, height = 0;
+};
+std::array<int, 2> demorton8(std::uint32_t j) {
+  int x = 0, y = 0;
+  for (int b = 0; b < 4; ++b) {
+    x |= static_cast<int>((j >> (2 * b)) & 1u) << b;
+    y |= static_cast<int>((j >> (2 * b + 1)) & 1u) << b;
+  }
+  return {x, y};
+}
+std::array<int, 2> packed_at(const Packing& p, std::size_t k) {
+  const std::size_t mb = k / 256, per_row = static_cast<std::size_t>(p.width / 16);
+  auto in = demorton8(static_cast<std::uint32_t>(k % 256));
+  return {static_cast<int>(mb % per_row) * 16 + in[0], static_cast<int>(mb / per_row) * 16 + in[1]};
+}
+
+nlohmann::json coder_table(const Shared& sh) {
+  // Offline, on the same sequence: cast every frame once, code it three ways; the x264 one is
+  // decoded and reconstructed on its own client so its foveal PSNR is measured as shown.
+  const RemoteConfig& cfg = sh.cfg;
+  auto fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
+  auto exact = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
+  auto lossy = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
+  Packing pk;
+  pk.height = static_cast<int>((sh.mask->ray_count() + 16383) / 16384) * 16;
+  encoder::EncoderConfig ec;
+  ec.width = pk.width;
+  ec.height = pk.height;
+  ec.base_qp = 51;
+  ec.threads = 1;
+  auto enc = encoder::H264Encoder::create(ec).value();
+  auto dec = encoder::H264Decoder::create().value();
+  gr::FoveatedOptions show = sh.fo;
+  show.readback = true;
+  std::vector<double> raw_b, zstd_b, x264_b;
+  gr::QualitySum q_exact, q_x264;
+  for (int k = 0; k < cfg.frames; ++k) {
+    const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
+    const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
+    auto cast = fov.cast_samples(cam, {g.x, g.y, g.saccade}, sh.fo).value();
+    gc::SamplesFrameInfo info;
+    info.gaze_x = static_cast<std::int16_t>(cast.gaze_x);
+    info.gaze_y = static_cast<std::int16_t>(cast.gaze_y);
+    double bytes[2] = {0, 0};
+    for (int c = 0; c < 2; ++c) {
+      gc::SamplesCodecOptions o;
+      o.coder = c == 0 ? gc::SamplesCoder::raw : gc::SamplesCoder::zstd_delta;
+      const auto payloads = gc::encode_samples(info, cast.colours, o).value();
+      // 40 bytes of RTP header and extensions per datagram, as packetize_samples writes them.
+      for (const auto& p : payloads) bytes[c] += static_cast<double>(p.size()) + 40;
+    }
+    raw_b.push_back(bytes[0]);
+    zstd_b.push_back(bytes[1]);
+    // x264: pack, a QP per macroblock from the mean eccentricity of its rays, encode, decode, unpack.
+    ImageRGBA8 pic(pk.width, pk.height);
+    std::fill(pic.pixels.begin(), pic.pixels.end(), std::uint8_t{0});
+    const auto on = stippling::rays_on_screen(*sh.mask, cast.gaze_x, cast.gaze_y);
+    foveation::QpMap qp;
+    qp.mb_width = pk.width / 16;
+    qp.mb_height = pk.height / 16;
+    qp.qp.assign(static_cast<std::size_t>(qp.mb_width) * qp.mb_height, 51);
+    const double r_px = cfg.region_deg * sh.mask->view.display.pixels_per_degree();
+    std::vector<double> mb_ecc(qp.qp.size(), 0.0);
+    for (std::size_t j = 0; j < cast.colours.size(); ++j) {
+      auto at = packed_at(pk, j);
+      std::uint8_t* px = pic.at(at[0], at[1]);
+      const std::uint32_t c = cast.colours[j];
+      px[0] = static_cast<std::uint8_t>(c), px[1] = static_cast<std::uint8_t>(c >> 8), px[2] = static_cast<std::uint8_t>(c >> 16);
+      px[3] = 255;
+      const std::uint32_t i = on[j];
+      const double sx = sh.mask->ray_x[i] + cast.gaze_x - cfg.width, sy = sh.mask->ray_y[i] + cast.gaze_y - cfg.height;
+      // The wall's QP ramp over the distance from the gaze (r = 1 at the foveal region's edge).
+      const double d = std::max(std::abs(sx - cast.gaze_x), std::abs(sy - cast.gaze_y)) / r_px;
+      const std::size_t mb = j / 256;
+      if (j % 256 == 0) mb_ecc[mb] = d;
+      else mb_ecc[mb] = std::min(mb_ecc[mb], d);  // the macroblock's ray nearest the gaze decides
+    }
+    const std::size_t used_mbs = (cast.colours.size() + 255) / 256;
+    for (std::size_t mb = 0; mb < used_mbs; ++mb) {
+      auto at = packed_at(pk, mb * 256);
+      qp.qp[static_cast<std::size_t>(at[1] / 16) * qp.mb_width + static_cast<std::size_t>(at[0] / 16)] =
+          static_cast<std::int8_t>(foveation::qp_at_normalised_distance(wall_fovea(), mb_ecc[mb]));
+    }
+    auto coded = enc.encode(encoder::RgbaView::of(pic), &qp).value();
+    std::size_t packets = (coded.data.size() + 1199) / 1200;
+    x264_b.push_back(static_cast<double>(coded.data.size() + packets * 40));
+    auto pics = dec.decode(coded.data.data(), coded.data.size()).value();
+    auto back = encoder::yuv420_to_rgba(pics.back().picture.view()).value();
+    std::vector<std::uint32_t> x264_colours(cast.colours.size());
+    for (std::size_t j = 0; j < cast.colours.size(); ++j) {
+      auto at = packed_at(pk, j);
+      const std::uint8_t* px = back.at(at[0], at[1]);
+      // Opacity is not in the picture: x264 codes colour only; opaque stands in for it.
+      x264_colours[j] = px[0] | (px[1] << 8) | (px[2] << 16) | (0xffu << 24);
+    }
+    auto ce = gr::mask_order_samples(*sh.mask, cast.gaze_x, cast.gaze_y, cast.colours, {}, nullptr);
+    auto cx = gr::mask_order_samples(*sh.mask, cast.gaze_x, cast.gaze_y, x264_colours, {}, nullptr);
+    auto ie = exact.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, ce}, show).value().image;
+    auto ix = lossy.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, cx}, show).value().image;
+    if (quality_frame(cfg, k)) {
+      gr::RenderOptions ro;
+      ro.readback = true;
+      auto dense = sh.renderer->render(cam, cfg.width, cfg.height, ro).value().image;
+      // Content from the reference only: the x264 samples carry no opacity.
+      q_exact.add(foveal_content(ie, dense, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
+      q_x264.add(foveal_content(ix, dense, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
+    }
+  }
+  auto row = [&](const char* name, const std::vector<double>& b, double psnr, const char* note) {
+    double mean = 0;
+    for (double v : b) mean += v;
+    mean /= static_cast<double>(std::max<std::size_t>(1, b.size()));
+    return nlohmann::json{{"coder", name},
+                          {"bytes_per_frame", to_json(summarize(b))},
+                          {"avg_mbps", mean * 8 * cfg.fps / 1e6},
+                          {"foveal_psnr_content_db", num(psnr)},
+                          {"note", note}};
+  };
+  return nlohmann::json::array(
+      {row("raw", raw_b, q_exact.psnr_db(), "4 bytes per ray, lossless"),
+       row("zstd-delta", zstd_b, q_exact.psnr_db(), "planar byte deltas in Morton order, zstd level 3, lossless (default)"),
+       row("x264-packed", x264_b, q_x264.psnr_db(),
+           "256 rays per macroblock in Morton order, QP per macroblock from the wall's foveal ramp over its ray nearest the "
+           "gaze; colour only (opacity not coded); one slice stream, no per-packet independence")});
+}
+
+int run(const RemoteConfig& cfg_in) {
+  RemoteConfig cfg = cfg_in;
+  const std::string volume_spec = cfg.volume.empty() ? "synthetic:mandelbulb:256" : cfg.volume;
+  if (volume_spec.rfind("synthetic:", 0) != 0 && !fs::is_regular_file(volume_spec))
+    throw ErrorException(Error{"--volume: " + volume_spec + ": no such file"});
+  if (!cfg.gaze_file.empty() && !fs::is_regular_file(cfg.gaze_file))
+    throw ErrorException(Error{"--gaze: " + cfg.gaze_file + ": no such file"});
+  for (const auto& m : cfg.modes)
+    if (m != "samples" && m != "foveated-h264" && m != "medium-h264")
+      throw ErrorException(Error{"--modes: unknown mode '" + m + "' (samples, foveated-h264, medium-h264)"});
+  const std::string load_before = load_average();
+  const auto t_start = std::chrono::steady_clock::now();
+
+  gr::ContextOptions co;
+  co.device = cfg.device;
+  auto server_ctx = gr::VulkanContext::create(co).value();
+  auto client_ctx = gr::VulkanContext::create(co).value();
+  auto vol = gr::load_volume(volume_spec).value();
+  auto tf = gr::transfer_function_from_spec(cfg.tf).value();
+  auto renderer = gr::Renderer::create(server_ctx, vol, tf).value();
+
+  stippling::StippleConfig sc;
+  sc.screen_width = cfg.width;
+  sc.screen_height = cfg.height;
+  sc.seed = cfg.seed;
+  sc.progress = false;
+  sc.acuity.mar_samples = gr::kDefaultMarSamples;
+  sc.acuity.density_floor = gr::kDefaultDensityFloor;
+  if (cfg.diagonal_in > 0) sc.display = foveation::Display::from_diagonal(cfg.width, cfg.height, cfg.diagonal_in, 0.60);
+  const fs::path cache = cfg.mask_cache.empty() ? gr::default_mask_cache_dir() : fs::path(cfg.mask_cache);
+  bool built = false;
+  auto mask = gr::cached_sampling_mask(sc, cache, &built).value();
+  mask.acuity.mar_samples = sc.acuity.mar_samples;
+  const fs::path mask_file = cache / gr::mask_cache_name(sc);
+  const std::uint64_t mask_hash = gc::mask_file_hash(mask_file).value();
+  log::info("remote bench: ", cfg.width, "x", cfg.height, " mask with ", mask.ray_count(), " rays (", mask_file.string(),
+            ", hash ", gc::hash_hex(mask_hash), ")");
+
+  Shared sh;
+  sh.cfg = cfg;
+  sh.server_ctx = &server_ctx;
+  sh.client_ctx = &client_ctx;
+  sh.renderer = &renderer;
+  sh.mask = &mask;
+  sh.mask_hash = mask_hash;
+  sh.base_camera = gr::frame_box(vol.half_extent(), static_cast<float>(cfg.width) / static_cast<float>(cfg.height));
+  sh.gazes = gaze_sequence(cfg, mask);
+  sh.fo.render.early_termination = true;
+  sh.fo.render.empty_space_skipping = true;
+
+  // Dense references for the quality frames (the costly part: ~1-3 s each at 1024^2 on lavapipe).
+  std::map<int, ImageRGBA8> dense;
+  for (int k = 0; k < cfg.frames; ++k) {
+    if (!quality_frame(cfg, k)) continue;
+    gr::RenderOptions ro = sh.fo.render;
+    ro.readback = true;
+    dense[k] = renderer.render(camera_at(sh.base_camera, cfg, k), cfg.width, cfg.height, ro).value().image;
+  }
+  log::info("remote bench: ", dense.size(), " dense reference frames");
+
+  nlohmann::json modes = nlohmann::json::array();
+  std::map<std::string, nlohmann::json> by_mode;
+  for (const auto& mode : cfg.modes) {
+    log::info("remote bench: ", mode, ", no loss");
+    RunResult clean = run_mode(sh, mode, 0.0);
+    std::vector<double> latency, client_ms;
+    gr::QualitySum fovea;
+    gr::QualitySum periphery;
+    for (int k = 0; k < static_cast<int>(clean.frames.size()); ++k) {
+      const auto& f = clean.frames[static_cast<std::size_t>(k)];
+      if (std::isfinite(f.latency_ms)) latency.push_back(f.latency_ms);
+      if (std::isfinite(f.client_ms)) client_ms.push_back(f.client_ms);
+      auto it = dense.find(k);
+      if (it == dense.end() || f.image.width == 0) continue;
+      // Content pixels from the reference: decoded H.264 pictures carry no opacity.
+      fovea.add(foveal_content(f.image, it->second, mask.view, f.gaze_x, f.gaze_y, false));
+      periphery.add(gr::compare_foveated(f.image, it->second, mask.view, mask.acuity, f.gaze_x, f.gaze_y).periphery);
+    }
+    double mean_bytes = 0, max_bytes = 0;
+    for (double b : clean.bytes) {
+      mean_bytes += b;
+      max_bytes = std::max(max_bytes, b);
+    }
+    mean_bytes /= static_cast<double>(std::max<std::size_t>(1, clean.bytes.size()));
+    const Distribution lat = summarize(latency);
+    nlohmann::json row{{"mode", mode},
+                       {"avg_mbps", mean_bytes * 8 * cfg.fps / 1e6},
+                       {"max_mbps", max_bytes * 8 * cfg.fps / 1e6},
+                       {"latency_ms", {{"p50", lat.median}, {"p95", lat.p95}, {"min", lat.min}, {"max", lat.max}, {"count", lat.count}}},
+                       {"server_ms_median", percentile(clean.server_ms, 50)},
+                       {"client_ms_median", percentile(client_ms, 50)},
+                       {"foveal_psnr_content_db", num(fovea.psnr_db())},
+                       {"peripheral_ssim", num(periphery.ssim())},
+                       {"bytes_per_frame", to_json(summarize(clean.bytes))},
+                       {"server_ms", to_json(summarize(clean.server_ms))},
+                       {"client_ms", to_json(summarize(client_ms))},
+                       {"shown_fraction_loss_0", clean.shown_fraction()},
+                       {"client_counters_loss_0", clean.client_counters},
+                       {"server_counters_loss_0", {{"datagrams_sent", clean.server.datagrams_sent},
+                                                   {"retransmitted", clean.server.retransmitted},
+                                                   {"not_in_history", clean.server.not_in_history}}},
+                       {"frames", clean.frames.size()}};
+    for (double loss : cfg.losses) {
+      log::info("remote bench: ", mode, ", ", loss * 100, "% loss");
+      RunResult lossy = run_mode(sh, mode, loss);
+      const std::string tag = std::to_string(static_cast<int>(std::lround(loss * 100)));
+      double rays = 0;
+      for (const auto& f : lossy.frames) rays += f.shown ? f.rays_fraction : 0.0;
+      std::vector<double> lat_l;
+      for (const auto& f : lossy.frames)
+        if (std::isfinite(f.latency_ms)) lat_l.push_back(f.latency_ms);
+      row["shown_fraction_loss_" + tag] = lossy.shown_fraction();
+      row["loss_" + tag] = {{"shown_fraction", lossy.shown_fraction()},
+                            {"complete_fraction", lossy.complete_fraction()},
+                            {"rays_received_fraction", lossy.frames.empty() ? NAN : rays / static_cast<double>(lossy.frames.size())},
+                            {"datagrams_dropped", lossy.relay_dropped},
+                            {"nacked", lossy.nacked},
+                            {"repaired", lossy.repaired},
+                            {"retransmitted", lossy.server.retransmitted},
+                            {"client_counters", lossy.client_counters},
+                            {"latency_ms", to_json(summarize(lat_l))}};
+    }
+    by_mode[mode] = row;
+    modes.push_back(row);
+  }
+  nlohmann::json ratios = nlohmann::json::object();
+  if (by_mode.count("samples")) {
+    const double s = by_mode["samples"]["avg_mbps"].get<double>();
+    for (const char* other : {"foveated-h264", "medium-h264"})
+      if (by_mode.count(other)) ratios[std::string("samples_bits_over_") + other] = s / by_mode[other]["avg_mbps"].get<double>();
+  }
+  nlohmann::json coders = nlohmann::json::array();
+  if (!cfg.no_coders) {
+    log::info("remote bench: coder table");
+    coders = coder_table(sh);
+  }
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  nlohmann::json doc{
+      {"benchmark", "remote"},
+      {"machine", to_json(describe_machine())},
+      {"load_average_before", load_before},
+      {"load_average_after", load_average()},
+      {"device", server_ctx.info().name},
+      {"wall_seconds", wall_s},
+      {"config",
+       {{"volume", volume_spec}, {"tf", cfg.tf}, {"gaze", cfg.gaze_file.empty() ? "simulator" : cfg.gaze_file},
+        {"width", cfg.width}, {"height", cfg.height}, {"frames", cfg.frames}, {"quality_every", cfg.quality_every},
+        {"fps_for_bitrate", cfg.fps}, {"orbit_deg_per_frame", cfg.orbit_deg_per_frame}, {"medium_qp", cfg.medium_qp},
+        {"foveal_qp", {{"best_qp", wall_fovea().best_qp}, {"worst_qp", wall_fovea().worst_qp},
+                       {"region_half_size_deg", cfg.region_deg}}},
+        {"diagonal_in", cfg.diagonal_in}, {"display_px_per_deg", mask.view.display.pixels_per_degree()},
+        {"deadline_ms", cfg.deadline_ms}, {"rate_mbps", cfg.rate_mbps}, {"losses", cfg.losses},
+        {"mask", mask_file.filename().string()}, {"mask_rays", mask.ray_count()}, {"mask_hash", gc::hash_hex(mask_hash)},
+        {"samples_coder", "zstd-delta"}, {"seed", cfg.seed}}},
+      {"modes", modes},
+      {"ratios", ratios},
+      {"coders", coders}};
+  if (auto s = write_json_atomic(cfg.json_path, doc); !s) throw ErrorException(s.error());
+  for (const auto& row : modes) {
+    std::printf("%-14s %7.2f Mb/s (max %7.2f)  latency p50 %6.1f p95 %6.1f ms  server %6.1f client %6.1f ms  fovea %5.2f dB  "
+                "periphery SSIM %.3f  shown 1%% %.3f 5%% %.3f\n",
+                row["mode"].get<std::string>().c_str(), row["avg_mbps"].get<double>(), row["max_mbps"].get<double>(),
+                row["latency_ms"]["p50"].get<double>(), row["latency_ms"]["p95"].get<double>(),
+                row["server_ms_median"].get<double>(), row["client_ms_median"].get<double>(),
+                row["foveal_psnr_content_db"].is_number() ? row["foveal_psnr_content_db"].get<double>() : NAN,
+                row["peripheral_ssim"].is_number() ? row["peripheral_ssim"].get<double>() : NAN,
+                row.value("shown_fraction_loss_1", NAN), row.value("shown_fraction_loss_5", NAN));
+  }
+  std::printf("wrote %s (%.0f s)\n", cfg.json_path.c_str(), wall_s);
+  return 0;
+}
+
+}  // namespace
+
+Body add_remote(CLI::App& app) {
+  auto cfg = std::make_shared<RemoteConfig>();
+  auto* cmd = app.add_subcommand("remote",
+                                 "remote eye-tracked session: foveated samples over the wire vs. foveated and medium H.264 "
+                                 "(real UDP on loopback, lockstep, 0/1/5% loss)");
+  cmd->add_option("--volume", cfg->volume, "volume file or synthetic:<kind>[:<size>] (default synthetic:mandelbulb:256)");
+  cmd->add_option("--tf", cfg->tf, "transfer function preset or file")->capture_default_str();
+  cmd->add_option("--gaze", cfg->gaze_file, "gaze recording (default: the viewing simulator)");
+  cmd->add_option("--frames", cfg->frames, "frames per run (each mode runs 3 times: no loss, 1%, 5%)")
+      ->capture_default_str()->check(CLI::Range(2, 100000));
+  cmd->add_option("--width", cfg->width, "viewport width")->capture_default_str()->check(CLI::Range(32, 4096));
+  cmd->add_option("--height", cfg->height, "viewport height")->capture_default_str()->check(CLI::Range(32, 4096));
+  cmd->add_option("--quality-every", cfg->quality_every, "dense reference and quality on every k-th frame (0: none)")
+      ->capture_default_str()->check(CLI::Range(0, 100000));
+  cmd->add_option("--modes", cfg->modes, "samples, foveated-h264, medium-h264")->delimiter(',');
+  cmd->add_option("--losses", cfg->losses, "loss rates of the loss runs")->delimiter(',')->capture_default_str();
+  cmd->add_option("--medium-qp", cfg->medium_qp, "medium-h264's QP")->capture_default_str()->check(CLI::Range(0, 51));
+  cmd->add_option("--region-deg", cfg->region_deg, "foveated-h264: half-size of the foveal QP region around the gaze")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--deadline-ms", cfg->deadline_ms, "client: after a frame's first datagram, show what arrived")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--rate-mbps", cfg->rate_mbps, "server pacing")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--fps", cfg->fps, "nominal frame rate for bits per second")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--orbit-deg-per-frame", cfg->orbit_deg_per_frame, "camera orbit per frame")->capture_default_str();
+  cmd->add_flag("--no-coders", cfg->no_coders, "skip the coder table (raw / zstd-delta / x264-packed)");
+  cmd->add_option("--seed", cfg->seed, "simulator and mask seed")->capture_default_str();
+  cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | <index> | <name>")->capture_default_str();
+  cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
+  cmd->add_option("--diagonal-in", cfg->diagonal_in,
+                  "a display of --width x --height pixels with this diagonal at 60 cm (0: the stippler's default display; "
+                  "small test sizes need a small display for a foveated mask)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--json", cfg->json_path, "report")->capture_default_str();
+  return [cfg]() { return run(*cfg); };
+}
+
+}  // namespace gazecast::bench

@@ -1,0 +1,93 @@
+// Integration: gazecast-bench remote at 128x128 (issue 16): the JSON contract of the issue
+// (modes samples, foveated-h264, medium-h264 and their keys), the numbers sane (fractions in
+// 0..1, percentiles ordered, quality finite), the ratio recomputed from its two figures, and
+// the samples stream far below fixed medium H.264's bits; zstd-delta below raw.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+int run(const std::string& args, std::string& out) {
+  const std::string cmd = std::string(GAZECAST_BIN_DIR) + "/gazecast-bench " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int status = pclose(p);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace
+
+TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
+  const fs::path dir = fs::temp_directory_path() / ("gazecast-bench-remote-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string out;
+  const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --mask-cache " +
+                           (dir / "masks").string() + " --json " + (dir / "remote.json").string(),
+                       out);
+  ASSERT_EQ(code, 0) << out;
+  std::ifstream in(dir / "remote.json");
+  ASSERT_TRUE(in) << out;
+  const json doc = json::parse(in);
+  ASSERT_TRUE(doc.contains("modes"));
+  ASSERT_EQ(doc["modes"].size(), 3u);
+  std::map<std::string, json> by;
+  for (const auto& m : doc["modes"]) by[m["mode"].get<std::string>()] = m;
+  for (const char* name : {"samples", "foveated-h264", "medium-h264"}) {
+    ASSERT_TRUE(by.count(name)) << name;
+    const json& m = by[name];
+    for (const char* key : {"avg_mbps", "max_mbps", "server_ms_median", "client_ms_median", "foveal_psnr_content_db",
+                            "peripheral_ssim", "shown_fraction_loss_1", "shown_fraction_loss_5"}) {
+      ASSERT_TRUE(m.contains(key)) << name << " lacks " << key;
+      ASSERT_TRUE(m[key].is_number()) << name << "." << key << " = " << m[key].dump();
+    }
+    ASSERT_TRUE(m["latency_ms"].contains("p50") && m["latency_ms"].contains("p95"));
+    const double p50 = m["latency_ms"]["p50"].get<double>(), p95 = m["latency_ms"]["p95"].get<double>();
+    EXPECT_GT(p50, 0);
+    EXPECT_GE(p95, p50);
+    EXPECT_GT(m["avg_mbps"].get<double>(), 0);
+    EXPECT_GE(m["max_mbps"].get<double>(), m["avg_mbps"].get<double>());
+    EXPECT_GT(m["server_ms_median"].get<double>(), 0);
+    EXPECT_GT(m["client_ms_median"].get<double>(), 0);
+    const double psnr = m["foveal_psnr_content_db"].get<double>(), ssim = m["peripheral_ssim"].get<double>();
+    EXPECT_GT(psnr, 10) << name;
+    EXPECT_LE(psnr, 99) << name;
+    EXPECT_GT(ssim, 0) << name;
+    EXPECT_LE(ssim, 1) << name;
+    for (const char* key : {"shown_fraction_loss_1", "shown_fraction_loss_5"}) {
+      EXPECT_GE(m[key].get<double>(), 0);
+      EXPECT_LE(m[key].get<double>(), 1);
+    }
+    EXPECT_EQ(m["shown_fraction_loss_0"].get<double>(), 1.0) << name << ": a frame was lost without loss";
+  }
+  // Samples: lossless, so at least the foveal quality of the coded pixels; frames shown at 5% loss.
+  const double s = by["samples"]["avg_mbps"].get<double>(), med = by["medium-h264"]["avg_mbps"].get<double>();
+  EXPECT_NEAR(doc["ratios"]["samples_bits_over_medium-h264"].get<double>(), s / med, 1e-9 * s / med);
+  EXPECT_GE(by["samples"]["foveal_psnr_content_db"].get<double>(), by["foveated-h264"]["foveal_psnr_content_db"].get<double>());
+  EXPECT_GE(by["samples"]["shown_fraction_loss_5"].get<double>(), 0.9);
+  // Coders: raw, zstd-delta, x264-packed; zstd-delta is smaller than raw and as exact.
+  ASSERT_EQ(doc["coders"].size(), 3u);
+  const json& raw = doc["coders"][0];
+  const json& zstd = doc["coders"][1];
+  EXPECT_EQ(raw["coder"], "raw");
+  EXPECT_EQ(zstd["coder"], "zstd-delta");
+  EXPECT_LT(zstd["avg_mbps"].get<double>(), raw["avg_mbps"].get<double>());
+  EXPECT_EQ(zstd["foveal_psnr_content_db"], raw["foveal_psnr_content_db"]);
+  // The session's wire bytes are those of the same frames coded offline (payloads plus 40 bytes
+  // of RTP header and extensions per datagram), counted on the other side of the socket code.
+  EXPECT_NEAR(zstd["avg_mbps"].get<double>(), s, 0.02 * s);
+  fs::remove_all(dir);
+}
