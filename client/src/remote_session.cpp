@@ -107,14 +107,18 @@ Status serve_remote(const RemoteServeConfig& cfg) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   auto c = (*server)->counters();
   (*server)->stop();
-  std::printf("served %d frames, %llu gaze messages, %llu retransmitted, %llu mask mismatches\n", served,
-              static_cast<unsigned long long>(c.gaze_messages), static_cast<unsigned long long>(c.retransmitted),
-              static_cast<unsigned long long>(c.mask_mismatches));
+  std::printf("served %d frames, %llu gaze messages, %llu NACK messages, %llu retransmitted, %llu not in history, "
+              "%llu garbage, %llu mask mismatches\n",
+              served, static_cast<unsigned long long>(c.gaze_messages), static_cast<unsigned long long>(c.nack_messages),
+              static_cast<unsigned long long>(c.retransmitted), static_cast<unsigned long long>(c.not_in_history),
+              static_cast<unsigned long long>(c.garbage), static_cast<unsigned long long>(c.mask_mismatches));
   if (!cfg.report.empty()) {
     nlohmann::json j{{"frames", served},
                      {"gaze_messages", c.gaze_messages},
                      {"mask_mismatches", c.mask_mismatches},
                      {"retransmitted", c.retransmitted},
+                     {"nack_messages", c.nack_messages},
+                     {"garbage", c.garbage},
                      {"not_in_history", c.not_in_history},
                      {"bytes_per_frame", to_json(summarize(bytes))},
                      {"server_ms", to_json(summarize(server_ms))},

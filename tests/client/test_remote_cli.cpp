@@ -61,11 +61,13 @@ std::string read_text(const fs::path& p) {
 
 nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(read_text(p)); }
 
-std::vector<std::string> server_cmd(const fs::path& mask, int port, int frames, const fs::path& report,
-                                    const std::string& send_to = "") {
+// No frame limit: a gaze the client sent again while it waited for the server to come up may be
+// served too. The server stops once the client has gone quiet for a while (long enough for a
+// client's first reconstruction, shader compiles included, on a loaded machine).
+std::vector<std::string> server_cmd(const fs::path& mask, int port, const fs::path& report, const std::string& send_to = "") {
   std::vector<std::string> v = {(kBin / "gazecast-server").string(), "--remote", "--volume", "synthetic:mandelbulb:48",
-                                "--mask", mask.string(), "--port", std::to_string(port), "--frames", std::to_string(frames),
-                                "--idle-exit-s", "5", "--orbit-deg-per-frame", "1", "--report", report.string()};
+                                "--mask", mask.string(), "--port", std::to_string(port), "--idle-exit-s", "10",
+                                "--orbit-deg-per-frame", "1", "--report", report.string()};
   if (!send_to.empty()) v.insert(v.end(), {"--send-to", send_to});
   return v;
 }
@@ -91,7 +93,7 @@ TEST(remote_cli, ServerAndHeadlessClientShowEveryFrame) {
   const fs::path mask = make_mask(dir, 3);
   const int port = free_port();
   constexpr int kFrames = 12;
-  auto server = ChildProcess::start(server_cmd(mask, port, kFrames, dir / "server.json"), dir / "server.log");
+  auto server = ChildProcess::start(server_cmd(mask, port, dir / "server.json"), dir / "server.log");
   ASSERT_TRUE(server) << server.error().message;
   auto client = ChildProcess::start(client_cmd(mask, port, kFrames, dir), dir / "client.log");
   ASSERT_TRUE(client) << client.error().message;
@@ -106,7 +108,7 @@ TEST(remote_cli, ServerAndHeadlessClientShowEveryFrame) {
   EXPECT_EQ(c["frames_complete"].get<int>(), kFrames);
   EXPECT_EQ(pngs_in(dir / "frames"), static_cast<std::size_t>(kFrames));
   auto s = read_json(dir / "server.json");
-  EXPECT_EQ(s["frames"].get<int>(), kFrames);
+  EXPECT_GE(s["frames"].get<int>(), kFrames);
   EXPECT_EQ(s["mask_mismatches"].get<int>(), 0);
   EXPECT_GT(s["bytes_per_frame"]["min"].get<double>(), 0);
   fs::remove_all(dir);
@@ -120,11 +122,11 @@ TEST(remote_cli, FivePercentLossThroughTheRelayStillShowsTheFrames) {
   constexpr int kFrames = 40;
   auto relay = ChildProcess::start({(kBin / "gazecast-relay").string(), "--listen-base", std::to_string(relay_port),
                                     "--forward-base", std::to_string(client_port), "--drop", "0.05", "--seed", "5",
-                                    "--idle-exit-ms", "8000", "--json", (dir / "relay.json").string()},
+                                    "--idle-exit-ms", "30000", "--json", (dir / "relay.json").string()},
                                    dir / "relay.log");
   ASSERT_TRUE(relay);
   auto server = ChildProcess::start(
-      server_cmd(mask, port, kFrames, dir / "server.json", "127.0.0.1:" + std::to_string(relay_port)), dir / "server.log");
+      server_cmd(mask, port, dir / "server.json", "127.0.0.1:" + std::to_string(relay_port)), dir / "server.log");
   ASSERT_TRUE(server);
   auto client = ChildProcess::start(client_cmd(mask, port, kFrames, dir, client_port), dir / "client.log");
   ASSERT_TRUE(client);
@@ -150,7 +152,7 @@ TEST(remote_cli, AClientWithAnotherMaskGetsOneClearError) {
   const fs::path dir = test_dir("mask");
   const fs::path mask_a = make_mask(dir, 3), mask_b = make_mask(dir, 4);
   const int port = free_port();
-  auto server = ChildProcess::start(server_cmd(mask_a, port, 5, dir / "server.json"), dir / "server.log");
+  auto server = ChildProcess::start(server_cmd(mask_a, port, dir / "server.json"), dir / "server.log");
   ASSERT_TRUE(server);
   auto client = ChildProcess::start(client_cmd(mask_b, port, 5, dir), dir / "client.log");
   ASSERT_TRUE(client);
