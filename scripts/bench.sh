@@ -315,7 +315,7 @@ bench_wall_volume_pairs() {
 # engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
 # medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
 # loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
-# table. RUNTIME_PLACEHOLDER
+# table. About 1.5 minutes at load 7-9 (82 s at nice -15; 2.5 minutes for 6 frames at load 13 without).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
