@@ -1,4 +1,5 @@
 #include "gazecast/client/fec.hpp"
+#include "byte_order.hpp"
 
 #include <algorithm>
 #include <bit>
@@ -6,21 +7,7 @@
 namespace gazecast::client {
 namespace {
 
-std::uint16_t get16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
-std::uint32_t get32(const std::uint8_t* p) { return (static_cast<std::uint32_t>(get16(p)) << 16) | get16(p + 2); }
-std::uint64_t get64(const std::uint8_t* p) { return (static_cast<std::uint64_t>(get32(p)) << 32) | get32(p + 4); }
-void put16(std::vector<std::uint8_t>& o, std::uint16_t v) {
-  o.push_back(static_cast<std::uint8_t>(v >> 8));
-  o.push_back(static_cast<std::uint8_t>(v));
-}
-void put32(std::vector<std::uint8_t>& o, std::uint32_t v) {
-  put16(o, static_cast<std::uint16_t>(v >> 16));
-  put16(o, static_cast<std::uint16_t>(v));
-}
-void put64(std::vector<std::uint8_t>& o, std::uint64_t v) {
-  put32(o, static_cast<std::uint32_t>(v >> 32));
-  put32(o, static_cast<std::uint32_t>(v));
-}
+using wire::get16, wire::get32, wire::get64, wire::put16, wire::put32, wire::put64;
 
 std::uint16_t seq_of(std::span<const std::uint8_t> d) { return get16(d.data() + 2); }
 std::uint32_t ssrc_of(std::span<const std::uint8_t> d) { return get32(d.data() + 8); }

@@ -1,27 +1,12 @@
 #include "gazecast/client/rtp.hpp"
+#include "byte_order.hpp"
 
 #include <array>
 
 namespace gazecast::client {
 namespace {
 
-void put16(std::vector<std::uint8_t>& out, std::uint16_t v) {
-  out.push_back(static_cast<std::uint8_t>(v >> 8));
-  out.push_back(static_cast<std::uint8_t>(v));
-}
-void put32(std::vector<std::uint8_t>& out, std::uint32_t v) {
-  put16(out, static_cast<std::uint16_t>(v >> 16));
-  put16(out, static_cast<std::uint16_t>(v));
-}
-void put64(std::vector<std::uint8_t>& out, std::uint64_t v) {
-  put32(out, static_cast<std::uint32_t>(v >> 32));
-  put32(out, static_cast<std::uint32_t>(v));
-}
-std::uint16_t get16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
-std::uint32_t get32(const std::uint8_t* p) {
-  return (static_cast<std::uint32_t>(get16(p)) << 16) | get16(p + 2);
-}
-std::uint64_t get64(const std::uint8_t* p) { return (static_cast<std::uint64_t>(get32(p)) << 32) | get32(p + 4); }
+using wire::get16, wire::get32, wire::get64, wire::put16, wire::put32, wire::put64;
 
 std::size_t extension_body_size(const RtpHeader& h) {
   std::size_t n = 0;

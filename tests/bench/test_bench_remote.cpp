@@ -77,6 +77,9 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   const double s = by["samples"]["avg_mbps"].get<double>(), med = by["medium-h264"]["avg_mbps"].get<double>();
   EXPECT_NEAR(doc["ratios"]["samples_bits_over_medium-h264"].get<double>(), s / med, 1e-9 * s / med);
   EXPECT_GE(by["samples"]["foveal_psnr_content_db"].get<double>(), by["foveated-h264"]["foveal_psnr_content_db"].get<double>());
+  // 9 of this run's 10 frames: a check of the loss path on a short run, not the 95%
+  // target, which the 1024^2 benchmark (100%) and test_remote_cli (>= 95% through gazecast-relay)
+  // measure on longer sessions.
   EXPECT_GE(by["samples"]["shown_fraction_loss_5"].get<double>(), 0.9);
   // Coders: raw, zstd-delta, x264-packed; zstd-delta is smaller than raw and as exact.
   ASSERT_EQ(doc["coders"].size(), 3u);

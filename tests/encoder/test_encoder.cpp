@@ -38,6 +38,19 @@ EncoderConfig small_config(int base_qp) {
   return c;
 }
 
+// Every picture of one stream (Annex B), decoded by a fresh decoder and flushed.
+std::vector<DecodedFrame> decode_whole(const std::vector<std::uint8_t>& annex_b) {
+  auto dec = H264Decoder::create();
+  EXPECT_TRUE(dec.ok());
+  auto pics = dec->decode(annex_b.data(), annex_b.size());
+  EXPECT_TRUE(pics.ok());
+  std::vector<DecodedFrame> all = std::move(pics).value();
+  // Kept in a local: a range-for over flush().value() would iterate the temporary's member.
+  std::vector<DecodedFrame> rest = dec->flush().value();
+  for (auto& p : rest) all.push_back(std::move(p));
+  return all;
+}
+
 // Encodes one picture as the first (IDR) frame and returns the decoder's view of it.
 DecodedFrame encode_decode_first(const EncoderConfig& c, const ImageRGBA8& img, const foveation::QpMap* map) {
   auto enc = H264Encoder::create(c);
@@ -45,12 +58,7 @@ DecodedFrame encode_decode_first(const EncoderConfig& c, const ImageRGBA8& img, 
   auto f = enc->encode(RgbaView::of(img), map);
   EXPECT_TRUE(f.ok()) << (f.ok() ? "" : f.error().message);
   EXPECT_TRUE(f->idr);
-  auto dec = H264Decoder::create();
-  auto pics = dec->decode(f->data.data(), f->data.size());
-  EXPECT_TRUE(pics.ok());
-  std::vector<DecodedFrame> all = std::move(pics).value();
-  std::vector<DecodedFrame> rest = dec->flush().value();
-  for (auto& p : rest) all.push_back(std::move(p));
+  std::vector<DecodedFrame> all = decode_whole(f->data);
   EXPECT_EQ(all.size(), 1u);
   return std::move(all.at(0));
 }
@@ -330,10 +338,7 @@ TEST(WallEncoder, FoveatedMapFollowsTheRegionAcrossNodes) {
   const std::vector<foveation::PixelRect> local[2] = {{{80, 40, 240, 200}}, {{-80, 40, 80, 200}}};
   for (std::size_t k = 0; k < 2; ++k) {
     foveation::QpMap m = foveation::qp_map(160, 240, local[k], s.fovea);
-    auto dec = H264Decoder::create();
-    auto pics = dec->decode(f->nodes[k].data.data(), f->nodes[k].data.size()).value();
-    auto tail = dec->flush().value();
-    for (auto& p : tail) pics.push_back(std::move(p));
+    const std::vector<DecodedFrame> pics = decode_whole(f->nodes[k].data);
     ASSERT_EQ(pics.size(), 1u);
     ASSERT_EQ(pics[0].mb_qp.size(), m.qp.size());
     // A macroblock without coded residual shows the QP of the one before it (METHOD.md section
@@ -368,9 +373,7 @@ TEST(WallEncoder, FixedQpOverrideReachesEveryMacroblock) {
   ASSERT_TRUE(f.ok()) << f.error().message;
   ASSERT_EQ(f->nodes.size(), 2u);
   for (const auto& n : f->nodes) {
-    auto dec = H264Decoder::create();
-    auto pics = dec->decode(n.data.data(), n.data.size()).value();
-    for (auto& p : dec->flush().value()) pics.push_back(std::move(p));
+    const std::vector<DecodedFrame> pics = decode_whole(n.data);
     ASSERT_EQ(pics.size(), 1u);
     ASSERT_FALSE(pics[0].mb_qp.empty());
     for (int q : pics[0].mb_qp) ASSERT_EQ(q, 40);
