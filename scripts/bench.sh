@@ -212,7 +212,7 @@ bench_wall() {
 # burst 4 datagrams), 10/20/40 ms round trip, the default (40 ms) and the recommended reassembly
 # deadline (nack delay + 2 round trips + a frame period: 60 ms at 20, 100 ms at 40), NACK alone
 # and NACK + FEC; 300 frames each (20 runs), then the two targets at 600 frames. About
-# 8 minutes.
+# 4 minutes (205 s on a quiet machine).
 bench_wall_delay() {
   need gazecast-bench gazecast-server gazecast-wall gazecast-relay
   local kind burst rtt d fec tag
