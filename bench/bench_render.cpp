@@ -99,7 +99,7 @@ struct Config {
   double regular_ms = 0, foveated_ms = 0, speedup = 0;
   double compact_ms = 0, raycast_ms = 0, recon_ms = 0, temporal_ms = 0, fov_gpu_ms = 0;
   double other_ms = 0;  // host frame time not inside a timed pass (submit, barriers, copies, fence)
-  double upsample_ms = 0;  // the coarse periphery's blit
+  double upsample_ms = 0;  // the coarse periphery's upsampling (upsample.comp)
   double exact_fraction = 1;  // pixels of the exact region / screen pixels
   std::uint32_t rays = 0;
   double mean_step = 1;
@@ -262,7 +262,7 @@ Status write_plots(const fs::path& dir, const std::string& csv_sets, const std::
      << "set boxwidth 0.6\nset key outside right\n"
      << "plot '" << csv_passes << "' skip 1 using 3:xtic(2) title 'compaction' lc rgb '#999999', "
      << "'' skip 1 using 4 title 'raycast' lc rgb '#3366aa', '' skip 1 using 5 title 'reconstruction' lc rgb '#dd8833', "
-     << "'' skip 1 using 6 title 'temporal' lc rgb '#cc4444', '' skip 1 using 7 title 'coarse periphery blit' lc rgb "
+     << "'' skip 1 using 6 title 'temporal' lc rgb '#cc4444', '' skip 1 using 7 title 'coarse periphery upsampling' lc rgb "
         "'#aa66cc', '' skip 1 using 8 title 'other (host)' lc rgb '#66aa66'\n";
   fs::path script = dir / "plots.gp";
   if (auto s = write_text_atomic(script, gp.str()); !s) return s;
@@ -538,7 +538,7 @@ int run(const RenderBenchConfig& cfg) {
       const double pass_other = median_of(collect([](const Config& k) { return k.other_ms; }));
       const double pass_upsample = median_of(collect([](const Config& k) { return k.upsample_ms; }));
       // The passes whose cost follows the pixel count: reconstruction, temporal smoothing and the
-      // coarse periphery's blit, against the whole foveated frame (host time), per configuration.
+      // coarse periphery's upsampling, against the whole foveated frame (host time), per configuration.
       const double fixed_share = median_of(collect([](const Config& k) {
         return k.foveated_ms > 0 ? (k.recon_ms + k.temporal_ms + k.upsample_ms) / k.foveated_ms : std::nan("");
       }));

@@ -41,7 +41,7 @@ target_link_libraries(gazecast_foveated
   PRIVATE glfw gazecast::warnings)
 gazecast_embed_shaders(gazecast_foveated SOURCES
   shaders/compact_count.comp shaders/compact.comp shaders/scatter.comp shaders/coarse.comp shaders/reconstruct.comp
-  shaders/temporal.comp)
+  shaders/temporal.comp shaders/upsample.comp)
 
 add_executable(gazecast-view app/gazecast-view.cpp)
 target_link_libraries(gazecast-view PRIVATE gazecast::foveated gazecast::gaze_sim gazecast::warnings)

@@ -3,10 +3,10 @@
 // Foveated reconstruction of the far periphery on a coarse grid (every pc.frame.y pixels in each
 // axis): the natural-neighbour colour at one pixel per grid cell and, with kTemporal, its mean
 // over the history (a ring and running sums after the full-resolution ones in the same
-// buffers). The host then blits the grid over the whole output image with linear filtering and
-// the exact region around the gaze is written over it. Out there the mask has about one ray per
+// buffers). upsample.comp then spreads the grid bilinearly over the pixels outside the exact
+// region around the gaze. Out there the mask has about one ray per
 // 16 x 16 pixels, so its interpolant hardly changes within a cell; grid point i samples pixel
-// floor((i + 0.5) * W / grid width), half a pixel beside the blit's texel centre.
+// floor((i + 0.5) * W / grid width), half a pixel beside the upsampling's texel centre.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
 #include "fov_reconstruct.glsl"

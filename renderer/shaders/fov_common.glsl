@@ -9,12 +9,11 @@ layout(push_constant) uniform Push {
   vec4 geom2;       // eye distance (m), fovea radius (deg), step table entries per degree, table size
   vec4 background;  // rgba of pixels no cast ray reaches
   ivec4 box;        // the exact (fine) region: first pixel x, y (multiples of 8); coarse grid width, height
-  uvec4 frame;      // frame serial number (tile histories), coarse grid step (pixels), 0, 0
+  uvec4 frame;      // frame serial number (tile histories), coarse grid step (pixels), exact region end x, y
 } pc;
 
 const uint kStepFactors = 1u;  // compaction: per-ray step factor from the acuity table
 const uint kSparse = 2u;       // reconstruction: show only the cast samples
-const uint kToBuffer = 4u;     // reconstruction: write `current` (the temporal pass follows)
 const uint kTemporal = 8u;     // coarse pass: average over the history too
 const uint kInvalid = 0xffffffffu;
 const uint kNotCast = 0x00ff00ffu;  // full_colour of a ray that was not cast (magenta, alpha 0)

@@ -1,21 +1,24 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Temporal smoothing of the periphery in the exact region (pc.box): the mean of the last n (<= 8)
-// reconstructed frames, from a ring of frames and a running per-pixel sum (16 bits per channel),
+// Reconstruction and temporal smoothing of the exact region (pc.box) in one pass: every pixel from
+// its natural neighbours (fov_reconstruct.glsl, as reconstruct.comp), then the mean of the last
+// n (<= 8) reconstructed frames, from a ring of frames and a running per-pixel sum (16 bits per channel),
 // so each pixel costs one ring read and write whatever n is. Inside the fovea the current frame
 // is shown unchanged; over one degree beyond its edge the mean blends in. The host resets the
 // history (bits.z = 0) while the camera or the transfer function changes and on a saccade.
 // The exact region follows the gaze, so an 8x8 tile may have been coarse in the last frames:
 // each tile keeps (frame serial, frames of history) in two alternating slots, and a tile whose
-// last entry is not from the previous frame starts its history again. Reads the reconstruction
-// from `current`, writes the output image.
+// last entry is not from the previous frame starts its history again. Writes the output image.
+// One pass instead of reconstruct.comp writing a per-pixel buffer that this pass read back: on
+// llvmpipe a storage buffer is loaded and stored lane by lane, so the round trip and the second
+// dispatch cost about as much as the smoothing itself.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
+#include "fov_reconstruct.glsl"
 
 layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(std430, binding = 10) buffer Ring { uint ring[]; };
 layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
-layout(std430, binding = 12) readonly buffer Current { uint current[]; };
 layout(std430, binding = 17) buffer TileHistory { uvec2 tile_history[]; };
 
 void main() {
@@ -31,8 +34,8 @@ void main() {
 
   uint pixel = uint(px.y) * uint(pc.screen.x) + uint(px.x);
   uint npix = uint(pc.screen.x) * uint(pc.screen.y);
-  uint packed = current[pixel];
-  uvec4 c = unpack_rgba8(packed);
+  uvec4 c = reconstruct_pixel(px);
+  uint packed = pack_rgba8(c);
   uint slot = pc.bits.w;
   uvec4 sum = c;
   if (history > 0u) {

@@ -17,6 +17,7 @@
 #include "gazecast_shaders/reconstruct.spv.h"
 #include "gazecast_shaders/scatter.spv.h"
 #include "gazecast_shaders/temporal.spv.h"
+#include "gazecast_shaders/upsample.spv.h"
 
 namespace gazecast::renderer {
 namespace {
@@ -30,13 +31,12 @@ struct FoveatedPush {
   float geom2[4];
   float background[4];
   std::int32_t box[4];     // exact region origin (x, y), coarse grid width, height
-  std::uint32_t frame[4];  // frame serial, coarse grid step
+  std::uint32_t frame[4];  // frame serial, coarse grid step, exact region end (x, y)
 };
 static_assert(sizeof(FoveatedPush) <= 128, "push constants must fit the guaranteed 128 bytes");
 
 constexpr std::uint32_t kFlagStepFactors = 1;
 constexpr std::uint32_t kFlagSparse = 2;
-constexpr std::uint32_t kFlagToBuffer = 4;
 constexpr std::uint32_t kFlagTemporal = 8;
 constexpr std::uint32_t kScanBlock = 256;  // mask rays per compaction invocation (shaders' kBlock)
 constexpr int kStepTableSize = 1024;
@@ -55,7 +55,7 @@ enum Binding : std::uint32_t {
   kImage = 9,
   kRing = 10,
   kSums = 11,
-  kCurrent = 12,
+  kCurrent = 12,  // unused (see create())
   kFullColours = 13,
   kFullColourTexels = 14,
   kNeighboursFar = 15,
@@ -157,15 +157,15 @@ struct FoveatedRenderer::Impl {
   Buffer image_readback, count_readback;
   UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view;
   Image out;
-  Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, blitted over `out`
+  Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, upsampled onto `out`
   int coarse_w = 0, coarse_h = 0;
   double coarse_from_deg = 0;  // beyond this eccentricity the coarse grid is shown
-  bool coarse_supported = false;  // the device blits RGBA8 with linear filtering
+  bool coarse_supported = false;  // RGBA8 storage images (the grid is loaded by upsample.comp)
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
-  UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal;
+  UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal, p_upsample;
   UniqueQueryPool queries;
   bool timestamps_ok = false;
   UniqueFence fence;
@@ -216,8 +216,8 @@ struct FoveatedRenderer::Impl {
   void record_begin(VkCommandBuffer c, const FramePlan& plan);
   // Compaction and the raycast of the compacted list.
   Status record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan, const FoveatedOptions& options);
-  // From full_colours (mask order) to the output image: coarse grid and blit, reconstruction,
-  // temporal smoothing, readback copies.
+  // From full_colours (mask order) to the output image: coarse grid and its upsampling, the exact
+  // region's reconstruction and temporal smoothing (one pass), readback copies.
   void record_reconstruction(VkCommandBuffer c, const FramePlan& plan, const FoveatedOptions& options);
   Status submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms);
 
@@ -356,7 +356,9 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(sums, (pixels + coarse_points) * 8ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(tile_history, tiles * 2 * 8ull, storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device); !s)
     return s;
-  if (auto s = make(current, pixels * 4ull, storage, MemoryUse::device); !s) return s;
+  // Binding kCurrent held the reconstruction for a separate temporal pass; since temporal.comp
+  // reconstructs itself no shader reads it: a placeholder keeps the set's bindings contiguous.
+  if (auto s = make(current, 16, storage, MemoryUse::device); !s) return s;
   if (auto s = make(full_colours, rays * 4ull,
                     storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                     MemoryUse::device); !s)
@@ -393,8 +395,7 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = create_pipelines(); !s) return s;
   VkFormatProperties fp{};
   vkGetPhysicalDeviceFormatProperties(ctx->physical_device(), VK_FORMAT_R8G8B8A8_UNORM, &fp);
-  const VkFormatFeatureFlags need =
-      VK_FORMAT_FEATURE_BLIT_SRC_BIT | VK_FORMAT_FEATURE_BLIT_DST_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT;
+  const VkFormatFeatureFlags need = VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT;  // upsample.comp loads the grid
   coarse_supported = (fp.optimalTilingFeatures & need) == need;
 
   VkDevice dev = ctx->device();
@@ -525,6 +526,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
+  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample); !s) return s;
 
   timestamps_ok = ctx->timestamp_valid_bits() > 0;
   if (timestamps_ok) {
@@ -623,12 +625,14 @@ FoveatedRenderer::Impl::FramePlan FoveatedRenderer::Impl::plan_frame(bool restar
   m.last_coarse = coarse;
 
   std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
-                        (temporal ? kFlagToBuffer | kFlagTemporal : 0u);
+                        (temporal ? kFlagTemporal : 0u);
   FoveatedPush pc = m.push(GazeInput{}, flags);
   for (int i = 0; i < 3; ++i) pc.background[i] = options.render.background[static_cast<std::size_t>(i)];
   pc.background[3] = 0.0f;
   pc.box[0] = box[0];
   pc.box[1] = box[1];
+  pc.frame[2] = static_cast<std::uint32_t>(box[2]);
+  pc.frame[3] = static_cast<std::uint32_t>(box[3]);
   FoveatedPush pc_coarse = pc;
   pc_coarse.bits[2] = static_cast<std::uint32_t>(m.coarse_history);
   m.last_timed = m.timestamps_ok && options.timestamps;
@@ -726,9 +730,9 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
   // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): colours
-  // to mask order; the coarse grid of the far periphery (with its own history), blitted over
-  // the whole image with linear filtering; then every pixel of the exact region from its
-  // natural neighbours.
+  // to mask order; the coarse grid of the far periphery (with its own history), upsampled onto
+  // the pixels outside the exact region; then every pixel of the exact region from its natural
+  // neighbours (and its temporal mean).
   VkPipelineLayout pl = m.layout.get();
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc_coarse), &plan.pc_coarse);
@@ -754,33 +758,29 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
     vkCmdDispatch(c, (static_cast<std::uint32_t>(m.coarse_w) + 7) / 8, (static_cast<std::uint32_t>(m.coarse_h) + 7) / 8, 1);
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
-  if (coarse) {
-    compute_barrier(c, VK_ACCESS_TRANSFER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT);
-    VkImageBlit blit{};
-    blit.srcSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-    blit.dstSubresource = blit.srcSubresource;
-    blit.srcOffsets[1] = {m.coarse_w, m.coarse_h, 1};
-    blit.dstOffsets[1] = {m.width, m.height, 1};
-    vkCmdBlitImage(c, m.coarse.get(), VK_IMAGE_LAYOUT_GENERAL, m.out.get(), VK_IMAGE_LAYOUT_GENERAL, 1, &blit,
-                   VK_FILTER_LINEAR);
-    VkMemoryBarrier after_blit{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
-    after_blit.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-    after_blit.dstAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_SHADER_READ_BIT;
-    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &after_blit, 0,
-                         nullptr, 0, nullptr);
-  }
-  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_TRANSFER_BIT, q, kQUpsample);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
-  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
+  if (coarse) {
+    // The grid spread over the pixels outside the exact region (upsample.comp: 4x4 pixels per
+    // invocation between two grid rows and columns, so one more block than grid points).
+    compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_upsample.get());
+    const bool fours = m.coarse_w * kCoarseStep == m.width && m.coarse_h * kCoarseStep == m.height;
+    const auto ux = static_cast<std::uint32_t>(fours ? m.coarse_w + 1 : m.width);
+    const auto uy = static_cast<std::uint32_t>(fours ? m.coarse_h + 1 : m.height);
+    vkCmdDispatch(c, (ux + 7) / 8, (uy + 7) / 8, 1);
+  }
+  if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQUpsample);
+  // 4. The exact region: reconstruction, or with temporal smoothing reconstruction and the mean
+  // over the history in one pass (temporal.comp; timed as the temporal pass).
   std::uint32_t tx = (static_cast<std::uint32_t>(box[2] - box[0]) + 7) / 8;
   std::uint32_t ty = (static_cast<std::uint32_t>(box[3] - box[1]) + 7) / 8;
-  vkCmdDispatch(c, tx, ty, 1);
+  if (!temporal) {
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
+    vkCmdDispatch(c, tx, ty, 1);
+  }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRecon);
-
-  // 4. Temporal smoothing of the exact region.
   m.last_temporal = temporal;
   if (temporal) {
-    compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
     vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_temporal.get());
     vkCmdDispatch(c, tx, ty, 1);
     m.last_averaged = std::min(m.history + 1, kTemporalFrames);

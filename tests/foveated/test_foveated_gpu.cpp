@@ -329,66 +329,71 @@ TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
 // and every pixel outside it is the linear blit of the grid (grid point i at pixel
 // floor((i + 0.5) * W / grid width) of the exact image; Vulkan's linear filter: texel centres at
 // i + 0.5, edges clamped).
+// 128^2 takes upsample.comp's 4x4-block path, 126^2 (not a multiple of the grid step) its
+// per-pixel one.
 TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
   GAZECAST_REQUIRE_GPU(ctx);
-  const int w = 128, h = 128;
-  auto mask = ft::build_mask(ft::small_config(w, h));
-  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-  ASSERT_TRUE(r) << r.error().message;
-  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-  ASSERT_TRUE(f) << f.error().message;
-  ASSERT_GE(f->coarse_from_deg(), mask.acuity.fovea_radius_deg + 1.5);
-  std::printf("coarse periphery from %.2f deg\n", f->coarse_from_deg());
-  auto cam = gr::frame_box(v.half_extent(), 1.0f);
-  gr::FoveatedOptions o;
-  o.readback = true;
-  o.temporal = false;
-  auto exact_options = o;
-  exact_options.coarse_periphery = false;
-  const int cw = (w + 3) / 4, ch = (h + 3) / 4;
-  for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {20, 100}}) {
-    auto exact = f->render(cam, {double(gx), double(gy), false}, exact_options);
-    auto coarse = f->render(cam, {double(gx), double(gy), false}, o);
-    ASSERT_TRUE(exact && coarse);
-    EXPECT_EQ(exact->stats.exact_pixels, std::size_t(w) * h);
-    auto box = f->exact_region(gx, gy);
-    EXPECT_EQ(coarse->stats.exact_pixels, std::size_t(box[2] - box[0]) * std::size_t(box[3] - box[1]));
-    ASSERT_LT(coarse->stats.exact_pixels, std::size_t(w) * h) << "nothing was coarse";
-    EXPECT_EQ(box[0] % 8, 0);
-    EXPECT_EQ(box[1] % 8, 0);
-    auto grid = [&](int i, int j, int c) {
-      i = std::clamp(i, 0, cw - 1);
-      j = std::clamp(j, 0, ch - 1);
-      int px = std::min(int(std::floor((i + 0.5) * w / cw)), w - 1), py = std::min(int(std::floor((j + 0.5) * h / ch)), h - 1);
-      return double(exact->image.at(px, py)[c]);
-    };
-    int worst_exact = 0, worst_blit = 0;
-    std::size_t near_outside = 0;
-    for (int y = 0; y < h; ++y) {
-      for (int x = 0; x < w; ++x) {
-        bool inside = x >= box[0] && x < box[2] && y >= box[1] && y < box[3];
-        if (!inside && mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy) < f->coarse_from_deg()) ++near_outside;
-        for (int c = 0; c < 4; ++c) {
-          int got = coarse->image.at(x, y)[c];
-          if (inside) {
-            worst_exact = std::max(worst_exact, std::abs(got - int(exact->image.at(x, y)[c])));
-          } else {
-            double u = (x + 0.5) * cw / w - 0.5, t = (y + 0.5) * ch / h - 0.5;
-            int i0 = int(std::floor(u)), j0 = int(std::floor(t));
-            double fu = u - i0, ft_ = t - j0;
-            double want = (1 - ft_) * ((1 - fu) * grid(i0, j0, c) + fu * grid(i0 + 1, j0, c)) +
-                          ft_ * ((1 - fu) * grid(i0, j0 + 1, c) + fu * grid(i0 + 1, j0 + 1, c));
-            worst_blit = std::max(worst_blit, int(std::ceil(std::abs(got - want) - 0.5)));
+  for (const int side : {128, 126}) {
+    SCOPED_TRACE(side);
+    const int w = side, h = side;
+    auto mask = ft::build_mask(ft::small_config(w, h));
+    auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+    auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+    ASSERT_TRUE(r) << r.error().message;
+    auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+    ASSERT_TRUE(f) << f.error().message;
+    ASSERT_GE(f->coarse_from_deg(), mask.acuity.fovea_radius_deg + 1.5);
+    std::printf("coarse periphery from %.2f deg\n", f->coarse_from_deg());
+    auto cam = gr::frame_box(v.half_extent(), 1.0f);
+    gr::FoveatedOptions o;
+    o.readback = true;
+    o.temporal = false;
+    auto exact_options = o;
+    exact_options.coarse_periphery = false;
+    const int cw = (w + 3) / 4, ch = (h + 3) / 4;
+    for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {20, 100}}) {
+      auto exact = f->render(cam, {double(gx), double(gy), false}, exact_options);
+      auto coarse = f->render(cam, {double(gx), double(gy), false}, o);
+      ASSERT_TRUE(exact && coarse);
+      EXPECT_EQ(exact->stats.exact_pixels, std::size_t(w) * h);
+      auto box = f->exact_region(gx, gy);
+      EXPECT_EQ(coarse->stats.exact_pixels, std::size_t(box[2] - box[0]) * std::size_t(box[3] - box[1]));
+      ASSERT_LT(coarse->stats.exact_pixels, std::size_t(w) * h) << "nothing was coarse";
+      EXPECT_EQ(box[0] % 8, 0);
+      EXPECT_EQ(box[1] % 8, 0);
+      auto grid = [&](int i, int j, int c) {
+        i = std::clamp(i, 0, cw - 1);
+        j = std::clamp(j, 0, ch - 1);
+        int px = std::min(int(std::floor((i + 0.5) * w / cw)), w - 1), py = std::min(int(std::floor((j + 0.5) * h / ch)), h - 1);
+        return double(exact->image.at(px, py)[c]);
+      };
+      int worst_exact = 0, worst_blit = 0;
+      std::size_t near_outside = 0;
+      for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+          bool inside = x >= box[0] && x < box[2] && y >= box[1] && y < box[3];
+          if (!inside && mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy) < f->coarse_from_deg()) ++near_outside;
+          for (int c = 0; c < 4; ++c) {
+            int got = coarse->image.at(x, y)[c];
+            if (inside) {
+              worst_exact = std::max(worst_exact, std::abs(got - int(exact->image.at(x, y)[c])));
+            } else {
+              double u = (x + 0.5) * cw / w - 0.5, t = (y + 0.5) * ch / h - 0.5;
+              int i0 = int(std::floor(u)), j0 = int(std::floor(t));
+              double fu = u - i0, ft_ = t - j0;
+              double want = (1 - ft_) * ((1 - fu) * grid(i0, j0, c) + fu * grid(i0 + 1, j0, c)) +
+                            ft_ * ((1 - fu) * grid(i0, j0 + 1, c) + fu * grid(i0 + 1, j0 + 1, c));
+              worst_blit = std::max(worst_blit, int(std::ceil(std::abs(got - want) - 0.5)));
+            }
           }
         }
       }
+      EXPECT_EQ(near_outside, 0u) << "pixels within " << f->coarse_from_deg() << " deg left out of the exact region";
+      EXPECT_EQ(worst_exact, 0) << "gaze " << gx << "," << gy;
+      // The blit filters in its own precision: within one level of the exact bilinear mean.
+      EXPECT_LE(worst_blit, 1) << "gaze " << gx << "," << gy;
+      if (worst_exact || worst_blit > 1) gr::testing::save_failure_images("foveated-coarse", coarse->image, exact->image);
     }
-    EXPECT_EQ(near_outside, 0u) << "pixels within " << f->coarse_from_deg() << " deg left out of the exact region";
-    EXPECT_EQ(worst_exact, 0) << "gaze " << gx << "," << gy;
-    // The blit filters in its own precision: within one level of the exact bilinear mean.
-    EXPECT_LE(worst_blit, 1) << "gaze " << gx << "," << gy;
-    if (worst_exact || worst_blit > 1) gr::testing::save_failure_images("foveated-coarse", coarse->image, exact->image);
   }
 }
 

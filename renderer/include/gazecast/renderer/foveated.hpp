@@ -60,8 +60,8 @@ struct FoveatedOptions {
   bool count_rays = false;    // copy the number of cast rays to the host (16 bytes)
   bool timestamps = true;
   // Reconstruct and smooth the far periphery (beyond the eccentricity where the mask's rays lie
-  // 8 pixels apart or more) on a grid of one point per 4x4 pixels, blitted with linear
-  // filtering; the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
+  // 8 pixels apart or more) on a grid of one point per 4x4 pixels, spread over the image by
+  // bilinear interpolation (upsample.comp); the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
   bool coarse_periphery = true;
   // Where the step factors start to grow (foveation::AcuityParams::step_start_deg; negative: the
   // fovea's edge, as the mask's acuity model says). 1 deg: steps coarsen inside the fovea's
@@ -81,9 +81,11 @@ struct FoveatedStats {
   // GPU times per pass (negative when the queue cannot time).
   double compact_gpu_ms = -1;
   double raycast_gpu_ms = -1;
-  double reconstruct_gpu_ms = -1;
-  double temporal_gpu_ms = -1;  // 0 when the pass was not recorded
-  double upsample_gpu_ms = -1;  // the coarse periphery's blit onto the output (0 when none)
+  double reconstruct_gpu_ms = -1;  // scatter, coarse grid; the exact region too when temporal is off
+  // With temporal smoothing: the exact region's reconstruction and mean in one pass
+  // (temporal.comp); 0 when the pass was not recorded.
+  double temporal_gpu_ms = -1;
+  double upsample_gpu_ms = -1;  // the coarse periphery's upsampling onto the output (0 when none)
   double frame_gpu_ms = -1;     // first to last timestamp of the frame
   double cpu_ms = -1;           // render(): host time from submit to fence
   std::uint32_t rays_cast = 0;  // count_rays, readback or render.count_samples only

@@ -1,0 +1,64 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// The coarse periphery spread over the output image: the bilinear interpolation of the coarse
+// grid (coarse.comp) with the same sample positions and edge clamping as a linear-filter blit
+// (texel centres at (i + 0.5) * W / grid width), written only outside the exact region
+// (pc.box.xy .. pc.frame.zw), which reconstruct/temporal write. It replaced vkCmdBlitImage, which
+// lavapipe ran over every pixel of the image (the exact region too) at about the cost of the
+// whole reconstruction.
+//
+// With a grid of exactly one point per 4 x 4 pixels (pc.frame.y == 4 and the screen a multiple
+// of 4: the usual case) one invocation writes the 4 x 4 pixels that lie between two grid columns
+// and two grid rows - x from 4a - 2 to 4a + 1 between columns a - 1 and a, at the fixed fractions
+// 1/8, 3/8, 5/8, 7/8 - so it loads 4 grid points for 16 pixels. Otherwise one invocation per
+// pixel.
+layout(local_size_x = 8, local_size_y = 8) in;
+#include "fov_common.glsl"
+
+layout(rgba8, binding = 9) uniform writeonly image2D out_image;
+layout(rgba8, binding = 16) uniform readonly image2D coarse_image;
+
+bool in_exact(ivec2 p) { return all(greaterThanEqual(p, pc.box.xy)) && all(lessThan(p, ivec2(pc.frame.zw))); }
+
+vec4 grid(ivec2 g) { return imageLoad(coarse_image, clamp(g, ivec2(0), pc.box.zw - 1)); }
+
+void blocks() {
+  ivec2 a = ivec2(gl_GlobalInvocationID.xy);
+  ivec2 grid_size = pc.box.zw;
+  if (a.x > grid_size.x || a.y > grid_size.y) return;
+  ivec2 p0 = 4 * a - 2;
+  // The whole block inside the exact region: nothing to write.
+  if (in_exact(max(p0, ivec2(0))) && in_exact(min(p0 + 3, pc.screen.xy - 1))) return;
+  vec4 c00 = grid(a - 1), c10 = grid(ivec2(a.x, a.y - 1));
+  vec4 c01 = grid(ivec2(a.x - 1, a.y)), c11 = grid(a);
+  for (int j = 0; j < 4; ++j) {
+    float fy = (float(j) + 0.5) * 0.25;
+    vec4 left = mix(c00, c01, fy), right = mix(c10, c11, fy);
+    int y = p0.y + j;
+    for (int i = 0; i < 4; ++i) {
+      ivec2 p = ivec2(p0.x + i, y);
+      if (any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, pc.screen.xy)) || in_exact(p)) continue;
+      imageStore(out_image, p, mix(left, right, (float(i) + 0.5) * 0.25));
+    }
+  }
+}
+
+void pixels() {
+  ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+  if (p.x >= pc.screen.x || p.y >= pc.screen.y || in_exact(p)) return;
+  vec2 u = (vec2(p) + 0.5) * vec2(pc.box.zw) / vec2(pc.screen.xy) - 0.5;
+  ivec2 g = ivec2(floor(u));
+  vec2 f = u - vec2(g);
+  vec4 top = mix(grid(g), grid(g + ivec2(1, 0)), f.x);
+  vec4 bottom = mix(grid(g + ivec2(0, 1)), grid(g + ivec2(1, 1)), f.x);
+  imageStore(out_image, p, mix(top, bottom, f.y));
+}
+
+void main() {
+  bool exact_fours = pc.frame.y == 4u && pc.box.z * 4 == pc.screen.x && pc.box.w * 4 == pc.screen.y;
+  if (exact_fours) {
+    blocks();
+  } else {
+    pixels();
+  }
+}
