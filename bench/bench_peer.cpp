@@ -391,9 +391,18 @@ int run(const PeerConfig& cfg_in) {
     sc.screen_height = h;
     sc.seed = cfg.seed;
     sc.progress = false;
+    // The shipped mask, as the render benchmark builds it: density capped at kDefaultMarSamples
+    // samples per minimum angle of resolution, floor kDefaultDensityFloor (FoveatedOptions'
+    // defaults supply the rest: steps from kDefaultStepStartDeg, the coarse periphery).
+    sc.acuity.mar_samples = gr::kDefaultMarSamples;
+    sc.acuity.density_floor = gr::kDefaultDensityFloor;
     fs::path cache = cfg.mask_cache.empty() ? gr::default_mask_cache_dir() : fs::path(cfg.mask_cache);
     bool built = false;
     mask = gr::cached_sampling_mask(sc, cache, &built).value();
+    // The density cap is baked into the rays, not stored in the mask file; the step profile is
+    // the renderer's (as bench_render.cpp does).
+    mask->acuity.mar_samples = sc.acuity.mar_samples;
+    mask->acuity.step_start_deg = fo.step_start_deg;
     log::info("peer bench: sampling mask with ", mask->ray_count(), " rays ", built ? "built" : "loaded");
     fov = std::make_unique<gr::FoveatedRenderer>(gr::FoveatedRenderer::create(ctx, renderer, *mask).value());
   }
@@ -522,6 +531,12 @@ int run(const PeerConfig& cfg_in) {
         {"timing", "gazecast: host wall time from submit to fence per frame; VTK: wall time of vtkRenderWindow::Render() "
                    "(+ WaitForCompletion) per frame; renderers take turns frame by frame after the warm-up"},
         {"foveated", "one frame per gaze in turn, each a saccade (no temporal history); quality pooled over the gazes"},
+        {"foveated_mask",
+         {{"mar_samples", gr::kDefaultMarSamples},
+          {"density_floor", gr::kDefaultDensityFloor},
+          {"step_start_deg", fo.step_start_deg},
+          {"coarse_periphery", fo.coarse_periphery},
+          {"rays", mask ? mask->ray_count() : 0}}},
         {"quality", "SSIM and PSNR on luma against gazecast dense (common/image_quality; PSNR capped at 99 dB)"}}},
       {"images_dir", out_dir.string()},
   };

@@ -13,7 +13,7 @@ const uint kDense = 1u;          // rays = every pixel; write out_image
 const uint kStepFactors = 2u;    // per-ray step factors from `steps`
 const uint kEarlyTerm = 4u;      // stop when alpha exceeds the threshold
 const uint kSkip = 8u;           // empty-space skipping (block distance field)
-const uint kShading = 16u;       // Phong from central differences
+const uint kShading = 16u;       // Phong from the texture's per-voxel gradients
 const uint kCountBuffer = 32u;   // ray count from the indirect buffer
 const uint kWriteImage = 64u;    // ray list: also write each ray's pixel of out_image
 const uint kWriteColours = 128u; // ray list: write colours[ray]
@@ -26,7 +26,7 @@ layout(std140, binding = 0) uniform Params {
   vec4 forward;      // view direction (unit on the axis; off-axis for a sub-frustum)
   vec4 half_extent;  // xyz: box half size (world); w: base step (half the smallest voxel side)
   vec4 texel;        // xyz: 1 / dims (one voxel in texture coordinates); w: global step scale
-  vec4 value_map;    // x: scale, y: bias (texture value -> [0, 1]); z: termination alpha
+  vec4 value_map;    // x: scale, y: bias (texture R -> [0, 1]); z: termination alpha; w: zero of GBA
   vec4 background;   // rgb
   vec4 phong;        // ambient, diffuse, specular, shininess
   ivec4 viewport;    // width, height, ray count, flags
@@ -47,8 +47,8 @@ layout(std430, binding = 8) readonly buffer RayCount { uint dispatch_x; uint dis
 // Volume samples (transfer-function lookups) each ray took; empty-space jumps take none.
 layout(std430, binding = 9) writeonly buffer RaySamples { uint ray_samples[]; };
 
-float scalar(vec3 tc) {
-  return clamp(texture(volume_tex, tc).r * P.value_map.x + P.value_map.y, 0.0, 1.0);
+float scalar(vec4 v) {
+  return clamp(v.r * P.value_map.x + P.value_map.y, 0.0, 1.0);
 }
 
 vec4 classify(float s) {
@@ -128,7 +128,8 @@ void main() {
           continue;
         }
       }
-      vec4 c = classify(scalar(tc));
+      vec4 v = texture(volume_tex, tc);
+      vec4 c = classify(scalar(v));
       samples += 1u;
       if (c.a > 0.0) {
         // Opacity correction to this sample's segment: the table holds alpha per base step, so a
@@ -137,13 +138,12 @@ void main() {
         float a = c.a >= 1.0 ? 1.0 : ratio == 1.0 ? c.a : 1.0 - exp2(ratio * log2(1.0 - c.a));
         vec3 rgb = c.rgb;
         if ((flags & kShading) != 0u) {
-          vec3 d = P.texel.xyz;
-          vec3 g = vec3(scalar(tc + vec3(d.x, 0, 0)) - scalar(tc - vec3(d.x, 0, 0)),
-                        scalar(tc + vec3(0, d.y, 0)) - scalar(tc - vec3(0, d.y, 0)),
-                        scalar(tc + vec3(0, 0, d.z)) - scalar(tc - vec3(0, 0, d.z)));
-          if (dot(g, g) > 1e-8) {
-            vec3 n = normalize(g / (2.0 * h * d));
-            float ndl = abs(dot(n, dir));
+          // The trilinear blend of the eight voxels' unit gradients (world space), renormalised;
+          // where they cancel (flat or noisy data) the sample stays unshaded.
+          vec3 g = v.gba - P.value_map.w;
+          float gg = dot(g, g);
+          if (gg > 1e-6) {
+            float ndl = abs(dot(g, dir)) * inversesqrt(gg);
             rgb = rgb * (P.phong.x + P.phong.y * ndl) + vec3(P.phong.z * pow(ndl, P.phong.w));
           }
         }

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <thread>
+#include <vector>
 
 #include "gazecast/common/log.hpp"
 
@@ -48,6 +50,80 @@ constexpr float kPiF = 3.14159265358979323846f;
 constexpr std::uint32_t kSlots = kRecordSlots;
 constexpr std::uint32_t kQueriesPerSlot = 3;  // raycast start, raycast end, readback end
 
+// The volume texture's texels (docs/RENDERER.md, "Shading"): R the scalar (8-bit volumes: the raw
+// byte; wider ones: the value range in 16 bits), GBA the voxel's gradient direction in world
+// space from central differences of the normalized values (clamped at the edges, like the
+// sampler), as a unit vector offset-encoded (q = round(n * 127) + 128, or * 32767 + 32768), zero
+// where the differences vanish. Computed once per volume on the host, in slabs of z on all cores.
+void write_shading_texels(const Volume& v, bool wide, std::byte* out) {
+  const int nx = v.dims[0], ny = v.dims[1], nz = v.dims[2];
+  const std::size_t n = v.voxel_count();
+  std::vector<float> norm(n);
+  auto slab = [&](auto&& body) {
+    int threads = std::max(1, std::min<int>(static_cast<int>(std::thread::hardware_concurrency()), nz));
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&, t] {
+        for (int z = nz * t / threads; z < nz * (t + 1) / threads; ++z) body(z);
+      });
+    }
+    for (auto& th : pool) th.join();
+  };
+  const double lo = v.value_min, inv_range = 1.0 / (v.value_max - v.value_min);
+  slab([&](int z) {
+    std::size_t row0 = static_cast<std::size_t>(z) * ny * nx;
+    for (std::size_t i = row0; i < row0 + static_cast<std::size_t>(ny) * nx; ++i) {
+      double x = 0;
+      switch (v.format) {
+        case VoxelFormat::u8: x = std::to_integer<std::uint8_t>(v.data[i]); break;
+        case VoxelFormat::u16: {
+          std::uint16_t s;
+          std::memcpy(&s, v.data.data() + 2 * i, 2);
+          x = s;
+          break;
+        }
+        case VoxelFormat::f32: {
+          float f;
+          std::memcpy(&f, v.data.data() + 4 * i, 4);
+          x = std::isfinite(f) ? f : lo;
+          break;
+        }
+      }
+      norm[i] = static_cast<float>(std::clamp((x - lo) * inv_range, 0.0, 1.0));
+    }
+  });
+  const auto he = v.half_extent();
+  const float inv_voxel[3] = {static_cast<float>(v.dims[0] / (2 * he[0])), static_cast<float>(v.dims[1] / (2 * he[1])),
+                              static_cast<float>(v.dims[2] / (2 * he[2]))};
+  const double qscale = wide ? 32767.0 : 127.0, qzero = wide ? 32768.0 : 128.0;
+  slab([&](int z) {
+    const std::size_t sx = 1, sy = static_cast<std::size_t>(nx), sz = static_cast<std::size_t>(nx) * ny;
+    for (int y = 0; y < ny; ++y)
+      for (int x = 0; x < nx; ++x) {
+        std::size_t i = static_cast<std::size_t>(z) * sz + y * sy + x;
+        float d[3] = {norm[i + (x + 1 < nx ? sx : 0)] - norm[i - (x > 0 ? sx : 0)],
+                      norm[i + (y + 1 < ny ? sy : 0)] - norm[i - (y > 0 ? sy : 0)],
+                      norm[i + (z + 1 < nz ? sz : 0)] - norm[i - (z > 0 ? sz : 0)]};
+        double q[3] = {qzero, qzero, qzero};
+        if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > 1e-8f) {
+          double g[3] = {d[0] * inv_voxel[0], d[1] * inv_voxel[1], d[2] * inv_voxel[2]};
+          double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+          for (int a = 0; a < 3; ++a) q[a] = std::round(g[a] / len * qscale) + qzero;
+        }
+        if (wide) {
+          std::uint16_t t[4] = {static_cast<std::uint16_t>(std::lround(norm[i] * 65535.0)), static_cast<std::uint16_t>(q[0]),
+                                static_cast<std::uint16_t>(q[1]), static_cast<std::uint16_t>(q[2])};
+          std::memcpy(out + 8 * i, t, 8);
+        } else {
+          std::uint8_t t[4] = {v.format == VoxelFormat::u8 ? std::to_integer<std::uint8_t>(v.data[i])
+                                                           : static_cast<std::uint8_t>(std::lround(norm[i] * 255.0)),
+                               static_cast<std::uint8_t>(q[0]), static_cast<std::uint8_t>(q[1]), static_cast<std::uint8_t>(q[2])};
+          std::memcpy(out + 4 * i, t, 4);
+        }
+      }
+  });
+}
+
 }  // namespace
 
 RayList RayList::dense(int width, int height) {
@@ -72,6 +148,7 @@ struct Renderer::Impl {
   double empty_fraction = 0;
   VkFormat tex_format = VK_FORMAT_UNDEFINED;
   float value_scale = 1, value_bias = 0;
+  float gradient_zero = 0.5f;  // the texture's encoding of a zero gradient component
 
   Image volume_tex;
   UniqueSampler sampler;
@@ -239,44 +316,27 @@ Status Renderer::Impl::upload_volume(const Volume& v) {
   if (auto s = v.validate(); !s) return s.error().wrap("renderer: volume " + v.name);
   const VkFormatFeatureFlags need = VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT |
                                     VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT | VK_FORMAT_FEATURE_TRANSFER_DST_BIT;
-  double range = v.value_max - v.value_min;
-  std::size_t n = v.voxel_count();
-  std::vector<std::byte> converted;
-  const std::vector<std::byte>* bytes = &v.data;
-  VkFormat native = v.format == VoxelFormat::u8    ? VK_FORMAT_R8_UNORM
-                    : v.format == VoxelFormat::u16 ? VK_FORMAT_R16_UNORM
-                                                   : VK_FORMAT_R32_SFLOAT;
-  double native_max = v.format == VoxelFormat::u8 ? 255.0 : v.format == VoxelFormat::u16 ? 65535.0 : 1.0;
-  if (ctx->supports_optimal_features(native, need)) {
-    tex_format = native;
-    value_scale = static_cast<float>(native_max / range);
+  // One texel per voxel holds the scalar and the voxel's gradient, so a shaded sample is one
+  // fetch. 8-bit volumes keep their exact values in RGBA8; wider ones get 16 bits of their value
+  // range in RGBA16 (8 bits only where the device cannot filter RGBA16).
+  bool wide = v.format != VoxelFormat::u8 && ctx->supports_optimal_features(VK_FORMAT_R16G16B16A16_UNORM, need);
+  if (!wide && !ctx->supports_optimal_features(VK_FORMAT_R8G8B8A8_UNORM, need)) {
+    return Error{"renderer: the device cannot filter RGBA8 3D textures linearly"};
+  }
+  if (v.format != VoxelFormat::u8 && !wide) {
+    log::info("renderer: RGBA16 cannot be filtered linearly here; ", to_string(v.format),
+              " values are uploaded with 8 bits of their range");
+  }
+  tex_format = wide ? VK_FORMAT_R16G16B16A16_UNORM : VK_FORMAT_R8G8B8A8_UNORM;
+  if (v.format == VoxelFormat::u8) {  // raw bytes, mapped onto the value range in the shader
+    double range = v.value_max - v.value_min;
+    value_scale = static_cast<float>(255.0 / range);
     value_bias = static_cast<float>(-v.value_min / range);
   } else {
-    // Fall back to 16-bit (or 8-bit) normalized data mapped to the value range on the CPU.
-    bool r16 = ctx->supports_optimal_features(VK_FORMAT_R16_UNORM, need);
-    if (!r16 && !ctx->supports_optimal_features(VK_FORMAT_R8_UNORM, need)) {
-      return Error{"renderer: the device cannot filter R8, R16 or R32F 3D textures linearly"};
-    }
-    log::info("renderer: ", to_string(v.format), " volumes cannot be filtered linearly here; uploading as ",
-              r16 ? "R16" : "R8", " unorm");
-    tex_format = r16 ? VK_FORMAT_R16_UNORM : VK_FORMAT_R8_UNORM;
-    converted.resize(n * (r16 ? 2 : 1));
-    for (int z = 0; z < v.dims[2]; ++z)
-      for (int y = 0; y < v.dims[1]; ++y)
-        for (int x = 0; x < v.dims[0]; ++x) {
-          std::size_t i = (static_cast<std::size_t>(z) * v.dims[1] + y) * v.dims[0] + x;
-          double t = v.normalized(x, y, z);
-          if (r16) {
-            auto q = static_cast<std::uint16_t>(std::lround(t * 65535.0));
-            std::memcpy(converted.data() + 2 * i, &q, 2);
-          } else {
-            converted[i] = static_cast<std::byte>(static_cast<std::uint8_t>(std::lround(t * 255.0)));
-          }
-        }
-    bytes = &converted;
     value_scale = 1;
     value_bias = 0;
   }
+  gradient_zero = wide ? 32768.0f / 65535.0f : 128.0f / 255.0f;
   VkExtent3D extent{static_cast<std::uint32_t>(v.dims[0]), static_cast<std::uint32_t>(v.dims[1]),
                     static_cast<std::uint32_t>(v.dims[2])};
   VkImageFormatProperties ifp{};
@@ -293,9 +353,10 @@ Status Renderer::Impl::upload_volume(const Volume& v) {
   auto img = Image::create(*ctx, {VK_IMAGE_TYPE_3D, tex_format, extent,
                                   VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT});
   if (!img) return img.error().wrap("renderer: volume texture");
-  auto staging = Buffer::create(*ctx, bytes->size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::upload);
+  const std::size_t texel_bytes = wide ? 8 : 4;
+  auto staging = Buffer::create(*ctx, v.voxel_count() * texel_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::upload);
   if (!staging) return staging.error().wrap("renderer: volume staging buffer");
-  staging->write(bytes->data(), bytes->size());
+  write_shading_texels(v, wide, static_cast<std::byte*>(staging->mapped()));  // coherent memory
   VkImage image = img->get();
   VkBuffer src = staging->get();
   auto s = ctx->submit_and_wait([&](VkCommandBuffer c) {
@@ -417,6 +478,7 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   p.value_map[0] = value_scale;
   p.value_map[1] = value_bias;
   p.value_map[2] = o.termination_alpha;
+  p.value_map[3] = gradient_zero;
   p.phong[0] = o.phong.ambient;
   p.phong[1] = o.phong.diffuse;
   p.phong[2] = o.phong.specular;

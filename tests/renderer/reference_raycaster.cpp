@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace gazecast::renderer::testing {
 namespace {
@@ -11,27 +12,78 @@ using D3 = std::array<double, 3>;
 
 struct Sampler {
   const Volume& v;
-  // Trilinear, clamp-to-edge, on normalized values (the linear value map commutes with it).
-  double operator()(D3 tc) const {
-    double acc = 0;
+  struct Corners {
     int i0[3];
     double f[3];
+  };
+  Corners corners(D3 tc) const {
+    Corners c;
     for (int a = 0; a < 3; ++a) {
       double x = std::clamp(tc[a], 0.0, 1.0) * v.dims[a] - 0.5;
       double fl = std::floor(x);
-      i0[a] = static_cast<int>(fl);
-      f[a] = x - fl;
+      c.i0[a] = static_cast<int>(fl);
+      c.f[a] = x - fl;
     }
+    return c;
+  }
+  // Trilinear, clamp-to-edge, of a per-voxel quantity (voxel -> value).
+  template <class F>
+  auto blend(D3 tc, F&& at) const {
+    Corners c = corners(tc);
+    decltype(at(0, 0, 0)) acc{};
     for (int dz = 0; dz < 2; ++dz)
       for (int dy = 0; dy < 2; ++dy)
         for (int dx = 0; dx < 2; ++dx) {
-          int x = std::clamp(i0[0] + dx, 0, v.dims[0] - 1);
-          int y = std::clamp(i0[1] + dy, 0, v.dims[1] - 1);
-          int z = std::clamp(i0[2] + dz, 0, v.dims[2] - 1);
-          double w = (dx ? f[0] : 1 - f[0]) * (dy ? f[1] : 1 - f[1]) * (dz ? f[2] : 1 - f[2]);
-          acc += w * v.normalized(x, y, z);
+          int x = std::clamp(c.i0[0] + dx, 0, v.dims[0] - 1);
+          int y = std::clamp(c.i0[1] + dy, 0, v.dims[1] - 1);
+          int z = std::clamp(c.i0[2] + dz, 0, v.dims[2] - 1);
+          double w = (dx ? c.f[0] : 1 - c.f[0]) * (dy ? c.f[1] : 1 - c.f[1]) * (dz ? c.f[2] : 1 - c.f[2]);
+          auto val = at(x, y, z);
+          if constexpr (std::is_same_v<decltype(val), double>) {
+            acc += w * val;
+          } else {
+            for (std::size_t k = 0; k < val.size(); ++k) acc[k] += w * val[k];
+          }
         }
-    return std::clamp(acc, 0.0, 1.0);
+    return acc;
+  }
+  // The scalar on normalized values (the linear value map commutes with the filter).
+  double operator()(D3 tc) const {
+    return std::clamp(blend(tc, [&](int x, int y, int z) { return v.normalized(x, y, z); }), 0.0, 1.0);
+  }
+  // A voxel's gradient as the volume texture stores it: central differences of normalized
+  // values (clamped at the edges), divided by the voxel's world size per axis, as a unit vector
+  // quantized to q = round(n * 127) + 128 (16-bit texels for wider volumes: * 32767 + 32768),
+  // all q = zero where the squared differences are <= 1e-8; returned as q / (2^bits - 1).
+  D3 voxel_normal(int x, int y, int z) const {
+    const bool wide = v.format != VoxelFormat::u8;
+    const double qmax = wide ? 65535.0 : 255.0, qscale = wide ? 32767.0 : 127.0, qzero = wide ? 32768.0 : 128.0;
+    auto h = v.half_extent();
+    int p[3] = {x, y, z};
+    D3 d{};
+    for (int a = 0; a < 3; ++a) {
+      int hi[3] = {p[0], p[1], p[2]}, lo[3] = {p[0], p[1], p[2]};
+      hi[a] = std::min(p[a] + 1, v.dims[a] - 1);
+      lo[a] = std::max(p[a] - 1, 0);
+      d[a] = v.normalized(hi[0], hi[1], hi[2]) - v.normalized(lo[0], lo[1], lo[2]);
+    }
+    D3 q{qzero, qzero, qzero};
+    if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > 1e-8) {
+      D3 g;
+      for (int a = 0; a < 3; ++a) g[a] = d[a] * v.dims[a] / (2 * h[a]);
+      double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+      for (int a = 0; a < 3; ++a) q[a] = std::round(g[a] / len * qscale) + qzero;
+    }
+    return {q[0] / qmax, q[1] / qmax, q[2] / qmax};
+  }
+  // The blended gradient at tc with the encoding's zero taken off (any scale: only its direction
+  // and whether it nearly vanishes matter).
+  D3 gradient(D3 tc) const {
+    const bool wide = v.format != VoxelFormat::u8;
+    const double zero = wide ? 32768.0 / 65535.0 : 128.0 / 255.0;
+    D3 g = blend(tc, [&](int x, int y, int z) { return voxel_normal(x, y, z); });
+    for (double& c : g) c -= zero;
+    return g;
   }
 };
 
@@ -178,18 +230,10 @@ std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf,
       double a = c[3] >= 1 ? 1.0 : 1.0 - std::pow(1.0 - c[3], seg / base);
       double rgb[3] = {c[0], c[1], c[2]};
       if (o.shading) {
-        D3 g{};
-        for (int ax = 0; ax < 3; ++ax) {
-          D3 p = tc, m = tc;
-          p[ax] += 1.0 / v.dims[ax];
-          m[ax] -= 1.0 / v.dims[ax];
-          g[ax] = sample(p) - sample(m);
-        }
-        if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2] > 1e-8) {
-          D3 n;
-          for (int ax = 0; ax < 3; ++ax) n[ax] = g[ax] / (2 * h[ax] / v.dims[ax]);
-          double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-          double ndl = std::fabs((n[0] * dir[0] + n[1] * dir[1] + n[2] * dir[2]) / len);
+        D3 g = sample.gradient(tc);
+        double gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        if (gg > 1e-6) {
+          double ndl = std::fabs(g[0] * dir[0] + g[1] * dir[1] + g[2] * dir[2]) / std::sqrt(gg);
           for (double& ch : rgb) {
             ch = ch * (o.phong.ambient + o.phong.diffuse * ndl) + o.phong.specular * std::pow(ndl, o.phong.shininess);
           }

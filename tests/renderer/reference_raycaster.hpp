@@ -2,7 +2,8 @@
 // A small CPU raycaster that follows shaders/raycast.comp step by step (camera rays from its own
 // view and projection matrices, derived from Camera's parameters and not from Camera's code; box
 // intersection, sample positions, trilinear filtering with clamp-to-edge, transfer-function
-// table interpolation, opacity correction, Phong from central differences, compositing). It
+// table interpolation, opacity correction, Phong from per-voxel gradients (central differences,
+// quantized to unit vectors as the volume texture stores them, blended trilinearly), compositing). It
 // skips no space and terminates no ray early: it is the ground truth the GPU image is held to.
 #include <array>
 

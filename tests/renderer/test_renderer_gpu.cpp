@@ -321,7 +321,8 @@ TEST(renderer_gpu, TimestampsAndFormats) {
   auto v = gr::make_synthetic(gr::SyntheticKind::sphere, 32);
   auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_EQ(r->volume_format(), VK_FORMAT_R8_UNORM);
+  // 8-bit volumes: the raw value in R, the voxel's quantized gradient in GBA (docs/RENDERER.md).
+  EXPECT_EQ(r->volume_format(), VK_FORMAT_R8G8B8A8_UNORM);
   gr::RenderOptions o;
   o.readback = true;
   auto f = r->render(gr::frame_box(v.half_extent(), 1.0f), 64, 64, o);

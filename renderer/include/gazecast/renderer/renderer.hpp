@@ -47,7 +47,7 @@ struct RenderOptions {
   bool early_termination = true;
   float termination_alpha = 0.99f;  // a ray stops once its accumulated alpha exceeds this
   bool empty_space_skipping = true; // skip 16^3 blocks the transfer function makes transparent
-  bool shading = true;              // Phong from central-difference gradients (headlight)
+  bool shading = true;              // Phong from the per-voxel gradients of the volume texture (headlight)
   PhongParams phong;
   float step_scale = 1.0f;          // multiplies the base step for every ray
   std::array<float, 3> background{0, 0, 0};
@@ -118,7 +118,7 @@ class Renderer {
   Status set_transfer_function(const TransferFunction& tf);
   const TransferFunction& transfer_function() const;
   const Volume& volume_info() const;  // dims, spacing, range (data released after upload)
-  VkFormat volume_format() const;     // the 3D texture format in use
+  VkFormat volume_format() const;     // the 3D texture format in use (RGBA8 or RGBA16: scalar + gradient)
   double base_step() const;           // half the smallest voxel side, world units
   double empty_block_fraction() const;
 
