@@ -153,6 +153,17 @@ class Peer:
         ren.SetBackground(*scene["background"])
         ren.AddVolume(volume)
         ren.SetTwoSidedLighting(True)  # gazecast's headlight is two-sided (|n . v|)
+        # An explicit white headlight: the automatic one has a black ambient colour, and the
+        # fixed-point mapper's shading tables weight the property's ambient coefficient by it
+        # (vtkEncodedGradientShader: Ka * light ambient colour), so the CPU ray caster silently
+        # dropped the ambient term the scene asks for; the GPU mapper applies it either way.
+        light = vtk.vtkLight()
+        light.SetLightTypeToHeadlight()
+        light.SetAmbientColor(1.0, 1.0, 1.0)
+        light.SetDiffuseColor(1.0, 1.0, 1.0)
+        light.SetSpecularColor(1.0, 1.0, 1.0)
+        light.SetIntensity(1.0)
+        ren.AddLight(light)
         win = vtk.vtkRenderWindow()
         win.SetOffScreenRendering(1)
         win.SetMultiSamples(0)
