@@ -3,6 +3,7 @@
 #include <gazecast_shaders/raycast.spv.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -58,8 +59,7 @@ constexpr std::uint32_t kQueriesPerSlot = 3;  // raycast start, raycast end, rea
 void write_shading_texels(const Volume& v, bool wide, std::byte* out) {
   const int nx = v.dims[0], ny = v.dims[1], nz = v.dims[2];
   const std::size_t n = v.voxel_count();
-  std::vector<float> norm(n);
-  auto slab = [&](auto&& body) {
+  auto slabs = [&](auto&& body) {
     int threads = std::max(1, std::min<int>(static_cast<int>(std::thread::hardware_concurrency()), nz));
     std::vector<std::thread> pool;
     for (int t = 0; t < threads; ++t) {
@@ -70,57 +70,68 @@ void write_shading_texels(const Volume& v, bool wide, std::byte* out) {
     for (auto& th : pool) th.join();
   };
   const double lo = v.value_min, inv_range = 1.0 / (v.value_max - v.value_min);
-  slab([&](int z) {
-    std::size_t row0 = static_cast<std::size_t>(z) * ny * nx;
-    for (std::size_t i = row0; i < row0 + static_cast<std::size_t>(ny) * nx; ++i) {
-      double x = 0;
-      switch (v.format) {
-        case VoxelFormat::u8: x = std::to_integer<std::uint8_t>(v.data[i]); break;
-        case VoxelFormat::u16: {
+  auto normalize = [&](double x) { return static_cast<float>(std::clamp((x - lo) * inv_range, 0.0, 1.0)); };
+  // Normalized values: a table for bytes, a copy of the volume otherwise.
+  std::array<float, 256> lut{};
+  std::vector<float> norm;
+  const std::uint8_t* bytes = reinterpret_cast<const std::uint8_t*>(v.data.data());
+  if (v.format == VoxelFormat::u8) {
+    for (int i = 0; i < 256; ++i) lut[i] = normalize(i);
+  } else {
+    norm.resize(n);
+    slabs([&](int z) {
+      std::size_t row0 = static_cast<std::size_t>(z) * ny * nx;
+      for (std::size_t i = row0; i < row0 + static_cast<std::size_t>(ny) * nx; ++i) {
+        if (v.format == VoxelFormat::u16) {
           std::uint16_t s;
           std::memcpy(&s, v.data.data() + 2 * i, 2);
-          x = s;
-          break;
-        }
-        case VoxelFormat::f32: {
+          norm[i] = normalize(s);
+        } else {
           float f;
           std::memcpy(&f, v.data.data() + 4 * i, 4);
-          x = std::isfinite(f) ? f : lo;
-          break;
+          norm[i] = std::isfinite(f) ? normalize(f) : 0.0f;
         }
       }
-      norm[i] = static_cast<float>(std::clamp((x - lo) * inv_range, 0.0, 1.0));
-    }
-  });
+    });
+  }
+  auto value = [&](std::size_t i) { return norm.empty() ? lut[bytes[i]] : norm[i]; };
   const auto he = v.half_extent();
   const float inv_voxel[3] = {static_cast<float>(v.dims[0] / (2 * he[0])), static_cast<float>(v.dims[1] / (2 * he[1])),
                               static_cast<float>(v.dims[2] / (2 * he[2]))};
-  const double qscale = wide ? 32767.0 : 127.0, qzero = wide ? 32768.0 : 128.0;
-  slab([&](int z) {
-    const std::size_t sx = 1, sy = static_cast<std::size_t>(nx), sz = static_cast<std::size_t>(nx) * ny;
-    for (int y = 0; y < ny; ++y)
+  const float qscale = wide ? 32767.0f : 127.0f;
+  const std::uint32_t qzero = wide ? 32768u : 128u;
+  slabs([&](int z) {
+    const std::size_t sy = static_cast<std::size_t>(nx), sz = static_cast<std::size_t>(nx) * ny;
+    const std::size_t zp = z + 1 < nz ? sz : 0, zm = z > 0 ? sz : 0;
+    for (int y = 0; y < ny; ++y) {
+      const std::size_t yp = y + 1 < ny ? sy : 0, ym = y > 0 ? sy : 0;
       for (int x = 0; x < nx; ++x) {
-        std::size_t i = static_cast<std::size_t>(z) * sz + y * sy + x;
-        float d[3] = {norm[i + (x + 1 < nx ? sx : 0)] - norm[i - (x > 0 ? sx : 0)],
-                      norm[i + (y + 1 < ny ? sy : 0)] - norm[i - (y > 0 ? sy : 0)],
-                      norm[i + (z + 1 < nz ? sz : 0)] - norm[i - (z > 0 ? sz : 0)]};
-        double q[3] = {qzero, qzero, qzero};
+        const std::size_t i = static_cast<std::size_t>(z) * sz + y * sy + x;
+        const std::size_t xp = x + 1 < nx ? 1 : 0, xm = x > 0 ? 1 : 0;
+        const float c = value(i);
+        const float d[3] = {value(i + xp) - value(i - xm), value(i + yp) - value(i - ym), value(i + zp) - value(i - zm)};
+        std::uint32_t q[3] = {qzero, qzero, qzero};
         if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > 1e-8f) {
-          double g[3] = {d[0] * inv_voxel[0], d[1] * inv_voxel[1], d[2] * inv_voxel[2]};
-          double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-          for (int a = 0; a < 3; ++a) q[a] = std::round(g[a] / len * qscale) + qzero;
+          const float g[3] = {d[0] * inv_voxel[0], d[1] * inv_voxel[1], d[2] * inv_voxel[2]};
+          const float k = qscale / std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+          // Rounded half away from zero (std::round), without a library call per component.
+          for (int a = 0; a < 3; ++a) {
+            const float e = g[a] * k;
+            q[a] = static_cast<std::uint32_t>(static_cast<std::int32_t>(qzero) + static_cast<std::int32_t>(e + std::copysign(0.5f, e)));
+          }
         }
         if (wide) {
-          std::uint16_t t[4] = {static_cast<std::uint16_t>(std::lround(norm[i] * 65535.0)), static_cast<std::uint16_t>(q[0]),
+          std::uint16_t t[4] = {static_cast<std::uint16_t>(std::lround(c * 65535.0f)), static_cast<std::uint16_t>(q[0]),
                                 static_cast<std::uint16_t>(q[1]), static_cast<std::uint16_t>(q[2])};
           std::memcpy(out + 8 * i, t, 8);
         } else {
-          std::uint8_t t[4] = {v.format == VoxelFormat::u8 ? std::to_integer<std::uint8_t>(v.data[i])
-                                                           : static_cast<std::uint8_t>(std::lround(norm[i] * 255.0)),
-                               static_cast<std::uint8_t>(q[0]), static_cast<std::uint8_t>(q[1]), static_cast<std::uint8_t>(q[2])};
+          std::uint32_t r = v.format == VoxelFormat::u8 ? bytes[i] : static_cast<std::uint32_t>(std::lround(c * 255.0f));
+          const std::uint8_t t[4] = {static_cast<std::uint8_t>(r), static_cast<std::uint8_t>(q[0]),
+                                     static_cast<std::uint8_t>(q[1]), static_cast<std::uint8_t>(q[2])};
           std::memcpy(out + 4 * i, t, 4);
         }
       }
+    }
   });
 }
 
@@ -356,7 +367,9 @@ Status Renderer::Impl::upload_volume(const Volume& v) {
   const std::size_t texel_bytes = wide ? 8 : 4;
   auto staging = Buffer::create(*ctx, v.voxel_count() * texel_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::upload);
   if (!staging) return staging.error().wrap("renderer: volume staging buffer");
+  auto t0 = std::chrono::steady_clock::now();
   write_shading_texels(v, wide, static_cast<std::byte*>(staging->mapped()));  // coherent memory
+  auto t1 = std::chrono::steady_clock::now();
   VkImage image = img->get();
   VkBuffer src = staging->get();
   auto s = ctx->submit_and_wait([&](VkCommandBuffer c) {
@@ -370,6 +383,9 @@ Status Renderer::Impl::upload_volume(const Volume& v) {
                      VK_ACCESS_TRANSFER_WRITE_BIT, VK_ACCESS_SHADER_READ_BIT);
   });
   if (!s) return s.error().wrap("renderer: uploading the volume");
+  auto t2 = std::chrono::steady_clock::now();
+  log::debug("renderer: gradient texels ", std::chrono::duration<double, std::milli>(t1 - t0).count(), " ms, copy to the ",
+             wide ? "RGBA16" : "RGBA8", " texture ", std::chrono::duration<double, std::milli>(t2 - t1).count(), " ms");
   volume_tex = std::move(img).value();
   info = Volume{};
   info.dims = v.dims;

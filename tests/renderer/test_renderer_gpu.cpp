@@ -355,6 +355,10 @@ TEST(renderer_gpu, TimestampsAndFormats) {
     w.value_max = fmt == gr::VoxelFormat::u16 ? 25500 : 1.55;
     auto r2 = gr::Renderer::create(*ctx, w, gr::preset("default").value());
     ASSERT_TRUE(r2) << r2.error().message;
+    // Wider volumes keep 16 bits of their range (and 16-bit gradients) where RGBA16 filters.
+    if (ctx->supports_optimal_features(VK_FORMAT_R16G16B16A16_UNORM, VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT)) {
+      EXPECT_EQ(r2->volume_format(), VK_FORMAT_R16G16B16A16_UNORM) << gr::to_string(fmt);
+    }
     auto f2 = r2->render(gr::frame_box(v.half_extent(), 1.0f), 64, 64, o);
     ASSERT_TRUE(f2) << f2.error().message;
     EXPECT_GE(psnr(f2->image, f->image), 40.0) << gr::to_string(fmt);
