@@ -19,6 +19,15 @@ const uint kInvalid = 0xffffffffu;
 const uint kNotCast = 0x00ff00ffu;  // full_colour of a ray that was not cast (magenta, alpha 0)
 const uint kFrames = 8u;            // temporal ring length (kTemporalFrames)
 
+// Per row of 8x8 tiles the exact region's pixels [x0, x1) (FoveatedRenderer exact_rows_for): the
+// tiles that may hold a pixel within coarse_from_deg of the gaze, a convex region, so contiguous.
+// A texel buffer: llvmpipe gathers it as a vector, where a storage buffer is read lane by lane.
+layout(binding = 18) uniform isamplerBuffer exact_rows;
+bool exact_pixel(ivec2 p) {
+  ivec2 r = texelFetch(exact_rows, p.y >> 3).xy;
+  return p.x >= r.x && p.x < r.y;
+}
+
 vec3 eye_to(vec2 p) { return vec3((p.x + pc.geom.x) * pc.geom.z, (p.y + pc.geom.y) * pc.geom.w, pc.geom2.x); }
 
 // Visual angle (degrees) between screen points p and g, as foveation::View::eccentricity_deg.

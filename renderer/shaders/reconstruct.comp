@@ -12,6 +12,6 @@ layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 
 void main() {
   ivec2 px = pc.box.xy + ivec2(gl_GlobalInvocationID.xy);
-  if (px.x >= pc.screen.x || px.y >= pc.screen.y) return;
+  if (px.x >= pc.screen.x || px.y >= pc.screen.y || !exact_pixel(px)) return;
   imageStore(out_image, px, vec4(reconstruct_pixel(px)) / 255.0);
 }

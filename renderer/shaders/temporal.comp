@@ -23,7 +23,9 @@ layout(std430, binding = 17) buffer TileHistory { uvec2 tile_history[]; };
 
 void main() {
   ivec2 px = pc.box.xy + ivec2(gl_GlobalInvocationID.xy);
-  if (px.x >= pc.screen.x || px.y >= pc.screen.y) return;
+  // Tiles of the box beyond the exact region (its corners) are the upsampling's; they write no
+  // history entry, so they start again when they join.
+  if (px.x >= pc.screen.x || px.y >= pc.screen.y || !exact_pixel(px)) return;
   uint tiles_x = (uint(pc.screen.x) + 7u) / 8u;
   uint tiles = tiles_x * ((uint(pc.screen.y) + 7u) / 8u);
   uint tile = uint(px.y / 8) * tiles_x + uint(px.x / 8);

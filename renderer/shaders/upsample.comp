@@ -3,7 +3,7 @@
 // The coarse periphery spread over the output image: the bilinear interpolation of the coarse
 // grid (coarse.comp) with the same sample positions and edge clamping as a linear-filter blit
 // (texel centres at (i + 0.5) * W / grid width), written only outside the exact region
-// (pc.box.xy .. pc.frame.zw), which reconstruct/temporal write. It replaced vkCmdBlitImage, which
+// (exact_rows), which reconstruct/temporal write. It replaced vkCmdBlitImage, which
 // lavapipe ran over every pixel of the image (the exact region too) at about the cost of the
 // whole reconstruction.
 //
@@ -18,7 +18,6 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(rgba8, binding = 16) uniform readonly image2D coarse_image;
 
-bool in_exact(ivec2 p) { return all(greaterThanEqual(p, pc.box.xy)) && all(lessThan(p, ivec2(pc.frame.zw))); }
 
 vec4 grid(ivec2 g) { return imageLoad(coarse_image, clamp(g, ivec2(0), pc.box.zw - 1)); }
 
@@ -28,24 +27,28 @@ void blocks() {
   if (a.x > grid_size.x || a.y > grid_size.y) return;
   ivec2 p0 = 4 * a - 2;
   // The whole block inside the exact region: nothing to write.
-  if (in_exact(max(p0, ivec2(0))) && in_exact(min(p0 + 3, pc.screen.xy - 1))) return;
+  // The block spans at most 2 x 2 tiles and the region is whole tiles: two rows decide.
+  ivec2 lo = max(p0, ivec2(0)), hi = min(p0 + 3, pc.screen.xy - 1);
+  ivec2 row_lo = texelFetch(exact_rows, lo.y >> 3).xy, row_hi = texelFetch(exact_rows, hi.y >> 3).xy;
+  if (lo.x >= row_lo.x && hi.x < row_lo.y && lo.x >= row_hi.x && hi.x < row_hi.y) return;
   vec4 c00 = grid(a - 1), c10 = grid(ivec2(a.x, a.y - 1));
   vec4 c01 = grid(ivec2(a.x - 1, a.y)), c11 = grid(a);
   for (int j = 0; j < 4; ++j) {
     float fy = (float(j) + 0.5) * 0.25;
     vec4 left = mix(c00, c01, fy), right = mix(c10, c11, fy);
     int y = p0.y + j;
+    ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
     for (int i = 0; i < 4; ++i) {
-      ivec2 p = ivec2(p0.x + i, y);
-      if (any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, pc.screen.xy)) || in_exact(p)) continue;
-      imageStore(out_image, p, mix(left, right, (float(i) + 0.5) * 0.25));
+      int x = p0.x + i;
+      if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
+      imageStore(out_image, ivec2(x, y), mix(left, right, (float(i) + 0.5) * 0.25));
     }
   }
 }
 
 void pixels() {
   ivec2 p = ivec2(gl_GlobalInvocationID.xy);
-  if (p.x >= pc.screen.x || p.y >= pc.screen.y || in_exact(p)) return;
+  if (p.x >= pc.screen.x || p.y >= pc.screen.y || exact_pixel(p)) return;
   vec2 u = (vec2(p) + 0.5) * vec2(pc.box.zw) / vec2(pc.screen.xy) - 0.5;
   ivec2 g = ivec2(floor(u));
   vec2 f = u - vec2(g);

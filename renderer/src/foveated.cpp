@@ -61,7 +61,8 @@ enum Binding : std::uint32_t {
   kNeighboursFar = 15,
   kCoarseImage = 16,
   kTileHistory = 17,
-  kBindings = 18,
+  kExactRows = 18,
+  kBindings = 19,
 };
 
 // The reconstruction reads its per-pixel words and the ray colours through texel buffers, not
@@ -73,7 +74,8 @@ VkDescriptorType descriptor_type(std::uint32_t binding) {
     case kCoarseImage: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
     case kNeighbours:
     case kNeighboursFar:
-    case kFullColourTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    case kFullColourTexels:
+    case kExactRows: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   }
 }
@@ -154,8 +156,9 @@ struct FoveatedRenderer::Impl {
 
   Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, current, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
+  Buffer exact_rows;    // per row of 8x8 tiles, the exact region's pixels [x0, x1) (exact_rows_for)
   Buffer image_readback, count_readback;
-  UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view;
+  UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view, exact_rows_view;
   Image out;
   Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, upsampled onto `out`
   int coarse_w = 0, coarse_h = 0;
@@ -206,6 +209,7 @@ struct FoveatedRenderer::Impl {
   struct FramePlan {
     FoveatedPush pc{}, pc_coarse{};
     std::array<int, 4> box{};
+    std::vector<std::array<std::int32_t, 2>> rows;  // exact_rows_for(gaze, box)
     bool coarse = false;
     bool temporal = false;
   };
@@ -233,7 +237,40 @@ struct FoveatedRenderer::Impl {
   // The exact region for the gaze: every pixel within coarse_from_deg of it, as whole 8x8 tiles
   // ({x0, y0, x1, y1}, pixels, x1/y1 exclusive and clamped to the screen).
   std::array<int, 4> exact_box(int gx, int gy) const;
+  // The exact region tile by tile: per row of 8x8 tiles the pixels [x0, x1) of the tiles in `box`
+  // that may hold a pixel within coarse_from_deg of the gaze (x0 == x1: none). The region is a
+  // convex conic section, so each row's tiles are contiguous; the box's corners beyond it are
+  // coarse (about a fifth of the box).
+  std::vector<std::array<std::int32_t, 2>> exact_rows_for(int gx, int gy, const std::array<int, 4>& box) const;
 };
+
+std::vector<std::array<std::int32_t, 2>> FoveatedRenderer::Impl::exact_rows_for(int gx, int gy,
+                                                                                const std::array<int, 4>& box) const {
+  const int tiles_y = (height + 7) / 8;
+  std::vector<std::array<std::int32_t, 2>> rows(static_cast<std::size_t>(tiles_y), {0, 0});
+  const bool whole = box[0] == 0 && box[1] == 0 && box[2] == width && box[3] == height;
+  for (int ty = box[1] / 8; ty * 8 < box[3]; ++ty) {
+    auto& row = rows[static_cast<std::size_t>(ty)];
+    if (whole || !std::isfinite(coarse_from_deg)) {
+      row = {box[0], box[2]};
+      continue;
+    }
+    // The tile's pixel centre nearest to the gaze; on this flat screen its eccentricity exceeds
+    // the tile's least by at most a few percent (the angle per pixel changes slowly across the
+    // viewport), which the 5% margin covers.
+    const double cy = std::clamp(gy + 0.0, ty * 8 + 0.5, std::min(ty * 8 + 8, height) - 0.5);
+    int first = -1, last = -1;
+    for (int x0 = box[0]; x0 < box[2]; x0 += 8) {
+      const double cx = std::clamp(gx + 0.0, x0 + 0.5, std::min(x0 + 8, width) - 0.5);
+      if (view.eccentricity_deg(cx, cy, gx, gy) < coarse_from_deg * 1.05) {
+        if (first < 0) first = x0;
+        last = x0;
+      }
+    }
+    if (first >= 0) row = {first, std::min(last + 8, box[2])};
+  }
+  return rows;
+}
 
 std::array<int, 4> FoveatedRenderer::Impl::exact_box(int gx, int gy) const {
   if (!std::isfinite(coarse_from_deg)) return {0, 0, width, height};
@@ -356,6 +393,10 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(sums, (pixels + coarse_points) * 8ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(tile_history, tiles * 2 * 8ull, storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device); !s)
     return s;
+  if (auto s = make(exact_rows, static_cast<std::size_t>((height + 7) / 8) * 8ull,
+                    VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device);
+      !s)
+    return s;
   // Binding kCurrent held the reconstruction for a separate temporal pass; since temporal.comp
   // reconstructs itself no shader reads it: a placeholder keeps the set's bindings contiguous.
   if (auto s = make(current, 16, storage, MemoryUse::device); !s) return s;
@@ -453,7 +494,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
                                    &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours,
-                                   &full_colours, &neighbours_far, nullptr, &tile_history};
+                                   &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
     VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     vi.buffer = buf.get();
@@ -468,10 +509,12 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = make_view(neighbours, VK_FORMAT_R32G32B32A32_UINT, neighbour_view); !s) return s;
   if (auto s = make_view(neighbours_far, VK_FORMAT_R32G32B32A32_UINT, neighbour_far_view); !s) return s;
   if (auto s = make_view(full_colours, VK_FORMAT_R32_UINT, full_colour_view); !s) return s;
+  if (auto s = make_view(exact_rows, VK_FORMAT_R32G32_SINT, exact_rows_view); !s) return s;
   std::vector<VkBufferView> texel_views(kBindings, VK_NULL_HANDLE);
   texel_views[kNeighbours] = neighbour_view.get();
   texel_views[kNeighboursFar] = neighbour_far_view.get();
   texel_views[kFullColourTexels] = full_colour_view.get();
+  texel_views[kExactRows] = exact_rows_view.get();
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
   VkDescriptorImageInfo coarse_info{VK_NULL_HANDLE, coarse.view(), VK_IMAGE_LAYOUT_GENERAL};
@@ -599,6 +642,14 @@ std::array<int, 4> FoveatedRenderer::exact_region(double x_px, double y_px) cons
   auto g = mask_gaze(geometry, x_px, y_px);
   return impl_->exact_box(g[0], g[1]);
 }
+std::vector<std::array<int, 2>> FoveatedRenderer::exact_rows(double x_px, double y_px) const {
+  stippling::SamplingMask geometry;
+  geometry.screen_width = impl_->width;
+  geometry.screen_height = impl_->height;
+  auto g = mask_gaze(geometry, x_px, y_px);
+  auto rows = impl_->exact_rows_for(g[0], g[1], impl_->exact_box(g[0], g[1]));
+  return {rows.begin(), rows.end()};
+}
 
 std::array<int, 2> mask_gaze(const stippling::SamplingMask& mask, double x, double y) {
   auto clampi = [](double v, int hi) {
@@ -623,6 +674,7 @@ FoveatedRenderer::Impl::FramePlan FoveatedRenderer::Impl::plan_frame(bool restar
   const bool coarse = box[0] > 0 || box[1] > 0 || box[2] < m.width || box[3] < m.height;
   if (!coarse || !m.last_coarse) m.coarse_history = 0;  // its ring holds nothing usable
   m.last_coarse = coarse;
+  plan.rows = m.exact_rows_for(m.last_gaze[0], m.last_gaze[1], box);
 
   std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
                         (temporal ? kFlagTemporal : 0u);
@@ -753,6 +805,13 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   const auto& box = plan.box;
   const bool coarse = plan.coarse;
   const bool temporal = plan.temporal;
+  // The exact region's rows for upsample, reconstruct and temporal (read after the coarse pass).
+  vkCmdUpdateBuffer(c, m.exact_rows.get(), 0, plan.rows.size() * sizeof(plan.rows[0]), plan.rows.data());
+  VkMemoryBarrier rows_written{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+  rows_written.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+  rows_written.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+  vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &rows_written, 0,
+                       nullptr, 0, nullptr);
   if (coarse) {
     vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_coarse.get());
     vkCmdDispatch(c, (static_cast<std::uint32_t>(m.coarse_w) + 7) / 8, (static_cast<std::uint32_t>(m.coarse_h) + 7) / 8, 1);
@@ -790,7 +849,11 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   } else {
     m.last_averaged = 1;
   }
-  m.last_exact_pixels = static_cast<std::size_t>(box[2] - box[0]) * static_cast<std::size_t>(box[3] - box[1]);
+  m.last_exact_pixels = 0;
+  for (std::size_t tile_row = 0; tile_row < plan.rows.size(); ++tile_row) {
+    const auto pixel_rows = static_cast<std::size_t>(std::min<int>(8, m.height - static_cast<int>(tile_row) * 8));
+    m.last_exact_pixels += static_cast<std::size_t>(plan.rows[tile_row][1] - plan.rows[tile_row][0]) * pixel_rows;
+  }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQTemporal);
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT,
                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT);

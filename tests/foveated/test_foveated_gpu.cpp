@@ -329,8 +329,9 @@ TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
 // and every pixel outside it is the linear blit of the grid (grid point i at pixel
 // floor((i + 0.5) * W / grid width) of the exact image; Vulkan's linear filter: texel centres at
 // i + 0.5, edges clamped).
-// 128^2 takes upsample.comp's 4x4-block path, 126^2 (not a multiple of the grid step) its
-// per-pixel one.
+// The region is whole 8x8 tiles of exact_region()'s box, row by row (exact_rows(): the box's
+// corners beyond coarse_from_deg() are coarse). 128^2 takes upsample.comp's 4x4-block path,
+// 126^2 (not a multiple of the grid step) its per-pixel one.
 TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
   GAZECAST_REQUIRE_GPU(ctx);
   for (const int side : {128, 126}) {
@@ -357,7 +358,21 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
       ASSERT_TRUE(exact && coarse);
       EXPECT_EQ(exact->stats.exact_pixels, std::size_t(w) * h);
       auto box = f->exact_region(gx, gy);
-      EXPECT_EQ(coarse->stats.exact_pixels, std::size_t(box[2] - box[0]) * std::size_t(box[3] - box[1]));
+      auto rows = f->exact_rows(gx, gy);
+      ASSERT_EQ(rows.size(), std::size_t(h + 7) / 8);
+      std::size_t exact_pixels = 0;
+      for (int y = 0; y < h; ++y) {
+        const auto& row = rows[std::size_t(y / 8)];
+        if (row[0] == row[1]) continue;
+        // Whole tiles within the box.
+        EXPECT_EQ(row[0] % 8, 0);
+        EXPECT_TRUE(row[1] % 8 == 0 || row[1] == w);
+        EXPECT_GE(row[0], box[0]);
+        EXPECT_LE(row[1], box[2]);
+        EXPECT_TRUE(y >= box[1] && y < box[3]);
+        exact_pixels += std::size_t(row[1] - row[0]);
+      }
+      EXPECT_EQ(coarse->stats.exact_pixels, exact_pixels);
       ASSERT_LT(coarse->stats.exact_pixels, std::size_t(w) * h) << "nothing was coarse";
       EXPECT_EQ(box[0] % 8, 0);
       EXPECT_EQ(box[1] % 8, 0);
@@ -371,7 +386,8 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
       std::size_t near_outside = 0;
       for (int y = 0; y < h; ++y) {
         for (int x = 0; x < w; ++x) {
-          bool inside = x >= box[0] && x < box[2] && y >= box[1] && y < box[3];
+          const auto& row = rows[std::size_t(y / 8)];
+          bool inside = x >= row[0] && x < row[1];
           if (!inside && mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy) < f->coarse_from_deg()) ++near_outside;
           for (int c = 0; c < 4; ++c) {
             int got = coarse->image.at(x, y)[c];
@@ -419,14 +435,17 @@ TEST(foveated_gpu, TilesJoiningTheExactRegionStartTheirHistoryAgain) {
   for (int i = 0; i < 9; ++i) ASSERT_TRUE(f->render(cam, {40.0 + (i % 2), 64.0, false}, o));
   auto before = f->exact_region(40, 64), after = f->exact_region(64, 64);
   ASSERT_GT(after[2], before[2]) << "the drift must move the region";
+  auto before_rows = f->exact_rows(40, 64), after_rows = f->exact_rows(64, 64);
   auto fr = f->render(cam, {64.0, 64.0, false}, o);
   auto now = f->render(cam, {64.0, 64.0, false}, plain);
   ASSERT_TRUE(fr && now);
   EXPECT_EQ(fr->stats.frames_averaged, gr::kTemporalFrames);
   int joined = 0, stayed = 0;
   for (int y = after[1]; y < after[3]; ++y) {
-    for (int x = after[0]; x < after[2]; ++x) {
-      bool was_inside = x >= before[0] && x < before[2] && y >= before[1] && y < before[3];
+    const auto& row = after_rows[std::size_t(y / 8)];
+    const auto& row_before = before_rows[std::size_t(y / 8)];
+    for (int x = row[0]; x < row[1]; ++x) {
+      bool was_inside = x >= row_before[0] && x < row_before[1];
       int d = 0;
       for (int c = 0; c < 4; ++c) d = std::max(d, std::abs(int(fr->image.at(x, y)[c]) - int(now->image.at(x, y)[c])));
       (was_inside ? stayed : joined) += d > 0;

@@ -164,6 +164,10 @@ class FoveatedRenderer {
   // coarse_from_deg() of the gaze; the whole screen when nothing is coarse.
   double coarse_from_deg() const;
   std::array<int, 4> exact_region(double x_px, double y_px) const;
+  // The exact region itself, within that box: per row of 8x8 tiles (row k: pixel rows 8k..8k+7)
+  // the pixels [x0, x1) reconstructed exactly (x0 == x1: none); the tiles of the box beyond
+  // coarse_from_deg() (its corners) show the coarse grid. Every row when nothing is coarse.
+  std::vector<std::array<int, 2>> exact_rows(double x_px, double y_px) const;
 
   // Restart the temporal history (a transfer function edit the renderer cannot see, a cut).
   void reset_history();
