@@ -4,9 +4,9 @@
 
 #include <stdexcept>
 #include <string>
-#include <thread>
 
 #include "gazecast/common/log.hpp"
+#include "mpi_wait.hpp"
 
 namespace gazecast::client {
 
@@ -32,20 +32,17 @@ MpiCommunicator::~MpiCommunicator() {
 
 MpiSwapBarrier::MpiSwapBarrier(MpiCommunicator& comm, std::chrono::milliseconds timeout) : comm_(comm), timeout_(timeout) {}
 
-void MpiSwapBarrier::wait(void* request, const char* what) {
+// The agreement's collectives wait for the peers' frames to arrive and decode (milliseconds):
+// growing sleeps. The flip's barrier stays a tight poll, since how far apart the nodes flip is
+// what it is for.
+constexpr MpiPoll kAgreementPoll{20, std::chrono::microseconds(50), std::chrono::microseconds(500)};
+constexpr MpiPoll kFlipPoll{20, std::chrono::microseconds(50), std::chrono::microseconds(50)};
+
+void MpiSwapBarrier::wait(void* request, const char* what, bool flip) {
   auto* req = static_cast<MPI_Request*>(request);
-  const auto start = std::chrono::steady_clock::now();
-  int spins = 0;
-  while (true) {
-    int flag = 0;
-    MPI_Test(req, &flag, MPI_STATUS_IGNORE);
-    if (flag) return;
-    if (++spins > 20) std::this_thread::sleep_for(std::chrono::microseconds(50));
-    if (std::chrono::steady_clock::now() - start > timeout_) {
-      log::error("swap barrier: ", what, " waited more than ", timeout_.count(), " ms for a peer; aborting the job");
-      MPI_Abort(MPI_COMM_WORLD, 3);
-    }
-  }
+  if (mpi_poll(*req, flip ? kFlipPoll : kAgreementPoll, timeout_)) return;
+  log::error("swap barrier: ", what, " waited more than ", timeout_.count(), " ms for a peer; aborting the job");
+  MPI_Abort(MPI_COMM_WORLD, 3);
 }
 
 std::vector<std::int64_t> MpiSwapBarrier::all_min(std::span<const std::int64_t> values) {
@@ -68,7 +65,7 @@ std::uint64_t MpiSwapBarrier::all_and(std::uint64_t mask) {
 void MpiSwapBarrier::barrier() {
   MPI_Request req;
   MPI_Ibarrier(*static_cast<MPI_Comm*>(comm_.native()), &req);
-  wait(&req, "barrier");
+  wait(&req, "barrier", true);
 }
 
 std::vector<std::vector<std::uint8_t>> MpiSwapBarrier::gather(std::span<const std::uint8_t> mine) {

@@ -763,17 +763,19 @@ class RankSession {
     // Every rank has rendered its part (or one failed, and all stop): the distributed frame is
     // captured now, as a single rank's is once all its nodes are rendered. A rank done early
     // waits here instead of sending its nodes ahead of the others' (the wall shows a frame only
-    // when every node has it).
-    if (const int failed = group_.first_failed(!times); failed >= 0) {
+    // when every node has it). With strips the same collective brings every rank's strip time
+    // and work profile for the next borders.
+    const FrameCensus census = take_census(times ? &*times : nullptr, strips, strip_ms);
+    if (census.failed >= 0) {
       failure_shared_ = true;
-      return failed == group_.rank() ? times.error().wrap("rank " + std::to_string(failed)) : Error{""};
+      return census.failed == group_.rank() ? times.error().wrap("rank " + std::to_string(census.failed)) : Error{""};
     }
     const auto t_exchange = std::chrono::steady_clock::now();
     if (use_strips_) {
       // Every rank's strip is rendered: pixels go to their nodes' ranks, and the borders move for
       // the next frame (every rank computes the same ones from the same times).
       if (auto st = exchange_strip_pixels(strips); !st) return st.error();
-      strips_ = next_strips(strips, group_.all_gather(strip_ms), group_.all_sum(strip_bin_work(strips, times->column_work)));
+      strips_ = next_strips(strips, census.strip_ms, census.bin_work);
     }
     const double exchange_ms = ms_since(t_exchange);
     const std::int64_t capture = now_us();  // the frame is ready: latency starts here
@@ -812,6 +814,36 @@ class RankSession {
                             {"convert_ms", convert_ms}, {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
                             {"regions_seq", order.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
     return ok_status();
+  }
+
+  struct FrameCensus {
+    int failed = -1;                // the lowest rank whose render failed, -1: none
+    std::vector<double> strip_ms;   // strips: per rank, its strip's time
+    std::vector<double> bin_work;   // strips: the wall's work profile (strip_bin_work summed)
+  };
+
+  // Collective, once per frame after the render: one all-sum of [failed flag per rank | strip ms
+  // per rank | work bins], where a failure check, an all-gather and an all-sum were three
+  // collectives, each a wait for the slower rank (and each sleep-polled: src/mpi_wait.hpp).
+  FrameCensus take_census(const ContentTimes* times, const std::vector<int>& strips, double strip_ms) {
+    const int ranks = group_.size(), me = group_.rank();
+    const std::size_t r = static_cast<std::size_t>(ranks);
+    std::vector<double> mine(use_strips_ ? 2 * r : r, 0.0);
+    if (!times) mine[static_cast<std::size_t>(me)] = 1;
+    if (use_strips_) {
+      mine[r + static_cast<std::size_t>(me)] = strip_ms;
+      const std::vector<double> bins = strip_bin_work(strips, times ? times->column_work : std::vector<double>{});
+      mine.insert(mine.end(), bins.begin(), bins.end());
+    }
+    const std::vector<double> all = group_.all_sum(std::move(mine));
+    FrameCensus c;
+    for (int q = 0; q < ranks && c.failed < 0; ++q)
+      if (all[static_cast<std::size_t>(q)] > 0) c.failed = q;
+    if (use_strips_) {
+      c.strip_ms.assign(all.begin() + static_cast<std::ptrdiff_t>(r), all.begin() + static_cast<std::ptrdiff_t>(2 * r));
+      c.bin_work.assign(all.begin() + static_cast<std::ptrdiff_t>(2 * r), all.end());
+    }
+    return c;
   }
 
   // This rank's strip's work per column, binned by kStripQuantum columns across the whole wall

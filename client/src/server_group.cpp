@@ -2,11 +2,13 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <cstdlib>
-#include <thread>
+#include <cstring>
 
 #include "gazecast/client/mpi_barrier.hpp"
 #include "gazecast/common/log.hpp"
+#include "mpi_wait.hpp"
 
 namespace gazecast::client {
 namespace {
@@ -34,19 +36,29 @@ class MpiGroup final : public ServerGroup {
   int rank() const override { return comm_.rank(); }
   int size() const override { return comm_.size(); }
 
+  // One collective for a frame order (they are a few hundred bytes): a fixed-size message of
+  // the length and the first bytes, a second one only for what did not fit. No barrier: the
+  // frame's census (an all-sum after the render) already holds the ranks within a frame of each
+  // other, so rank 0 may start its next render while another rank still sends.
   std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> v) override {
-    // A barrier first: a broadcast completes at its root as soon as the data is on its way, so
-    // without it rank 0 would run frames ahead of a slower rank, whose nodes would then show
-    // ever older frames.
-    MPI_Request req;
-    MPI_Ibarrier(comm(), &req);
-    wait(req, "frame barrier");
+    constexpr std::size_t kInline = 2048;
+    std::vector<std::uint8_t> head(kInline, 0);
     std::uint64_t n = v.size();
-    MPI_Ibcast(&n, 1, MPI_UINT64_T, 0, comm(), &req);
+    if (comm_.rank() == 0) {
+      std::memcpy(head.data(), &n, sizeof n);
+      std::memcpy(head.data() + sizeof n, v.data(), std::min(v.size(), kInline - sizeof n));
+    }
+    MPI_Request req;
+    MPI_Ibcast(head.data(), static_cast<int>(kInline), MPI_BYTE, 0, comm(), &req);
     wait(req, "broadcast");
-    v.resize(n);
-    if (n > 0) {
-      MPI_Ibcast(v.data(), static_cast<int>(n), MPI_BYTE, 0, comm(), &req);
+    std::memcpy(&n, head.data(), sizeof n);
+    const std::size_t inline_n = std::min<std::size_t>(n, kInline - sizeof n);
+    if (comm_.rank() != 0) {
+      v.assign(head.begin() + sizeof n, head.begin() + static_cast<std::ptrdiff_t>(sizeof n + inline_n));
+      v.resize(n);
+    }
+    if (n > inline_n) {
+      MPI_Ibcast(v.data() + inline_n, static_cast<int>(n - inline_n), MPI_BYTE, 0, comm(), &req);
       wait(req, "broadcast");
     }
     return v;
@@ -131,21 +143,13 @@ class MpiGroup final : public ServerGroup {
 
  private:
   MPI_Comm comm() const { return *static_cast<MPI_Comm*>(comm_.native()); }
+  // Sleeps soon and then longer: on a machine with fewer cores than processes a spinning rank
+  // steals the core another rank renders on, and a rank that waits long (for the slower rank's
+  // strip) waits for milliseconds, where 400 us more at its end matter little.
   void wait(MPI_Request& req, const char* what) {
-    const auto start = std::chrono::steady_clock::now();
-    int spins = 0;
-    while (true) {
-      int flag = 0;
-      MPI_Test(&req, &flag, MPI_STATUS_IGNORE);
-      if (flag) return;
-      // Sleep soon: on a machine with fewer cores than ranks a spinning rank steals the core
-      // another rank renders on.
-      if (++spins > 4) std::this_thread::sleep_for(std::chrono::microseconds(200));
-      if (std::chrono::steady_clock::now() - start > timeout_) {
-        log::error(what, " waited more than ", timeout_.count(), " ms for another server rank; aborting the job");
-        MPI_Abort(MPI_COMM_WORLD, 3);
-      }
-    }
+    if (mpi_poll(req, MpiPoll{4, std::chrono::microseconds(50), std::chrono::microseconds(400)}, timeout_)) return;
+    log::error(what, " waited more than ", timeout_.count(), " ms for another server rank; aborting the job");
+    MPI_Abort(MPI_COMM_WORLD, 3);
   }
   MpiCommunicator& comm_;
   std::chrono::milliseconds timeout_;

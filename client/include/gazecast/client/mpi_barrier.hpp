@@ -1,8 +1,9 @@
 #pragma once
 // MPI for the wall: the environment (MPI_Init_thread / MPI_Finalize) and a communicator of our
 // own (a duplicate of MPI_COMM_WORLD, freed on destruction), both RAII; and the SwapBarrier that
-// runs on it. Collectives are non-blocking ones polled with short sleeps, so a node waiting for
-// its peers leaves the CPU to the decode threads, and a peer that stops answering ends the wait
+// runs on it. Collectives are non-blocking ones polled with sleeps (growing ones while the nodes
+// agree on a frame, short ones at the flip: src/mpi_wait.hpp), so a node waiting for its peers
+// leaves the CPU to the decode threads and the server's renderers, and a peer that stops answering ends the wait
 // with an error instead of a hang. mpi.h stays out of this header.
 #include <chrono>
 #include <memory>
@@ -47,7 +48,7 @@ class MpiSwapBarrier final : public SwapBarrier {
   std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) override;
 
  private:
-  void wait(void* request, const char* what);
+  void wait(void* request, const char* what, bool flip = false);
   MpiCommunicator& comm_;
   std::chrono::milliseconds timeout_;
 };

@@ -2,8 +2,8 @@
 // The ranks of gazecast-server: `mpirun -np K gazecast-server ...` runs K of them, each making
 // and sending its own share of the wall's nodes; a plain `gazecast-server` is a group of one
 // without MPI at all. The collectives the server needs sit behind ServerGroup (every rank calls
-// the same ones in the same order). MPI's are non-blocking ones polled with short sleeps, so a
-// rank waiting for rank 0's next frame leaves the CPU to the others' rendering, and a peer that
+// the same ones in the same order). MPI's are non-blocking ones polled with growing sleeps
+// (src/mpi_wait.hpp), so a rank waiting for its peer leaves the CPU to the others' rendering, and a peer that
 // stops answering ends the wait with one message and an aborted job instead of a hang.
 #include <chrono>
 #include <cstdint>
@@ -20,8 +20,8 @@ class ServerGroup {
   virtual ~ServerGroup() = default;
   virtual int rank() const = 0;
   virtual int size() const = 0;
-  // Rank 0's bytes to every rank (the argument is ignored elsewhere), once every rank has
-  // arrived: the frame loop's lockstep.
+  // Rank 0's bytes to every rank (the argument is ignored elsewhere). Not a barrier: rank 0 may
+  // go on before the others arrive (the frame loop's lockstep is the census after each render).
   virtual std::vector<std::uint8_t> broadcast(std::vector<std::uint8_t> from_rank0) = 0;
   // Every rank's bytes, in rank order, on rank 0 (empty elsewhere).
   virtual std::vector<std::vector<std::uint8_t>> gather(std::span<const std::uint8_t> mine) = 0;
