@@ -33,9 +33,9 @@ MpiCommunicator::~MpiCommunicator() {
 MpiSwapBarrier::MpiSwapBarrier(MpiCommunicator& comm, std::chrono::milliseconds timeout) : comm_(comm), timeout_(timeout) {}
 
 // The agreement's collectives wait for the peers' frames to arrive and decode (milliseconds):
-// growing sleeps. The flip's barrier stays a tight poll, since how far apart the nodes flip is
-// what it is for.
-constexpr MpiPoll kAgreementPoll{20, std::chrono::microseconds(50), std::chrono::microseconds(500)};
+// few spins (with --oversubscribe every idle MPI_Test is also a sched_yield) and growing sleeps.
+// The flip's barrier stays a tight poll, since how far apart the nodes flip is what it is for.
+constexpr MpiPoll kAgreementPoll{4, std::chrono::microseconds(50), std::chrono::microseconds(500)};
 constexpr MpiPoll kFlipPoll{20, std::chrono::microseconds(50), std::chrono::microseconds(50)};
 
 void MpiSwapBarrier::wait(void* request, const char* what, bool flip) {
