@@ -140,7 +140,9 @@ bench_render_full() {
 # from the fovea's edge) for the before/after comparison. Each 1024^2 run of the three data sets
 # (16 regular frames and 48 foveated frames per data set) takes about 2.5 minutes at high priority
 # (the three: 410-413 s on 2026-12-17, the benchmark's scheduler group at nice -19), 25-35 minutes
-# at load 15 without it.
+# at load 15 without it. Then issue 18's scaling target, short: 2048^2, Mandelbulb only, 4
+# configurations (40 s at high priority once the 2048^2 mask is cached; building it, 4096^2 mask
+# pixels and 186k rays, adds about 50 s).
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
@@ -150,6 +152,8 @@ bench_render() {
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
     --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --no-coarse-periphery \
     --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
+  "$BIN/gazecast-bench" render --resolution 2048x2048 --volume synthetic:mandelbulb:256 --cameras 2 --gazes 2 \
+    --frames 2 --json "$OUT/render-2048.json" --out-dir "$SCRATCH/render-2048"
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
