@@ -99,8 +99,28 @@ std::int64_t FrameAssembler::retry_interval_us() const {
   // floor). Requests themselves keep the short nack_retry spacing: each is another chance
   // against a lost retransmission, which on a 20 ms link with a 40 ms deadline only a request
   // sent in the first 20 ms has.
-  if (srtt_us_ == 0) return config_.nack_retry_us;
+  // Before the first answer there is no round trip to go by: the answer may come at any time
+  // before the deadline (RFC 6298 starts as conservatively, with a 1 s timeout). Giving up
+  // after the last short-spaced request instead dropped the frames of a session's first second
+  // on a 40 ms link (their answers came 42 ms after the first request), and each dropped frame
+  // cost a key frame whose own packets were lost in turn.
+  if (srtt_us_ == 0) return config_.deadline_us;
   return std::max(config_.nack_retry_us, srtt_us_ + 4 * rttvar_us_);
+}
+
+// A retry sent while the answer to the last request may still be on its way asks the server for
+// a second copy of the same datagram, and those copies spend its retransmission budget: at a
+// 40 ms round trip, four requests 8 ms apart had the server answer most missing datagrams four
+// times, the budget ran dry after a lost key frame and the frames behind it were lost (wall-delay
+// benchmark, docs/benchmarks/wall.md). So where the deadline leaves room to wait for that answer
+// and still have a retry answered, wait. Where it does not (a 20 ms round trip with a 40 ms
+// deadline), keep the short spacing: each early request is another chance against a lost
+// retransmission, and only early ones can still be answered in time.
+std::int64_t FrameAssembler::retry_spacing_us(const Missing& m) const {
+  if (srtt_us_ == 0) return config_.nack_retry_us;
+  const std::int64_t wait = retry_interval_us();
+  const bool retry_after_wait_in_time = m.last_request_us + wait + srtt_us_ <= m.noticed_us + config_.deadline_us;
+  return retry_after_wait_in_time ? wait : config_.nack_retry_us;
 }
 
 void FrameAssembler::note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq,
@@ -110,8 +130,19 @@ void FrameAssembler::note_accepted(std::int64_t seq, std::int64_t frame_first_se
   const std::int64_t top = std::max(seq, frame_last_seq);
   if (top <= *highest_known_seq_) return;
   const std::int64_t from = std::max(*highest_known_seq_ + 1, top - kMaxMissingSpan + 1);
-  for (std::int64_t s = from; s <= top; ++s)
-    if (s != seq) missing_.emplace(s, Missing{now_us, 0, 0});
+  for (std::int64_t s = from; s <= top; ++s) {
+    if (s == seq) continue;
+    Missing m{now_us, 0, 0};
+    // The probe asked for it already. Counting that request keeps the round trip honest: its
+    // answer comes a round trip after the probe, and timed from the request the gap triggers
+    // (a frame period later) it read 16-27 ms on a 40 ms link, so the wall gave up on
+    // retransmissions that were still on their way.
+    if (probed_seq_ && *probed_seq_ == s) {
+      m = Missing{now_us, probed_at_us_, 1, probed_at_us_};
+      ++stats_.nacked_packets;
+    }
+    missing_.emplace(s, m);
+  }
   highest_known_seq_ = top;
 }
 
@@ -139,7 +170,7 @@ std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
       continue;
     }
     const bool due = m.requests == 0 ? now_us - m.noticed_us >= config_.nack_delay_us
-                                     : now_us - m.last_request_us >= config_.nack_retry_us;
+                                     : now_us - m.last_request_us >= retry_spacing_us(m);
     if (due && m.requests < config_.nack_max_requests) {
       if (m.requests == 0) {
         ++stats_.nacked_packets;
@@ -156,6 +187,7 @@ std::vector<std::uint16_t> FrameAssembler::take_nacks(std::int64_t now_us) {
     const std::int64_t next = *highest_known_seq_ + 1;
     if (probed_seq_ != next) {
       probed_seq_ = next;
+      probed_at_us_ = now_us;
       ++stats_.nack_probes;
       ++stats_.nack_requests;
       out.push_back(static_cast<std::uint16_t>(next & 0xffff));

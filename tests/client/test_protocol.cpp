@@ -721,6 +721,65 @@ TEST(Assembler, AsksForAMissingPacketAfterTheDelayThenRetriesAndStops) {
   EXPECT_EQ(out[0].data.annex_b, s.frame_annex_b[0]);
 }
 
+// Trains the assembler's NACK round trip: `n` frames of three packets, each missing its middle
+// packet, which arrives `rtt_us` after the request. Returns the time after the last frame.
+static std::int64_t train_round_trip(FrameAssembler& a, Stream& s, int n, std::int64_t rtt_us, std::int64_t t) {
+  for (int i = 0; i < n; ++i) {
+    auto f = s.frame(static_cast<std::uint32_t>(i), {100, 100, 100});
+    a.push(f[0], t);
+    a.push(f[2], t + 100);
+    const auto asked = a.take_nacks(t + 2100);
+    EXPECT_EQ(asked.size(), 1u) << i;
+    a.push(f[1], t + 2100 + rtt_us);
+    EXPECT_EQ(a.take_frames().size(), 1u) << i;
+    t += 2100 + rtt_us + 1000;
+  }
+  return t;
+}
+
+TEST(Assembler, RetriesWaitForTheMeasuredRoundTripWhereTheDeadlineLeavesRoom) {
+  // 40 ms of round trip, a 100 ms deadline: a retry sent once the answer to the first request
+  // is overdue (srtt + 4 rttvar, about 40-48 ms here) can still be answered in time, so the
+  // wall waits for it instead of asking every 8 ms (each of those retries would have the server
+  // send another copy of the datagram).
+  AssemblerConfig cfg;
+  cfg.deadline_us = 100000;
+  cfg.reorder_window_us = 0;
+  FrameAssembler a(cfg);
+  Stream s(1000);
+  std::int64_t t = train_round_trip(a, s, 20, 40000, 0);
+  const auto srtt = static_cast<std::int64_t>(a.stats().nack_rtt_us);
+  ASSERT_GE(srtt, 39000);
+  ASSERT_LE(srtt, 41000);
+  auto f = s.frame(20, {100, 100, 100});
+  a.push(f[0], t);
+  a.push(f[2], t + 100);  // noticed: f[1] missing
+  ASSERT_EQ(a.take_nacks(t + 2100).size(), 1u);
+  EXPECT_TRUE(a.take_nacks(t + 2100 + 8000).empty());   // the short spacing would have asked here
+  EXPECT_TRUE(a.take_nacks(t + 2100 + 39000).empty());  // the answer may still be on its way
+  const auto retry = a.take_nacks(t + 2100 + 49000);    // overdue: ask again, still in time
+  EXPECT_EQ(retry.size(), 1u);
+  EXPECT_EQ(a.stats().nack_requests, 22u);  // 20 training requests, the first request, one retry
+}
+
+TEST(Assembler, RetriesKeepTheShortSpacingWhereOnlyEarlyRequestsCanBeAnswered) {
+  // 20 ms of round trip, the default 40 ms deadline: a retry after waiting for the first answer
+  // (about 20 ms) would itself be answered after the deadline, so retries go every 8 ms as
+  // insurance against a lost retransmission.
+  AssemblerConfig cfg;
+  cfg.deadline_us = 40000;
+  cfg.reorder_window_us = 0;
+  FrameAssembler a(cfg);
+  Stream s(1000);
+  std::int64_t t = train_round_trip(a, s, 20, 20000, 0);
+  auto f = s.frame(20, {100, 100, 100});
+  a.push(f[0], t);
+  a.push(f[2], t + 100);
+  ASSERT_EQ(a.take_nacks(t + 2100).size(), 1u);
+  EXPECT_EQ(a.take_nacks(t + 2100 + 8000).size(), 1u);
+  EXPECT_EQ(a.take_nacks(t + 2100 + 16000).size(), 1u);
+}
+
 TEST(Assembler, AsksForALostTailAndForAWholeLostFrame) {
   AssemblerConfig cfg;
   cfg.reorder_window_us = 0;
@@ -852,6 +911,30 @@ TEST(Assembler, ReorderWindowWaitsWhileARetransmissionIsStillDue) {
   ASSERT_EQ(out.size(), 2u);
   EXPECT_EQ(out[1].frame_index, 5u);
   (void)f4;
+}
+
+TEST(Assembler, AProbedPacketThatTurnsOutMissingCountsAsAskedForAtTheProbe) {
+  // Frame 1 is lost whole: the probe asks for its sequence number at 20 ms, the gap shows only
+  // when frame 2 arrives at 33 ms, and the answer to the probe comes at 60 ms (a 40 ms round
+  // trip). The round trip is timed from the probe, not from the gap.
+  AssemblerConfig cfg;
+  cfg.probe_after_us = 20000;
+  cfg.reorder_window_us = 0;
+  cfg.deadline_us = 100000;
+  FrameAssembler a(cfg);
+  Stream s(500);
+  auto f0 = s.frame(0, {100});  // 500
+  auto f1 = s.frame(1, {100});  // 501: lost
+  auto f2 = s.frame(2, {100});  // 502
+  a.push(f0[0], 0);
+  EXPECT_EQ(a.take_nacks(20000), (std::vector<std::uint16_t>{501}));  // the probe
+  a.push(f2[0], 33000);                                                // the gap shows
+  EXPECT_EQ(a.take_nacks(33000), (std::vector<std::uint16_t>{501}));   // its retry, 13 ms after the probe
+  EXPECT_EQ(a.stats().nacked_packets, 1u);
+  a.push(f1[0], 60000);  // the answer to the probe
+  EXPECT_EQ(a.stats().nack_recovered, 1u);
+  EXPECT_EQ(a.stats().nack_rtt_us, 40000);
+  EXPECT_EQ(a.take_frames().size(), 3u);
 }
 
 TEST(Assembler, ProbesOnceForTheNextPacketWhenTheStreamPauses) {

@@ -34,7 +34,9 @@ struct AssemblerConfig {
   // be missing (a gap in the sequence numbers, or a frame's packet count says more are due) is
   // asked for once it has been missing `nack_delay_us` (what reordering on a LAN may take), then
   // again every `nack_retry_us`, at most `nack_max_requests` times, and never after its frame's
-  // deadline. 0 requests: take_nacks() never returns anything.
+  // deadline. Once the NACK round trip is measured, a retry waits for the answer to the last
+  // request (srtt + 4 rttvar) where the deadline still leaves time for the retry's own answer
+  // after that. 0 requests: take_nacks() never returns anything.
   int nack_max_requests = 4;
   std::int64_t nack_delay_us = 2000;
   std::int64_t nack_retry_us = 8000;
@@ -149,6 +151,7 @@ class FrameAssembler {
   // Bookkeeping of what has not arrived (for take_nacks).
   void note_seen(std::int64_t seq, std::int64_t now_us);
   std::int64_t retry_interval_us() const;
+  std::int64_t retry_spacing_us(const Missing& m) const;
   void note_accepted(std::int64_t seq, std::int64_t frame_first_seq, std::int64_t frame_last_seq, std::int64_t now_us);
   void forget_missing_through(std::int64_t seq);
   // A packet below `below_seq` is missing and will still be asked for (or was, recently).
@@ -176,6 +179,7 @@ class FrameAssembler {
   std::optional<std::int64_t> highest_known_seq_;  // highest sequence number known to exist
   std::int64_t last_accept_us_ = 0;
   std::optional<std::int64_t> probed_seq_;  // the last sequence number probed for
+  std::int64_t probed_at_us_ = 0;           // when
   std::int64_t srtt_us_ = 0;                // smoothed NACK round trip (0: none yet)
   std::int64_t rttvar_us_ = 0;              // ...and its mean deviation
   std::vector<AssembledFrame> ready_;
