@@ -96,9 +96,10 @@ void compute_barrier(VkCommandBuffer c, VkAccessFlags dst_access, VkPipelineStag
 
 // Where the coarse periphery may start: beyond the last half-degree ring (eccentricity from the
 // mask centre, the gaze at the viewport centre) in which the mask has more than one ray per
-// (2 * kCoarseStep)^2 pixels - there its rays lie two grid steps apart or more, so the
-// interpolant hardly changes within a grid cell - and never within 1.5 degrees of the fovea's
-// edge. Measured on the mask itself, not its acuity model: a mask denser than its model (one
+// 2 * kCoarseStep^2 pixels - beyond it its rays lie about 1.4 grid steps apart or more, so the
+// interpolant changes little within a grid cell - and never within 1.5 degrees of the fovea's
+// edge. (One ray per (2 * kCoarseStep)^2 pixels, two grid steps, made the exact region 21%
+// larger for 0.0003 more peripheral SSIM: docs/FOVEATED.md.) Measured on the mask itself, not its acuity model: a mask denser than its model (one
 // ray per pixel) gets no coarse periphery. Infinity when it has none.
 double coarse_eccentricity(const stippling::SamplingMask& mask) {
   const foveation::View& v = mask.view;
@@ -127,7 +128,7 @@ double coarse_eccentricity(const stippling::SamplingMask& mask) {
       pixels_in[at] += kEvery * kEvery;
     }
   }
-  const double sparse = 1.0 / (4.0 * kCoarseStep * kCoarseStep);
+  const double sparse = 1.0 / (2.0 * kCoarseStep * kCoarseStep);
   double from = mask.acuity.fovea_radius_deg + 1.5;
   for (std::size_t i = 0; i < rays_in.size(); ++i) {
     // Rings at the mask's corners hold few pixels; one ray more or less there says nothing.

@@ -59,8 +59,8 @@ struct FoveatedOptions {
   bool readback = false;      // copy the final image to the host
   bool count_rays = false;    // copy the number of cast rays to the host (16 bytes)
   bool timestamps = true;
-  // Reconstruct and smooth the far periphery (beyond the eccentricity where the mask's rays lie
-  // 8 pixels apart or more) on a grid of one point per 4x4 pixels, spread over the image by
+  // Reconstruct and smooth the far periphery (beyond the eccentricity where the mask has one ray
+  // per 32 pixels or fewer) on a grid of one point per 4x4 pixels, spread over the image by
   // bilinear interpolation (upsample.comp); the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
   bool coarse_periphery = true;
   // Where the step factors start to grow (foveation::AcuityParams::step_start_deg; negative: the
