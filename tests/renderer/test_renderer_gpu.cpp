@@ -244,6 +244,66 @@ TEST(renderer_gpu, AgreesWithCpuReference) {
   }
 }
 
+// Shading from the texture's per-voxel gradients, against the lighting model itself: a ramp
+// v = (31 - x) + (31 - z) (voxel indices) in anisotropic voxels (spacing 1, 1, 2) has the world
+// gradient -(1 / voxel_x, 0, 1 / voxel_z), i.e. along (1, 0, 0.5), in every voxel. Seen along
+// it, the centre ray's samples take ambient + diffuse + specular; seen from above (along -y, at
+// right angles), ambient only. A normal left in index space (the voxel size not divided out)
+// would point along (1, 0, 1) and miss the first by far. The transfer function is opaque only in
+// the middle of the value range, so no sample near a face (where the clamped differences are
+// one-sided and tilt the normal) is seen. 8-bit (RGBA8 texels) and 16-bit (RGBA16) alike.
+TEST(renderer_gpu, ShadingFollowsTheWorldGradientOfAnisotropicVoxels) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  const std::array<float, 3> rgb{0.6f, 0.5f, 0.4f};
+  gr::TransferFunction band;
+  band.name = "band";
+  for (auto [x, a] : {std::pair{0.30f, 0.0f}, {0.31f, 0.05f}, {0.69f, 0.05f}, {0.70f, 0.0f}}) {
+    band.points.push_back({x, {rgb[0], rgb[1], rgb[2], a}});
+  }
+  for (gr::VoxelFormat fmt : {gr::VoxelFormat::u8, gr::VoxelFormat::u16}) {
+    gr::Volume v;
+    v.dims = {32, 32, 32};
+    v.spacing = {1.0, 1.0, 2.0};
+    v.format = fmt;
+    v.name = "ramp";
+    v.data.resize(v.voxel_count() * gr::voxel_bytes(fmt));
+    for (int z = 0; z < 32; ++z)
+      for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) {
+          std::size_t i = (static_cast<std::size_t>(z) * 32 + y) * 32 + x;
+          int value = (31 - x) + (31 - z);
+          if (fmt == gr::VoxelFormat::u8) {
+            v.data[i] = static_cast<std::byte>(value);
+          } else {
+            auto s = static_cast<std::uint16_t>(value * 1000);
+            std::memcpy(v.data.data() + 2 * i, &s, 2);
+          }
+        }
+    gr::compute_value_range(v);
+    auto r = gr::Renderer::create(*ctx, v, band);
+    ASSERT_TRUE(r) << r.error().message;
+    gr::RenderOptions o;
+    o.readback = true;
+    for (bool along : {true, false}) {
+      gr::Camera cam;
+      cam.azimuth_deg = static_cast<float>(std::atan2(1.0, 0.5) * 180.0 / 3.14159265358979323846);  // eye on (1, 0, 0.5)
+      cam.elevation_deg = along ? 0.0f : 90.0f;
+      cam.distance = 2.0f;
+      auto f = r->render(cam, 33, 33, o);
+      ASSERT_TRUE(f) << f.error().message;
+      const std::uint8_t* p = f->image.at(16, 16);
+      ASSERT_GT(p[3], 200) << "the centre ray should cross the opaque band";
+      const gr::PhongParams ph = o.phong;
+      const double ndl = along ? 1.0 : 0.0;
+      for (int c = 0; c < 3; ++c) {
+        double want = rgb[c] * (ph.ambient + ph.diffuse * ndl) + ph.specular * std::pow(ndl, ph.shininess);
+        double got = p[c] / static_cast<double>(p[3]);  // one colour throughout: rgb = shaded * alpha
+        EXPECT_NEAR(got, want, 0.01) << gr::to_string(fmt) << (along ? " along" : " across") << " channel " << c;
+      }
+    }
+  }
+}
+
 TEST(renderer_gpu, RayListReproducesDenseImage) {
   GAZECAST_REQUIRE_GPU(ctx);
   auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
