@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$ROOT/build
 OUT=$ROOT/docs/benchmarks/data
-BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-volume-pairs wall-delay adapt peer remote)
+BLOCKS=(stipple foveation render-full-headline render-full render stream stream-acuity wall wall-volume wall-volume-pairs wall-delay faults adapt peer remote)
 
 usage() {
   sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
@@ -235,6 +235,16 @@ bench_wall_delay() {
     --json "$OUT/wall-delay-target-random-rtt20-fec.json" --plot "$SCRATCH/target-random.png"
   "$BIN/gazecast-bench" --log-level warn wall --nodes 3 --frames 600 --loss 0.05 --burst 4 --rtt-ms 40 \
     --deadline-ms 100 --fec --json "$OUT/wall-delay-target-burst-rtt40-d100-fec.json" --plot "$SCRATCH/target-burst.png"
+}
+
+# --- faults: docs/RELIABILITY.md's fault-suite and peer-fault tables. The fault suite's relay and
+# peer-fault sessions (tests/client/test_wall_faults.cpp: 3 nodes, each impairment for 1.5 s of a
+# 270-frame session; server killed and restarted, late wall, rank killed) with what each measured
+# as test properties in gtest's JSON. About 90 s; the sessions are timing-bound, so run it alone.
+bench_faults() {
+  need test_wall_faults gazecast-server gazecast-wall gazecast-relay
+  "$BIN/test_wall_faults" --gtest_output=json:"$OUT/faults.json" > "$OUT/faults.txt" 2>&1 ||
+    echo "bench.sh: faults: some fault test failed (see faults.txt)" >&2
 }
 
 # --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering

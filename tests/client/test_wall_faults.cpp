@@ -10,6 +10,7 @@
 #include <signal.h>
 #include <sys/types.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 
@@ -100,6 +101,14 @@ RelayRun run_through_relay(const std::string& name, const std::vector<std::strin
 }
 
 // The access-unit CRC the server reported for (frame, node).
+// What the run measured, as properties of the test in gtest's JSON output
+// (`--gtest_output=json:FILE`): scripts/bench.sh faults keeps them for docs/RELIABILITY.md.
+void record_node_figure(int node, const std::string& what, double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.4g", value);
+  ::testing::Test::RecordProperty("node" + std::to_string(node) + "_" + what, text);
+}
+
 std::map<std::int64_t, std::uint32_t> server_crcs(const json& server, int node) {
   std::map<std::int64_t, std::uint32_t> out;
   for (const auto& f : server["frames"])
@@ -161,6 +170,11 @@ void expect_recovery_within_1s(const RelayRun& run, std::int64_t end_us) {
     }
     std::printf("node %d: shown %zu of %zu frames, %zu of %zu while impaired; recovery %.3f s after the impairment stopped\n",
                 node, rank["swaps"].size(), run.server["frames"].size(), shown_impaired, sent_impaired, recovery_s);
+    record_node_figure(node, "shown", static_cast<double>(rank["swaps"].size()));
+    record_node_figure(node, "frames_sent", static_cast<double>(run.server["frames"].size()));
+    record_node_figure(node, "shown_impaired", static_cast<double>(shown_impaired));
+    record_node_figure(node, "sent_impaired", static_cast<double>(sent_impaired));
+    record_node_figure(node, "recovery_s", recovery_s);
     EXPECT_LE(recovery_s, 1.0) << "node " << node;
     std::size_t sent_late = 0;
     for (const auto& f : run.server["frames"])
@@ -485,6 +499,8 @@ TEST(PeerFaults, ServerKilledAndRestartedNodesKeepTheirPictureAndResume) {
     const double resume_s = (*first_after_us - restart_us) / 1e6;
     std::printf("node %d: outage %.0f ms, picture again %.3f s after the restarted server's first frame\n", k,
                 o["ms"].get<double>(), resume_s);
+    record_node_figure(k, "outage_ms", o["ms"].get<double>());
+    record_node_figure(k, "picture_again_s", resume_s);
     EXPECT_LE(resume_s, 1.0) << "node " << k;
     EXPECT_GT(after, 90) << "node " << k;
     expect_only_intact_frames_shown(rank, server_crcs(server, k), std::int64_t{1} << 32);
@@ -510,6 +526,7 @@ TEST(PeerFaults, LateWallHasAPictureWithinOneSecond) {
     ASSERT_GT(rank["swaps"].size(), 0u) << "node " << k << " showed nothing";
     const double wait_s = (rank["swaps"][0][6].get<std::int64_t>() - rank["first_datagram_us"].get<std::int64_t>()) / 1e6;
     std::printf("node %d: first picture %.3f s after its first datagram\n", k, wait_s);
+    record_node_figure(k, "first_picture_s", wait_s);
     EXPECT_LE(wait_s, 1.0) << "node " << k;
     expect_only_intact_frames_shown(rank, server_crcs(server, k));
   }
@@ -539,6 +556,8 @@ TEST(PeerFaults, KilledRankEndsTheWholeWallPromptly) {
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(rc) << "the wall did not end after a rank was killed:\n" << tail(dir / "wall.log");
   std::printf("wall ended %.2f s after a rank was killed, exit %d\n", took, *rc);
+  ::testing::Test::RecordProperty("wall_ended_s", std::to_string(took));
+  ::testing::Test::RecordProperty("wall_exit", *rc);
   EXPECT_NE(*rc, 0);
   EXPECT_LT(took, 10.0);
   // mpirun may exit before its SIGTERM to the other ranks has taken effect: give them 5 s.
