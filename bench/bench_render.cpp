@@ -646,6 +646,10 @@ int run(const RenderBenchConfig& cfg) {
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
       {"coarse_periphery", cfg.coarse_periphery},
+      {"passes",
+       "reconstruct = scatter + coarse grid (+ the exact region when temporal smoothing is off); temporal = the exact "
+       "region's reconstruction and temporal mean in one pass; upsample = the coarse grid interpolated onto the pixels "
+       "outside the exact region (a compute pass since session 5, before it a blit over every pixel)"},
       {"mar_samples", mar_samples_used},
       {"density_floor", cfg.density_floor},
       {"step_start_deg", step_start_used},
