@@ -16,7 +16,7 @@ layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
 layout(rgba8, binding = 16) uniform writeonly image2D coarse_image;
 
 void main() {
-  ivec2 cg = ivec2(gl_GlobalInvocationID.xy);
+  ivec2 cg = pc.box.xy + ivec2(gl_GlobalInvocationID.xy);  // box.xy: this dispatch's first grid point
   ivec2 size = pc.box.zw;
   if (cg.x >= size.x || cg.y >= size.y) return;
   ivec2 px = min(ivec2((vec2(cg) + 0.5) * vec2(pc.screen.xy) / vec2(size)), pc.screen.xy - 1);

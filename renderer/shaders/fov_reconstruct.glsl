@@ -9,6 +9,11 @@
 layout(binding = 7) uniform usamplerBuffer words;
 layout(binding = 14) uniform usamplerBuffer full_colour;
 layout(binding = 15) uniform usamplerBuffer words_far;
+// False in the pipelines the host dispatches only over pixels far enough from the screen's edges
+// that a kept neighbour is always cast (FoveatedRenderer's edge_margin) with at most 4 slots:
+// there the far words are never needed, and llvmpipe, whose lanes run in lockstep, would
+// otherwise fetch them for every pixel.
+layout(constant_id = 0) const bool kFarWords = true;
 
 // Branch-free (llvmpipe runs the lanes of a SIMD row in lockstep, so a branch costs both paths):
 // an empty slot has weight 0, a neighbour that was not cast gets weight 0.
@@ -42,7 +47,7 @@ uvec4 reconstruct_pixel(ivec2 px) {
     add_neighbour(near.y, ibits, imask, acc, wsum);
     add_neighbour(near.z, ibits, imask, acc, wsum);
     add_neighbour(near.w, ibits, imask, acc, wsum);
-    if (pc.mask.w > 4 || wsum == 0u) {
+    if (kFarWords && (pc.mask.w > 4 || wsum == 0u)) {
       uvec4 far = texelFetch(words_far, int(pixel));
       add_neighbour(far.x, ibits, imask, acc, wsum);
       add_neighbour(far.y, ibits, imask, acc, wsum);

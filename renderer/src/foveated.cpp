@@ -9,6 +9,7 @@
 #include <span>
 #include <string>
 
+#include "gazecast/common/log.hpp"
 #include "gazecast/foveation/acuity.hpp"
 #include "gazecast/gaze_sim/ivt.hpp"
 #include "gazecast_shaders/compact.spv.h"
@@ -164,12 +165,17 @@ struct FoveatedRenderer::Impl {
   Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, upsampled onto `out`
   int coarse_w = 0, coarse_h = 0;
   double coarse_from_deg = 0;  // beyond this eccentricity the coarse grid is shown
+  // Screen pixels at least this far from every edge have a cast kept neighbour whatever the gaze:
+  // there the passes run their variant without the far-word fallback (kFarWords false), which
+  // llvmpipe would otherwise evaluate for every pixel (lanes in lockstep).
+  int edge_margin = 0;
   bool coarse_supported = false;  // RGBA8 storage images (the grid is loaded by upsample.comp)
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
   UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal, p_upsample;
+  UniquePipeline p_coarse_near, p_reconstruct_near, p_temporal_near;  // kFarWords = false
   UniqueQueryPool queries;
   bool timestamps_ok = false;
   UniqueFence fence;
@@ -224,6 +230,11 @@ struct FoveatedRenderer::Impl {
   // From full_colours (mask order) to the output image: coarse grid and its upsampling, the exact
   // region's reconstruction and temporal smoothing (one pass), readback copies.
   void record_reconstruction(VkCommandBuffer c, const FramePlan& plan, const FoveatedOptions& options);
+  // Dispatches 8x8 work groups over rect {x0, y0, x1, y1} (x0, y0 and every inner edge multiples
+  // of 8, so no pixel runs twice): the part inside `interior` with `near`, the strips around it
+  // with `full`; each dispatch gets pc with box.xy = its origin.
+  void dispatch_split(VkCommandBuffer c, FoveatedPush pc, const std::array<int, 4>& rect,
+                      const std::array<int, 4>& interior, VkPipeline full, VkPipeline near) const;
   Status submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms);
 
   // Step factor against eccentricity, the steps starting to grow at `start_deg`.
@@ -343,16 +354,36 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   const int in_near = std::min(used_slots, 4);
   const std::size_t pixels_on_mask = mask.neighbours.size() / static_cast<std::size_t>(mask.slots);
   std::vector<std::uint32_t> near(pixels_on_mask * 4, 0u), far(pixels_on_mask * 4, 0u);
+  // How far (pixels, in x or y) a mask pixel's nearest kept neighbour can lie: a screen pixel at
+  // least that far from every edge always has a kept neighbour on screen (cast), so it never
+  // needs the far fallback (see edge_margin).
+  const std::uint32_t imask = index_bits >= 32 ? 0xffffffffu : ((1u << index_bits) - 1u);
+  long reach = 0;
   for (std::size_t p = 0; p < pixels_on_mask; ++p) {
     const std::uint32_t* in = mask.neighbours.data() + p * static_cast<std::size_t>(mask.slots);
+    const long px = static_cast<long>(p % static_cast<std::size_t>(mask.mask_width));
+    const long py = static_cast<long>(p / static_cast<std::size_t>(mask.mask_width));
+    long nearest = std::numeric_limits<long>::max();
     int k = 0;
     for (int j = 0; j < mask.slots && k < in_near + 4; ++j) {
       if ((in[j] >> index_bits) == 0) continue;
-      if (k < in_near) near[p * 4 + static_cast<std::size_t>(k)] = in[j];
-      else far[p * 4 + static_cast<std::size_t>(k - in_near)] = in[j];
+      if (k < in_near) {
+        near[p * 4 + static_cast<std::size_t>(k)] = in[j];
+        const std::size_t ray = in[j] & imask;
+        if (ray < mask.ray_count()) {
+          const long rx = static_cast<long>(std::floor(mask.ray_x[ray])), ry = static_cast<long>(std::floor(mask.ray_y[ray]));
+          nearest = std::min(nearest, std::max(std::labs(rx - px), std::labs(ry - py)));
+        }
+      } else {
+        far[p * 4 + static_cast<std::size_t>(k - in_near)] = in[j];
+      }
       ++k;
     }
+    if (nearest != std::numeric_limits<long>::max()) reach = std::max(reach, nearest);
   }
+  edge_margin = used_slots > 4 ? std::numeric_limits<int>::max() / 4 : static_cast<int>(reach);
+  log::debug("foveated: ", width, "x", height, " screen, kept neighbours within ", reach,
+             " px of every mask pixel: no far-word fallback beyond ", edge_margin, " px from the edges");
   for (auto [buffer, words, what] : {std::tuple{&neighbours, &near, "near"}, std::tuple{&neighbours_far, &far, "far"}}) {
     auto r = upload_buffer(*ctx, std::as_bytes(std::span<const std::uint32_t>(*words)),
                            VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
@@ -549,7 +580,8 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (r != VK_SUCCESS) return vk_error("foveated: vkCreatePipelineLayout", r);
   layout = UniquePipelineLayout(dev, pl);
 
-  auto pipeline = [&](std::span<const std::uint32_t> spv, const char* name, UniquePipeline& outp) -> Status {
+  auto pipeline = [&](std::span<const std::uint32_t> spv, const char* name, UniquePipeline& outp,
+                      bool far_words = true) -> Status {
     auto module = create_shader_module(*ctx, spv);
     if (!module) return module.error();
     VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
@@ -557,6 +589,11 @@ Status FoveatedRenderer::Impl::create_pipelines() {
     ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
     ci.stage.module = module->get();
     ci.stage.pName = "main";
+    // fov_reconstruct.glsl's kFarWords (constant_id 0), a 32-bit bool.
+    const VkBool32 far_value = far_words ? VK_TRUE : VK_FALSE;
+    const VkSpecializationMapEntry far_entry{0, 0, sizeof(VkBool32)};
+    const VkSpecializationInfo spec{1, &far_entry, sizeof(far_value), &far_value};
+    ci.stage.pSpecializationInfo = &spec;
     ci.layout = pl;
     VkPipeline pipe = VK_NULL_HANDLE;
     VkResult rr = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &pipe);
@@ -571,6 +608,10 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
   if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample); !s) return s;
+  if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse_near, false); !s) return s;
+  if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct_near, false); !s)
+    return s;
+  if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal_near, false); !s) return s;
 
   timestamps_ok = ctx->timestamp_valid_bits() > 0;
   if (timestamps_ok) {
@@ -798,6 +839,29 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   return ok_status();
 }
 
+void FoveatedRenderer::Impl::dispatch_split(VkCommandBuffer c, FoveatedPush pc, const std::array<int, 4>& rect,
+                                            const std::array<int, 4>& interior, VkPipeline full, VkPipeline near) const {
+  auto run = [&](VkPipeline pipe, int x0, int y0, int x1, int y1) {
+    if (x1 <= x0 || y1 <= y0) return;
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
+    pc.box[0] = x0;
+    pc.box[1] = y0;
+    vkCmdPushConstants(c, layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+    vkCmdDispatch(c, static_cast<std::uint32_t>(x1 - x0 + 7) / 8, static_cast<std::uint32_t>(y1 - y0 + 7) / 8, 1);
+  };
+  const int ix0 = std::max(rect[0], interior[0]), iy0 = std::max(rect[1], interior[1]);
+  const int ix1 = std::min(rect[2], interior[2]), iy1 = std::min(rect[3], interior[3]);
+  if (ix1 <= ix0 || iy1 <= iy0) {
+    run(full, rect[0], rect[1], rect[2], rect[3]);
+    return;
+  }
+  run(full, rect[0], rect[1], rect[2], iy0);  // top
+  run(full, rect[0], iy1, rect[2], rect[3]);  // bottom
+  run(full, rect[0], iy0, ix0, iy1);          // left
+  run(full, ix1, iy0, rect[2], iy1);          // right
+  run(near, ix0, iy0, ix1, iy1);
+}
+
 void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const FramePlan& plan,
                                                    const FoveatedOptions& options) {
   Impl& m = *this;
@@ -813,9 +877,27 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   rows_written.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
   vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &rows_written, 0,
                        nullptr, 0, nullptr);
+  // Away from the screen's edges the passes run without the far-word fallback (edge_margin).
+  auto down8 = [](int v) { return v / 8 * 8; };
+  auto up8 = [](int v) { return (v + 7) / 8 * 8; };
+  const int margin = std::min(m.edge_margin, std::max(m.width, m.height));
+  const std::array<int, 4> interior{up8(margin), up8(margin), down8(m.width - margin), down8(m.height - margin)};
   if (coarse) {
-    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_coarse.get());
-    vkCmdDispatch(c, (static_cast<std::uint32_t>(m.coarse_w) + 7) / 8, (static_cast<std::uint32_t>(m.coarse_h) + 7) / 8, 1);
+    // Grid points whose sampled pixel lies in [margin, size - 1 - margin] in both axes.
+    auto grid_range = [&](int grid, int size) {
+      int first = grid, last = -1;
+      for (int i = 0; i < grid; ++i) {
+        const int px = std::min(static_cast<int>((i + 0.5) * size / grid), size - 1);
+        if (px >= margin && px <= size - 1 - margin) {
+          first = std::min(first, i);
+          last = i;
+        }
+      }
+      return std::array<int, 2>{up8(first), down8(last + 1)};
+    };
+    const auto gx = grid_range(m.coarse_w, m.width), gy = grid_range(m.coarse_h, m.height);
+    m.dispatch_split(c, plan.pc_coarse, {0, 0, m.coarse_w, m.coarse_h}, {gx[0], gy[0], gx[1], gy[1]}, m.p_coarse.get(),
+                     m.p_coarse_near.get());
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
@@ -832,17 +914,11 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQUpsample);
   // 4. The exact region: reconstruction, or with temporal smoothing reconstruction and the mean
   // over the history in one pass (temporal.comp; timed as the temporal pass).
-  std::uint32_t tx = (static_cast<std::uint32_t>(box[2] - box[0]) + 7) / 8;
-  std::uint32_t ty = (static_cast<std::uint32_t>(box[3] - box[1]) + 7) / 8;
-  if (!temporal) {
-    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_reconstruct.get());
-    vkCmdDispatch(c, tx, ty, 1);
-  }
+  if (!temporal) m.dispatch_split(c, plan.pc, box, interior, m.p_reconstruct.get(), m.p_reconstruct_near.get());
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRecon);
   m.last_temporal = temporal;
   if (temporal) {
-    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_temporal.get());
-    vkCmdDispatch(c, tx, ty, 1);
+    m.dispatch_split(c, plan.pc, box, interior, m.p_temporal.get(), m.p_temporal_near.get());
     m.last_averaged = std::min(m.history + 1, kTemporalFrames);
     m.ring_slot = (m.ring_slot + 1) % kTemporalFrames;
     m.history = std::min(m.history + 1, kTemporalFrames);
