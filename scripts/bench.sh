@@ -108,8 +108,8 @@ bench_foveation() {
 }
 
 # --- render-full-headline: the dense raycaster's headline only (docs/BENCHMARKS.md): both
-# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. About 5 minutes on a
-# quiet machine, 20-25 at load 17 (1024^2 without either acceleration: ~3 minutes a frame there).
+# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 25 s at high priority on
+# a quiet machine (2ffc766, 2026-12-17; 1024^2 without either acceleration: 2.4 s a frame).
 bench_render_full_headline() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 3 --bench-sizes 256,512,1024 \
@@ -119,7 +119,8 @@ bench_render_full_headline() {
 }
 
 # --- render-full: docs/benchmarks/render-full.md (dense raycaster, gazecast-render --bench).
-# About 12 minutes at load 10 (1024^2 with neither acceleration takes ~20 s a frame).
+# 73 s at high priority on a quiet machine (2ffc766, 2026-12-17; 1024^2 with neither
+# acceleration: 2.5 s a frame).
 bench_render_full() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 10 --bench-all --bench-sizes 256,512 \
