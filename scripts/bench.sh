@@ -330,7 +330,8 @@ bench_wall_volume_pairs() {
 # engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
 # medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
 # loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
-# table. About 1.5 minutes at load 7-9 (82 s at nice -15; 2.5 minutes for 6 frames at load 13 without).
+# table. About 45 s at high priority on a quiet machine (2026-12-17, 2ffc766, load 3-4); about 1.5 minutes
+# at load 7-9 with the slower renderer before it.
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
