@@ -138,12 +138,13 @@ bench_render_full() {
 # --- render: docs/benchmarks/render.md (gazecast-bench render). Owner: the render engineer.
 # The issue's command with gazes on the data (default) and uniform gazes (the thesis' protocol),
 # then the same code with the session-2 settings (exact periphery, flat fovea density, steps
-# from the fovea's edge) for the before/after comparison. Each 1024^2 run of the three data sets
-# (16 regular frames and 48 foveated frames per data set) takes about 2.5 minutes at high priority
-# (the three: 410-413 s on 2026-12-17, the benchmark's scheduler group at nice -19), 25-35 minutes
-# at load 15 without it. Then issue 18's scaling target, short: 2048^2, Mandelbulb only, 4
-# configurations (40 s at high priority once the 2048^2 mask is cached; building it, 4096^2 mask
-# pixels and 186k rays, adds about 50 s).
+# from the fovea's edge) for the before/after comparison. Each 1024^2 run covers the three data
+# sets (16 regular frames and 48 foveated frames per data set). Then issue 18's scaling target,
+# short: 2048^2, Mandelbulb only, 4 configurations (building its mask, 4096^2 mask pixels and 186k
+# rays, adds about 50 s when it is not cached). The whole block: 230 s at high priority on a quiet
+# machine (2ffc766, 2026-12-17, the benchmark's scheduler group at nice -19); on the slower
+# c187353 renderer the three 1024^2 runs alone took 410-413 s at load 10-14, 25-35 minutes at load
+# 15 without high priority.
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
