@@ -251,10 +251,11 @@ bench_faults() {
 
 # --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering
 # engineer. Each run replays a shipped 30 s sequence at 512^2 in four modes (61 frames each) and
-# keeps its per-frame CSV next to the JSON; the plots are copied next to the page. Under the
-# bench lock at nice -15 (load 5-10 from the others' builds) a run is 2-4 minutes, about 12-15
-# minutes for all four (Mandelbulb, high-frequency, MRI, Mandelbulb foveated at the Mandelbulb's
-# T); at normal priority under that load frames vary 10x and a run takes 15-25 minutes.
+# keeps its per-frame CSV next to the JSON; the plots are copied next to the page. All four
+# (Mandelbulb, high-frequency, MRI, Mandelbulb foveated at the Mandelbulb's T) take 140 s at high
+# priority on a quiet machine (2026-12-17, 2ffc766, the gradient-texture raycaster: T, chosen from
+# the run's own frames, falls with the renderer and the run time with it); 384 s at nice -15
+# under load 7-10 with the renderer before it (ca4e47f), 15-25 minutes a run at normal priority.
 bench_adapt() {
   need gazecast-bench
   local s t
