@@ -80,7 +80,7 @@ run_block() {
   echo "== bench.sh: $name done in $((t1 - t0)) s"
 }
 
-# --- stipple: docs/benchmarks/stipple.md. About 2.5 minutes at load 6, 7 minutes at load 12-16 (3 gaussian seeds,
+# --- stipple: docs/benchmarks/stipple.md. 50 s at high priority (load 7-8), 7 minutes at load 12-16 without it (3 gaussian seeds,
 # 1 thread, previews, linear-mar, geisler-perry: the last is 40% of it).
 bench_stipple() {
   need gazecast-stipple
