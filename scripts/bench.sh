@@ -159,9 +159,9 @@ bench_render() {
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
-# About 9 minutes at high priority (550 s on 2026-12-17, the scheduler group at nice -19): synthetic 60 frames
-# (all six modes) under 1 min, rendered Mandelbulb and MRI ~1 min each, 1080p speed ~1 min, thesis wall ~6 min.
-# About 30 minutes at load 10 without it (thesis wall ~12 min).
+# About 8 minutes at high priority on a quiet machine (490 s on 2026-12-17 at 8c3c51b, the scheduler group at
+# nice -19; 550 s at c187353 with builds waiting): synthetic 60 frames (all six modes) ~20 s, rendered Mandelbulb
+# and MRI ~1 min each, 1080p speed ~10 s, thesis wall ~6 min. About 30 minutes at load 10 without it (thesis wall ~12 min).
 bench_stream() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level info stream --frames 60 --speed-frames 0 \
@@ -180,7 +180,8 @@ bench_stream() {
 # QP -> detail relation compiled into foveation (docs/ENCODER.md). Owner: the stream engineer.
 # The thesis rows use regions centred on the gaze point (--thesis-region gaze, thesis 6.2.1); the
 # acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg).
-# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 7 minutes at nice -15, load 7-8 (25 minutes at load 13-15 without priority).
+# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 7.5 minutes at high priority on a quiet
+# machine (443 s on 2026-12-17 at 8c3c51b; about 7 minutes at nice -15, load 7-8; 25 minutes at load 13-15 without priority).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
