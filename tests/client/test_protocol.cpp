@@ -737,6 +737,17 @@ static std::int64_t train_round_trip(FrameAssembler& a, Stream& s, int n, std::i
   return t;
 }
 
+// Twenty round trips of `rtt_us` trained, then frame 20 with its middle packet missing, asked for
+// once; returns the time the frame arrived (the request went 2.1 ms later).
+static std::int64_t ask_for_a_packet_after_training(FrameAssembler& a, Stream& s, std::int64_t rtt_us) {
+  const std::int64_t t = train_round_trip(a, s, 20, rtt_us, 0);
+  auto f = s.frame(20, {100, 100, 100});
+  a.push(f[0], t);
+  a.push(f[2], t + 100);  // noticed: f[1] missing
+  EXPECT_EQ(a.take_nacks(t + 2100).size(), 1u);
+  return t;
+}
+
 TEST(Assembler, RetriesWaitForTheMeasuredRoundTripWhereTheDeadlineLeavesRoom) {
   // 40 ms of round trip, a 100 ms deadline: a retry sent once the answer to the first request
   // is overdue (srtt + 4 rttvar, about 40-48 ms here) can still be answered in time, so the
@@ -747,14 +758,10 @@ TEST(Assembler, RetriesWaitForTheMeasuredRoundTripWhereTheDeadlineLeavesRoom) {
   cfg.reorder_window_us = 0;
   FrameAssembler a(cfg);
   Stream s(1000);
-  std::int64_t t = train_round_trip(a, s, 20, 40000, 0);
+  const std::int64_t t = ask_for_a_packet_after_training(a, s, 40000);
   const auto srtt = static_cast<std::int64_t>(a.stats().nack_rtt_us);
   ASSERT_GE(srtt, 39000);
   ASSERT_LE(srtt, 41000);
-  auto f = s.frame(20, {100, 100, 100});
-  a.push(f[0], t);
-  a.push(f[2], t + 100);  // noticed: f[1] missing
-  ASSERT_EQ(a.take_nacks(t + 2100).size(), 1u);
   EXPECT_TRUE(a.take_nacks(t + 2100 + 8000).empty());   // the short spacing would have asked here
   EXPECT_TRUE(a.take_nacks(t + 2100 + 39000).empty());  // the answer may still be on its way
   const auto retry = a.take_nacks(t + 2100 + 49000);    // overdue: ask again, still in time
@@ -771,11 +778,7 @@ TEST(Assembler, RetriesKeepTheShortSpacingWhereOnlyEarlyRequestsCanBeAnswered) {
   cfg.reorder_window_us = 0;
   FrameAssembler a(cfg);
   Stream s(1000);
-  std::int64_t t = train_round_trip(a, s, 20, 20000, 0);
-  auto f = s.frame(20, {100, 100, 100});
-  a.push(f[0], t);
-  a.push(f[2], t + 100);
-  ASSERT_EQ(a.take_nacks(t + 2100).size(), 1u);
+  const std::int64_t t = ask_for_a_packet_after_training(a, s, 20000);
   EXPECT_EQ(a.take_nacks(t + 2100 + 8000).size(), 1u);
   EXPECT_EQ(a.take_nacks(t + 2100 + 16000).size(), 1u);
 }
