@@ -7,6 +7,7 @@
 #include <map>
 #include <fstream>
 #include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -26,10 +27,36 @@ inline const std::string kBin = GAZECAST_BIN_DIR;
 // collide; 16 ports per test process.
 inline int back_port() { return 20000 + static_cast<int>((getpid() * 16) % 12000); }
 
+// The session folders (logs, reports, keys) stay for a look when a test of the binary failed,
+// and are removed when every test passed, so passing runs leave nothing in /tmp.
+class RemoveScratchWhenAllPassed : public ::testing::EmptyTestEventListener {
+ public:
+  void add(const fs::path& d) { dirs_.push_back(d); }
+  void OnTestProgramEnd(const ::testing::UnitTest& unit) override {
+    if (!unit.Passed()) return;
+    std::error_code ec;
+    for (const auto& d : dirs_) fs::remove_all(d, ec);
+  }
+
+ private:
+  std::vector<fs::path> dirs_;
+};
+
+inline RemoveScratchWhenAllPassed& scratch_cleanup() {
+  // gtest owns the listener once appended; it lives until the program ends.
+  static RemoveScratchWhenAllPassed* l = [] {
+    auto* listener = new RemoveScratchWhenAllPassed;
+    ::testing::UnitTest::GetInstance()->listeners().Append(listener);
+    return listener;
+  }();
+  return *l;
+}
+
 inline fs::path fresh_dir(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("gazecast-" + name + "-" + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
+  scratch_cleanup().add(d);
   return d;
 }
 
