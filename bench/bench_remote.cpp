@@ -41,6 +41,7 @@
 #include "gazecast/foveation/maps.hpp"
 #include "gazecast/gaze_sim/read.hpp"
 #include "gazecast/gaze_sim/source.hpp"
+#include "gazecast/renderer/foveated_session.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
 #include "gazecast/renderer/foveated_quality.hpp"
@@ -115,7 +116,7 @@ struct Gaze {
 std::vector<Gaze> gaze_sequence(const RemoteConfig& cfg, const stippling::SamplingMask& mask) {
   std::vector<Gaze> out;
   std::unique_ptr<gaze::GazeSource> src;
-  double sx = 1, sy = 1, ox = 0, oy = 0;
+  gr::GazeMapper mapper{mask.view, 0, 0, true};
   if (cfg.gaze_file.empty()) {
     gaze::ViewingParams vp;
     vp.seed = cfg.seed;
@@ -129,12 +130,7 @@ std::vector<Gaze> gaze_sequence(const RemoteConfig& cfg, const stippling::Sampli
     ro.screen_height_px = mask.view.display.height_px;
     auto rec = gaze::read_recording(cfg.gaze_file, ro);
     if (!rec) throw ErrorException(Error{"--gaze: " + rec.error()});
-    if (rec->stream.screen_width_px > 0 && rec->stream.screen_height_px > 0) {
-      sx = static_cast<double>(mask.view.display.width_px) / rec->stream.screen_width_px;
-      sy = static_cast<double>(mask.view.display.height_px) / rec->stream.screen_height_px;
-    }
-    ox = mask.view.origin_x_px;
-    oy = mask.view.origin_y_px;
+    mapper = {mask.view, rec->stream.screen_width_px, rec->stream.screen_height_px, false};
     gaze::PlaybackOptions po;
     po.clock = gaze::PlaybackClock::frame_locked;
     po.frame_rate_hz = cfg.fps;
@@ -149,8 +145,9 @@ std::vector<Gaze> gaze_sequence(const RemoteConfig& cfg, const stippling::Sampli
     Gaze g = last;
     g.saccade = false;
     if (s && s->valid && std::isfinite(s->x_px) && std::isfinite(s->y_px)) {
-      g.x = std::clamp(s->x_px * sx - ox, 0.0, cfg.width - 1.0);
-      g.y = std::clamp(s->y_px * sy - oy, 0.0, cfg.height - 1.0);
+      const auto [x, y] = mapper.to_viewport(s->x_px, s->y_px);
+      g.x = std::clamp(x, 0.0, cfg.width - 1.0);
+      g.y = std::clamp(y, 0.0, cfg.height - 1.0);
       gaze::GazeSample in = *s;
       in.x_px = g.x;
       in.y_px = g.y;

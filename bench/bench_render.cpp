@@ -34,6 +34,7 @@
 #include "gazecast/common/stats.hpp"
 #include "gazecast/foveation/acuity.hpp"
 #include "gazecast/gaze_sim/read.hpp"
+#include "gazecast/renderer/foveated_session.hpp"
 #include "gazecast/renderer/camera.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
@@ -158,16 +159,11 @@ std::vector<std::array<double, 2>> recording_gazes(const std::string& file, cons
   auto rec = gaze::read_recording(file, ro);
   if (!rec) throw ErrorException(Error{"--gaze: " + rec.error()});
   const auto& st = rec->stream;
+  const gr::GazeMapper mapper{view, st.screen_width_px, st.screen_height_px, false};
   std::vector<std::array<double, 2>> on;
   for (const auto& s : st.samples) {
     if (!s.valid || !std::isfinite(s.x_px) || !std::isfinite(s.y_px)) continue;
-    double x = s.x_px, y = s.y_px;
-    if (st.screen_width_px > 0 && st.screen_height_px > 0) {
-      x *= static_cast<double>(view.display.width_px) / st.screen_width_px;
-      y *= static_cast<double>(view.display.height_px) / st.screen_height_px;
-    }
-    x -= view.origin_x_px;
-    y -= view.origin_y_px;
+    const auto [x, y] = mapper.to_viewport(s.x_px, s.y_px);
     if (x >= 0 && y >= 0 && x < w && y < h) on.push_back({x, y});
   }
   if (on.empty()) {

@@ -12,6 +12,7 @@
 #include "gazecast/common/stats.hpp"
 #include "gazecast/gaze_sim/read.hpp"
 #include "gazecast/gaze_sim/source.hpp"
+#include "gazecast/renderer/foveated_session.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/renderer.hpp"
 #include "gazecast/renderer/transfer_function.hpp"
@@ -137,7 +138,7 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
   const int w = mask.screen_width, h = mask.screen_height;
   // The gaze: a recording (display pixels, moved into the viewport), the simulator, or the mouse.
   std::unique_ptr<gaze::GazeSource> source;
-  double sx = 1, sy = 1, ox = 0, oy = 0;
+  gr::GazeMapper mapper{mask.view, 0, 0, true};
   if (cfg.gaze == "simulate") {
     gaze::ViewingParams vp;
     vp.seed = cfg.seed;
@@ -151,12 +152,7 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
     ro.screen_height_px = mask.view.display.height_px;
     auto rec = gaze::read_recording(cfg.gaze, ro);
     if (!rec) return Error{"--gaze: " + rec.error()};
-    if (rec->stream.screen_width_px > 0 && rec->stream.screen_height_px > 0) {
-      sx = static_cast<double>(mask.view.display.width_px) / rec->stream.screen_width_px;
-      sy = static_cast<double>(mask.view.display.height_px) / rec->stream.screen_height_px;
-    }
-    ox = mask.view.origin_x_px;
-    oy = mask.view.origin_y_px;
+    mapper = {mask.view, rec->stream.screen_width_px, rec->stream.screen_height_px, false};
     gaze::PlaybackOptions po;
     po.loop = true;
     po.hold_last_valid = true;
@@ -200,8 +196,9 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
     bool saccade = false;
     if (source) {
       if (auto s = source->sample_at(capture); s && s->valid && std::isfinite(s->x_px) && std::isfinite(s->y_px)) {
-        gx = std::clamp(s->x_px * sx - ox, 0.0, w - 1.0);
-        gy = std::clamp(s->y_px * sy - oy, 0.0, h - 1.0);
+        const auto [x, y] = mapper.to_viewport(s->x_px, s->y_px);
+        gx = std::clamp(x, 0.0, w - 1.0);
+        gy = std::clamp(y, 0.0, h - 1.0);
         gaze::GazeSample in = *s;
         in.x_px = gx;
         in.y_px = gy;

@@ -79,21 +79,6 @@ void install_callbacks(GLFWwindow* window) {
   });
 }
 
-// Gaze in display pixels of the source's display -> the mask display -> the viewport.
-struct GazeMapper {
-  foveation::View view;
-  int src_w = 0, src_h = 0;
-  bool in_viewport = false;
-  std::array<double, 2> to_viewport(double x, double y) const {
-    if (in_viewport) return {x, y};
-    if (src_w > 0 && src_h > 0) {
-      x *= static_cast<double>(view.display.width_px) / src_w;
-      y *= static_cast<double>(view.display.height_px) / src_h;
-    }
-    return {x - view.origin_x_px, y - view.origin_y_px};
-  }
-};
-
 void draw_cross(ImageRGBA8& img, int gx, int gy) {
   for (int d = -12; d <= 12; ++d) {
     if (std::abs(d) <= 3) continue;

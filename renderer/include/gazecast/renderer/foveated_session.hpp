@@ -8,6 +8,7 @@
 // F toggles foveated / regular, G the fixation point, P the sparse samples without
 // reconstruction, T temporal smoothing, 1-6 transfer-function presets, Esc quits. The title
 // shows the frame time and the pass times.
+#include <array>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -24,6 +25,23 @@
 #include "gazecast/stippling/mask.hpp"
 
 namespace gazecast::renderer {
+
+// A gaze in display pixels of the display its source recorded (src_w x src_h; 0: the mask's own
+// display) -> the mask's display -> the viewport (the mask's screen inside that display).
+// in_viewport: the source already gives viewport pixels (the simulator, the mouse).
+struct GazeMapper {
+  foveation::View view;
+  int src_w = 0, src_h = 0;
+  bool in_viewport = false;
+  std::array<double, 2> to_viewport(double x, double y) const {
+    if (in_viewport) return {x, y};
+    if (src_w > 0 && src_h > 0) {
+      x *= static_cast<double>(view.display.width_px) / src_w;
+      y *= static_cast<double>(view.display.height_px) / src_h;
+    }
+    return {x - view.origin_x_px, y - view.origin_y_px};
+  }
+};
 
 struct SessionOptions {
   bool headless = false;
