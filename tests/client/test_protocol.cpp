@@ -759,9 +759,7 @@ TEST(Assembler, RetriesWaitForTheMeasuredRoundTripWhereTheDeadlineLeavesRoom) {
   FrameAssembler a(cfg);
   Stream s(1000);
   const std::int64_t t = ask_for_a_packet_after_training(a, s, 40000);
-  const auto srtt = static_cast<std::int64_t>(a.stats().nack_rtt_us);
-  ASSERT_GE(srtt, 39000);
-  ASSERT_LE(srtt, 41000);
+  ASSERT_EQ(a.stats().nack_rtt_us, 40000);  // every training sample was exactly 40 ms
   EXPECT_TRUE(a.take_nacks(t + 2100 + 8000).empty());   // the short spacing would have asked here
   EXPECT_TRUE(a.take_nacks(t + 2100 + 39000).empty());  // the answer may still be on its way
   const auto retry = a.take_nacks(t + 2100 + 49000);    // overdue: ask again, still in time
