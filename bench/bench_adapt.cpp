@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -65,6 +66,11 @@ struct AdaptBenchConfig {
   std::string mask_cache;
   std::string out_dir;     // plot and per-frame CSV; default: <json stem>-plots beside the JSON
   bool plots = true;
+  // --noise-floor: what no predictor can remove (see noise_floor()).
+  bool noise_floor = false;
+  int noise_frames = 40;   // renders of one fixed frame
+  int noise_passes = 3;    // no-adaption passes over the sequence
+  double noise_time_s = 0; // sequence time of the fixed frame
 };
 
 struct FrameRecord {
@@ -77,6 +83,8 @@ struct FrameRecord {
   double est_samples = 0, est_shaded = 0, est_jumps = 0, measured_samples = -1;
   double psnr = 0, ssim = 0;
   bool tf_change = false;
+  double gpu_ms = -1;
+  std::array<double, 3> by{-1, -1, -1};  // krls, linear, combined
 };
 
 struct ModeRun {
@@ -139,6 +147,162 @@ Status write_plot(const fs::path& dir, const fs::path& csv, double target, const
   return ok_status();
 }
 
+// What the noise-floor measurement renders with (run()'s set-up).
+struct NoiseSetup {
+  const gr::VulkanContext& ctx;
+  const gr::Volume& vol;
+  gr::Renderer& renderer;
+  const gr::CameraPath& path;
+  std::function<const gr::TransferFunction&(const std::string&)> tf_of;
+  std::string first_tf;
+  int w, h, frames;
+};
+
+nlohmann::json log_dist_json(const std::vector<double>& ms) {
+  nlohmann::json j = dist_json(ms);
+  std::vector<double> logs;
+  for (double v : ms) logs.push_back(std::log(v));
+  j["sd_log"] = gr::sample_sd(logs);
+  return j;
+}
+
+// The frame-time noise floor: what no predictor of this frame's cost can remove on this machine,
+// because the same work does not take the same time twice. (1) One fixed frame (the sequence's
+// camera at --noise-time, its transfer function there, step 1, full resolution) rendered
+// --noise-frames times back to back; (2) --noise-passes no-adaption passes over the whole
+// sequence (each a fresh predictor in mode none, as gazecast-bench adapt's first mode), so each
+// sequence time is rendered once per pass with the same work: the pooled within-frame sd of log
+// frame time is the path's noise; the prediction error's log sd minus it (in variance) is model
+// error. Both with the host's submit -> fence time (what the adaption holds) and the queue's
+// timestamps around the dispatch (lavapipe writes them on the CPU when the command runs).
+int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq_path, const std::string& volume_spec,
+                const std::string& load_at_start, const fs::path& json_path) {
+  gr::RenderOptions ro;
+  const char* lp_threads = std::getenv("LP_NUM_THREADS");
+  log::info("adapt noise floor: LP_NUM_THREADS=", lp_threads ? lp_threads : "(unset)");
+  // (1) the fixed frame.
+  const double t_fixed = std::clamp(cfg.noise_time_s, 0.0, ns.path.duration_s());
+  const std::string tf_fixed = ns.path.transfer_function_at(t_fixed).value_or(ns.first_tf);
+  if (auto s = ns.renderer.set_transfer_function(ns.tf_of(tf_fixed)); !s) throw ErrorException(s.error());
+  const gr::Camera cam = ns.path.camera_at(t_fixed);
+  for (int i = 0; i < 2; ++i) (void)ns.renderer.render(cam, ns.w, ns.h, ro).value();  // warm-up
+  std::vector<double> fixed_host, fixed_gpu;
+  for (int i = 0; i < cfg.noise_frames; ++i) {
+    auto f = ns.renderer.render(cam, ns.w, ns.h, ro).value();
+    fixed_host.push_back(f.stats.cpu_ms);
+    if (f.stats.raycast_gpu_ms > 0) fixed_gpu.push_back(f.stats.raycast_gpu_ms);
+    if ((i + 1) % 20 == 0) log::info("adapt noise floor: fixed frame ", i + 1, "/", cfg.noise_frames);
+  }
+
+  // (2) passes over the sequence at step 1, predicted as mode none predicts.
+  const int passes = cfg.noise_passes;
+  const auto n = static_cast<std::size_t>(ns.frames);
+  std::vector<std::vector<double>> host(n), gpu(n);
+  std::vector<std::vector<double>> pred(3);  // krls, linear, combined: pass after pass
+  std::vector<double> measured;              // the same order
+  for (int pass = 0; pass < passes; ++pass) {
+    gr::AdaptiveOptions ao;
+    ao.mode = gr::AdaptMode::none;
+    ao.config.target_ms = 1000.0;  // none ignores it
+    ao.probes = cfg.probes;
+    ao.render = ro;
+    if (auto s = ns.renderer.set_transfer_function(ns.tf_of(ns.first_tf)); !s) throw ErrorException(s.error());
+    auto adaptive = gr::AdaptiveRenderer::create(ns.ctx, ns.renderer, ns.vol, ns.w, ns.h, {}, 0, ao).value();
+    int tf_key = ns.path.transfer_function_key_at(0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double t = std::min(ns.path.duration_s(), static_cast<double>(i) / cfg.fps);
+      if (int key = ns.path.transfer_function_key_at(t); key != tf_key) {
+        tf_key = key;
+        const auto& tf = ns.tf_of(ns.path.keys[static_cast<std::size_t>(key)].transfer_function);
+        if (auto s = ns.renderer.set_transfer_function(tf); !s) throw ErrorException(s.error());
+        adaptive.set_transfer_function(tf);
+      }
+      auto f = adaptive.render(ns.path.camera_at(t), gr::GazeInput{ns.w / 2.0, ns.h / 2.0, i == 0}, false).value();
+      host[i].push_back(f.frame_ms);
+      if (f.gpu_ms > 0) gpu[i].push_back(f.gpu_ms);
+      if (f.predicted_by[0] > 0) {
+        measured.push_back(f.frame_ms);
+        for (int k = 0; k < 3; ++k) pred[static_cast<std::size_t>(k)].push_back(f.predicted_by[static_cast<std::size_t>(k)]);
+      }
+    }
+    log::info("adapt noise floor: pass ", pass + 1, "/", passes, " over ", n, " sequence times");
+  }
+  std::vector<std::vector<double>> gpu_full;  // frames with a timestamp in every pass
+  for (const auto& g : gpu)
+    if (static_cast<int>(g.size()) == passes) gpu_full.push_back(g);
+  std::vector<double> host_all, gpu_all;
+  for (const auto& v : host) host_all.insert(host_all.end(), v.begin(), v.end());
+  for (const auto& v : gpu_full) gpu_all.insert(gpu_all.end(), v.begin(), v.end());
+  const double path_noise = gr::pooled_log_sd(host);
+  const double path_noise_gpu = gr::pooled_log_sd(gpu_full);
+
+  nlohmann::json predictors = nlohmann::json::array();
+  const char* names[] = {"krls", "linear", "combined"};
+  for (int k = 0; k < 3; ++k) {
+    const auto& p = pred[static_cast<std::size_t>(k)];
+    std::vector<double> err;
+    for (std::size_t i = 0; i < p.size(); ++i) err.push_back(std::fabs(p[i] - measured[i]) / measured[i]);
+    const double total = gr::log_ratio_sd(measured, p);
+    predictors.push_back({{"predictor", names[k]},
+                          {"frames", p.size()},
+                          {"sd_log_error", total},
+                          {"model_sd_log", gr::model_error_sd(total, path_noise)},
+                          {"prediction_error", {{"median", err.empty() ? -1.0 : percentile(err, 50)},
+                                                {"p95", err.empty() ? -1.0 : percentile(err, 95)}}}});
+  }
+  // With noise of sd s alone, a perfect model's median |error| is about 0.674 s (half-normal), and
+  // holding <= 5% of frames over T puts the aim near exp(-1.75 s) T with an RMSE near 2 s T.
+  nlohmann::json doc = {
+      {"benchmark", "adapt-noise-floor"},
+      {"sequence", seq_path.string()},
+      {"volume", volume_spec},
+      {"resolution", std::to_string(ns.w) + "x" + std::to_string(ns.h)},
+      {"lp_num_threads", lp_threads ? lp_threads : "unset"},
+      {"fps", cfg.fps},
+      {"machine", to_json(describe_machine())},
+      {"device", ns.ctx.info().name},
+      {"load_average_start", load_at_start},
+      {"load_average_end", load_average()},
+      {"timing", {{"host", "host wall time submit -> fence (what the adaption measures and holds)"},
+                  {"timestamps", "vkCmdWriteTimestamp before and after the raycast dispatch"}}},
+      {"fixed_frame", {{"sequence_time_s", t_fixed},
+                       {"transfer_function", tf_fixed},
+                       {"renders", cfg.noise_frames},
+                       {"host_ms", log_dist_json(fixed_host)},
+                       {"timestamp_ms", fixed_gpu.empty() ? nlohmann::json() : log_dist_json(fixed_gpu)}}},
+      {"path", {{"passes", passes},
+                {"frames_per_pass", n},
+                {"step_factor", 1.0},
+                {"host_ms", dist_json(host_all)},
+                {"timestamp_ms", gpu_all.empty() ? nlohmann::json() : dist_json(gpu_all)},
+                {"noise_sd_log", path_noise},
+                {"noise_robust_sd_log", gr::pairwise_robust_log_sd(host)},
+                {"noise_robust_sd_log_timestamps", gr::pairwise_robust_log_sd(gpu_full)},
+                {"noise_sd_log_timestamps", gpu_full.empty() ? nlohmann::json() : nlohmann::json(path_noise_gpu)},
+                {"noise_median_error_floor", 0.6745 * path_noise},
+                {"noise_rmse_floor_fraction_of_T", 2.0 * path_noise},
+                {"predictors", predictors},
+                {"per_frame_host_ms", host},
+                {"per_frame_timestamp_ms", gpu}}},
+  };
+  if (auto s = write_json_atomic(json_path, doc); !s) throw ErrorException(s.error());
+  std::printf("noise floor (LP_NUM_THREADS=%s): fixed frame host sd(log) %.4f (median %.1f ms)", lp_threads ? lp_threads : "unset",
+              gr::sample_sd([&] { std::vector<double> l; for (double v : fixed_host) l.push_back(std::log(v)); return l; }()),
+              percentile(fixed_host, 50));
+  if (!fixed_gpu.empty()) {
+    std::printf(", timestamps sd(log) %.4f", doc["fixed_frame"]["timestamp_ms"]["sd_log"].get<double>());
+  }
+  std::printf("\npath (%d passes x %zu frames, step 1): noise sd(log) host %.4f (robust %.4f), timestamps %.4f\n",
+              passes, n, path_noise, gr::pairwise_robust_log_sd(host), path_noise_gpu);
+  for (const auto& p : predictors) {
+    std::printf("  %-8s prediction error sd(log) %.4f -> model %.4f; median %.1f%%\n",
+                p["predictor"].get<std::string>().c_str(), p["sd_log_error"].get<double>(),
+                p["model_sd_log"].get<double>(), 100 * p["prediction_error"]["median"].get<double>());
+  }
+  std::printf("JSON: %s\n", json_path.string().c_str());
+  return 0;
+}
+
 int run(const AdaptBenchConfig& cfg) {
   const std::string load_at_start = load_average();
   int w = 0, h = 0;
@@ -157,6 +321,7 @@ int run(const AdaptBenchConfig& cfg) {
     throw ErrorException(Error{"--volume: " + volume_spec + ": no such file"});
   }
   const auto predictor = gr::parse_predictor_kind(cfg.predictor).value();
+  if (cfg.noise_floor && cfg.foveated) throw ErrorException(Error{"--noise-floor measures dense frames: drop --foveated"});
   const std::vector<double> scales = cfg.foveated ? parse_scales(cfg.foveation_scales) : std::vector<double>{};
   fs::path json_path = cfg.json_path;
   fs::path base_dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
@@ -206,6 +371,10 @@ int run(const AdaptBenchConfig& cfg) {
   const int frames = static_cast<int>(std::floor(path.duration_s() * cfg.fps + 1e-9)) + 1;
   const gr::GazeInput centre{w / 2.0, h / 2.0, false};
   gr::RenderOptions ro;  // early termination, empty-space skipping, shading: the defaults
+  if (cfg.noise_floor) {
+    NoiseSetup ns{ctx, vol, renderer, path, tf_of, first_tf, w, h, frames};
+    return noise_floor(cfg, ns, seq_path, volume_spec, load_at_start, json_path);
+  }
   // Warm-up (pipelines, first-touch allocations), untimed.
   {
     gr::Camera c0 = path.camera_at(0);
@@ -260,6 +429,8 @@ int run(const AdaptBenchConfig& cfg) {
       r.est_shaded = f.estimated_shaded_per_ray;
       r.est_jumps = f.estimated_jumps_per_ray;
       r.measured_samples = f.measured_samples_per_ray;
+      r.gpu_ms = f.gpu_ms;
+      r.by = f.predicted_by;
       if (mode == gr::AdaptMode::none) {
         reference.push_back(std::move(f.image));
         r.psnr = quality::kPsnrCapDb;
@@ -291,7 +462,7 @@ int run(const AdaptBenchConfig& cfg) {
   std::ostringstream csv;
   csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
          "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change,estimated_shaded_per_ray,estimated_jumps_per_ray,"
-         "measured_samples_per_ray\n";
+         "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms\n";
   std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
               "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
   for (auto& run : runs) {
@@ -318,7 +489,8 @@ int run(const AdaptBenchConfig& cfg) {
       csv << gr::to_string(run.mode) << ',' << i << ',' << r.t_s << ',' << r.ms << ',' << r.predicted << ','
           << r.alternative << ',' << r.knobs.step_factor << ',' << r.knobs.resolution_scale << ',' << fs_ << ','
           << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
-          << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << '\n';
+          << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << ',' << r.gpu_ms
+          << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << '\n';
     }
     const double n = static_cast<double>(run.frames.size());
     auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };
@@ -346,6 +518,27 @@ int run(const AdaptBenchConfig& cfg) {
         {"predictor_ms_distribution", dist_json(pred_ms)},
     };
     if (cfg.foveated) j["mean_foveation_scale"] = fovs / n;
+    // Every predictor's error on the same frames (only the active one chose the knobs), with the
+    // sd of its log error: the quantity the margin and so the RMSE follow (docs/benchmarks/adapt.md).
+    nlohmann::json by = nlohmann::json::object();
+    const char* names[] = {"krls", "linear", "combined"};
+    for (std::size_t k = 0; k < 3; ++k) {
+      std::vector<double> e, meas, pr;
+      for (const auto& r : run.frames) {
+        if (r.by[k] <= 0) continue;
+        e.push_back(std::fabs(r.by[k] - r.ms) / r.ms);
+        meas.push_back(r.ms);
+        pr.push_back(r.by[k]);
+      }
+      by[names[k]] = {{"median", med(e)}, {"p95", p95(e)}, {"sd_log", gr::log_ratio_sd(meas, pr)}};
+    }
+    j["prediction_error_by_predictor"] = by;
+    {
+      std::vector<double> meas, pr;
+      for (const auto& r : run.frames)
+        if (r.predicted > 0) meas.push_back(r.ms), pr.push_back(r.predicted);
+      j["prediction_error"]["sd_log"] = gr::log_ratio_sd(meas, pr);
+    }
     modes.push_back(j);
     auto d = summarize(ms);
     std::printf("%-11s %8.1f %8.1f %8.1f %8.1f %8.1f | %7.1f %8.1f %5.1f%% | %6.2f %6.3f %6.2f | %6.1f%% %5.1f%% %8.3f\n",
@@ -409,7 +602,7 @@ Body add_adapt(CLI::App& app) {
   cmd->add_flag("--foveated", cfg->foveated, "foveated frames (masks at --foveation-scales, gaze at the centre)");
   cmd->add_option("--foveation-scales", cfg->foveation_scales, "mask density scales, comma-separated, including 1")
       ->capture_default_str();
-  cmd->add_option("--predictor", cfg->predictor, "krls | linear (the other one's error is reported too)")->capture_default_str();
+  cmd->add_option("--predictor", cfg->predictor, "krls | linear | combined (geometric mean of the two; every one's error is reported)")->capture_default_str();
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
@@ -422,6 +615,16 @@ Body add_adapt(CLI::App& app) {
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");
   cmd->add_option("--out-dir", cfg->out_dir, "plot and per-frame CSV (default: <json stem>-plots beside the JSON)");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNG");
+  cmd->add_flag("--noise-floor", cfg->noise_floor,
+                "measure the frame-time noise no predictor can remove instead: one fixed frame rendered "
+                "--noise-frames times, and --noise-passes no-adaption passes over the sequence (host and "
+                "timestamp times; LP_NUM_THREADS is recorded)");
+  cmd->add_option("--noise-frames", cfg->noise_frames, "--noise-floor: renders of the fixed frame")
+      ->capture_default_str()->check(CLI::Range(3, 10000));
+  cmd->add_option("--noise-passes", cfg->noise_passes, "--noise-floor: no-adaption passes over the sequence")
+      ->capture_default_str()->check(CLI::Range(2, 100));
+  cmd->add_option("--noise-time", cfg->noise_time_s, "--noise-floor: sequence time (s) of the fixed frame")
+      ->capture_default_str()->check(CLI::Range(0.0, 1e6));
   return [cfg] { return run(*cfg); };
 }
 

@@ -22,12 +22,70 @@ Result<AdaptMode> parse_adapt_mode(std::string_view t) {
   return Error{"adaption mode '" + std::string(t) + "' is not one of predictive, last-frame, two-pass, none"};
 }
 
-const char* to_string(PredictorKind k) { return k == PredictorKind::krls ? "krls" : "linear"; }
+const char* to_string(PredictorKind k) {
+  switch (k) {
+    case PredictorKind::krls: return "krls";
+    case PredictorKind::linear: return "linear";
+    case PredictorKind::combined: return "combined";
+  }
+  return "?";
+}
 
 Result<PredictorKind> parse_predictor_kind(std::string_view t) {
-  if (t == "krls") return PredictorKind::krls;
-  if (t == "linear") return PredictorKind::linear;
-  return Error{"predictor '" + std::string(t) + "' is not one of krls, linear"};
+  for (PredictorKind k : {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined}) {
+    if (t == to_string(k)) return k;
+  }
+  return Error{"predictor '" + std::string(t) + "' is not one of krls, linear, combined"};
+}
+
+double sample_sd(const std::vector<double>& v) {
+  if (v.size() < 2) return 0.0;
+  double mean = 0;
+  for (double x : v) mean += x;
+  mean /= static_cast<double>(v.size());
+  double ss = 0;
+  for (double x : v) ss += (x - mean) * (x - mean);
+  return std::sqrt(ss / static_cast<double>(v.size() - 1));
+}
+
+double log_ratio_sd(const std::vector<double>& measured, const std::vector<double>& predicted) {
+  std::vector<double> logs;
+  for (std::size_t i = 0; i < measured.size() && i < predicted.size(); ++i) {
+    if (measured[i] > 0 && predicted[i] > 0) logs.push_back(std::log(measured[i] / predicted[i]));
+  }
+  return sample_sd(logs);
+}
+
+double pooled_log_sd(const std::vector<std::vector<double>>& repeats) {
+  double ss = 0, dof = 0;
+  for (const auto& r : repeats) {
+    std::vector<double> logs;
+    for (double x : r)
+      if (x > 0) logs.push_back(std::log(x));
+    if (logs.size() < 2) continue;
+    const double sd = sample_sd(logs);
+    ss += sd * sd * static_cast<double>(logs.size() - 1);
+    dof += static_cast<double>(logs.size() - 1);
+  }
+  return dof > 0 ? std::sqrt(ss / dof) : 0.0;
+}
+
+double pairwise_robust_log_sd(const std::vector<std::vector<double>>& repeats) {
+  std::vector<double> d;
+  for (const auto& r : repeats) {
+    for (std::size_t a = 0; a < r.size(); ++a)
+      for (std::size_t b = a + 1; b < r.size(); ++b)
+        if (r[a] > 0 && r[b] > 0) d.push_back(std::fabs(std::log(r[a] / r[b])));
+  }
+  if (d.empty()) return 0.0;
+  std::sort(d.begin(), d.end());
+  const std::size_t m = d.size() / 2;
+  const double median = d.size() % 2 ? d[m] : 0.5 * (d[m - 1] + d[m]);
+  return 1.4826 * median / std::sqrt(2.0);
+}
+
+double model_error_sd(double total_sd, double noise_sd) {
+  return std::sqrt(std::max(0.0, total_sd * total_sd - noise_sd * noise_sd));
 }
 
 namespace {
@@ -45,8 +103,14 @@ double rays_cast(const FrameSituation& s, const Knobs& k) {
   return r;
 }
 
+// Time = a x work + b x rays: no constant term. Frames at one resolution cast one number of
+// rays, so a constant and the rays term are the same column there and RLS splits them
+// anyhow; the first change of resolution then extrapolates that split (replayed offline on the
+// 2ffc766 runs' frames, dropping the constant lowered the log error sd of the predictive runs
+// from 0.094 to 0.067 on the Mandelbulb and 0.110 to 0.098 on the MRI and changed nothing
+// where the resolution stayed at 1).
 std::vector<double> linear_inputs(const FrameSituation& s, const Knobs& k) {
-  return {CostPredictor::work(s, k) * 1e-6, rays_cast(s, k) * 1e-5, 1.0};
+  return {CostPredictor::work(s, k) * 1e-6, rays_cast(s, k) * 1e-5};
 }
 
 double quantile(std::vector<double> v, double q) {
@@ -60,7 +124,7 @@ double quantile(std::vector<double> v, double q) {
 
 }  // namespace
 
-CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind), krls_(params), linear_(3, 0.95) {}
+CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind), krls_(params), linear_(2, 0.95) {}
 
 double CostPredictor::work(const FrameSituation& s, const Knobs& k) {
   const CoverageLevel& l = level_of(s, k);
@@ -86,9 +150,15 @@ std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs
 // KRLS learns the cost per unit of work relative to the first frame's (sigma / sigma0 - 1), so
 // that far from everything it has seen - where an RBF expansion falls to 0 - it predicts the
 // first frame's cost per unit, not a free frame.
-std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const Knobs& k) const {
+std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const Knobs& k, PredictorKind kind) const {
   if (samples_ == 0) return std::nullopt;
-  if (kind_ == PredictorKind::linear) return std::max(0.0, linear_.predict(linear_inputs(s, k)));
+  if (kind == PredictorKind::combined) {
+    // Geometric: the errors are ratios. A linear prediction at or below 0 (it can extrapolate
+    // there) leaves KRLS alone.
+    const double a = *predict_ms(s, k, PredictorKind::krls), b = *predict_ms(s, k, PredictorKind::linear);
+    return b > 0 ? std::sqrt(a * b) : a;
+  }
+  if (kind == PredictorKind::linear) return std::max(0.0, linear_.predict(linear_inputs(s, k)));
   double rel = krls_.predict(features(s, k));
   double sigma = sigma0_ * std::max(0.05, 1.0 + rel);
   // Where the inputs are new (a transfer-function switch moves them far), a kernel expansion

@@ -27,6 +27,14 @@ struct AdaptiveRenderer::Impl {
   CostPredictor active, alternative;
   AdaptController controller;
   std::vector<ProbeRay> dense_probes;
+  // Foveated: per level, the probes of the last mask offset (the gaze) and its on-screen rays.
+  struct LevelProbes {
+    bool valid = false;
+    double ox = 0, oy = 0;
+    std::size_t on_screen = 0;
+    std::vector<ProbeRay> probes;
+  };
+  mutable std::vector<LevelProbes> probe_cache;
   Buffer readback;
 
   Impl(AdaptiveOptions o)
@@ -54,28 +62,44 @@ struct AdaptiveRenderer::Impl {
     s.dense = false;
     s.default_level = default_level;
     const std::size_t want = static_cast<std::size_t>(options.probes) * options.probes;
+    if (probe_cache.size() != levels.size()) probe_cache.assign(levels.size(), {});
     for (std::size_t li = 0; li < levels.size(); ++li) {
       const stippling::SamplingMask& m = *levels[li].mask;
       auto g = mask_gaze(m, gaze.x_px, gaze.y_px);
       const double ox = g[0] - m.screen_width, oy = g[1] - m.screen_height;
-      // Which mask rays land on screen (the compaction's rule) and a strided sample of them.
-      const std::size_t n = m.ray_count();
-      const std::size_t stride = std::max<std::size_t>(1, n / std::max<std::size_t>(1, 3 * want));
-      std::size_t on_screen = 0;
-      std::vector<ProbeRay> probes;
-      probes.reserve(want * 2);
-      for (std::size_t i = 0; i < n; ++i) {
-        double sx = std::floor(m.ray_x[i]) + ox, sy = std::floor(m.ray_y[i]) + oy;
-        if (sx < 0 || sy < 0 || sx >= m.screen_width || sy >= m.screen_height) continue;
-        ++on_screen;
-        if (i % stride != 0) continue;
-        double x = m.ray_x[i] + ox, y = m.ray_y[i] + oy;
-        float f = 1.0f;
-        if (options.foveated.step_factors) {
-          f = static_cast<float>(foveation::step_factor(m.acuity, m.view.eccentricity_deg(x, y, g[0], g[1])));
+      LevelProbes& lp = probe_cache[li];
+      if (!lp.valid || lp.ox != ox || lp.oy != oy) {
+        // Which mask rays land on screen (the compaction's rule) and a strided sample of about
+        // `want` of them, with their step factors: a walk over every ray of the mask, so kept
+        // while the gaze stays on the same mask offset (a fixation; the benchmark's fixed gaze).
+        // About a third of the mask's rays land on screen, so this stride gives about want / 3
+        // probes per level and about want over three levels, what a dense frame walks: the
+        // earlier stride (a third of it, want per level) made the estimate of three levels
+        // 5.4 ms a frame on the 2ffc766 foveated run, 4.7% of T; the walks are the cost, and the
+        // same rays every frame of a fixation make the sparser sample a steady bias the
+        // regressor learns rather than frame-to-frame jitter.
+        const std::size_t n = m.ray_count();
+        const std::size_t stride = std::max<std::size_t>(1, n / std::max<std::size_t>(1, want));
+        lp = LevelProbes{};
+        lp.valid = true;
+        lp.ox = ox;
+        lp.oy = oy;
+        lp.probes.reserve(want + 1);
+        for (std::size_t i = 0; i < n; ++i) {
+          double sx = std::floor(m.ray_x[i]) + ox, sy = std::floor(m.ray_y[i]) + oy;
+          if (sx < 0 || sy < 0 || sx >= m.screen_width || sy >= m.screen_height) continue;
+          ++lp.on_screen;
+          if (i % stride != 0) continue;
+          double x = m.ray_x[i] + ox, y = m.ray_y[i] + oy;
+          float f = 1.0f;
+          if (options.foveated.step_factors) {
+            f = static_cast<float>(foveation::step_factor(m.acuity, m.view.eccentricity_deg(x, y, g[0], g[1])));
+          }
+          lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f});
         }
-        probes.push_back({static_cast<float>(x), static_cast<float>(y), f});
       }
+      const std::vector<ProbeRay>& probes = lp.probes;
+      const std::size_t on_screen = lp.on_screen;
       auto e = cost.estimate(camera, width, height, probes, ro.early_termination, ro.termination_alpha);
       s.levels.push_back({levels[li].density_scale, static_cast<double>(on_screen), e.samples_per_ray,
                           e.shaded_per_ray, e.jumps_per_ray});
@@ -96,6 +120,7 @@ struct AdaptiveRenderer::Impl {
 
   struct PassResult {
     double ms = 0;
+    double gpu_ms = -1;
     std::uint32_t rays = 0;
     double samples_per_ray = -1;  // count_samples only
   };
@@ -109,7 +134,8 @@ struct AdaptiveRenderer::Impl {
       auto sz = cast_size(k);
       auto f = renderer->render(camera, sz[0], sz[1], ro);
       if (!f) return f.error();
-      return PassResult{f->stats.cpu_ms, static_cast<std::uint32_t>(sz[0] * sz[1]), f->stats.samples_per_ray};
+      return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, static_cast<std::uint32_t>(sz[0] * sz[1]),
+                        f->stats.samples_per_ray};
     }
     FoveatedOptions fo = options.foveated;
     fo.render = ro;
@@ -118,7 +144,7 @@ struct AdaptiveRenderer::Impl {
     const FoveationLevel& lv = levels[static_cast<std::size_t>(std::clamp(k.foveation_level, 0, static_cast<int>(levels.size()) - 1))];
     auto f = lv.renderer->render(camera, gaze, fo);
     if (!f) return f.error();
-    return PassResult{f->stats.cpu_ms, 0u, f->stats.samples_per_ray};
+    return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, 0u, f->stats.samples_per_ray};
   }
 
   // Untimed: copies the shown image (GENERAL layout) to the host.
@@ -160,6 +186,13 @@ struct AdaptiveRenderer::Impl {
     ImageRGBA8 out(sz[0], sz[1]);
     std::memcpy(out.pixels.data(), readback.mapped(), out.pixels.size());
     if (sz[0] != width || sz[1] != height) return scale_image(out, width, height);
+    return out;
+  }
+
+  std::array<double, 3> predicted_by(const FrameSituation& s, const Knobs& k) const {
+    std::array<double, 3> out{-1, -1, -1};
+    const PredictorKind kinds[] = {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined};
+    for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(i)] = active.predict_ms(s, k, kinds[i]).value_or(-1);
     return out;
   }
 
@@ -213,6 +246,7 @@ AdaptivePlan AdaptiveRenderer::plan(const Camera& camera, const GazeInput& gaze)
   p.predicted_ms = impl_->active.predict_ms(p.situation, p.knobs);
   p.alternative_ms = impl_->alternative.predict_ms(p.situation, p.knobs);
   p.plan_ms = ms_since(t0);
+  p.predicted_by = impl_->predicted_by(p.situation, p.knobs);
   return p;
 }
 
@@ -228,9 +262,11 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
   f.knobs = p.knobs;
   f.predicted_ms = p.predicted_ms;
   f.alternative_ms = p.alternative_ms;
+  f.predicted_by = p.predicted_by;
   auto first = impl_->pass(camera, gaze, p.knobs);
   if (!first) return first.error();
   f.frame_ms = first->ms;
+  f.gpu_ms = first->gpu_ms;
   f.rays = first->rays;
   f.measured_samples_per_ray = first->samples_per_ray;
   double extra_ms = 0;
@@ -240,11 +276,16 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
     if (auto k2 = impl_->controller.second_pass(p.situation, p.knobs, first->ms)) {
       auto pred2 = impl_->active.predict_ms(p.situation, *k2);
       auto alt2 = impl_->alternative.predict_ms(p.situation, *k2);
+      auto by2 = impl_->predicted_by(p.situation, *k2);
       extra_ms += ms_since(t_train);
       auto second = impl_->pass(camera, gaze, *k2);
       if (!second) return second.error();
       t_train = Clock::now();
       f.frame_ms += second->ms;
+      f.gpu_ms = f.gpu_ms > 0 && second->gpu_ms > 0 ? f.gpu_ms + second->gpu_ms : -1;
+      for (std::size_t i = 0; i < 3; ++i) {
+        f.predicted_by[i] = f.predicted_by[i] > 0 && by2[i] > 0 ? f.predicted_by[i] + by2[i] : -1;
+      }
       f.rays = second->rays;
       f.measured_samples_per_ray = second->samples_per_ray;
       f.knobs = *k2;

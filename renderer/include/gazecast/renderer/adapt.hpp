@@ -54,7 +54,10 @@ struct FrameSituation {
   double azimuth_deg = 0, elevation_deg = 0;
 };
 
-enum class PredictorKind { krls, linear };
+// krls: the thesis' regressor; linear: RLS on work and rays; combined: the geometric mean of the
+// two (their errors are partly independent: on the 2ffc766 runs' frames the mean's log error sd
+// was below both in all eight runs, see docs/benchmarks/adapt.md).
+enum class PredictorKind { krls, linear, combined };
 const char* to_string(PredictorKind k);
 Result<PredictorKind> parse_predictor_kind(std::string_view text);
 
@@ -65,7 +68,9 @@ class CostPredictor {
   static KrlsParams default_params() { return {0.00025, 0.006, 1000, 0.97}; }
   explicit CostPredictor(PredictorKind kind = PredictorKind::krls, KrlsParams params = default_params());
   // Frame time in ms; nullopt before the first training sample.
-  std::optional<double> predict_ms(const FrameSituation& s, const Knobs& k) const;
+  std::optional<double> predict_ms(const FrameSituation& s, const Knobs& k) const { return predict_ms(s, k, kind_); }
+  // By any of the kinds (every CostPredictor trains both regressors).
+  std::optional<double> predict_ms(const FrameSituation& s, const Knobs& k, PredictorKind kind) const;
   void train(const FrameSituation& s, const Knobs& k, double measured_ms);
   bool trained() const { return samples_ > 0; }
   PredictorKind kind() const { return kind_; }
@@ -91,6 +96,19 @@ class CostPredictor {
   std::deque<double> recent_sigmas_;
   std::size_t samples_ = 0;
 };
+
+// The error split of issue 15's accuracy targets. The sd (n - 1) of values; 0 for fewer than 2.
+double sample_sd(const std::vector<double>& values);
+// The sd of log(measured / predicted) over pairs with both > 0.
+double log_ratio_sd(const std::vector<double>& measured, const std::vector<double>& predicted);
+// Noise: repeats[i] holds the times of one and the same frame (same work) measured several
+// times; the pooled within-frame sd of their logs, sqrt(sum (l - mean_i)^2 / sum (n_i - 1)).
+double pooled_log_sd(const std::vector<std::vector<double>>& repeats);
+// The same, robust to the odd disturbed frame (another process preempting the raycast):
+// 1.4826 x the median |log a - log b| over every pair of repeats of a frame, / sqrt(2).
+double pairwise_robust_log_sd(const std::vector<std::vector<double>>& repeats);
+// What of a prediction error's log sd is not noise: sqrt(max(0, total^2 - noise^2)).
+double model_error_sd(double total_sd, double noise_sd);
 
 struct AdaptConfig {
   double target_ms = 33.3;

@@ -8,6 +8,7 @@
 //
 // gazecast-view, gazecast-bench adapt and the GPU test use it; callers that record their own
 // command buffers (the windowed viewer) use plan() and observe() around their frame.
+#include <array>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -46,7 +47,8 @@ struct AdaptivePlan {
   FrameSituation situation;
   Knobs knobs;                          // the first (or only) pass's
   std::optional<double> predicted_ms;   // by the active predictor, for these knobs
-  std::optional<double> alternative_ms; // by the other predictor (KRLS <-> linear)
+  std::optional<double> alternative_ms; // by the other predictor (KRLS <-> linear; combined: KRLS)
+  std::array<double, 3> predicted_by{-1, -1, -1};  // krls, linear, combined, for these knobs (-1: untrained)
   double plan_ms = 0;                   // host time of estimate + prediction + choice
 };
 
@@ -54,6 +56,8 @@ struct AdaptiveFrame {
   FrameSituation situation;             // what the frame was planned on
   Knobs knobs;                          // of the image shown
   double frame_ms = 0;                  // all passes, host submit -> fence
+  double gpu_ms = -1;                   // all passes, the queue's timestamps (-1: not available)
+  std::array<double, 3> predicted_by{-1, -1, -1};  // krls, linear, combined (two-pass: summed)
   std::optional<double> predicted_ms;   // prediction of the frame (two-pass: of its passes, summed)
   std::optional<double> alternative_ms;
   double predictor_ms = 0;              // plan + training, host time
