@@ -56,7 +56,7 @@ struct AdaptBenchConfig {
   double fps = 2;          // sequence times sampled per second of the sequence (61 frames per mode)
   bool foveated = false;
   std::string foveation_scales = "0.7,1,1.4";
-  std::string predictor = "krls";
+  std::string predictor = "combined";
   std::string tf = "default";  // before the sequence's first switch
   double max_step = 8;
   int probes = 24;

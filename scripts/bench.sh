@@ -257,6 +257,7 @@ bench_faults() {
 # priority on a quiet machine (2026-12-17, 2ffc766, the gradient-texture raycaster: T, chosen from
 # the run's own frames, falls with the renderer and the run time with it); 384 s at nice -15
 # under load 7-10 with the renderer before it (ca4e47f), 15-25 minutes a run at normal priority.
+# The noise-floor runs at the end add about 5 minutes: about 8 minutes for the block in all.
 bench_adapt() {
   need gazecast-bench
   local s t
@@ -271,6 +272,16 @@ bench_adapt() {
     --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
   cp "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "$ROOT/docs/benchmarks/adapt-mandelbulb-foveated.png" || true
   cp "$SCRATCH/adapt-mandelbulb-foveated/frames.csv" "$OUT/adapt-mandelbulb-foveated-frames.csv"
+  # The noise floor (adapt.md "Noise and model error"): one fixed frame 40 times and three
+  # no-adaption passes over each sequence, lavapipe's default threads (one per core); the
+  # Mandelbulb's again with LP_NUM_THREADS=1. About 5 minutes of the block's time at load 5-8
+  # (2026-12-18); the one-thread run is the longest (90 s).
+  for s in mandelbulb highfreq mri; do
+    "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" \
+      --json "$OUT/adapt-noise-$s.json"
+  done
+  LP_NUM_THREADS=1 "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 \
+    --sequence "$ROOT/renderer/sequences/mandelbulb.seq" --json "$OUT/adapt-noise-mandelbulb-lp1.json"
 }
 
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster

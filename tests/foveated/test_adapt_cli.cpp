@@ -123,3 +123,44 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
   EXPECT_FALSE(fs::exists(bad / "b.json"));
   fs::remove_all(bad);
 }
+
+// --noise-floor: one fixed frame rendered again and again and no-adaption passes over the
+// sequence, written as the JSON docs/benchmarks/adapt.md reads (noise, and model error beside it).
+TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
+  auto dir = scratch("noise");
+  {
+    std::ofstream(dir / "s.seq") << "gazecast-sequence 1\nvolume synthetic:mandelbulb:32\n"
+                                    "key 0 0 0.5 2.8 0 0 0 0 1 0 35 default\n"
+                                    "key 1.5 2 0.5 1.5 0 0 0 0 1 0 35 constant\n";
+  }
+  fs::path json = dir / "n.json";
+  auto r = run("gazecast-bench", "adapt --noise-floor --resolution 48x48 --sequence " + (dir / "s.seq").string() +
+                                     " --fps 2 --noise-frames 5 --noise-passes 2 --json " + json.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("noise floor"), std::string::npos) << r.output;
+  std::ifstream in(json);
+  auto doc = nlohmann::json::parse(in);
+  EXPECT_EQ(doc["benchmark"].get<std::string>(), "adapt-noise-floor");
+  EXPECT_TRUE(doc["lp_num_threads"].is_string());
+  const auto& fixed = doc["fixed_frame"];
+  EXPECT_EQ(fixed["renders"].get<int>(), 5);
+  EXPECT_GT(fixed["host_ms"]["median"].get<double>(), 0.0);
+  EXPECT_GE(fixed["host_ms"]["sd_log"].get<double>(), 0.0);
+  const auto& path = doc["path"];
+  EXPECT_EQ(path["passes"].get<int>(), 2);
+  // 1.5 s at 2 per second: 4 sequence times, each rendered once per pass.
+  ASSERT_EQ(path["per_frame_host_ms"].size(), 4u);
+  for (const auto& f : path["per_frame_host_ms"]) EXPECT_EQ(f.size(), 2u);
+  EXPECT_GE(path["noise_sd_log"].get<double>(), 0.0);
+  ASSERT_EQ(path["predictors"].size(), 3u);
+  for (const auto& p : path["predictors"]) {
+    // Two passes of 4 frames, each pass's first frame unpredicted.
+    EXPECT_EQ(p["frames"].get<int>(), 6) << p["predictor"];
+    EXPECT_LE(p["model_sd_log"].get<double>(), p["sd_log_error"].get<double>() + 1e-12);
+  }
+  fs::remove_all(dir);
+
+  r = run("gazecast-bench", "adapt --noise-floor --foveated --resolution 48x48 --json " + (dir / "x.json").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("--noise-floor measures dense frames"), std::string::npos) << r.output;
+}

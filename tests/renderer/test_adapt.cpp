@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "gazecast/renderer/adapt.hpp"
@@ -138,11 +139,12 @@ struct RunResult {
   std::vector<double> ms, step;
 };
 
-RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, int slow_at) {
+RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, int slow_at,
+                   gr::PredictorKind kind = gr::PredictorKind::krls) {
   gr::AdaptConfig cfg;
   cfg.target_ms = target;
   gr::AdaptController ctl(cfg);
-  gr::CostPredictor pred(gr::PredictorKind::krls);
+  gr::CostPredictor pred(kind);
   std::mt19937 rng(11);
   std::normal_distribution<double> noise(1.0, 0.02);
   RunResult out;
@@ -175,13 +177,17 @@ RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, i
 
 }  // namespace
 
-TEST(AdaptController, PredictiveHoldsTheTargetThroughAVisibleJump) {
+class AdaptControllerByPredictor : public ::testing::TestWithParam<gr::PredictorKind> {};
+
+// KRLS (the thesis') and the combined predictor (the default) both steer it.
+TEST_P(AdaptControllerByPredictor, PredictiveHoldsTheTargetThroughAVisibleJump) {
   const double target = 100.0;
   const int jump = 80, slow = 160, frames = 240;
-  auto none = simulate(gr::AdaptMode::none, target, frames, jump, slow);
-  auto pred = simulate(gr::AdaptMode::predictive, target, frames, jump, slow);
-  auto last = simulate(gr::AdaptMode::last_frame, target, frames, jump, slow);
-  auto two = simulate(gr::AdaptMode::two_pass, target, frames, jump, slow);
+  const gr::PredictorKind kind = GetParam();
+  auto none = simulate(gr::AdaptMode::none, target, frames, jump, slow, kind);
+  auto pred = simulate(gr::AdaptMode::predictive, target, frames, jump, slow, kind);
+  auto last = simulate(gr::AdaptMode::last_frame, target, frames, jump, slow, kind);
+  auto two = simulate(gr::AdaptMode::two_pass, target, frames, jump, slow, kind);
   // The simulation is one where no adaption misses by 2x or more.
   EXPECT_GT(*std::max_element(none.ms.begin(), none.ms.end()), 2.0 * target);
   // Predictive, once it has seen 20 frames: close to the target and rarely over it, also on the
@@ -213,6 +219,84 @@ TEST(AdaptController, PredictiveHoldsTheTargetThroughAVisibleJump) {
     ms_two += two.step[i];
   }
   EXPECT_GT(ms_two, ms_pred);
+}
+
+INSTANTIATE_TEST_SUITE_P(Kinds, AdaptControllerByPredictor,
+                         ::testing::Values(gr::PredictorKind::krls, gr::PredictorKind::combined),
+                         [](const auto& param_info) { return std::string(gr::to_string(param_info.param)); });
+
+TEST(AdaptPredictor, CombinedIsTheGeometricMeanOfKrlsAndLinear) {
+  gr::CostPredictor p(gr::PredictorKind::combined);
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  EXPECT_FALSE(p.predict_ms(s, {1.0, 1.0, 0}).has_value()) << "nothing before the first frame";
+  // Frames whose time is not proportional to the work: the two regressors disagree a little.
+  for (int i = 0; i < 12; ++i) {
+    s.levels[0].samples_per_ray = 20.0 + 5.0 * i;
+    gr::Knobs k{1.0 + 0.1 * i, 1.0, 0};
+    p.train(s, k, 5.0 + 0.002 * gr::CostPredictor::work(s, k) * 1e-3);
+  }
+  s.levels[0].samples_per_ray = 60.0;
+  const gr::Knobs k{1.5, 0.75, 0};
+  const double a = p.predict_ms(s, k, gr::PredictorKind::krls).value();
+  const double b = p.predict_ms(s, k, gr::PredictorKind::linear).value();
+  EXPECT_GT(std::fabs(a - b), 1e-6 * a) << "the test needs two different predictions";
+  EXPECT_NEAR(p.predict_ms(s, k).value(), std::sqrt(a * b), 1e-9 * a);
+  EXPECT_EQ(p.kind(), gr::PredictorKind::combined);
+  EXPECT_EQ(gr::parse_predictor_kind("combined").value(), gr::PredictorKind::combined);
+  auto bad = gr::parse_predictor_kind("mean");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("combined"), std::string::npos);
+}
+
+// Time = a x work + b x rays (a per-ray cost the work does not count). Trained at full
+// resolution only, the linear predictor must carry the per-ray part to a lower resolution: with
+// a constant term beside the rays term (the same column while the resolution stays put) it
+// split b x rays between the two and mispredicted the first frame at another resolution.
+TEST(AdaptPredictor, LinearCarriesAPerRayCostToAnotherResolution) {
+  gr::CostPredictor p(gr::PredictorKind::linear);
+  gr::FrameSituation s;
+  s.levels = {{1.0, 262144.0, 40.0, -1, 3.0}};
+  auto truth = [&](const gr::Knobs& k) {
+    const double rays = 262144.0 * k.resolution_scale * k.resolution_scale;
+    return 4e-6 * gr::CostPredictor::work(s, k) + 1.2e-4 * rays;
+  };
+  for (int i = 0; i < 40; ++i) {
+    s.levels[0].samples_per_ray = 30.0 + 20.0 * std::sin(0.3 * i);
+    gr::Knobs k{0.5 + 0.1 * (i % 20), 1.0, 0};
+    p.train(s, k, truth(k));
+  }
+  s.levels[0].samples_per_ray = 40.0;
+  for (double res : {0.75, 0.5}) {
+    gr::Knobs k{2.0, res, 0};
+    EXPECT_NEAR(p.predict_ms(s, k).value() / truth(k), 1.0, 0.03) << "resolution " << res;
+  }
+}
+
+// The error split of the accuracy targets: repeats of the same frames with a known log-normal
+// noise; frames of very different cost must not add to it (only the spread within a frame counts).
+TEST(AdaptNoise, PooledAndRobustSdRecoverAKnownNoise) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.03);
+  std::vector<std::vector<double>> repeats;
+  for (int i = 0; i < 300; ++i) {
+    const double mean = 20.0 * std::exp(0.015 * i);  // 20 ms .. 1.8 s
+    std::vector<double> r;
+    for (int k = 0; k < 3; ++k) r.push_back(mean * std::exp(noise(rng)));
+    repeats.push_back(r);
+  }
+  EXPECT_NEAR(gr::pooled_log_sd(repeats), 0.03, 0.003);
+  EXPECT_NEAR(gr::pairwise_robust_log_sd(repeats), 0.03, 0.004);
+  // Six frames disturbed by 1.5x once (another process preempting the raycast): the pooled sd
+  // grows, the robust one hardly.
+  for (int i = 0; i < 300; i += 50) repeats[static_cast<std::size_t>(i)][1] *= 1.5;
+  EXPECT_GT(gr::pooled_log_sd(repeats), 0.04);
+  EXPECT_NEAR(gr::pairwise_robust_log_sd(repeats), 0.03, 0.005);
+  // Frames seen once carry no noise information.
+  EXPECT_EQ(gr::pooled_log_sd({{10.0}, {20.0}}), 0.0);
+  EXPECT_NEAR(gr::model_error_sd(0.05, 0.03), 0.04, 1e-12);
+  EXPECT_EQ(gr::model_error_sd(0.02, 0.03), 0.0);
+  EXPECT_NEAR(gr::log_ratio_sd({100, 200, 50}, {100, 100, 100}), gr::sample_sd({0.0, std::log(2.0), std::log(0.5)}), 1e-12);
 }
 
 TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {

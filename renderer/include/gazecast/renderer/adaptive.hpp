@@ -27,7 +27,9 @@ namespace gazecast::renderer {
 struct AdaptiveOptions {
   AdaptMode mode = AdaptMode::predictive;
   AdaptConfig config;
-  PredictorKind predictor = PredictorKind::krls;
+  // The geometric mean of KRLS and linear RLS: on the same frames its log error sd was at or
+  // below KRLS's in all twelve dev A/B runs (docs/benchmarks/adapt.md); KRLS is --predictor krls.
+  PredictorKind predictor = PredictorKind::combined;
   int probes = 24;              // dense: a probes x probes grid; foveated: about probes^2 cast rays
   // Diagnostic: the renderer counts the samples it takes (a store per ray in the shader; the
   // count is read back after the timed part), to check the cost model against.
