@@ -74,6 +74,11 @@ struct RemoteConfig {
   double deadline_ms = 60;      // after a frame's first datagram
   double rate_mbps = 400;       // pacing
   bool no_coders = false;       // skip the coder table
+  // x264 rows of the coder table (parse_slot_variant): the cast-order and mask-slot layouts with
+  // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
+  // stream at the ramp that meets foveated-h264's foveal PSNR.
+  std::vector<std::string> slots = {"order=cast,hold=0", "order=cast,hold=1", "hold=0", "hold=1",
+                                    "order=cast,hold=1,qp=31,worst=45,preset=veryfast"};
   std::uint32_t seed = 1;
   std::string device = "auto";
   std::string mask_cache;
@@ -178,6 +183,11 @@ struct FrameRecord {
   double rays_fraction = 1;  // samples: rays that arrived (after repair) / cast
   double latency_ms = NAN;
   double client_ms = NAN;
+  // samples: the client's time split (ms): datagrams (first to last, payload decoding included),
+  // mask order (CPU), reconstruct_samples on the host (upload copy to fence and read-back
+  // copy), of which submit-to-fence, and the GPU's passes.
+  double wire_ms = NAN, order_ms = NAN, recon_ms = NAN, fence_ms = NAN, gpu_ms = NAN;
+  double gpu_reconstruct_ms = NAN, gpu_temporal_ms = NAN, gpu_upsample_ms = NAN;
   int gaze_x = 0, gaze_y = 0;
   ImageRGBA8 image;          // kept on quality frames only
 };
@@ -342,8 +352,18 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           auto colours = gr::mask_order_samples(*sh.mask, fr->info.gaze_x, fr->info.gaze_y, fr->colours,
                                                 fr->complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(fr->received),
                                                 previous.width > 0 ? &previous : nullptr);
+          const auto t1 = std::chrono::steady_clock::now();
           auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours}, show).value();
-          const double recon_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+          const auto t2 = std::chrono::steady_clock::now();
+          const double recon_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();
+          rec.wire_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0;
+          rec.order_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+          rec.recon_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+          rec.fence_ms = img.stats.cpu_ms;
+          rec.gpu_ms = img.stats.frame_gpu_ms;
+          rec.gpu_reconstruct_ms = img.stats.reconstruct_gpu_ms;
+          rec.gpu_temporal_ms = img.stats.temporal_gpu_ms;
+          rec.gpu_upsample_ms = img.stats.upsample_gpu_ms;
           rec.shown = true;
           rec.complete = fr->complete;
           rec.rays_fraction = fr->info.rays_cast ? static_cast<double>(fr->rays_received) / fr->info.rays_cast : 1.0;
@@ -456,7 +476,244 @@ std::array<int, 2> packed_at(const Packing& p, std::size_t k) {
   return {static_cast<int>(mb % per_row) * 16 + in[0], static_cast<int>(mb / per_row) * 16 + in[1]};
 }
 
-nlohmann::json coder_table(const Shared& sh) {
+// x264 over the samples in mask-slot layout ("x264-slots"): every mask ray has a fixed place in
+// the packed picture whatever the gaze, so a ray cast frame after frame from the same mask
+// offset lands on the same packed pixel and x264's P-frames predict it from the previous frame.
+// Slots: 256 consecutive mask rays (Morton order on the mask, so a compact patch of the screen)
+// per 16x16 macroblock, Morton order inside it, macroblocks on a Z-curve over the plane, so
+// neighbouring macroblocks of the packed picture hold neighbouring patches of the screen (for
+// the fovea's dense rays; in the periphery a patch is larger than its screen distance to the
+// next). Colour as three planes (Y, Cb, Cr, BT.601 full range) stacked in the luma of one
+// picture, chroma flat: no 4:2:0 subsampling across unrelated rays, and Cb/Cr get their own QP.
+struct SlotLayout {
+  int mb_w = 1, mb_h = 1;  // per plane, powers of two
+  int chunk_x_bits = 0, chunk_bits = 0;
+  int width() const { return mb_w * 16; }
+  int plane_height() const { return mb_h * 16; }
+  int height() const { return 3 * plane_height(); }
+  // Chunk bits alternate x, y (x first); the axis with more bits takes the rest.
+  bool raster = false;
+  std::array<int, 2> mb_of(std::size_t chunk) const {
+    if (raster) return {static_cast<int>(chunk % static_cast<std::size_t>(mb_w)), static_cast<int>(chunk / static_cast<std::size_t>(mb_w))};
+    int x = 0, y = 0, xb = 0, yb = 0;
+    const int y_bits = chunk_bits - chunk_x_bits;
+    for (int b = 0; b < chunk_bits; ++b) {
+      const int bit = static_cast<int>((chunk >> b) & 1u);
+      const bool to_x = yb >= y_bits || (xb < chunk_x_bits && (b % 2 == 0 || yb >= y_bits));
+      if (to_x) x |= bit << xb++;
+      else y |= bit << yb++;
+    }
+    return {x, y};
+  }
+  std::array<int, 2> at(std::size_t ray) const {
+    auto mb = mb_of(ray / 256);
+    auto in = demorton8(static_cast<std::uint32_t>(ray % 256));
+    return {mb[0] * 16 + in[0], mb[1] * 16 + in[1]};
+  }
+};
+SlotLayout slot_layout(std::size_t rays) {
+  SlotLayout l;
+  const std::size_t chunks = std::max<std::size_t>(1, (rays + 255) / 256);
+  while ((std::size_t{1} << l.chunk_bits) < chunks) ++l.chunk_bits;
+  l.chunk_x_bits = (l.chunk_bits + 1) / 2;
+  l.mb_w = 1 << l.chunk_x_bits;
+  l.mb_h = 1 << (l.chunk_bits - l.chunk_x_bits);
+  return l;
+}
+
+// The mask offset the server casts with: the gaze itself (hold_px 0), or held until the gaze
+// leaves a circle of hold_px around it or a saccade starts, so during a fixation's drift and
+// tremor every frame casts the same rays at the same screen pixels.
+struct GazeHold {
+  double hold_px = 0;
+  bool have = false;
+  double x = 0, y = 0;
+  std::array<double, 2> apply(double gx, double gy, bool saccade) {
+    if (!have || saccade || std::hypot(gx - x, gy - y) > hold_px) {
+      x = gx;
+      y = gy;
+      have = true;
+    }
+    return {x, y};
+  }
+};
+
+struct SlotCoderOptions {
+  double hold_deg = 0;
+  int best_qp = 29;         // the foveal ramp's core QP (the wall's ramp otherwise)
+  int worst_qp = 51;        // the ramp's QP at and beyond region_deg
+  double region_deg = 10;   // the ramp's radius
+  int chroma_qp_offset = 6; // Cb, Cr planes
+  std::string preset = "ultrafast";
+  // slots: mask ray i at slot i; cast: the k-th cast ray at slot k (the layout moves with the
+  // cast set); raster instead of the Z-curve puts slot chunks' macroblocks in raster order.
+  bool cast_order = false;
+  bool raster = false;
+  bool fill = true;  // slots of rays not cast continue the last cast ray's value (false: black)
+  std::string name() const {
+    char b[160];
+    std::snprintf(b, sizeof(b), "x264-%s%s%s hold %.2g deg, QP %d-%d over %.3g deg, chroma +%d, %s", cast_order ? "cast" : "slots",
+                  raster ? "-raster" : "", fill ? "" : " black", hold_deg, best_qp, worst_qp, region_deg, chroma_qp_offset, preset.c_str());
+    return b;
+  }
+};
+// "hold=1,qp=29,worst=51,region=10,chroma=6,preset=ultrafast" (any subset; the rest default).
+Result<SlotCoderOptions> parse_slot_variant(const std::string& spec) {
+  SlotCoderOptions o;
+  std::size_t at = 0;
+  while (at < spec.size()) {
+    const std::size_t end = std::min(spec.find(',', at), spec.size());
+    const std::string kv = spec.substr(at, end - at);
+    at = end + 1;
+    const std::size_t eq = kv.find('=');
+    if (eq == std::string::npos) return Error{"--slots: '" + kv + "' in '" + spec + "' is not key=value"};
+    const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
+    try {
+      if (k == "hold") o.hold_deg = std::stod(v);
+      else if (k == "qp") o.best_qp = std::stoi(v);
+      else if (k == "worst") o.worst_qp = std::stoi(v);
+      else if (k == "region") o.region_deg = std::stod(v);
+      else if (k == "chroma") o.chroma_qp_offset = std::stoi(v);
+      else if (k == "preset") o.preset = v;
+      else if (k == "fill") o.fill = v != "0";
+      else if (k == "order") {
+        if (v != "slots" && v != "cast") return Error{"--slots: order=" + v + " (slots, cast)"};
+        o.cast_order = v == "cast";
+      } else if (k == "mbs") {
+        if (v != "z" && v != "raster") return Error{"--slots: mbs=" + v + " (z, raster)"};
+        o.raster = v == "raster";
+      }
+      else return Error{"--slots: unknown key '" + k + "' in '" + spec + "' (hold, qp, worst, region, chroma, preset)"};
+    } catch (const std::exception&) {
+      return Error{"--slots: '" + v + "' is not a number in '" + spec + "'"};
+    }
+  }
+  if (o.best_qp < 0 || o.best_qp > 51 || o.worst_qp < o.best_qp || o.worst_qp > 51)
+    return Error{"--slots: QPs 0 <= qp <= worst <= 51 in '" + spec + "'"};
+  if (!(o.region_deg > 0) || o.hold_deg < 0) return Error{"--slots: region > 0 and hold >= 0 in '" + spec + "'"};
+  return o;
+}
+
+// One x264-slots stream: server side (pack, QP map, encode) and client side (decode, unpack)
+// with its own encoder and decoder state.
+class SlotCoder {
+ public:
+  SlotCoder(const stippling::SamplingMask& mask, const SlotCoderOptions& o)
+      : mask_(&mask), o_(o), layout_(slot_layout(mask.ray_count())),
+        region_px_(o.region_deg * mask.view.display.pixels_per_degree()) {
+    layout_.raster = o.raster;
+    encoder::EncoderConfig ec;
+    ec.preset = o.preset;
+    ec.width = layout_.width();
+    ec.height = layout_.height();
+    ec.base_qp = 51;
+    ec.threads = 1;
+    enc_.emplace(encoder::H264Encoder::create(ec).value());
+    dec_.emplace(encoder::H264Decoder::create().value());
+    pic_ = encoder::Yuv420Image(ec.width, ec.height);
+    std::fill(pic_.u.begin(), pic_.u.end(), std::uint8_t{128});
+    std::fill(pic_.v.begin(), pic_.v.end(), std::uint8_t{128});
+    slot_of_.resize(mask.ray_count());
+    for (std::size_t i = 0; i < slot_of_.size(); ++i) {
+      auto a = layout_.at(i);
+      slot_of_[i] = static_cast<std::uint32_t>(a[1] * layout_.width() + a[0]);
+    }
+  }
+  // Server: the cast colours (cast order for mask offset gaze_x/y) coded; the QP ramp is centred
+  // on the true gaze (tx, ty). Returns the coded bytes.
+  encoder::EncodedFrame encode(const std::vector<std::uint32_t>& cast, int gaze_x, int gaze_y, double tx, double ty) {
+    const auto on = stippling::rays_on_screen(*mask_, gaze_x, gaze_y);
+    std::fill(pic_.y.begin(), pic_.y.end(), std::uint8_t{0});
+    const std::size_t plane = static_cast<std::size_t>(layout_.width()) * layout_.plane_height();
+    const int planes_mbs = layout_.mb_w * layout_.mb_h;
+    std::vector<double> near(static_cast<std::size_t>(planes_mbs), 1e9);
+    const int W = mask_->screen_width, H = mask_->screen_height;
+    for (std::size_t k = 0; k < on.size() && k < cast.size(); ++k) {
+      const std::uint32_t i = on[k], c = cast[k];
+      const double r = c & 0xff, g = (c >> 8) & 0xff, b = (c >> 16) & 0xff;
+      const double Y = 0.299 * r + 0.587 * g + 0.114 * b;
+      const double Cb = 128 - 0.168736 * r - 0.331264 * g + 0.5 * b;
+      const double Cr = 128 + 0.5 * r - 0.418688 * g - 0.081312 * b;
+      const std::size_t s = o_.cast_order ? slot_of_[k] : slot_of_[i];
+      pic_.y[s] = to8(Y);
+      pic_.y[s + plane] = to8(Cb);
+      pic_.y[s + 2 * plane] = to8(Cr);
+      const double sx = mask_->ray_x[i] + gaze_x - W, sy = mask_->ray_y[i] + gaze_y - H;
+      const std::size_t mb = (s / layout_.width() / 16) * layout_.mb_w + (s % layout_.width()) / 16;
+      near[mb] = std::min(near[mb], std::hypot(sx - tx, sy - ty) / region_px_);
+    }
+    // Slots of rays not cast take the value of the cast ray before them in slot order (the
+    // next one for a leading run): a flat continuation instead of black between cast rays, so
+    // a macroblock straddling the screen's edge codes no false edges.
+    if (o_.fill) {
+      placed_.assign(slot_of_.size(), 0);
+      for (std::size_t k = 0; k < on.size() && k < cast.size(); ++k) placed_[o_.cast_order ? k : on[k]] = 1;
+      std::size_t first = 0;
+      while (first < placed_.size() && !placed_[first]) ++first;
+      if (first < placed_.size()) {
+        std::size_t src = slot_of_[first];
+        for (std::size_t i = 0; i < placed_.size(); ++i) {
+          if (placed_[i]) {
+            src = slot_of_[i];
+            continue;
+          }
+          const std::size_t d = slot_of_[i];
+          for (int p = 0; p < 3; ++p) pic_.y[d + p * plane] = pic_.y[src + p * plane];
+        }
+      }
+    }
+    foveation::QpMapParams ramp = wall_fovea();
+    ramp.best_qp = o_.best_qp;
+    ramp.worst_qp = o_.worst_qp;
+    foveation::QpMap qp;
+    qp.mb_width = layout_.mb_w;
+    qp.mb_height = 3 * layout_.mb_h;
+    qp.qp.assign(static_cast<std::size_t>(qp.mb_width) * qp.mb_height, 51);
+    for (int m = 0; m < planes_mbs; ++m) {
+      if (near[static_cast<std::size_t>(m)] > 1e8) continue;  // no cast ray: flat, skipped
+      const int q = foveation::qp_at_normalised_distance(ramp, near[static_cast<std::size_t>(m)]);
+      qp.qp[static_cast<std::size_t>(m)] = static_cast<std::int8_t>(q);
+      for (int p = 1; p < 3; ++p)
+        qp.qp[static_cast<std::size_t>(m + p * planes_mbs)] = static_cast<std::int8_t>(std::min(51, q + o_.chroma_qp_offset));
+    }
+    return enc_->encode(pic_.view(), &qp).value();
+  }
+  // Client: decode, and the mask-order colours for reconstruct_samples (not cast rays
+  // kSampleNotCast; opacity 255: the picture carries colour over the background only).
+  std::vector<std::uint32_t> decode(const encoder::EncodedFrame& coded, int gaze_x, int gaze_y) {
+    auto pics = dec_->decode(coded.data.data(), coded.data.size()).value();
+    const auto& y = pics.back().picture.y;
+    const std::size_t plane = static_cast<std::size_t>(layout_.width()) * layout_.plane_height();
+    std::vector<std::uint32_t> out(mask_->ray_count(), kSampleNotCastValue);
+    const auto on = stippling::rays_on_screen(*mask_, gaze_x, gaze_y);
+    for (std::size_t k = 0; k < on.size(); ++k) {
+      const std::uint32_t i = on[k];
+      const std::size_t s = o_.cast_order ? slot_of_[k] : slot_of_[i];
+      const double Y = y[s], Cb = y[s + plane] - 128.0, Cr = y[s + 2 * plane] - 128.0;
+      const std::uint32_t r = to8(Y + 1.402 * Cr), g = to8(Y - 0.344136 * Cb - 0.714136 * Cr), b = to8(Y + 1.772 * Cb);
+      std::uint32_t c = r | (g << 8) | (b << 16) | (0xffu << 24);
+      if (c == kSampleNotCastValue) c ^= 1u;
+      out[i] = c;
+    }
+    return out;
+  }
+  const SlotLayout& layout() const { return layout_; }
+
+ private:
+  static constexpr std::uint32_t kSampleNotCastValue = gr::kSampleNotCast;
+  static std::uint8_t to8(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
+  const stippling::SamplingMask* mask_;
+  SlotCoderOptions o_;
+  SlotLayout layout_;
+  double region_px_;
+  std::optional<encoder::H264Encoder> enc_;
+  std::optional<encoder::H264Decoder> dec_;
+  encoder::Yuv420Image pic_;
+  std::vector<std::uint32_t> slot_of_;
+  std::vector<std::uint8_t> placed_;
+};
+
+nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& dense_refs) {
   // Offline, on the same sequence: cast every frame once, code it three ways; the x264 one is
   // decoded and reconstructed on its own client so its foveal PSNR is measured as shown.
   const RemoteConfig& cfg = sh.cfg;
@@ -475,7 +732,7 @@ nlohmann::json coder_table(const Shared& sh) {
   gr::FoveatedOptions show = sh.fo;
   show.readback = true;
   std::vector<double> raw_b, zstd_b, x264_b;
-  gr::QualitySum q_exact, q_x264;
+  gr::QualitySum q_exact, q_x264, p_exact, p_x264;
   for (int k = 0; k < cfg.frames; ++k) {
     const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
     const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
@@ -539,31 +796,90 @@ nlohmann::json coder_table(const Shared& sh) {
     auto cx = gr::mask_order_samples(*sh.mask, cast.gaze_x, cast.gaze_y, x264_colours, {}, nullptr);
     auto ie = exact.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, ce}, show).value().image;
     auto ix = lossy.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, cx}, show).value().image;
-    if (quality_frame(cfg, k)) {
-      gr::RenderOptions ro;
-      ro.readback = true;
-      auto dense = sh.renderer->render(cam, cfg.width, cfg.height, ro).value().image;
+    if (auto it = dense_refs.find(k); it != dense_refs.end()) {
       // Content from the reference only: the x264 samples carry no opacity.
-      q_exact.add(foveal_content(ie, dense, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
-      q_x264.add(foveal_content(ix, dense, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
+      q_exact.add(foveal_content(ie, it->second, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
+      q_x264.add(foveal_content(ix, it->second, sh.mask->view, cast.gaze_x, cast.gaze_y, false));
+      p_exact.add(gr::compare_foveated(ie, it->second, sh.mask->view, sh.mask->acuity, cast.gaze_x, cast.gaze_y).periphery);
+      p_x264.add(gr::compare_foveated(ix, it->second, sh.mask->view, sh.mask->acuity, cast.gaze_x, cast.gaze_y).periphery);
     }
   }
-  auto row = [&](const char* name, const std::vector<double>& b, double psnr, const char* note) {
+  auto row = [&](const std::string& name, const std::vector<double>& b, const gr::QualitySum& fovea,
+                 const gr::QualitySum& periphery, const std::string& note) {
     double mean = 0;
     for (double v : b) mean += v;
     mean /= static_cast<double>(std::max<std::size_t>(1, b.size()));
     return nlohmann::json{{"coder", name},
                           {"bytes_per_frame", to_json(summarize(b))},
                           {"avg_mbps", mean * 8 * cfg.fps / 1e6},
-                          {"foveal_psnr_content_db", num(psnr)},
+                          {"foveal_psnr_content_db", num(fovea.psnr_db())},
+                          {"peripheral_ssim", num(periphery.ssim())},
                           {"note", note}};
   };
-  return nlohmann::json::array(
-      {row("raw", raw_b, q_exact.psnr_db(), "4 bytes per ray, lossless"),
-       row("zstd-delta", zstd_b, q_exact.psnr_db(), "planar byte deltas in Morton order, zstd level 3, lossless (default)"),
-       row("x264-packed", x264_b, q_x264.psnr_db(),
+  auto rows = nlohmann::json::array(
+      {row("raw", raw_b, q_exact, p_exact, "4 bytes per ray, lossless"),
+       row("zstd-delta", zstd_b, q_exact, p_exact, "planar byte deltas in Morton order, zstd level 3, lossless (default)"),
+       row("x264-packed", x264_b, q_x264, p_x264,
            "256 rays per macroblock in Morton order, QP per macroblock from the wall's foveal ramp over its ray nearest the "
            "gaze; colour only (opacity not coded); one slice stream, no per-packet independence")});
+  // x264-slots: for each mask hold and foveal QP, its own cast (the hold moves the mask), encoder,
+  // decoder and client reconstruction; quality within 2.5 deg of the true gaze.
+  const double ppd = sh.mask->view.display.pixels_per_degree();
+  for (const std::string& spec : cfg.slots) {
+    {
+      const SlotCoderOptions so = parse_slot_variant(spec).value();
+      const double hold_deg = so.hold_deg;
+      auto cast_fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
+      auto client = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
+      SlotCoder coder(*sh.mask, so);
+      GazeHold hold{hold_deg * ppd};
+      std::vector<double> b, enc_ms, dec_ms;
+      gr::QualitySum qf, qp;
+      int moves = 0, idr = 0;
+      std::array<int, 2> last{-1, -1};
+      for (int k = 0; k < cfg.frames; ++k) {
+        const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
+        const auto h = hold.apply(g.x, g.y, g.saccade);
+        auto cast = cast_fov.cast_samples(camera_at(sh.base_camera, cfg, k), {h[0], h[1], g.saccade}, sh.fo).value();
+        if (cast.gaze_x != last[0] || cast.gaze_y != last[1]) ++moves;
+        last = {cast.gaze_x, cast.gaze_y};
+        auto coded = coder.encode(cast.colours, cast.gaze_x, cast.gaze_y, g.x, g.y);
+        idr += coded.idr ? 1 : 0;
+        enc_ms.push_back(coded.encode_ms);
+        b.push_back(static_cast<double>(coded.data.size() + coded.nals.size() * 40));
+        const auto t0 = std::chrono::steady_clock::now();
+        auto colours = coder.decode(coded, cast.gaze_x, cast.gaze_y);
+        dec_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        auto img = client.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, colours}, show).value().image;
+        if (auto it = dense_refs.find(k); it != dense_refs.end()) {
+          const int tx = static_cast<int>(std::lround(g.x)), ty = static_cast<int>(std::lround(g.y));
+          qf.add(foveal_content(img, it->second, sh.mask->view, tx, ty, false));
+          qp.add(gr::compare_foveated(img, it->second, sh.mask->view, sh.mask->acuity, tx, ty).periphery);
+        }
+      }
+      const std::string name = so.name();
+      auto r = row(name, b, qf, qp,
+                   "mask-slot layout (every mask ray a fixed packed pixel, Z-curve macroblocks), Y/Cb/Cr planes in luma, "
+                   "QP per macroblock from the foveal ramp at its cast ray nearest the true gaze, chroma planes +" +
+                       std::to_string(so.chroma_qp_offset) + "; colour only");
+      r["variant"] = spec;
+      r["hold_deg"] = hold_deg;
+      r["best_qp"] = so.best_qp;
+      r["worst_qp"] = so.worst_qp;
+      r["region_deg"] = so.region_deg;
+      r["chroma_qp_offset"] = so.chroma_qp_offset;
+      r["preset"] = so.preset;
+      r["mask_offset_changes"] = moves;
+      r["idr_frames"] = idr;
+      r["picture"] = std::to_string(coder.layout().width()) + "x" + std::to_string(coder.layout().height());
+      r["encode_ms"] = to_json(summarize(enc_ms));
+      r["decode_unpack_ms"] = to_json(summarize(dec_ms));
+      rows.push_back(r);
+      log::info("remote bench: ", name, ": ", r["avg_mbps"].get<double>(), " Mb/s, fovea ", qf.psnr_db(), " dB, periphery SSIM ",
+                qp.ssim(), ", ", moves, " mask moves");
+    }
+  }
+  return rows;
 }
 
 int run(const RemoteConfig& cfg_in) {
@@ -576,6 +892,8 @@ int run(const RemoteConfig& cfg_in) {
   for (const auto& m : cfg.modes)
     if (m != "samples" && m != "foveated-h264" && m != "medium-h264")
       throw ErrorException(Error{"--modes: unknown mode '" + m + "' (samples, foveated-h264, medium-h264)"});
+  for (const auto& spec : cfg.slots)  // before the slow part: a bad row fails at once
+    if (auto o = parse_slot_variant(spec); !o) throw ErrorException(o.error());
   const std::string load_before = load_average();
   const auto t_start = std::chrono::steady_clock::now();
 
@@ -651,6 +969,23 @@ int run(const RemoteConfig& cfg_in) {
     }
     mean_bytes /= static_cast<double>(std::max<std::size_t>(1, clean.bytes.size()));
     const Distribution lat = summarize(latency);
+    nlohmann::json breakdown = nlohmann::json::object();
+    if (mode == "samples") {
+      auto dist = [&](double FrameRecord::*field) {
+        std::vector<double> v;
+        for (const auto& f : clean.frames)
+          if (std::isfinite(f.*field)) v.push_back(f.*field);
+        return to_json(summarize(v));
+      };
+      breakdown = {{"wire_ms", dist(&FrameRecord::wire_ms)},
+                   {"mask_order_ms", dist(&FrameRecord::order_ms)},
+                   {"reconstruct_samples_ms", dist(&FrameRecord::recon_ms)},
+                   {"submit_to_fence_ms", dist(&FrameRecord::fence_ms)},
+                   {"gpu_frame_ms", dist(&FrameRecord::gpu_ms)},
+                   {"gpu_reconstruct_ms", dist(&FrameRecord::gpu_reconstruct_ms)},
+                   {"gpu_temporal_ms", dist(&FrameRecord::gpu_temporal_ms)},
+                   {"gpu_upsample_ms", dist(&FrameRecord::gpu_upsample_ms)}};
+    }
     nlohmann::json row{{"mode", mode},
                        {"avg_mbps", mean_bytes * 8 * cfg.fps / 1e6},
                        {"max_mbps", max_bytes * 8 * cfg.fps / 1e6},
@@ -662,6 +997,7 @@ int run(const RemoteConfig& cfg_in) {
                        {"bytes_per_frame", to_json(summarize(clean.bytes))},
                        {"server_ms", to_json(summarize(clean.server_ms))},
                        {"client_ms", to_json(summarize(client_ms))},
+                       {"client_breakdown", breakdown},
                        {"shown_fraction_loss_0", clean.shown_fraction()},
                        {"client_counters_loss_0", clean.client_counters},
                        {"server_counters_loss_0", {{"datagrams_sent", clean.server.datagrams_sent},
@@ -700,7 +1036,7 @@ int run(const RemoteConfig& cfg_in) {
   nlohmann::json coders = nlohmann::json::array();
   if (!cfg.no_coders) {
     log::info("remote bench: coder table");
-    coders = coder_table(sh);
+    coders = coder_table(sh, dense);
   }
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   nlohmann::json doc{
@@ -765,6 +1101,10 @@ Body add_remote(CLI::App& app) {
   cmd->add_option("--fps", cfg->fps, "nominal frame rate for bits per second")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--orbit-deg-per-frame", cfg->orbit_deg_per_frame, "camera orbit per frame")->capture_default_str();
   cmd->add_flag("--no-coders", cfg->no_coders, "skip the coder table (raw / zstd-delta / x264-packed)");
+  cmd->add_option("--slots", cfg->slots,
+                  "coder table: x264-slots rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P' "
+                  "(any subset; defaults 0, 29, 51, 10, 6, ultrafast)")
+      ->delimiter(';')->capture_default_str();
   cmd->add_option("--seed", cfg->seed, "simulator and mask seed")->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | <index> | <name>")->capture_default_str();
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");

@@ -35,8 +35,11 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   std::string out;
+  // x264 rows: both layouts at QP 0 everywhere (what the packing loses beyond x264's rounding),
+  // and the cast-order layout with the mask following the gaze and held for 2 deg.
   const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --mask-cache " +
-                           (dir / "masks").string() + " --json " + (dir / "remote.json").string(),
+                           (dir / "masks").string() + " --json " + (dir / "remote.json").string() +
+                           " --slots 'hold=0,qp=0,worst=0;order=cast,hold=0,qp=0,worst=0;order=cast,hold=0;order=cast,hold=2'",
                        out);
   ASSERT_EQ(code, 0) << out;
   std::ifstream in(dir / "remote.json");
@@ -81,8 +84,9 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // target, which the 1024^2 benchmark (100%) and test_remote_cli (>= 95% through gazecast-relay)
   // measure on longer sessions.
   EXPECT_GE(by["samples"]["shown_fraction_loss_5"].get<double>(), 0.9);
-  // Coders: raw, zstd-delta, x264-packed; zstd-delta is smaller than raw and as exact.
-  ASSERT_EQ(doc["coders"].size(), 3u);
+  // Coders: raw, zstd-delta, x264-packed, the four x264 rows asked for; zstd-delta is smaller
+  // than raw and as exact.
+  ASSERT_EQ(doc["coders"].size(), 7u);
   const json& raw = doc["coders"][0];
   const json& zstd = doc["coders"][1];
   EXPECT_EQ(raw["coder"], "raw");
@@ -92,5 +96,30 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // The session's wire bytes are those of the same frames coded offline (payloads plus 40 bytes
   // of RTP header and extensions per datagram), counted on the other side of the socket code.
   EXPECT_NEAR(zstd["avg_mbps"].get<double>(), s, 0.02 * s);
+  // x264 at QP 0 in both layouts: the client reconstructs what the lossless coder gives, within
+  // the Y/Cb/Cr rounding (a ray unpacked from another ray's slot would cost far more than 1 dB).
+  const double exact = zstd["foveal_psnr_content_db"].get<double>();
+  for (int i : {3, 4}) {
+    const json& c = doc["coders"][i];
+    EXPECT_EQ(c["best_qp"], 0) << c.dump();
+    EXPECT_GE(c["foveal_psnr_content_db"].get<double>(), exact - 1.0) << c["coder"];
+    EXPECT_EQ(c["idr_frames"], 1) << c["coder"] << ": P-frames after the first";
+  }
+  EXPECT_EQ(doc["coders"][3]["coder"].get<std::string>().rfind("x264-slots", 0), 0u);
+  EXPECT_EQ(doc["coders"][4]["coder"].get<std::string>().rfind("x264-cast", 0), 0u);
+  // The held mask moves at most as often as the one following the gaze, and at least once
+  // (the first frame places it).
+  const int follow = doc["coders"][5]["mask_offset_changes"].get<int>(), held = doc["coders"][6]["mask_offset_changes"].get<int>();
+  EXPECT_GE(held, 1);
+  EXPECT_LE(held, follow);
+  EXPECT_EQ(doc["coders"][6]["hold_deg"].get<double>(), 2.0);
   fs::remove_all(dir);
+}
+
+TEST(BenchRemote, ABadSlotsRowIsRefusedAtOnceNamingTheKey) {
+  std::string out;
+  const int code = run("remote --frames 2 --json /dev/null --slots 'hold=1;blur=3'", out);
+  EXPECT_NE(code, 0) << out;
+  EXPECT_NE(out.find("unknown key 'blur'"), std::string::npos) << out;
+  EXPECT_EQ(out.find("dense reference"), std::string::npos) << "refused only after the slow part: " << out;
 }
