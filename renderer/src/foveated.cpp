@@ -1179,9 +1179,14 @@ Result<FoveatedFrame> FoveatedRenderer::reconstruct_samples(const ReceivedSample
   for (std::uint32_t c : in.mask_colours) cast += c != kSampleNotCast ? 1u : 0u;
   frame.stats.rays_cast = cast;
   if (m.last_readback) {
+    // Straight from the mapped buffer into the picture's storage: one pass over the 4 MiB of a
+    // 1024^2 picture, not a zero fill and then a copy (the client's read-back is on its
+    // gaze-to-photon path).
     m.image_readback.invalidate();
-    frame.image = ImageRGBA8(m.width, m.height);
-    std::memcpy(frame.image.pixels.data(), m.image_readback.mapped(), frame.image.pixels.size());
+    const auto* src = static_cast<const std::uint8_t*>(m.image_readback.mapped());
+    frame.image.width = m.width;
+    frame.image.height = m.height;
+    frame.image.pixels.assign(src, src + static_cast<std::size_t>(m.width) * m.height * 4);
   }
   return frame;
 }
