@@ -67,6 +67,7 @@ struct StreamConfig {
   bool refine = false;                 // progressive refinement of still pictures (foveated rows)
   int refine_qp = 31;
   int refine_step = 4;
+  bool no_prefilter = false;           // foveated-acuity without the foveation prefilter
   double still_at_s = 0.5;             // still: the camera stops here ...
   double still_for_s = 5.0;            // ... for this long
   int content_scale = 1;               // volume: rendered at 1/k of the wall's size, upsampled
@@ -293,13 +294,14 @@ quality::PixelMask rect_mask(int w, int h, const std::vector<foveation::PixelRec
 }
 
 struct ModeRun {
-  std::string name;  // to_string(mode), or "foveated-acuity"
+  std::string name;  // to_string(mode), "foveated-acuity" or "foveated-acuity-unfiltered"
   Mode mode;
   std::optional<WallEncoder> encoder;
   std::vector<H264Decoder> decoders;
   std::vector<AtomicFileWriter> dumps;
   std::vector<double> frame_bits;
   std::vector<double> node_encode_ms;
+  std::vector<double> node_prefilter_ms;
   std::vector<double> plan_ms;
   quality::QualitySum fovea, core, region, periphery;
   std::vector<double> viewer_psnr;  // one per viewer and measured frame (content in the disc)
@@ -342,7 +344,18 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
   std::vector<ImageRGBA8> pics(std::min(frames, 30));
   for (std::size_t i = 0; i < pics.size(); ++i) scene.render(static_cast<int>(i), cfg.fps, w, h, pics[i], cfg.pan_px_per_s);
   nlohmann::json out = nlohmann::json::array();
-  for (const char* what : {"foveated", "medium"}) {
+  // foveated-acuity: the thesis wall's pixel pitch (a 1.07 m x 0.60 m part of it), one viewer
+  // 2 m in front looking at its centre: acuity QP map and foveation prefilter, as in the stream.
+  const foveation::Wall part{.width_px = w, .height_px = h, .width_m = w * 6.0 / 10800, .height_m = h * 2.25 / 4096};
+  const std::vector<foveation::Viewer> viewer{{{part.width_m / 2, part.height_m / 2, 2.0}, {part.width_m / 2, part.height_m / 2, 0}}};
+  foveation::AcuityQpParams aq;
+  aq.threshold = foveation::AcuityQpParams::Threshold::eccentric;
+  aq.floor_deg = cfg.acuity_floor_deg;
+  aq.floor_qp = cfg.acuity_floor_qp;
+  const PrefilterParams pp;
+  const BlurMap blur = blur_map(foveation::acuity_detail_map(part, 0, 0, w, h, viewer, aq.acuity, pp.fovea_deg), pp);
+  const foveation::QpMap acuity_map = foveation::acuity_qp_map(part, 0, 0, w, h, viewer, aq);
+  for (const char* what : {"foveated", "medium", "foveated-acuity"}) {
     EncoderConfig ec;
     ec.width = w;
     ec.height = h;
@@ -350,23 +363,26 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
     ec.preset = cfg.preset;
     ec.threads = cfg.speed_threads;
     ec.slice_max_size = cfg.slice_max_size;
-    bool foveated = std::string(what) == "foveated";
+    const bool acuity = std::string(what) == "foveated-acuity";
+    const bool foveated = acuity || std::string(what) == "foveated";
     ec.base_qp = foveated ? 51 : 31;
     auto enc = H264Encoder::create(ec).value();
     foveation::QpMap map = foveation::qp_map(w, h, {{480, 140, 1440, 940}}, {});
-    std::vector<double> ms;
+    std::vector<double> ms, pre_ms;
     double bits = 0;
     auto t0 = std::chrono::steady_clock::now();
     for (int i = 0; i < frames; ++i) {
-      auto f = enc.encode(RgbaView::of(pics[static_cast<std::size_t>(i) % pics.size()]), foveated ? &map : nullptr).value();
+      auto f = enc.encode(RgbaView::of(pics[static_cast<std::size_t>(i) % pics.size()]),
+                          acuity ? &acuity_map : foveated ? &map : nullptr, acuity ? &blur : nullptr).value();
       ms.push_back(f.encode_ms);
+      pre_ms.push_back(f.prefilter_ms);
       bits += static_cast<double>(f.bits());
     }
     double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     Distribution d = summarize(ms);
     out.push_back({{"mode", what}, {"width", w}, {"height", h}, {"frames", frames}, {"preset", cfg.preset},
                    {"threads", cfg.speed_threads}, {"fps", frames / total_s}, {"encode_ms", to_json(d)},
-                   {"avg_mbps_at_fps", bits / frames * cfg.fps / 1e6},
+                   {"avg_mbps_at_fps", bits / frames * cfg.fps / 1e6}, {"prefilter_ms", to_json(summarize(pre_ms))},
                    {"note", "RGBA->YUV conversion included; frames pre-rendered (rendering not timed)"}});
     log::info("speed 1920x1080 ", what, ": ", frames / total_s, " fps, median ", d.median, " ms/frame");
   }
@@ -430,9 +446,11 @@ scenario_ok:
   for (const std::string& name : cfg.modes) {
     ModeRun r;
     r.name = name;
-    const bool acuity = name == "foveated-acuity";
+    const bool unfiltered = name == "foveated-acuity-unfiltered";
+    const bool acuity = name == "foveated-acuity" || unfiltered;
     if (!acuity && !parse_mode(name, r.mode))
-      throw ErrorException(Error{"unknown mode '" + name + "' (low|medium|high|foveated|foveated-acuity|budgeted)"});
+      throw ErrorException(Error{"unknown mode '" + name +
+                                 "' (low|medium|high|foveated|foveated-acuity|foveated-acuity-unfiltered|budgeted)"});
     if (acuity) r.mode = Mode::foveated;
     if (!cfg.regions.empty() && r.mode == Mode::foveated && (acuity ? cfg.regions != "acuity" : cfg.regions != "thesis")) continue;
     SessionConfig s;
@@ -442,6 +460,7 @@ scenario_ok:
                                                              : foveation::AcuityQpParams::Threshold::foveal;
     s.acuity.floor_deg = cfg.acuity_floor_deg;
     s.acuity.floor_qp = cfg.acuity_floor_qp;
+    s.prefilter.enabled = !unfiltered && !cfg.no_prefilter;
     s.refine = {.enabled = cfg.refine && r.mode == Mode::foveated, .target_qp = cfg.refine_qp, .step = cfg.refine_step};
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
@@ -528,6 +547,7 @@ scenario_ok:
       for (std::size_t k = 0; k < wf.nodes.size(); ++k) {
         const EncodedFrame& f = wf.nodes[k];
         r.node_encode_ms.push_back(f.encode_ms);
+        r.node_prefilter_ms.push_back(f.prefilter_ms);
         if (!r.dumps.empty()) r.dumps[k].write(f.data).value();
         auto pics = r.decoders[k].decode(f.data.data(), f.data.size()).value();
         if (pics.size() != 1) throw ErrorException(Error{"decoder returned " + std::to_string(pics.size()) + " pictures for one frame"});
@@ -627,8 +647,12 @@ scenario_ok:
       j["fovea_best_qp"] = to_json(summarize(fb));
     }
     const SessionConfig& sc = r.encoder->config();
-    if (r.name == "foveated-acuity") {
+    if (sc.regions == Regions::acuity && r.mode == Mode::foveated) {
       j["regions"] = "acuity";
+      j["prefilter"] = sc.prefilter.enabled
+          ? nlohmann::json{{"level_offset", sc.prefilter.level_offset}, {"max_level", sc.prefilter.max_level},
+                           {"fovea_deg", sc.prefilter.fovea_deg}, {"prefilter_ms_per_node", to_json(summarize(r.node_prefilter_ms))}}
+          : nlohmann::json(nullptr);
       j["acuity_params"] = {{"model", foveation::to_string(sc.acuity.acuity.model)}, {"mar_w0_deg", sc.acuity.acuity.mar_w0_deg},
                             {"mar_slope", sc.acuity.acuity.mar_slope}, {"best_qp", sc.acuity.best_qp}, {"worst_qp", sc.acuity.worst_qp},
                             {"threshold", cfg.acuity_threshold}, {"floor_deg", cfg.acuity_floor_deg}, {"floor_qp", cfg.acuity_floor_qp},
@@ -684,6 +708,12 @@ scenario_ok:
       for (int i = still_from + 1; i < end; ++i)
         jump = std::max(jump, r.wall_psnr[static_cast<std::size_t>(i)] - r.wall_psnr[static_cast<std::size_t>(i - 1)]);
       j["refine_max_psnr_jump_db"] = jump;
+      // The bits of the 2 s after the stop, and of the first still frame (medium: the one frame
+      // that codes the stopped picture; its later still frames are nearly all skipped blocks).
+      double two_s_bits = 0;
+      for (int i = still_from; i < two_s; ++i) two_s_bits += r.frame_bits[static_cast<std::size_t>(i)];
+      j["still_bits_first_2s"] = two_s_bits;
+      j["still_bits_first_frame"] = r.frame_bits[static_cast<std::size_t>(still_from)];
       std::vector<double> still_psnr(r.wall_psnr.begin() + still_from, r.wall_psnr.begin() + end);
       j["still_wall_psnr_db"] = still_psnr;
       by_name[r.name] = j;
@@ -724,6 +754,15 @@ scenario_ok:
       targets["refine_seconds_to_medium_ok"] = a["refine_seconds_to_medium"].is_number() && a["refine_seconds_to_medium"].get<double>() <= 2.0;
     }
     if (a.contains("refine_bits_ratio_to_low")) check("refine_bits_ratio_to_low", a["refine_bits_ratio_to_low"], 2.0);
+    // The prefilter's share, same run: foveated-acuity (filtered) against the same map unfiltered.
+    if (by_name.count("foveated-acuity-unfiltered")) {
+      const auto& u = by_name["foveated-acuity-unfiltered"];
+      targets["prefilter_bits_ratio"] = over("foveated-acuity-unfiltered", "avg_mbps");
+      targets["prefilter_peak_ratio"] = over("foveated-acuity-unfiltered", "max_mbps");
+      for (const char* key : {"viewer_foveal_psnr_db", "viewer_fwqi"})
+        if (a[key].is_number() && u[key].is_number())
+          targets[std::string("prefilter_") + key + "_change"] = a[key].get<double>() - u[key].get<double>();
+    }
   }
   if (by_name.count("foveated")) {
     const auto& f = by_name["foveated"];
@@ -750,6 +789,9 @@ scenario_ok:
     double fps = speed[0]["fps"].get<double>();
     targets["encode_1080p_fps"] = fps;
     targets["encode_1080p_60fps_ok"] = fps >= 60;
+    const double acuity_fps = speed[2]["fps"].get<double>();
+    targets["encode_1080p_acuity_prefilter_fps"] = acuity_fps;
+    targets["encode_1080p_acuity_prefilter_60fps_ok"] = acuity_fps >= 60;
   }
 
   fs::path json_path(cfg.json_path);
@@ -820,7 +862,8 @@ Body add_stream(CLI::App& app) {
   cmd->add_option("--fps", cfg->fps, "frame rate of the session")->check(CLI::Range(1, 240))->capture_default_str();
   cmd->add_option("--users", cfg->users, "simulated users walking in front of the wall")->check(CLI::Range(0, 8))->capture_default_str();
   cmd->add_option("--seed", cfg->seed, "content and walker seed")->capture_default_str();
-  cmd->add_option("--modes", cfg->modes, "modes to run (foveated-acuity: foveated with --regions acuity)")->delimiter(',')->capture_default_str();
+  cmd->add_option("--modes", cfg->modes, "modes to run (foveated-acuity: foveated with --regions acuity and the foveation prefilter; "
+                  "foveated-acuity-unfiltered: the same without the prefilter)")->delimiter(',')->capture_default_str();
   cmd->add_option("--scenario", cfg->scenario, "walk | walk-away (1 -> 6 -> 1 m) | still (camera stops) | two-users")
       ->check(CLI::IsMember({"walk", "walk-away", "still", "two-users"}))->capture_default_str();
   cmd->add_option("--regions", cfg->regions, "foveal QPs of the foveated row: thesis (50 deg regions) | acuity (default: both rows)")
@@ -836,6 +879,8 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::Range(0.0, 90.0))->capture_default_str();
   cmd->add_option("--acuity-floor-qp", cfg->acuity_floor_qp, "foveated-acuity: the floor's QP")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_flag("--refine", cfg->refine, "progressive refinement of still pictures in the foveated rows");
+  cmd->add_flag("--no-prefilter", cfg->no_prefilter,
+                "foveated-acuity without the foveation prefilter (the row foveated-acuity-unfiltered shows both in one run)");
   cmd->add_option("--refine-qp", cfg->refine_qp, "refinement target QP (default: medium's)")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_option("--refine-step", cfg->refine_step, "refinement: QP per frame")->check(CLI::Range(1, 51))->capture_default_str();
   cmd->add_option("--still-at", cfg->still_at_s, "still: the camera stops at this time (s)")->check(CLI::NonNegativeNumber)->capture_default_str();

@@ -179,24 +179,25 @@ bench_stream() {
 # --- stream-acuity: docs/benchmarks/stream.md, "Acuity maps and refinement" (issue 14), and the
 # QP -> detail relation compiled into foveation (docs/ENCODER.md). Owner: the stream engineer.
 # The thesis rows use regions centred on the gaze point (--thesis-region gaze, thesis 6.2.1); the
-# acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg).
+# acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg); foveated-acuity
+# with the foveation prefilter (issue 14, session 6), foveated-acuity-unfiltered the same maps without it.
 # Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 7.5 minutes at high priority on a quiet
 # machine (443 s on 2026-12-17 at 8c3c51b; about 7 minutes at nice -15, load 7-8; 25 minutes at load 13-15 without priority).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk --fps 10 --frames 10 --quality-every 3 \
-    --modes low,medium,foveated,foveated-acuity --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-walk.json"
+    --modes low,medium,foveated,foveated-acuity,foveated-acuity-unfiltered --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-walk.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk-away --fps 10 --frames 21 --quality-every 10 \
-    --modes low,foveated,foveated-acuity --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-walk-away.json"
+    --modes low,foveated,foveated-acuity,foveated-acuity-unfiltered --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-walk-away.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario still --refine --fps 10 --frames 22 \
-    --still-at 0.1 --still-for 2.1 --quality-every 11 --modes low,medium,foveated-acuity --speed-frames 0 --thesis-region gaze \
+    --still-at 0.1 --still-for 2.1 --quality-every 11 --modes low,medium,foveated-acuity,foveated-acuity-unfiltered --speed-frames 0 --thesis-region gaze \
     --json "$OUT/stream-acuity-still.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 8 --volume-frames 3 \
-    --fps 10 --frames 10 --quality-every 3 --modes low,medium,foveated,foveated-acuity --speed-frames 0 --thesis-region gaze \
-    --json "$OUT/stream-acuity-volume.json"
+    --fps 10 --frames 10 --quality-every 3 --modes low,medium,foveated,foveated-acuity,foveated-acuity-unfiltered --speed-frames 0 \
+    --thesis-region gaze --json "$OUT/stream-acuity-volume.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 4 --volume-frames 3 \
-    --scenario walk-away --fps 5 --frames 6 --quality-every 5 --modes low,medium,foveated,foveated-acuity \
+    --scenario walk-away --fps 5 --frames 6 --quality-every 5 --modes low,medium,foveated,foveated-acuity,foveated-acuity-unfiltered \
     --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-volume-walk-away.json"
 }
 

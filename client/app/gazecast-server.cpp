@@ -99,6 +99,9 @@ int main(int argc, char** argv) {
   app.add_option("--acuity-floor-deg", e.acuity_floor_deg, "--regions acuity: within this eccentricity at most --acuity-floor-qp (0: none)")
       ->check(CLI::Range(0.0, 90.0));
   app.add_option("--acuity-floor-qp", e.acuity_floor_qp, "--regions acuity: the floor's QP")->check(CLI::Range(0, 51));
+  bool no_prefilter = false;
+  app.add_flag("--no-prefilter", no_prefilter,
+               "--regions acuity: no foveation prefilter (by default each macroblock is low-passed to the finest detail any viewer resolves there)");
   app.add_flag("--refine", e.refine, "foveated: refine a still picture step by step to --refine-qp (docs/ENCODER.md)");
   app.add_option("--refine-qp", e.refine_qp, "--refine: QP every macroblock reaches while the picture is still")
       ->check(CLI::Range(0, 51));
@@ -141,6 +144,8 @@ int main(int argc, char** argv) {
       throw CLI::ValidationError("--key-file", "the back channel needs a session key: give --key-file, or --sdp-dir "
                                                "(session.key is written there), or --insecure");
     e.intra_refresh = !idr_only;
+    e.prefilter = !no_prefilter;
+    if (no_prefilter && e.regions != "acuity") throw CLI::ValidationError("--no-prefilter", "needs --regions acuity");
     c.wait_timeout = std::chrono::milliseconds(wait_ms);
     if (e.best_qp > e.worst_qp) throw CLI::ValidationError("--best-qp", "must not exceed --worst-qp");
     if (e.refine && e.mode != "foveated") throw CLI::ValidationError("--refine", "needs --mode foveated");

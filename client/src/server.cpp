@@ -347,6 +347,7 @@ class RankEncoder {
                                                             : foveation::AcuityQpParams::Threshold::foveal;
     sc.acuity.floor_deg = e.acuity_floor_deg;
     sc.acuity.floor_qp = e.acuity_floor_qp;
+    sc.prefilter.enabled = e.prefilter;
     sc.refine.enabled = e.refine;
     sc.refine.target_qp = e.refine_qp;
     sc.refine.step = e.refine_step;
@@ -971,7 +972,7 @@ class RankSession {
                         {"node_height", cfg_.node_height}, {"fps", cfg_.fps}, {"frames", cfg_.frames},
                         {"mode", e.mode}, {"best_qp", e.best_qp}, {"worst_qp", e.worst_qp}, {"regions", e.regions},
                         {"acuity_threshold", e.acuity_threshold}, {"acuity_floor_deg", e.acuity_floor_deg},
-                        {"acuity_floor_qp", e.acuity_floor_qp},
+                        {"acuity_floor_qp", e.acuity_floor_qp}, {"prefilter", e.regions == "acuity" && e.prefilter},
                         {"refine", e.refine}, {"refine_qp", e.refine_qp}, {"refine_step", e.refine_step},
                         {"fixed_qp", e.fixed_qp}, {"intra_refresh", e.intra_refresh},
                         {"keyframe_interval", e.keyframe_interval}, {"max_payload", cfg_.max_payload},

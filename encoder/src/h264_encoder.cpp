@@ -90,8 +90,9 @@ struct H264Encoder::Impl {
   std::int64_t next_pts = 0;
   bool keyframe_requested = false;
   std::vector<AVRegionOfInterest> rois;
+  Prefilter prefilter;
 
-  Result<EncodedFrame> encode_frame(const foveation::QpMap* qp, std::chrono::steady_clock::time_point t0);
+  Result<EncodedFrame> encode_frame(const foveation::QpMap* qp, const BlurMap* blur, std::chrono::steady_clock::time_point t0);
 };
 
 H264Encoder::H264Encoder(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -157,7 +158,7 @@ Result<H264Encoder> H264Encoder::create(const EncoderConfig& c) {
   return H264Encoder(std::move(impl));
 }
 
-Result<EncodedFrame> H264Encoder::encode(const RgbaView& rgba, const foveation::QpMap* qp) {
+Result<EncodedFrame> H264Encoder::encode(const RgbaView& rgba, const foveation::QpMap* qp, const BlurMap* blur) {
   auto t0 = std::chrono::steady_clock::now();
   Impl& s = *impl_;
   if (rgba.width != s.config.width || rgba.height != s.config.height || !rgba.data) {
@@ -194,12 +195,12 @@ Result<EncodedFrame> H264Encoder::encode(const RgbaView& rgba, const foveation::
     other.join();
   }
   const double convert_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  auto out = s.encode_frame(qp, t0);
+  auto out = s.encode_frame(qp, blur, t0);
   if (out) out->convert_ms = convert_ms;
   return out;
 }
 
-Result<EncodedFrame> H264Encoder::encode(const Yuv420View& yuv, const foveation::QpMap* qp) {
+Result<EncodedFrame> H264Encoder::encode(const Yuv420View& yuv, const foveation::QpMap* qp, const BlurMap* blur) {
   auto t0 = std::chrono::steady_clock::now();
   Impl& s = *impl_;
   if (yuv.width != s.config.width || yuv.height != s.config.height || !yuv.planes[0]) {
@@ -213,12 +214,23 @@ Result<EncodedFrame> H264Encoder::encode(const Yuv420View& yuv, const foveation:
     int h = p == 0 ? yuv.height : (yuv.height + 1) / 2;
     av_image_copy_plane(s.frame->data[p], s.frame->linesize[p], yuv.planes[p], static_cast<int>(yuv.strides[p]), w, h);
   }
-  return s.encode_frame(qp, t0);
+  return s.encode_frame(qp, blur, t0);
 }
 
-Result<EncodedFrame> H264Encoder::Impl::encode_frame(const foveation::QpMap* qp,
+Result<EncodedFrame> H264Encoder::Impl::encode_frame(const foveation::QpMap* qp, const BlurMap* blur,
                                                      std::chrono::steady_clock::time_point t0) {
   AVFrame* f = frame.get();
+  double prefilter_ms = 0;
+  if (blur) {
+    if (blur->mb_width != mb_w || blur->mb_height != mb_h ||
+        blur->level.size() != static_cast<std::size_t>(mb_w) * static_cast<std::size_t>(mb_h)) {
+      return Error{"encoder: prefilter map is " + std::to_string(blur->mb_width) + "x" + std::to_string(blur->mb_height) +
+                   " macroblocks, the picture " + std::to_string(mb_w) + "x" + std::to_string(mb_h)};
+    }
+    const auto p0 = std::chrono::steady_clock::now();
+    prefilter.apply(f->data, f->linesize, config.width, config.height, *blur, config.threads == 1 ? 1 : 0);
+    prefilter_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - p0).count();
+  }
   av_frame_remove_side_data(f, AV_FRAME_DATA_REGIONS_OF_INTEREST);
   if (qp) {
     if (qp->mb_width != mb_w || qp->mb_height != mb_h ||
@@ -283,6 +295,7 @@ Result<EncodedFrame> H264Encoder::Impl::encode_frame(const foveation::QpMap* qp,
   out.nals = parse_annex_b(out.data.data(), out.data.size());
   out.idr = std::any_of(out.nals.begin(), out.nals.end(), [](const NalUnit& u) { return u.type == 5; });
   out.encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  out.prefilter_ms = prefilter_ms;
   return out;
 }
 

@@ -75,6 +75,9 @@ Status validate(const SessionConfig& c) {
       return Error{"session: acuity QP bounds must satisfy 0 <= best <= worst <= 51"};
     if (!a.relation.valid())
       return Error{"session: the QP-detail relation needs ascending QPs in 0..51 with positive, non-decreasing detail"};
+    const auto& p = c.prefilter;
+    if (p.enabled && (p.max_level < 0 || p.max_level > 12 || !std::isfinite(p.level_offset) || !(p.fovea_deg >= 0)))
+      return Error{"session: prefilter needs max_level in 0..12, a finite level offset and fovea_deg >= 0"};
   }
   if (c.refine.enabled) {
     if (c.refine.target_qp < 0 || c.refine.target_qp > 51) return Error{"session: refine target QP must be in 0..51"};
@@ -151,6 +154,18 @@ struct WallEncoder::Impl {
     return foveation::qp_map(n.width, n.height, local, p);
   }
   Result<WallFrame> encode_budgeted(const std::vector<RgbaView>& views, const Gaze& gaze);
+
+  bool prefiltering() const {
+    return config.regions == Regions::acuity && config.prefilter.enabled &&
+           (config.mode == Mode::foveated || config.mode == Mode::budgeted);
+  }
+  std::optional<BlurMap> blur_map_of(std::size_t k, const Gaze& gaze) const {
+    if (!prefiltering()) return std::nullopt;
+    const NodeRegion& n = layout.nodes[k];
+    return blur_map(foveation::acuity_detail_map(layout.wall(), n.x, n.y, n.width, n.height, gaze.viewers,
+                                                 config.acuity.acuity, config.prefilter.fovea_deg),
+                    config.prefilter);
+  }
 };
 
 WallEncoder::WallEncoder(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -175,6 +190,9 @@ foveation::QpMap WallEncoder::foveal_qp_map(std::size_t node, const std::vector<
 }
 foveation::QpMap WallEncoder::foveal_qp_map(std::size_t node, const Gaze& gaze) const {
   return impl_->fovea_map(node, gaze, impl_->config.fovea);
+}
+std::optional<BlurMap> WallEncoder::prefilter_map(std::size_t node, const Gaze& gaze) const {
+  return impl_->blur_map_of(node, gaze);
 }
 
 Result<WallEncoder> WallEncoder::create(const WallLayout& layout, const SessionConfig& config) {
@@ -212,6 +230,10 @@ void refine_map(foveation::QpMap& map, const RefineParams& r, int still) {
     q = static_cast<std::int8_t>(std::min<int>(q, lowered));
   }
 }
+// The prefilter while refining: one level less per still frame.
+void refine_blur(BlurMap& map, int still) {
+  for (auto& l : map.level) l = std::max(0.0f, l - static_cast<float>(still));
+}
 }  // namespace
 
 Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const Gaze& gaze) {
@@ -225,13 +247,17 @@ Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const Gaze& ga
     Result<EncodedFrame> f = Error{""};
     if (s.config.mode == Mode::foveated) {
       foveation::QpMap map = s.fovea_map(k, gaze, s.config.fovea);
+      std::optional<BlurMap> blur = s.blur_map_of(k, gaze);
       if (s.config.refine.enabled) {
         NodeState& n = s.nodes[k];
         n.still = same_as_last((*views)[k], n.last_source) ? n.still + 1 : 0;
-        if (n.still > 0) refine_map(map, s.config.refine, n.still);
+        if (n.still > 0) {
+          refine_map(map, s.config.refine, n.still);
+          if (blur) refine_blur(*blur, n.still);
+        }
         out.refine_steps.push_back(n.still);
       }
-      f = s.nodes[k].encoder.encode((*views)[k], &map);
+      f = s.nodes[k].encoder.encode((*views)[k], &map, blur ? &*blur : nullptr);
     } else {
       f = s.nodes[k].encoder.encode((*views)[k]);
     }
@@ -390,7 +416,8 @@ Result<WallFrame> WallEncoder::Impl::encode_budgeted(const std::vector<RgbaView>
   out.plan_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   for (std::size_t k = 0; k < nodes.size(); ++k) {
     NodeState& n = nodes[k];
-    auto f = n.encoder.encode(n.yuv.view(), &maps[k]);
+    const std::optional<BlurMap> blur = blur_map_of(k, gaze);
+    auto f = n.encoder.encode(n.yuv.view(), &maps[k], blur ? &*blur : nullptr);
     if (!f) return f.error().wrap("node " + std::to_string(k));
     double unit = 0;
     for (std::size_t i = 0; i < n.activity.size(); ++i) unit += n.activity[i] * rate_factor(maps[k].qp[i]);

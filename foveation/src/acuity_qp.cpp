@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace gazecast::foveation {
 
@@ -143,6 +144,34 @@ QpMap acuity_qp_map(const Wall& wall, int x0, int y0, int width_px, int height_p
         q = std::clamp(q, p.best_qp, p.worst_qp);
         auto& cell = m.qp[static_cast<std::size_t>(my) * m.mb_width + mx];
         cell = static_cast<std::int8_t>(std::min<int>(cell, q));
+      }
+    }
+  }
+  return m;
+}
+
+DetailMap acuity_detail_map(const Wall& wall, int x0, int y0, int width_px, int height_px, const std::vector<Viewer>& viewers,
+                            const AcuityParams& acuity, double fovea_deg) {
+  DetailMap m;
+  m.mb_width = (width_px + 15) / 16;
+  m.mb_height = (height_px + 15) / 16;
+  const std::size_t n = static_cast<std::size_t>(m.mb_width) * m.mb_height;
+  bool any = false;
+  for (const Viewer& v : viewers) any = any || v.eye.z > 0;
+  m.detail_px.assign(n, any ? std::numeric_limits<float>::infinity() : 1.0f);
+  for (const Viewer& v : viewers) {
+    if (!(v.eye.z > 0)) continue;
+    const double gx = v.gaze.x * wall.pixels_per_metre_x() - x0;  // node pixels
+    const double gy = (wall.height_m - v.gaze.y) * wall.pixels_per_metre_y() - y0;
+    for (int my = 0; my < m.mb_height; ++my) {
+      const double ny = std::clamp(gy, my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
+      for (int mx = 0; mx < m.mb_width; ++mx) {
+        const double nx = std::clamp(gx, mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
+        const Vec3 pt{(nx + x0) / wall.pixels_per_metre_x(), wall.height_m - (ny + y0) / wall.pixels_per_metre_y(), 0.0};
+        const double e = angle_between_deg(pt - v.eye, v.gaze - v.eye);
+        const double detail = e <= fovea_deg ? 1.0 : std::max(1.0, resolvable_detail_px(wall, v, nx + x0, ny + y0, acuity));
+        auto& cell = m.detail_px[static_cast<std::size_t>(my) * m.mb_width + mx];
+        cell = std::min(cell, static_cast<float>(detail));
       }
     }
   }

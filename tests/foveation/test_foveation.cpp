@@ -1,6 +1,7 @@
 // Numbers in these tests were worked out by hand; the derivation sits beside each one.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -476,4 +477,46 @@ TEST(FoveationAcuityQp, EccentricThresholdRisesWithEccentricityAndCoarsensThePer
   EXPECT_EQ(em.at(gx + side, gy), 50);
   EXPECT_GT(em.at(gx + side, gy), fm.at(gx + side, gy));
   for (std::size_t i = 0; i < em.qp.size(); ++i) ASSERT_GE(em.qp[i], fm.qp[i]);  // never finer anywhere
+}
+
+// The prefilter's detail map by hand, on the thesis wall (10800 x 4096 px, 6 x 2.25 m; pitch
+// max(6 / 10800, 2.25 / 4096) = 0.5556 mm), default linear MAR (1/48 deg + 0.0275 deg/deg). The
+// viewer looks at wall pixel (5408, 2048), a macroblock corner; along macroblock row 128 the
+// point nearest the gaze is d px to its side: e = atan(d / 1800 / z), pixel angle 0.5556 mm /
+// hypot(d / 1800, z), detail = MAR(e) / pixel angle; 1 within the 2.5 deg fovea.
+//   d (px):            176     448     896     3584
+//   from 1 m: e =      5.58    13.98   26.46   63.33 deg   detail 5.505  13.117  26.269  123.371
+//   from 6 m: e =      0.93    2.38    4.74    18.36 deg   detail 1      1       28.609  104.404
+// The viewer at 1 m keeps only a small sharp core (everything from 176 px on is coarser than a
+// pixel); from 6 m the fovea covers 448 px and more, the periphery is coarse.
+TEST(FoveationAcuityDetail, NearViewerKeepsASmallSharpCoreAndFarViewerAWiderFovea) {
+  const fov::Wall wall = fov::Wall::thesis();
+  fov::AcuityParams acuity;
+  acuity.model = fov::AcuityModel::linear_mar;
+  const double gx = 5408.0 / 1800.0, gy = 1.125;
+  const int mbs[] = {349, 366, 394, 562};  // first pixel 5408 + d
+  const double near_want[] = {5.505, 13.117, 26.269, 123.371};
+  const double far_want[] = {1.0, 1.0, 28.609, 104.404};
+  auto near = fov::acuity_detail_map(wall, 0, 0, 10800, 4096, {fov::Viewer{{gx, gy, 1.0}, {gx, gy, 0.0}}}, acuity, 2.5);
+  auto far = fov::acuity_detail_map(wall, 0, 0, 10800, 4096, {fov::Viewer{{gx, gy, 6.0}, {gx, gy, 0.0}}}, acuity, 2.5);
+  ASSERT_EQ(near.mb_width, 675);
+  ASSERT_EQ(near.mb_height, 256);
+  auto at = [](const fov::DetailMap& m, int x, int y) { return m.detail_px[static_cast<std::size_t>(y) * m.mb_width + x]; };
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(at(near, mbs[i], 128), near_want[i], 2e-3 * near_want[i]) << mbs[i];
+    EXPECT_NEAR(at(far, mbs[i], 128), far_want[i], 2e-3 * far_want[i]) << mbs[i];
+  }
+  // The gaze corner's four macroblocks are the fovea for both.
+  for (int x : {337, 338})
+    for (int y : {127, 128}) {
+      EXPECT_EQ(at(near, x, y), 1.0f);
+      EXPECT_EQ(at(far, x, y), 1.0f);
+    }
+  // Two viewers: the finer need; nobody in front of the wall: nothing may be removed.
+  auto both = fov::acuity_detail_map(wall, 0, 0, 10800, 4096,
+                                     {fov::Viewer{{gx, gy, 1.0}, {gx, gy, 0.0}}, fov::Viewer{{gx, gy, 6.0}, {gx, gy, 0.0}}}, acuity, 2.5);
+  EXPECT_EQ(at(both, 366, 128), 1.0f);
+  EXPECT_NEAR(at(both, 394, 128), 26.269, 0.06);
+  auto none = fov::acuity_detail_map(wall, 0, 0, 10800, 4096, {fov::Viewer{{gx, gy, -1.0}, {gx, gy, 0.0}}}, acuity, 2.5);
+  EXPECT_EQ(*std::max_element(none.detail_px.begin(), none.detail_px.end()), 1.0f);
 }

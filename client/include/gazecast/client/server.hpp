@@ -45,6 +45,9 @@ struct ServerEncoding {
   std::string acuity_threshold = "foveal";
   double acuity_floor_deg = 0;
   int acuity_floor_qp = 51;
+  // acuity: the foveation prefilter (encoder::PrefilterParams): each macroblock low-passed to the
+  // finest detail any viewer resolves there before x264 sees it; --no-prefilter turns it off.
+  bool prefilter = true;
   // foveated: refine still pictures step by step to refine_qp (encoder::RefineParams).
   bool refine = false;
   int refine_qp = 31;

@@ -10,6 +10,7 @@
 
 #include "gazecast/common/result.hpp"
 #include "gazecast/encoder/frame.hpp"
+#include "gazecast/encoder/prefilter.hpp"
 #include "gazecast/foveation/maps.hpp"
 
 namespace gazecast::encoder {
@@ -48,6 +49,7 @@ struct EncodedFrame {
   bool idr = false;                // contains an IDR slice (a decoder can start here)
   double encode_ms = 0;            // wall-clock time of encode(), colour conversion included
   double convert_ms = 0;           // the RGBA -> YUV 4:2:0 conversion's part of encode_ms
+  double prefilter_ms = 0;         // the foveation prefilter's part of encode_ms (0: none)
 
   std::size_t bits() const { return data.size() * 8; }
 };
@@ -65,9 +67,11 @@ class H264Encoder {
   // Encodes one picture of the configured size. `qp` (optional) holds the absolute QP of every
   // macroblock, mb_width = ceil(width/16) x mb_height = ceil(height/16) raster order, e.g. from
   // foveation::qp_map; macroblocks get exactly these QPs (within 1). Without it every
-  // macroblock is at base_qp. zerolatency: one picture in, one frame out.
-  Result<EncodedFrame> encode(const RgbaView& rgba, const foveation::QpMap* qp = nullptr);
-  Result<EncodedFrame> encode(const Yuv420View& yuv, const foveation::QpMap* qp = nullptr);
+  // macroblock is at base_qp. zerolatency: one picture in, one frame out. `blur` (optional, same
+  // macroblock grid): the foveation prefilter's levels, applied to the YUV picture before x264
+  // sees it (encoder/prefilter.hpp); the caller's picture is never changed.
+  Result<EncodedFrame> encode(const RgbaView& rgba, const foveation::QpMap* qp = nullptr, const BlurMap* blur = nullptr);
+  Result<EncodedFrame> encode(const Yuv420View& yuv, const foveation::QpMap* qp = nullptr, const BlurMap* blur = nullptr);
 
   // The next encode() emits an IDR frame with SPS/PPS (a client lost the stream).
   void request_keyframe();

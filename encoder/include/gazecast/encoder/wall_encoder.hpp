@@ -3,6 +3,7 @@
 // with the QP policy of the chosen mode (fixed, foveated, budgeted) applied per macroblock.
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "gazecast/encoder/frame.hpp"
 #include "gazecast/encoder/h264_encoder.hpp"
 #include "gazecast/encoder/layout.hpp"
+#include "gazecast/encoder/prefilter.hpp"
 #include "gazecast/foveation/acuity_qp.hpp"
 #include "gazecast/foveation/maps.hpp"
 
@@ -80,6 +82,12 @@ struct SessionConfig {
   // Regions::acuity: bounds and model; best_qp 0 lets the measured relation decide alone.
   foveation::AcuityQpParams acuity;
   RefineParams refine;
+  // Regions::acuity (foveated and budgeted): the foveation prefilter low-passes every macroblock
+  // to the finest detail any viewer resolves there (same acuity model and pixel angle as the QP
+  // map, fovea untouched) before x264 sees it; on by default, prefilter.enabled = false turns it
+  // off. While refining a still picture, every still frame lowers each level by one, so the
+  // refined picture ends unfiltered.
+  PrefilterParams prefilter;
   // Fixed modes (low, medium, high): this QP for every macroblock instead of the mode's own
   // (gazecast-server --mode fixed --qp N); -1 keeps the mode's.
   int fixed_qp_override = -1;
@@ -128,6 +136,9 @@ class WallEncoder {
   foveation::QpMap foveal_qp_map(std::size_t node, const std::vector<foveation::PixelRect>& foveal_regions) const;
   // The foveal QP map of node `node` under the session's region model (before refinement).
   foveation::QpMap foveal_qp_map(std::size_t node, const Gaze& gaze) const;
+  // The prefilter's levels for node `node` (before refinement); none (empty) unless the session
+  // uses Regions::acuity with the prefilter on in a foveated or budgeted mode.
+  std::optional<BlurMap> prefilter_map(std::size_t node, const Gaze& gaze) const;
 
   void request_keyframe(std::size_t node);  // one node's client lost its stream
   void request_keyframe_all();

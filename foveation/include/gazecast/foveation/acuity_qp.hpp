@@ -87,4 +87,18 @@ double visibility_threshold_rms(const AcuityQpParams& params, double eccentricit
 QpMap acuity_qp_map(const Wall& wall, int x0_px, int y0_px, int width_px, int height_px,
                     const std::vector<Viewer>& viewers, const AcuityQpParams& params);
 
+// Per 16x16 macroblock (raster order, as acuity_qp_map): the finest detail any tracked viewer
+// resolves there, in wall pixels, judged like the QP map at the macroblock's point nearest each
+// gaze point, at least 1 (a display shows nothing finer than its pixel). Macroblocks within
+// `fovea_deg` of a viewer's gaze are 1: the fovea keeps every pixel whatever the distance. No
+// viewer in front of the wall: 1 everywhere (nobody's acuity is known, nothing may be removed).
+// The encoder's foveation prefilter (encoder/prefilter.hpp) low-passes each macroblock to it.
+struct DetailMap {
+  int mb_width = 0;
+  int mb_height = 0;
+  std::vector<float> detail_px;
+};
+DetailMap acuity_detail_map(const Wall& wall, int x0_px, int y0_px, int width_px, int height_px,
+                            const std::vector<Viewer>& viewers, const AcuityParams& acuity, double fovea_deg);
+
 }  // namespace gazecast::foveation
