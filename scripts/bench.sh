@@ -346,8 +346,9 @@ bench_wall_volume_pairs() {
 # engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
 # medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
 # loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
-# table. About 45 s at high priority on a quiet machine (2026-12-17, 2ffc766, load 3-4); about 1.5 minutes
-# at load 7-9 with the slower renderer before it.
+# table (raw, zstd-delta, x264-packed and the five default x264 --slots rows, each with its own
+# cast and reconstruction). About 76 s at high priority at load 7 (2026-12-18, 5966b12); the
+# block without the x264 rows took 45 s on a quiet machine (2ffc766, load 3-4).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
