@@ -277,6 +277,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
                 {"timestamp_ms", gpu_all.empty() ? nlohmann::json() : dist_json(gpu_all)},
                 {"noise_sd_log", path_noise},
                 {"noise_robust_sd_log", gr::pairwise_robust_log_sd(host)},
+                {"noise_sd_log_pass_corrected", gr::pass_corrected_log_sd(host)},
                 {"noise_robust_sd_log_timestamps", gr::pairwise_robust_log_sd(gpu_full)},
                 {"noise_sd_log_timestamps", gpu_full.empty() ? nlohmann::json() : nlohmann::json(path_noise_gpu)},
                 {"noise_median_error_floor", 0.6745 * path_noise},
@@ -292,8 +293,9 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   if (!fixed_gpu.empty()) {
     std::printf(", timestamps sd(log) %.4f", doc["fixed_frame"]["timestamp_ms"]["sd_log"].get<double>());
   }
-  std::printf("\npath (%d passes x %zu frames, step 1): noise sd(log) host %.4f (robust %.4f), timestamps %.4f\n",
-              passes, n, path_noise, gr::pairwise_robust_log_sd(host), path_noise_gpu);
+  std::printf("\npath (%d passes x %zu frames, step 1): noise sd(log) host %.4f (robust %.4f, without the passes' "
+              "own shifts %.4f), timestamps %.4f\n",
+              passes, n, path_noise, gr::pairwise_robust_log_sd(host), gr::pass_corrected_log_sd(host), path_noise_gpu);
   for (const auto& p : predictors) {
     std::printf("  %-8s prediction error sd(log) %.4f -> model %.4f; median %.1f%%\n",
                 p["predictor"].get<std::string>().c_str(), p["sd_log_error"].get<double>(),

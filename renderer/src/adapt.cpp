@@ -84,6 +84,33 @@ double pairwise_robust_log_sd(const std::vector<std::vector<double>>& repeats) {
   return 1.4826 * median / std::sqrt(2.0);
 }
 
+double pass_corrected_log_sd(const std::vector<std::vector<double>>& repeats) {
+  if (repeats.empty()) return 0.0;
+  const std::size_t passes = repeats.front().size();
+  std::vector<std::vector<double>> logs;
+  for (const auto& r : repeats) {
+    if (r.size() != passes) return 0.0;
+    std::vector<double> l;
+    for (double x : r) l.push_back(std::log(std::max(x, 1e-12)));
+    logs.push_back(std::move(l));
+  }
+  // Pass shift: the mean over frames of a pass's deviation from each frame's mean.
+  std::vector<double> shift(passes, 0.0);
+  for (const auto& l : logs) {
+    double m = 0;
+    for (double v : l) m += v;
+    m /= static_cast<double>(passes);
+    for (std::size_t k = 0; k < passes; ++k) shift[k] += (l[k] - m) / static_cast<double>(logs.size());
+  }
+  std::vector<std::vector<double>> corrected;
+  for (const auto& l : logs) {
+    std::vector<double> c;
+    for (std::size_t k = 0; k < passes; ++k) c.push_back(std::exp(l[k] - shift[k]));
+    corrected.push_back(std::move(c));
+  }
+  return pooled_log_sd(corrected);
+}
+
 double model_error_sd(double total_sd, double noise_sd) {
   return std::sqrt(std::max(0.0, total_sd * total_sd - noise_sd * noise_sd));
 }

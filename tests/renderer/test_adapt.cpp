@@ -129,8 +129,13 @@ struct SimulatedFrame {
   double hidden_slowdown = 1.0;  // what it cannot see
 };
 
+// The simulated machine: its own work count (rays x (samples per ray at the step + jumps + 2
+// setup)), not the predictor's (CostPredictor::work weighs a ray's setup differently), so the
+// regressors meet a cost they do not model exactly.
 double true_ms(const gr::FrameSituation& s, const gr::Knobs& k, double slowdown, double noise) {
-  double work = gr::CostPredictor::work(s, k);
+  const gr::CoverageLevel& l = s.levels[static_cast<std::size_t>(k.foveation_level)];
+  const double rays = l.rays * (s.dense ? k.resolution_scale * k.resolution_scale : 1.0);
+  double work = rays * (l.samples_per_ray / k.step_factor + l.jumps_per_ray + 2.0);
   double sigma_ns = 30.0 * (1.0 + 0.4 / k.step_factor);
   return (2.0 + sigma_ns * work * 1e-6) * slowdown * noise;
 }
@@ -292,6 +297,15 @@ TEST(AdaptNoise, PooledAndRobustSdRecoverAKnownNoise) {
   for (int i = 0; i < 300; i += 50) repeats[static_cast<std::size_t>(i)][1] *= 1.5;
   EXPECT_GT(gr::pooled_log_sd(repeats), 0.04);
   EXPECT_NEAR(gr::pairwise_robust_log_sd(repeats), 0.03, 0.005);
+  // A pass slowed by 1.3x as a whole (drift, not jitter): pooled sd grows, the pass-corrected
+  // one stays at the jitter.
+  std::vector<std::vector<double>> drift;
+  for (int i = 0; i < 300; ++i) {
+    const double mean = 20.0 * std::exp(0.015 * i);
+    drift.push_back({mean * std::exp(noise(rng)) * 1.3, mean * std::exp(noise(rng)), mean * std::exp(noise(rng))});
+  }
+  EXPECT_GT(gr::pooled_log_sd(drift), 0.1);
+  EXPECT_NEAR(gr::pass_corrected_log_sd(drift), 0.03, 0.004);
   // Frames seen once carry no noise information.
   EXPECT_EQ(gr::pooled_log_sd({{10.0}, {20.0}}), 0.0);
   EXPECT_NEAR(gr::model_error_sd(0.05, 0.03), 0.04, 1e-12);

@@ -107,6 +107,11 @@ double pooled_log_sd(const std::vector<std::vector<double>>& repeats);
 // The same, robust to the odd disturbed frame (another process preempting the raycast):
 // 1.4826 x the median |log a - log b| over every pair of repeats of a frame, / sqrt(2).
 double pairwise_robust_log_sd(const std::vector<std::vector<double>>& repeats);
+// The same after taking out each pass's own mean shift (repeats[i][k]: frame i in pass k, every
+// frame with the same number of passes): what is left is the frame-to-frame jitter within a
+// pass; a pass slowed as a whole (another process busy for its minute) is the drift a
+// forgetting regressor follows, not noise a frame's prediction has to carry.
+double pass_corrected_log_sd(const std::vector<std::vector<double>>& repeats);
 // What of a prediction error's log sd is not noise: sqrt(max(0, total^2 - noise^2)).
 double model_error_sd(double total_sd, double noise_sd);
 
