@@ -181,8 +181,8 @@ bench_stream() {
 # The thesis rows use regions centred on the gaze point (--thesis-region gaze, thesis 6.2.1); the
 # acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg); foveated-acuity
 # with the foveation prefilter (issue 14, session 6), foveated-acuity-unfiltered the same maps without it.
-# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 7.5 minutes at high priority on a quiet
-# machine (443 s on 2026-12-17 at 8c3c51b; about 7 minutes at nice -15, load 7-8; 25 minutes at load 13-15 without priority).
+# Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 9 minutes at high priority
+# (535 s on 2026-12-18 at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
@@ -199,6 +199,9 @@ bench_stream_acuity() {
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --content volume --content-scale 4 --volume-frames 3 \
     --scenario walk-away --fps 5 --frames 6 --quality-every 5 --modes low,medium,foveated,foveated-acuity,foveated-acuity-unfiltered \
     --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-volume-walk-away.json"
+  # The 1920x1080 timing alone (foveated, medium, foveated-acuity with the prefilter): ~15 s.
+  "$BIN/gazecast-bench" --log-level warn stream --frames 1 --modes low --speed-frames 120 \
+    --json "$OUT/stream-acuity-speed.json"
 }
 
 # --- wall: docs/benchmarks/wall.md (gazecast-bench wall: server + mpirun wall on loopback).

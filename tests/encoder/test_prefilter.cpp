@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "gazecast/encoder/h264_decoder.hpp"
 #include "gazecast/encoder/prefilter.hpp"
 #include "gazecast/encoder/synthetic.hpp"
 #include "gazecast/encoder/wall_encoder.hpp"
@@ -162,4 +163,47 @@ TEST(Prefilter, BitsFallOnARealX264Stream) {
   EXPECT_GT(map->level[0], 1.0f);                                       // the far corner
   s.prefilter.enabled = false;
   EXPECT_FALSE(WallEncoder::create(layout, s).value().prefilter_map(0, gaze).has_value());
+}
+
+// Refinement of a still picture encodes it unfiltered, the first still frame afresh (IDR): after
+// a few still frames the decoded picture is at least as close to the source as the same
+// refinement without the prefilter, while the first, moving, frame is blurred. (Unfiltered P
+// frames on the blurred reference stayed 0.6 dB short here for good: x264 skips macroblocks
+// whose residual quantises to zero, the blur stays.)
+TEST(Prefilter, RefinementEncodesTheStillPictureUnfiltered) {
+  const WallLayout layout = WallLayout::grid(320, 320, 0.64, 0.64, 1, 1);
+  SessionConfig s;
+  s.mode = Mode::foveated;
+  s.regions = Regions::acuity;
+  s.acuity.floor_deg = 2.5;
+  s.acuity.floor_qp = 29;
+  s.encoder.threads = 1;
+  s.refine = {.enabled = true, .target_qp = 31, .step = 8};
+  Gaze gaze;
+  gaze.viewers.push_back({{0.32, 0.32, 1.0}, {0.32, 0.32, 0.0}});
+  SyntheticScene scene(512, 7);
+  ImageRGBA8 pic;
+  scene.render(0, 30, 320, 320, pic);
+  const Yuv420Image src = rgba_to_yuv420(RgbaView::of(pic)).value();
+  auto psnr_after = [&](bool prefilter, int frames) {
+    s.prefilter.enabled = prefilter;
+    auto enc = WallEncoder::create(layout, s).value();
+    auto dec = H264Decoder::create().value();
+    double mse = 0;
+    for (int f = 0; f < frames; ++f) {
+      const auto wf = enc.encode(RgbaView::of(pic), gaze).value();
+      const auto pics = dec.decode(wf.nodes[0].data.data(), wf.nodes[0].data.size()).value();
+      EXPECT_EQ(pics.size(), 1u);
+      if (f + 1 < frames || pics.empty()) continue;
+      const Yuv420View v = pics[0].picture.view();
+      for (int y = 0; y < 320; ++y)
+        for (int x = 0; x < 320; ++x) {
+          const double d = static_cast<double>(v.planes[0][y * v.strides[0] + x]) - src.y[static_cast<std::size_t>(y) * 320 + x];
+          mse += d * d / (320.0 * 320.0);
+        }
+    }
+    return 10 * std::log10(255.0 * 255.0 / std::max(mse, 1e-9));
+  };
+  EXPECT_LT(psnr_after(true, 1), psnr_after(false, 1) - 0.5);  // moving: the periphery blurred
+  EXPECT_GT(psnr_after(true, 6), psnr_after(false, 6) - 0.3);  // still: refined unfiltered
 }

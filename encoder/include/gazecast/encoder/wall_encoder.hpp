@@ -85,8 +85,7 @@ struct SessionConfig {
   // Regions::acuity (foveated and budgeted): the foveation prefilter low-passes every macroblock
   // to the finest detail any viewer resolves there (same acuity model and pixel angle as the QP
   // map, fovea untouched) before x264 sees it; on by default, prefilter.enabled = false turns it
-  // off. While refining a still picture, every still frame lowers each level by one, so the
-  // refined picture ends unfiltered.
+  // off. Refinement of a still picture encodes it unfiltered from the first still frame on.
   PrefilterParams prefilter;
   // Fixed modes (low, medium, high): this QP for every macroblock instead of the mode's own
   // (gazecast-server --mode fixed --qp N); -1 keeps the mode's.
