@@ -17,15 +17,18 @@ layout(constant_id = 0) const bool kFarWords = true;
 
 // Branch-free (llvmpipe runs the lanes of a SIMD row in lockstep, so a branch costs both paths):
 // an empty slot has weight 0, a neighbour that was not cast gets weight 0.
-void add_neighbour(uint word, uint ibits, uint imask, inout uvec4 acc, inout uint wsum) {
-  uint col = texelFetch(full_colour, int(word & imask)).r;
+void add_neighbour(uint word, uint col, uint ibits, inout uvec4 acc, inout uint wsum) {
   uint w = col == kNotCast ? 0u : word >> ibits;
   acc += unpack_rgba8(col) * w;
   wsum += w;
 }
 
+uint colour_of(uint word, uint imask) { return texelFetch(full_colour, int(word & imask)).r; }
+
 // RGBA8 of screen pixel px; kSparse shows only the pixels that hold a cast ray (their own weight
-// is the full weight), the background elsewhere.
+// is the full weight), the background elsewhere. The sparse view reuses the first slot's word and
+// colour rather than fetching them in a branch of its own: llvmpipe ran that branch's two gathers
+// for every pixel of every pass, the sparse view or not.
 uvec4 reconstruct_pixel(ivec2 px) {
   ivec2 m = px + pc.screen.xy - pc.screen.zw;
   uint pixel = uint(m.y) * uint(pc.mask.x) + uint(m.x);
@@ -33,27 +36,25 @@ uvec4 reconstruct_pixel(ivec2 px) {
   uint imask = ibits >= 32u ? 0xffffffffu : ((1u << ibits) - 1u);
   uvec4 acc = uvec4(0u);
   uint wsum = 0u;
-  if ((pc.bits.y & kSparse) != 0u) {
-    uint word = texelFetch(words, int(pixel)).x;
+  uvec4 near = texelFetch(words, int(pixel));
+  uint c0 = colour_of(near.x, imask);
+  add_neighbour(near.x, c0, ibits, acc, wsum);
+  add_neighbour(near.y, colour_of(near.y, imask), ibits, acc, wsum);
+  add_neighbour(near.z, colour_of(near.z, imask), ibits, acc, wsum);
+  add_neighbour(near.w, colour_of(near.w, imask), ibits, acc, wsum);
+  const bool sparse = (pc.bits.y & kSparse) != 0u;
+  if (kFarWords && !sparse && (pc.mask.w > 4 || wsum == 0u)) {
+    uvec4 far = texelFetch(words_far, int(pixel));
+    add_neighbour(far.x, colour_of(far.x, imask), ibits, acc, wsum);
+    add_neighbour(far.y, colour_of(far.y, imask), ibits, acc, wsum);
+    add_neighbour(far.z, colour_of(far.z, imask), ibits, acc, wsum);
+    add_neighbour(far.w, colour_of(far.w, imask), ibits, acc, wsum);
+  }
+  if (sparse) {
     uint wfull = ibits >= 32u ? 0u : (0xffffffffu >> ibits);
-    uint col = texelFetch(full_colour, int(word & imask)).r;
-    if ((word >> ibits) == wfull && col != kNotCast) {
-      acc = unpack_rgba8(col);
-      wsum = 1u;
-    }
-  } else {
-    uvec4 near = texelFetch(words, int(pixel));
-    add_neighbour(near.x, ibits, imask, acc, wsum);
-    add_neighbour(near.y, ibits, imask, acc, wsum);
-    add_neighbour(near.z, ibits, imask, acc, wsum);
-    add_neighbour(near.w, ibits, imask, acc, wsum);
-    if (kFarWords && (pc.mask.w > 4 || wsum == 0u)) {
-      uvec4 far = texelFetch(words_far, int(pixel));
-      add_neighbour(far.x, ibits, imask, acc, wsum);
-      add_neighbour(far.y, ibits, imask, acc, wsum);
-      add_neighbour(far.z, ibits, imask, acc, wsum);
-      add_neighbour(far.w, ibits, imask, acc, wsum);
-    }
+    bool own = (near.x >> ibits) == wfull && c0 != kNotCast;
+    acc = own ? unpack_rgba8(c0) : uvec4(0u);
+    wsum = own ? 1u : 0u;
   }
   // Float division: integer division has no SIMD instruction and is scalarised per lane. A
   // constant colour still comes back exactly (acc = c * wsum; the relative error of the float

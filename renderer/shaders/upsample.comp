@@ -7,8 +7,8 @@
 // lavapipe ran over every pixel of the image (the exact region too) at about the cost of the
 // whole reconstruction.
 //
-// With a grid of exactly one point per 4 x 4 pixels (pc.frame.y == 4 and the screen a multiple
-// of 4: the usual case) one invocation writes the 4 x 4 pixels that lie between two grid columns
+// With a grid of exactly one point per 4 x 4 pixels (the screen a multiple of 4: the usual case;
+// FoveatedRenderer sets kBlocks at creation) one invocation writes the 4 x 4 pixels that lie between two grid columns
 // and two grid rows - x from 4a - 2 to 4a + 1 between columns a - 1 and a, at the fixed fractions
 // 1/8, 3/8, 5/8, 7/8 - so it loads 4 grid points for 16 pixels. Otherwise one invocation per
 // pixel.
@@ -17,6 +17,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(rgba8, binding = 16) uniform readonly image2D coarse_image;
+// A specialisation constant, not a test of the push constants: llvmpipe runs both sides of a
+// branch in lockstep, so the per-pixel path's grid loads ran beside the blocks' for every invocation.
+layout(constant_id = 0) const bool kBlocks = true;
 
 
 vec4 grid(ivec2 g) { return imageLoad(coarse_image, clamp(g, ivec2(0), pc.box.zw - 1)); }
@@ -58,8 +61,7 @@ void pixels() {
 }
 
 void main() {
-  bool exact_fours = pc.frame.y == 4u && pc.box.z * 4 == pc.screen.x && pc.box.w * 4 == pc.screen.y;
-  if (exact_fours) {
+  if (kBlocks) {
     blocks();
   } else {
     pixels();

@@ -169,6 +169,10 @@ struct FoveatedRenderer::Impl {
   // there the passes run their variant without the far-word fallback (kFarWords false), which
   // llvmpipe would otherwise evaluate for every pixel (lanes in lockstep).
   int edge_margin = 0;
+  // The coarse grid is exactly one point per 4x4 pixels: upsample.comp writes 4x4 blocks (kBlocks).
+  bool upsample_blocks() const {
+    return kCoarseStep == 4 && coarse_w * kCoarseStep == width && coarse_h * kCoarseStep == height;
+  }
   bool coarse_supported = false;  // RGBA8 storage images (the grid is loaded by upsample.comp)
   UniqueDescriptorSetLayout set_layout;
   UniqueDescriptorPool pool;
@@ -589,7 +593,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
     ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
     ci.stage.module = module->get();
     ci.stage.pName = "main";
-    // fov_reconstruct.glsl's kFarWords (constant_id 0), a 32-bit bool.
+    // fov_reconstruct.glsl's kFarWords or upsample.comp's kBlocks (constant_id 0), a 32-bit bool.
     const VkBool32 far_value = far_words ? VK_TRUE : VK_FALSE;
     const VkSpecializationMapEntry far_entry{0, 0, sizeof(VkBool32)};
     const VkSpecializationInfo spec{1, &far_entry, sizeof(far_value), &far_value};
@@ -607,7 +611,9 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
-  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample); !s) return s;
+  // upsample.comp's kBlocks (constant_id 0): 4x4 pixels per invocation when the grid is exactly one
+  // point per 4x4 pixels, else one pixel per invocation (record_reconstruction dispatches to match).
+  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample, upsample_blocks()); !s) return s;
   if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse_near, false); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct_near, false); !s)
     return s;
@@ -906,7 +912,7 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
     // invocation between two grid rows and columns, so one more block than grid points).
     compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
     vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_upsample.get());
-    const bool fours = m.coarse_w * kCoarseStep == m.width && m.coarse_h * kCoarseStep == m.height;
+    const bool fours = m.upsample_blocks();
     const auto ux = static_cast<std::uint32_t>(fours ? m.coarse_w + 1 : m.width);
     const auto uy = static_cast<std::uint32_t>(fours ? m.coarse_h + 1 : m.height);
     vkCmdDispatch(c, (ux + 7) / 8, (uy + 7) / 8, 1);
