@@ -7,6 +7,7 @@
 // content, the stitched wall picture's PSNR against the same frame rendered once at full size;
 // JSON plus a plot. --compare-mode M and --compare-server-ranks K run the same session again
 // right after with that one change, and report both with their ratios.
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -146,6 +147,95 @@ void plot(const fs::path& png, const fs::path& data, int nodes, const std::vecto
   }
   auto st = write_png(png, img);
   if (!st) log::warn(st.error().message);
+}
+
+double process_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) / 1e9;
+}
+
+// Where the two cores went during the session: every process of the server and of the wall
+// (ranks, each wall rank's threads, mpirun) and this benchmark, in CPU seconds. Rank figures
+// are the processes' own (taken at their report, start-up included); a launcher's is its own
+// CPU from /proc while it was a zombie, and "all" its CPU with everything it reaped.
+json cpu_breakdown(const json& srv, const std::vector<json>& wall_ranks, const ChildProcess& server, const ChildProcess& wall,
+                   bool server_mpirun, double bench_s, double session_s, double frames) {
+  auto own = [](const ChildProcess& p) { return p.cpu_times() ? json(p.cpu_times()->own_s) : json(nullptr); };
+  auto all = [](const ChildProcess& p) {
+    return p.cpu_times() ? json(p.cpu_times()->own_s + p.cpu_times()->children_s) : json(nullptr);
+  };
+  json server_ranks = json::array();
+  double server_sum = 0;
+  for (const auto& r : srv["ranks"]) {
+    server_ranks.push_back(r["cpu_seconds"]);
+    server_sum += r["cpu_seconds"].get<double>();
+  }
+  json wall_per_rank = json::array();
+  double wall_sum = 0;
+  std::map<std::string, double> threads;
+  for (const auto& j : wall_ranks) {
+    if (!j.contains("cpu")) continue;
+    const json& c = j["cpu"];
+    wall_per_rank.push_back(c["process"]["cpu_s"]);
+    wall_sum += c["process"]["cpu_s"].get<double>();
+    for (const char* t : {"receiver", "decoder", "swapper"}) threads[t] += c[t]["cpu_s"].get<double>();
+    threads["other"] += c["other_threads_cpu_s"].get<double>();
+    threads["receiver_wakeups"] += c["receiver"]["voluntary_switches"].get<double>();
+    threads["swapper_wakeups"] += c["swapper"]["voluntary_switches"].get<double>();
+    threads["wall_process_wakeups"] += c["process"]["voluntary_switches"].get<double>();
+  }
+  json out = {{"session_s", session_s},
+              {"server_ranks", server_ranks},
+              {"server_ranks_sum", server_sum},
+              {"server_launcher", server_mpirun ? own(server) : json(nullptr)},
+              {"server_all", all(server)},
+              {"wall_ranks", wall_per_rank},
+              {"wall_ranks_sum", wall_sum},
+              {"wall_threads_sum", {{"receiver", threads["receiver"]}, {"decoder", threads["decoder"]},
+                                    {"swapper", threads["swapper"]}, {"other", threads["other"]}}},
+              {"wall_wakeups", {{"receiver", threads["receiver_wakeups"]}, {"swapper", threads["swapper_wakeups"]},
+                                {"process", threads["wall_process_wakeups"]}}},
+              {"wall_launcher", own(wall)},
+              {"wall_all", all(wall)},
+              {"bench", bench_s}};
+  const json sa = out["server_all"], wa = out["wall_all"];
+  if (sa.is_number() && wa.is_number() && session_s > 0) {
+    const double total = sa.get<double>() + wa.get<double>() + bench_s;
+    out["total"] = total;
+    // Cores busy on average over the session (of 2 here), and the share that was not the
+    // server's ranks: what K ranks could not have.
+    out["cores_busy"] = total / session_s;
+    out["cores_not_server_ranks"] = (total - server_sum) / session_s;
+  }
+  if (frames > 0) out["server_ranks_ms_per_frame"] = server_sum / frames * 1000;
+  // While the server streamed (its frame loop; each wall rank from its first datagram to the
+  // last frame): the cores each side used. The start-up (Vulkan, volume upload, shader
+  // compilation) is in the totals above but not in the frame rate.
+  double loop_cpu = 0, loop_s = 0;
+  for (const auto& r : srv["ranks"])
+    if (r.contains("cpu_seconds_frame_loop")) {
+      loop_cpu += r["cpu_seconds_frame_loop"].get<double>();
+      loop_s = std::max(loop_s, r["seconds"].get<double>());
+    }
+  double wall_stream_cpu = 0, wall_stream_cores = 0;
+  bool wall_stream = true;
+  for (const auto& j : wall_ranks) {
+    if (!j.contains("stream_cpu") || !j["stream_cpu"].is_object()) {
+      wall_stream = false;
+      continue;
+    }
+    wall_stream_cpu += j["stream_cpu"]["cpu_s"].get<double>();
+    const double s = j["stream_cpu"]["seconds"].get<double>();
+    if (s > 0) wall_stream_cores += j["stream_cpu"]["cpu_s"].get<double>() / s;
+  }
+  out["frame_loop"] = {{"seconds", loop_s},
+                       {"server_ranks_cpu_s", loop_cpu},
+                       {"server_ranks_cores", loop_s > 0 ? json(loop_cpu / loop_s) : json(nullptr)},
+                       {"server_ranks_ms_per_frame", frames > 0 ? json(loop_cpu / frames * 1000) : json(nullptr)},
+                       {"wall_ranks_cpu_s", wall_stream ? json(wall_stream_cpu) : json(nullptr)},
+                       {"wall_ranks_cores", wall_stream ? json(wall_stream_cores) : json(nullptr)}};
+  return out;
 }
 
 double load1() {
@@ -290,6 +380,8 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   log::info("wall benchmark: ", c.nodes, " nodes of ", c.node_width, "x", c.node_height, ", ", c.frames, " frames at ",
             c.fps, " fps, ", c.content, " content, ", c.server_ranks, " server rank(s), mode ", c.mode, ", loss ", c.loss,
             "; logs in ", run_dir.string());
+  const double bench_cpu0 = process_cpu_s();
+  const auto session_t0 = std::chrono::steady_clock::now();
   auto w = ChildProcess::start(wall, run_dir / "wall.log");
   if (!w) throw ErrorException(w.error());
   auto s = ChildProcess::start(server_cmd, run_dir / "server.log");
@@ -300,6 +392,8 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   auto wrc = w->wait(std::chrono::seconds(30));
   std::optional<int> rrc = 0;
   if (relay) rrc = relay->wait(std::chrono::seconds(30));
+  const double session_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_t0).count();
+  const double bench_cpu_s = process_cpu_s() - bench_cpu0;
   if (src != 0 || wrc != 0 || rrc != 0) {
     log::error("server exit ", src ? std::to_string(*src) : "timeout", ", wall exit ", wrc ? std::to_string(*wrc) : "timeout");
     log::error("server log:\n", tail_of(run_dir / "server.log"), "\nwall log:\n", tail_of(run_dir / "wall.log"));
@@ -434,8 +528,12 @@ std::optional<json> run_session(const WallBenchConfig& c) {
   out["swap_skew_ms"] = to_json(summarize(skew));
   out["server_stages_per_rank"] = json::array();
   for (const auto& r : srv["ranks"])
-    out["server_stages_per_rank"].push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"cpu_seconds", r["cpu_seconds"]}, {"stages_ms", r["stages_ms"]}});
+    out["server_stages_per_rank"].push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"cpu_seconds", r["cpu_seconds"]},
+                                              {"cpu_seconds_frame_loop", r.value("cpu_seconds_frame_loop", json(nullptr))},
+                                              {"context_switches", r.value("context_switches", json(nullptr))},
+                                              {"stages_ms", r["stages_ms"]}});
   out["server_cpu_seconds"] = srv["cpu_seconds"];
+  out["cpu_s"] = cpu_breakdown(srv, ranks, *s, *w, c.server_ranks > 1, bench_cpu_s, session_s, frames_sent);
   if (volume) {
     const json q = wall_psnr(c, run_dir / "save");
     out["wall_psnr_db"] = q["db"];
@@ -467,6 +565,7 @@ std::optional<json> run_session(const WallBenchConfig& c) {
       {"server_fps", "frames the server completed (rendered, encoded and sent on every rank) per second of its frame loop"},
       {"stages_ms", "render (raycast: GPU timestamps, else host time), readback (rest of the render call: copy out, fence), convert (RGBA -> YUV 4:2:0, part of encode), encode (colour conversion + x264, all of a rank's nodes), send (packetise, pace, send) per rank and frame from the server; decode (complete to decoded: decode queue and decoder; decoder_call: the decoder alone) and swap_wait (decoded to display: peers, agreement, barrier; = decoded_to_display) per node and shown frame from the wall"},
       {"server_cpu_seconds", "CPU time (user + system, all threads) of every server rank together over the session, start-up included"},
+      {"cpu_s", "CPU seconds per process over the session (from the processes starting to their exit): server_ranks and wall_ranks each rank's own (its report's getrusage / CPU clock, start-up included), wall_threads_sum the wall ranks' receive, decode and swap threads and the rest (MPI's threads), wall_wakeups their voluntary context switches (sleeps), *_launcher mpirun's own CPU (/proc, null without mpirun), *_all a launcher with everything it reaped, bench this process; cores_busy = total / session_s; frame_loop: the same while the server streamed (server ranks over their frame loop, wall ranks from their first datagram to the last frame), as CPU seconds and cores"},
       {"wall_psnr_db", "luma PSNR (common/image_quality.hpp), pooled over a sample of frames, of rank 0's stitched wall picture (gazecast-wall --save-frames) against the same frame rendered once at the full wall size with the plain camera by an in-process renderer"},
       {"latency_ms", "server capture stamp (rendered frame ready, before encoding) to the node's swap, steady clock shared by all processes, over every node and shown frame"},
       {"avg_mbps", "RTP bytes (headers included) the server sent per second of the session"},

@@ -1,13 +1,18 @@
 #include "gazecast/client/process.hpp"
 
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 extern char** environ;
@@ -37,28 +42,76 @@ Result<ChildProcess> ChildProcess::start(const std::vector<std::string>& argv, c
   return ChildProcess(pid);
 }
 
-ChildProcess::ChildProcess(ChildProcess&& o) noexcept : pid_(o.pid_), status_(o.status_) { o.pid_ = -1; }
+namespace {
+
+// utime + stime and cutime + cstime of a process (a zombie's too) from /proc/PID/stat.
+std::optional<ChildProcess::CpuTimes> read_cpu_times(int pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(in, line)) return std::nullopt;
+  const auto close = line.rfind(')');  // the command name may hold spaces and parentheses
+  if (close == std::string::npos) return std::nullopt;
+  std::istringstream fields(line.substr(close + 1));
+  std::string f;
+  std::vector<std::string> v;
+  while (fields >> f && v.size() < 15) v.push_back(f);
+  if (v.size() < 15) return std::nullopt;  // v[0] is field 3 (state); utime is field 14
+  const double tick = static_cast<double>(sysconf(_SC_CLK_TCK));
+  try {
+    return ChildProcess::CpuTimes{(std::stod(v[11]) + std::stod(v[12])) / tick, (std::stod(v[13]) + std::stod(v[14])) / tick};
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+}  // namespace
+
+ChildProcess::ChildProcess(int pid) : pid_(pid) {
+  // Sleeping on a pidfd instead of polling waitpid: the benchmark that waits is on the same
+  // cores as the processes it measures.
+  // (glibc 2.36's sys/pidfd.h declares pidfd_open without C linkage: the system call itself.)
+  pidfd_ = static_cast<int>(syscall(SYS_pidfd_open, pid, 0));
+}
+
+ChildProcess::ChildProcess(ChildProcess&& o) noexcept : pid_(o.pid_), pidfd_(o.pidfd_), status_(o.status_), cpu_(o.cpu_) {
+  o.pid_ = -1;
+  o.pidfd_ = -1;
+}
 
 ChildProcess::~ChildProcess() {
   if (pid_ > 0 && running()) terminate();
+  if (pidfd_ >= 0) ::close(pidfd_);
+}
+
+// Reaps the child if it has ended (waits for that with `block`); its CPU times are read first,
+// while it is a zombie. True while it still runs; false once reaped, or when it is not (or no
+// longer) our child.
+bool ChildProcess::reap(bool block) {
+  siginfo_t si{};
+  if (waitid(P_PID, static_cast<id_t>(pid_), &si, WEXITED | WNOWAIT | (block ? 0 : WNOHANG)) != 0) return false;
+  if (si.si_pid == 0) return true;
+  cpu_ = read_cpu_times(pid_);
+  int st = 0;
+  if (waitpid(pid_, &st, 0) == pid_) status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return false;
 }
 
 bool ChildProcess::running() {
   if (pid_ <= 0 || status_) return false;
-  int st = 0;
-  const pid_t r = waitpid(pid_, &st, WNOHANG);
-  if (r == pid_) {
-    status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    return false;
-  }
-  return r == 0;
+  return reap(false);
 }
 
 std::optional<int> ChildProcess::wait(std::chrono::milliseconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (running()) {
-    if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() < 0) return std::nullopt;
+    if (pidfd_ >= 0) {
+      pollfd p{pidfd_, POLLIN, 0};
+      ::poll(&p, 1, static_cast<int>(std::min<std::int64_t>(left.count() + 1, 1000)));
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
   }
   return status_;
 }
@@ -66,8 +119,7 @@ std::optional<int> ChildProcess::wait(std::chrono::milliseconds timeout) {
 void ChildProcess::kill() {
   if (pid_ <= 0 || status_) return;
   ::kill(-pid_, SIGKILL);
-  int st = 0;
-  waitpid(pid_, &st, 0);
+  reap(true);
   status_ = 128 + SIGKILL;
 }
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include <sys/resource.h>
+#include <time.h>
 
 #include <boost/asio.hpp>
 
@@ -39,6 +40,12 @@ using udp = asio::ip::udp;
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop = true; }
+
+double process_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) / 1e9;
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -719,6 +726,7 @@ class RankSession {
     const std::uint32_t ts0 = rng_();
     const auto period = std::chrono::duration<double>(1.0 / cfg_.fps);
     start_ = std::chrono::steady_clock::now();
+    loop_cpu_s_ = process_cpu_s();
     for (std::int64_t frame = 0;; ++frame) {
       FrameOrder order;
       if (root) {
@@ -733,6 +741,7 @@ class RankSession {
       frames_sent_ = frame + 1;
     }
     seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    loop_cpu_s_ = process_cpu_s() - loop_cpu_s_;
     std::this_thread::sleep_for(cfg_.linger);
     gate_counts_ = back_->gate_counters();
     back_.reset();
@@ -904,7 +913,17 @@ class RankSession {
         }
       }
     }
-    auto in = group_.all_to_all(std::move(out));
+    // What each rank sends here: the parts of our nodes inside its strip (both sides compute
+    // the same parts from the same strips, so no collective has to say it).
+    std::vector<std::size_t> expect(static_cast<std::size_t>(ranks), 0);
+    for (int from = 0; from < ranks; ++from) {
+      if (from == me) continue;
+      for (int k : own_) {
+        const WallRect p = strip_part(rect_of(node_region(k)), strips[from], strips[from + 1]);
+        if (!p.empty()) expect[static_cast<std::size_t>(from)] += static_cast<std::size_t>(p.width) * 4 * static_cast<std::size_t>(p.height);
+      }
+    }
+    auto in = group_.all_to_all(std::move(out), &expect);
     for (int from = 0; from < ranks; ++from) {
       if (from == me) continue;
       const auto& b = in[static_cast<std::size_t>(from)];
@@ -939,6 +958,10 @@ class RankSession {
     getrusage(RUSAGE_SELF, &ru);
     r["cpu_seconds"] = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
                        static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
+    // The frame loop's share (what the frame rate is measured over), without the start-up.
+    r["cpu_seconds_frame_loop"] = loop_cpu_s_;
+    // Sleeps (voluntary) and preemptions (involuntary): how often the rank gave up its core.
+    r["context_switches"] = {{"voluntary", ru.ru_nvcsw}, {"involuntary", ru.ru_nivcsw}};
     r["stages_ms"] = {{"render", stage_summary(stages_.render)}, {"readback", stage_summary(stages_.readback)},
                       {"exchange", stage_summary(stages_.exchange)},
                       {"convert", stage_summary(stages_.convert)}, {"encode", stage_summary(stages_.encode)},
@@ -997,6 +1020,8 @@ class RankSession {
       for (auto& [k, v] : rt.items()) v = v.get<std::uint64_t>() + r["retransmission"][k].get<std::uint64_t>();
       cpu += r["cpu_seconds"].get<double>();
       per_rank.push_back({{"rank", r["rank"]}, {"nodes", r["nodes"]}, {"frames_sent", r["frames_sent"]}, {"cpu_seconds", r["cpu_seconds"]},
+                          {"context_switches", r["context_switches"]}, {"cpu_seconds_frame_loop", r["cpu_seconds_frame_loop"]},
+                          {"seconds", r["seconds"]},
                           {"stages_ms", r["stages_ms"]}, {"retransmission", r["retransmission"]}});
     }
     report["cpu_seconds"] = cpu;  // all ranks, start-up (Vulkan, volume upload, shaders) included
@@ -1098,6 +1123,7 @@ class RankSession {
   std::chrono::steady_clock::time_point start_;
   std::int64_t frames_sent_ = 0;
   double seconds_ = 0;
+  double loop_cpu_s_ = 0;  // CPU time of this process during the frame loop (start: at the loop's start)
   std::uint64_t total_bytes_ = 0, idr_frames_ = 0;
   StageSamples stages_;
   bool failure_shared_ = false;

@@ -23,7 +23,8 @@ class SoloGroup final : public ServerGroup {
   }
   std::vector<double> all_sum(std::vector<double> mine) override { return mine; }
   std::vector<double> all_gather(double mine) override { return {mine}; }
-  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) override {
+  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each,
+                                                    const std::vector<std::size_t>*) override {
     return to_each;
   }
   int first_failed(bool failed) override { return failed ? 0 : -1; }
@@ -105,14 +106,19 @@ class MpiGroup final : public ServerGroup {
     return all;
   }
 
-  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) override {
+  std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each,
+                                                    const std::vector<std::size_t>* from_each) override {
     const int size = comm_.size();
     to_each.resize(static_cast<std::size_t>(size));
     std::vector<int> send_n(static_cast<std::size_t>(size)), recv_n(static_cast<std::size_t>(size));
     for (int q = 0; q < size; ++q) send_n[static_cast<std::size_t>(q)] = static_cast<int>(to_each[static_cast<std::size_t>(q)].size());
     MPI_Request req;
-    MPI_Ialltoall(send_n.data(), 1, MPI_INT, recv_n.data(), 1, MPI_INT, comm(), &req);
-    wait(req, "all-to-all sizes");
+    if (from_each && from_each->size() == static_cast<std::size_t>(size)) {
+      for (int q = 0; q < size; ++q) recv_n[static_cast<std::size_t>(q)] = static_cast<int>((*from_each)[static_cast<std::size_t>(q)]);
+    } else {
+      MPI_Ialltoall(send_n.data(), 1, MPI_INT, recv_n.data(), 1, MPI_INT, comm(), &req);
+      wait(req, "all-to-all sizes");
+    }
     std::vector<int> send_off(static_cast<std::size_t>(size)), recv_off(static_cast<std::size_t>(size));
     std::vector<std::uint8_t> send, recv;
     for (int q = 0; q < size; ++q) {

@@ -1,6 +1,8 @@
 #include "gazecast/client/wall_node.hpp"
 
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -36,6 +38,24 @@ namespace {
 
 namespace asio = boost::asio;
 using udp = asio::ip::udp;
+
+// CPU time and context switches of the calling thread, or of the whole process: which of the
+// node's threads takes how much of the cores it shares with the server's ranks (the report's
+// "cpu_s"). A voluntary switch is a sleep, so those count the thread's wake-ups.
+struct CpuUse {
+  double s = 0;
+  long voluntary = 0, involuntary = 0;
+};
+CpuUse cpu_use(bool whole_process) {
+  timespec t{};
+  clock_gettime(whole_process ? CLOCK_PROCESS_CPUTIME_ID : CLOCK_THREAD_CPUTIME_ID, &t);
+  rusage ru{};
+  getrusage(whole_process ? RUSAGE_SELF : RUSAGE_THREAD, &ru);
+  return {static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) / 1e9, ru.ru_nvcsw, ru.ru_nivcsw};
+}
+nlohmann::json to_json(const CpuUse& c) {
+  return {{"cpu_s", c.s}, {"voluntary_switches", c.voluntary}, {"involuntary_switches", c.involuntary}};
+}
 
 // A frame for the decoder, or the news that one was lost. (A plain struct, not a variant: GCC 12
 // at -O3 reports false maybe-uninitialized warnings when a variant holding vectors is moved.)
@@ -130,10 +150,14 @@ class Receiver {
     receive_buffer_ = got.value();
     socket_.bind(ep);
     back_.open(udp::v4());
+    probe_after_us_ = make_assembler_config(cfg).probe_after_us;
     start_us_ = now_us();
     receive();
     tick();
-    thread_ = std::thread([this] { io_.run(); });
+    thread_ = std::thread([this] {
+      io_.run();
+      cpu_ = cpu_use(false);
+    });
   }
   ~Receiver() { stop(); }
 
@@ -150,6 +174,7 @@ class Receiver {
   }
   bool done() const { return done_; }
   bool got_any() const { return got_any_; }
+  const CpuUse& cpu() const { return cpu_; }  // the receive thread's, after stop()
   int receive_buffer() const { return receive_buffer_; }
 
   // After stop(): what the receiver saw.
@@ -168,6 +193,11 @@ class Receiver {
                      {"parity_garbage", fs.parity_garbage}, {"parity_useless", fs.parity_useless}}},
             {"outages", outages},
             {"first_datagram_us", got_any_ ? nlohmann::json(first_datagram_us_) : nlohmann::json(nullptr)},
+            // The process's CPU from the first datagram to the last frame's completion: what the
+            // node took from the cores while the server streamed (null: the stream never ended).
+            {"stream_cpu", stream_end_us_ > 0 ? nlohmann::json{{"seconds", (stream_end_us_ - first_datagram_us_) / 1e6},
+                                                               {"cpu_s", stream_cpu_s_}}
+                                              : nlohmann::json(nullptr)},
             {"drops", drops},
             {"receive_buffer_bytes", receive_buffer_},
             {"keyframe_requests_sent", keyframe_requests_},
@@ -199,7 +229,10 @@ class Receiver {
 
   void on_datagram(std::span<const std::uint8_t> d, std::int64_t now) {
     if (in_outage_) end_outage(now);
-    if (!got_any_) first_datagram_us_ = now;
+    if (!got_any_) {
+      first_datagram_us_ = now;
+      stream_cpu_s_ = cpu_use(true).s;
+    }
     last_datagram_us_ = now;
     got_any_ = true;
     if (cfg_.loss > 0 && std::bernoulli_distribution(cfg_.loss)(rng_)) {
@@ -214,13 +247,20 @@ class Receiver {
     }
     // Parity (payload type 97) goes to the FEC decoder only; media to both. What FEC rebuilds
     // enters the assembler as if it had arrived now.
-    if (!FecDecoder::is_parity(d)) assembler_.push(d, now);
+    if (!FecDecoder::is_parity(d)) {
+      const auto accepted = assembler_.stats().packets_accepted;
+      assembler_.push(d, now);
+      if (assembler_.stats().packets_accepted > accepted) last_accept_us_ = now;
+    }
     for (const auto& r : fec_.push(d)) {
       // Useful when the assembler took it; a parity that overtook the last packet of its row
       // (jitter) rebuilds one that is still on its way, and that copy is then a duplicate.
       const auto accepted = assembler_.stats().packets_accepted;
       assembler_.push(r, now);
-      if (assembler_.stats().packets_accepted > accepted) ++fec_useful_;
+      if (assembler_.stats().packets_accepted > accepted) {
+        ++fec_useful_;
+        last_accept_us_ = now;
+      }
     }
     drain();
     send_nacks(now);
@@ -270,7 +310,11 @@ class Receiver {
     }
     if (cfg_.frames > 0) {
       auto next = assembler_.next_expected();
-      if (next && static_cast<std::int64_t>(*next) >= cfg_.frames) done_ = true;
+      if (next && static_cast<std::int64_t>(*next) >= cfg_.frames && !done_) {
+        done_ = true;
+        stream_end_us_ = now_us();
+        stream_cpu_s_ = cpu_use(true).s - stream_cpu_s_;
+      }
     }
   }
 
@@ -308,10 +352,26 @@ class Receiver {
     if (got_any_ && !in_outage_ && !done_ && now - last_datagram_us_ > cfg_.outage_after.count() * 1000) begin_outage(now);
     if (got_any_ && now - last_datagram_us_ > cfg_.idle_timeout.count() * 1000) done_ = true;
     if (!got_any_ && now - start_us_ > cfg_.start_timeout.count() * 1000) done_ = true;
-    timer_.expires_after(std::chrono::milliseconds(2));
+    timer_.expires_after(std::chrono::microseconds(next_tick_in(now_us())));
     timer_.async_wait([this](boost::system::error_code ec) {
       if (!ec && !stopped_) tick();
     });
+  }
+
+  // Every 2 ms while something waits on the clock (an incomplete frame's deadline, NACKs, a key
+  // frame not yet come); between frames at the next time the clock decides something (the probe
+  // for a frame lost whole, an outage, the idle end), and at least every 20 ms. An idle 2 ms
+  // tick woke each of the wall's ranks 500 times a second on the cores the server renders on.
+  std::int64_t next_tick_in(std::int64_t now) const {
+    constexpr std::int64_t kBusyUs = 2000, kQuietUs = 20000;
+    if (!got_any_ || flags_.need_keyframe || in_outage_ || assembler_.next_deadline_us() || assembler_.nacks_pending())
+      return kBusyUs;
+    std::int64_t next = now + kQuietUs;
+    // take_nacks() probes once nothing was accepted for probe_after_us.
+    if (probe_after_us_ > 0 && last_accept_us_ + probe_after_us_ > now) next = std::min(next, last_accept_us_ + probe_after_us_);
+    if (!done_) next = std::min(next, last_datagram_us_ + cfg_.outage_after.count() * 1000 + 1);
+    next = std::min(next, last_datagram_us_ + cfg_.idle_timeout.count() * 1000 + 1);
+    return std::clamp<std::int64_t>(next - now, kBusyUs / 4, kQuietUs);
   }
 
   const WallNodeConfig& cfg_;
@@ -332,6 +392,10 @@ class Receiver {
   std::atomic<bool> stopped_{false};
   std::atomic<bool> done_{false};
   int receive_buffer_ = 0;
+  std::int64_t stream_end_us_ = 0;
+  double stream_cpu_s_ = 0;
+  std::int64_t last_accept_us_ = 0;  // a packet the assembler took (the probe's clock)
+  std::int64_t probe_after_us_ = 0;
   std::int64_t start_us_ = 0, first_datagram_us_ = 0, last_datagram_us_ = 0, last_request_us_ = -1'000'000'000;
   bool got_any_ = false;
   std::uint32_t request_seq_ = 0;
@@ -345,6 +409,7 @@ class Receiver {
   bool in_outage_ = false;
   std::vector<std::pair<std::int64_t, std::int64_t>> outages_;  // [last datagram, first again] (-1: open)
   std::uint64_t stream_ = 0;
+  CpuUse cpu_;
 };
 
 struct DecoderStats {
@@ -606,7 +671,7 @@ class Swapper {
   void run(Done done, Tick tick) {
     while (true) {
       tick();
-      std::vector<std::int64_t> offer = collect_offer();
+      std::vector<std::int64_t> offer = collect_offer(tick);
       const bool finished = done() || (window_ && window_->should_close());
       const std::int64_t round_start = now_us();
       const SwapDecision d = agree_on_frame(barrier_, last_shown_, offer, finished, cfg_.max_lag);
@@ -624,16 +689,29 @@ class Swapper {
   nlohmann::json take_qps() { return std::move(qps_); }
 
  private:
-  std::vector<std::int64_t> collect_offer() {
+  // Enter the next round when there is something new to offer, or after kIdleRound at most
+  // (the end of the stream, a closed window). After a round that found no common frame while
+  // this node had frames to offer, come back within a millisecond: the lagging node paces the
+  // round, not our timeout. A node with nothing to offer is not needed sooner: the others'
+  // round waits for its next frame, which brings it at once. (A round every frame period while
+  // the server sent slower than --fps woke every rank of the wall for nothing.) `tick` (the
+  // head tracker's sends) still runs every frame period in between.
+  template <typename Tick>
+  std::vector<std::int64_t> collect_offer(Tick& tick) {
     std::vector<std::int64_t> offer;
     std::unique_lock lock(held_.mutex);
-    // Enter the next round when there is something new to offer, or after a period at most.
-    // After a round that found no common frame while this node had frames to offer, come back
-    // within a millisecond: the lagging node paces the round, not our timeout.
-    const auto wait = retry_soon_ ? std::chrono::microseconds(1000) : period_;
-    held_.cv.wait_for(lock, wait, [&] {
-      return held_.newest > last_offered_ || (held_.newest > last_shown_ && !retry_soon_);
-    });
+    const auto ready = [&] { return held_.newest > last_offered_ || (held_.newest > last_shown_ && !retry_soon_); };
+    const auto start = std::chrono::steady_clock::now();
+    const auto deadline = start + (retry_soon_ ? std::chrono::microseconds(1000) : std::max<std::chrono::microseconds>(period_, kIdleRound));
+    for (auto next_tick = start + period_;;) {
+      if (held_.cv.wait_until(lock, cfg_.tracking ? std::min(deadline, next_tick) : deadline, ready)) break;
+      const auto now = std::chrono::steady_clock::now();
+      if (now >= deadline) break;
+      lock.unlock();
+      tick();
+      lock.lock();
+      next_tick = now + period_;
+    }
     // Bounded: a node that cannot swap (a peer is stuck) keeps only the newest frames. Pruned
     // here, by the thread that offers and looks up, so an offered frame stays until the lookup.
     while (held_.frames.size() > static_cast<std::size_t>(kSwapWindow)) held_.frames.erase(held_.frames.begin());
@@ -656,8 +734,15 @@ class Swapper {
       h = std::move(it->second);
       held_.frames.erase(held_.frames.begin(), std::next(it));
     }
+    const std::int64_t frame_index = key & 0xffffffff;
+    // (swaps_ holds this frame's entry when the dump rule below is checked.)
+    const bool dump_due = cfg_.dump_every > 0 && (swaps_.size() + 1) % static_cast<std::size_t>(cfg_.dump_every) == 1;
+    const bool save_due = saver_.wants(frame_index);
+    // Converted only when something looks at it: the window, or a dump or save of this frame
+    // (the benchmark keeps pictures for a few saved frames, and converting all the others took
+    // CPU from the server's ranks on the same cores).
     std::optional<ImageRGBA8> rgba;
-    if (h.picture) {
+    if (h.picture && (window_ || dump_due || save_due)) {
       auto converted = encoder::yuv420_to_rgba(h.picture->view());
       if (converted) rgba = std::move(converted).value();
       else log::warn("node ", cfg_.node, ": ", converted.error().message);
@@ -668,14 +753,13 @@ class Swapper {
     const std::int64_t shown = now_us();
     swaps_.push_back({key, h.rtp_timestamp, h.capture_us, h.first_packet_us, h.complete_us, h.decoded_us, shown, h.decode_us});
     if (cfg_.export_qp) qps_.push_back({key, h.qp});
-    const std::int64_t frame_index = key & 0xffffffff;
-    if (rgba && cfg_.dump_every > 0 && swaps_.size() % static_cast<std::size_t>(cfg_.dump_every) == 1) {
+    if (rgba && dump_due) {
       char name[64];
       std::snprintf(name, sizeof name, "node%d_frame%06lld.png", cfg_.node, static_cast<long long>(key));
       auto st = write_png(cfg_.dump_dir / name, *rgba);
       if (!st) log::warn(st.error().message);
     }
-    if (saver_.wants(frame_index)) saver_.save(barrier_, frame_index, rgba ? &*rgba : nullptr);
+    if (save_due) saver_.save(barrier_, frame_index, rgba ? &*rgba : nullptr);
     last_shown_ = key;
   }
 
@@ -690,6 +774,7 @@ class Swapper {
   std::int64_t last_shown_ = -1, last_offered_ = -1;
   std::int64_t rounds_ = 0;
   bool retry_soon_ = false;
+  static constexpr std::chrono::microseconds kIdleRound{100'000};
 };
 
 }  // namespace
@@ -733,7 +818,11 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
     return Error{"node " + std::to_string(cfg.node) + ": receive socket on port " +
                  std::to_string(cfg.base_port + 2 * cfg.node) + ": " + e.what()};
   }
-  std::thread decode_thread([&] { decode_loop(cfg, queue, held, flags, *decoder, dstats, keep_pictures); });
+  CpuUse decoder_cpu;
+  std::thread decode_thread([&] {
+    decode_loop(cfg, queue, held, flags, *decoder, dstats, keep_pictures);
+    decoder_cpu = cpu_use(false);
+  });
   HeadTracker tracker(cfg, sealer.get());
   Swapper swapper(cfg, barrier, held, window ? &*window : nullptr);
   swapper.run([&] { return receiver->done() && queue.drained(); }, [&] { tracker.track(); });
@@ -744,7 +833,12 @@ Result<nlohmann::json> run_wall_node(const WallNodeConfig& cfg, SwapBarrier& bar
                  std::to_string(cfg.base_port + 2 * cfg.node) + " within " + std::to_string(cfg.start_timeout.count()) +
                  " ms (is gazecast-server running and sending to this port?)"};
 
+  const CpuUse swapper_cpu = cpu_use(false), process_cpu = cpu_use(true);
   nlohmann::json report = receiver->report();
+  // Other threads: MPI's (progress, PMIx), libavcodec's none (one decoder thread).
+  report["cpu"] = {{"process", to_json(process_cpu)}, {"receiver", to_json(receiver->cpu())},
+                   {"decoder", to_json(decoder_cpu)}, {"swapper", to_json(swapper_cpu)},
+                   {"other_threads_cpu_s", process_cpu.s - receiver->cpu().s - decoder_cpu.s - swapper_cpu.s}};
   report["node"] = cfg.node;
   report["rank"] = barrier.rank();
   report["ranks"] = barrier.size();

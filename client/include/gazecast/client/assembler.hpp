@@ -121,6 +121,9 @@ class FrameAssembler {
   // When poll() next has something to decide (the oldest pending frame's deadline); nullopt
   // when nothing is pending.
   std::optional<std::int64_t> next_deadline_us() const;
+  // Packets known to be missing that take_nacks() may still ask for (or probe for): the
+  // receiver keeps polling it often while there are any, even with no frame pending.
+  bool nacks_pending() const { return !missing_.empty(); }
   const AssemblerStats& stats() const { return stats_; }
   // The next frame index the assembler will release (nullopt before the first packet).
   std::optional<std::uint32_t> next_expected() const;

@@ -32,10 +32,22 @@ class ChildProcess {
   void terminate(std::chrono::milliseconds grace = std::chrono::milliseconds(3000));
   int pid() const { return pid_; }
 
+  // CPU time (user + system, all threads) once it ended and was reaped by wait() or running():
+  // its own, and that of its descendants it reaped (mpirun's ranks). Read from /proc while it
+  // was a zombie, so a launcher's own share is known apart from its children's.
+  struct CpuTimes {
+    double own_s = 0;
+    double children_s = 0;
+  };
+  std::optional<CpuTimes> cpu_times() const { return cpu_; }
+
  private:
-  explicit ChildProcess(int pid) : pid_(pid) {}
+  explicit ChildProcess(int pid);
+  bool reap(bool block);  // true: still running
   int pid_ = -1;
+  int pidfd_ = -1;  // -1: no pidfd (old kernel); wait() polls instead of sleeping on it
   std::optional<int> status_;
+  std::optional<CpuTimes> cpu_;
 };
 
 // The directory of the running executable (to find sibling tools in build/bin).

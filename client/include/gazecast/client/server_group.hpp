@@ -31,7 +31,10 @@ class ServerGroup {
   virtual std::vector<double> all_gather(double mine) = 0;
   // `to_each[q]` goes to rank q (size() entries; this rank's own entry is returned as it is);
   // returns what each rank sent to this one, in rank order.
-  virtual std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each) = 0;
+  // `from_each` (optional): how many bytes each rank sends this one, when every rank knows it
+  // already (the strip exchange): saves the collective that exchanges the sizes.
+  virtual std::vector<std::vector<std::uint8_t>> all_to_all(std::vector<std::vector<std::uint8_t>> to_each,
+                                                            const std::vector<std::size_t>* from_each = nullptr) = 0;
   // The lowest rank whose `failed` is true, or -1 when none failed.
   virtual int first_failed(bool failed) = 0;
   // A rank that cannot go on in the middle of a session (the others wait for it in a
