@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <stdexcept>
+#include <vector>
 
 namespace gazecast::client {
 
@@ -11,17 +12,33 @@ SwapDecision agree_on_frame(SwapBarrier& b, std::int64_t last_shown, std::span<c
   std::int64_t newest = -1;
   for (std::int64_t f : held)
     if (f > last_shown) newest = std::max(newest, f);
-  const std::int64_t local[2] = {newest, done ? 1 : 0};
+  // One collective in the usual case: with the minimum of the newest frames and the done flags
+  // go the window's "held" flags (1 or 0 each: their minimum is the AND) for the window that
+  // starts after the last shown frame, which every node knows before the round.
+  const std::int64_t first = last_shown + 1;
+  std::vector<std::int64_t> local(2 + kSwapWindow, 0);
+  local[0] = newest;
+  local[1] = done ? 1 : 0;
+  for (std::int64_t f : held)
+    if (f >= first && f < first + kSwapWindow) local[static_cast<std::size_t>(2 + f - first)] = 1;
   const auto global = b.all_min(local);
   const std::int64_t min_newest = global[0];
   const bool all_done = global[1] == 1;
   // The window of frames every node can name: starts after the last shown frame, but never
   // further back than 64 frames below the newest frame all nodes have reached.
-  const std::int64_t base = std::max(last_shown + 1, min_newest - (kSwapWindow - 1));
-  std::uint64_t mask = 0;
-  for (std::int64_t f : held)
-    if (f >= base && f < base + kSwapWindow) mask |= std::uint64_t{1} << (f - base);
-  const std::uint64_t common = b.all_and(mask);
+  const std::int64_t base = std::max(first, min_newest - (kSwapWindow - 1));
+  std::uint64_t common = 0;
+  if (base == first) {
+    for (int i = 0; i < kSwapWindow; ++i)
+      if (global[static_cast<std::size_t>(2 + i)] == 1) common |= std::uint64_t{1} << i;
+  } else {
+    // Every node is more than a window ahead of the last shown frame (after an outage, a
+    // restarted server): a second collective over the window below the newest common frame.
+    std::uint64_t mask = 0;
+    for (std::int64_t f : held)
+      if (f >= base && f < base + kSwapWindow) mask |= std::uint64_t{1} << (f - base);
+    common = b.all_and(mask);
+  }
   SwapDecision d;
   if (common != 0) {
     const int newest_bit = 63 - std::countl_zero(common);
