@@ -324,8 +324,9 @@ bench_wall_volume() {
 }
 # --- wall-volume-pairs: docs/benchmarks/wall.md "Rendered content", the K = 2 / K = 1 ratio as
 # alternating pairs (which order runs first is the first rank count), since one pair's ratio moves
-# with whatever else the machine does. About 6 minutes on a quiet machine: three pairs each way
-# on the default wall (120 frames), two each way on the thesis wall at 1/8 (36 frames).
+# with whatever else the machine does. About 4-6 minutes (228 s on 2026-12-18 at load 3-4): three
+# pairs each way on the default wall (120 frames), two each way on the thesis wall at 1/8 (36
+# frames). Each JSON's cpu_s (cpu_s.frame_loop) says which process took how much of the cores.
 bench_wall_volume_pairs() {
   need gazecast-bench gazecast-server gazecast-wall
   local mri=$MRI/ch2better.nii.gz i
