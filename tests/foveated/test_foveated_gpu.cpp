@@ -87,6 +87,56 @@ TEST(foveated_gpu, ConstantColourReconstructsExactlyAndNoRayIsCastOffScreen) {
   }
 }
 
+// The sparse view of a scene with varying colour: every cast ray's pixel shows that ray's own
+// colour - which is also the full reconstruction there, the own ray holding the whole Sibson
+// weight - and every other pixel the background (the sparse view shares the full
+// reconstruction's fetches, so a wrong slot or a leaked weighted mean would show here).
+TEST(foveated_gpu, SparseViewShowsEachCastRaysOwnColourAndBackgroundElsewhere) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::build_mask(ft::small_config(128, 128));
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  gr::FoveatedOptions o;
+  o.readback = true;
+  o.temporal = false;
+  o.coarse_periphery = false;
+  std::uint8_t bg[4] = {0, 0, 0, 0};
+  for (int i = 0; i < 3; ++i) bg[i] = static_cast<std::uint8_t>(std::lround(o.render.background[std::size_t(i)] * 255.0f));
+  std::size_t varied = 0;  // cast pixels that show the volume, not the background
+  for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {5, 120}}) {
+    auto full = f->render(cam, {double(gx), double(gy), false}, o);
+    auto so = o;
+    so.sparse_only = true;
+    auto sparse = f->render(cam, {double(gx), double(gy), false}, so);
+    ASSERT_TRUE(full && sparse);
+    std::vector<bool> cast(128 * 128, false);
+    for (std::uint32_t i : ft::on_screen_rays(mask, gx, gy)) {
+      const int sx = static_cast<int>(mask.ray_x[i]) + gx - mask.screen_width;
+      const int sy = static_cast<int>(mask.ray_y[i]) + gy - mask.screen_height;
+      cast[std::size_t(sy) * 128 + std::size_t(sx)] = true;
+    }
+    std::size_t wrong_cast = 0, wrong_empty = 0;
+    for (int y = 0; y < 128; ++y) {
+      for (int x = 0; x < 128; ++x) {
+        const std::uint8_t* got = sparse->image.at(x, y);
+        if (cast[std::size_t(y) * 128 + std::size_t(x)]) {
+          wrong_cast += std::memcmp(got, full->image.at(x, y), 4) != 0;
+          varied += std::memcmp(got, bg, 4) != 0;
+        } else {
+          wrong_empty += std::memcmp(got, bg, 4) != 0;
+        }
+      }
+    }
+    EXPECT_EQ(wrong_cast, 0u) << "gaze " << gx << "," << gy;
+    EXPECT_EQ(wrong_empty, 0u) << "gaze " << gx << "," << gy;
+  }
+  EXPECT_GT(varied, 50u) << "the scene shows too little of the volume to test anything";
+}
+
 // A mask with one ray per pixel (and step factor 1) gives the regular image.
 TEST(foveated_gpu, OneRayPerPixelMaskReproducesTheRegularImage) {
   GAZECAST_REQUIRE_GPU(ctx);
