@@ -118,6 +118,31 @@ double resolvable_detail_px(const Wall& wall, const Viewer& v, double x_px, doub
   return resolvable_angle_deg(a, e) / pixel_deg;
 }
 
+namespace {
+
+// Visits every macroblock of the node (x0, y0, width_px x height_px) with the point of it nearest
+// the viewer's gaze, in node pixels, and that point's eccentricity for the viewer: the point where
+// the viewer needs the most of the macroblock, so one value per macroblock is conservative.
+template <class Visit>
+void for_each_macroblock_nearest_gaze(const Wall& wall, int x0, int y0, int width_px, int height_px, const Viewer& v,
+                                      Visit&& visit) {
+  const int mb_width = (width_px + 15) / 16;
+  const int mb_height = (height_px + 15) / 16;
+  const double gx = v.gaze.x * wall.pixels_per_metre_x() - x0;  // node pixels
+  const double gy = (wall.height_m - v.gaze.y) * wall.pixels_per_metre_y() - y0;
+  for (int my = 0; my < mb_height; ++my) {
+    const double ny = std::clamp(gy, my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
+    for (int mx = 0; mx < mb_width; ++mx) {
+      const double nx = std::clamp(gx, mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
+      const Vec3 pt{(nx + x0) / wall.pixels_per_metre_x(), wall.height_m - (ny + y0) / wall.pixels_per_metre_y(), 0.0};
+      const double e = angle_between_deg(pt - v.eye, v.gaze - v.eye);
+      visit(static_cast<std::size_t>(my) * mb_width + mx, nx + x0, ny + y0, e);
+    }
+  }
+}
+
+}  // namespace
+
 QpMap acuity_qp_map(const Wall& wall, int x0, int y0, int width_px, int height_px, const std::vector<Viewer>& viewers,
                     const AcuityQpParams& p) {
   QpMap m;
@@ -126,26 +151,18 @@ QpMap acuity_qp_map(const Wall& wall, int x0, int y0, int width_px, int height_p
   m.qp.assign(static_cast<std::size_t>(m.mb_width) * m.mb_height, static_cast<std::int8_t>(p.worst_qp));
   for (const Viewer& v : viewers) {
     if (!(v.eye.z > 0)) continue;
-    const double gx = v.gaze.x * wall.pixels_per_metre_x() - x0;  // node pixels
-    const double gy = (wall.height_m - v.gaze.y) * wall.pixels_per_metre_y() - y0;
-    for (int my = 0; my < m.mb_height; ++my) {
-      const double ny = std::clamp(gy, my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
-      for (int mx = 0; mx < m.mb_width; ++mx) {
-        const double nx = std::clamp(gx, mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
-        // A display shows nothing finer than its pixel: a viewer who resolves less than a pixel
-        // needs single pixels kept, no more (the Nyquist limit of sampling_density too).
-        const double detail = std::max(1.0, resolvable_detail_px(wall, v, nx + x0, ny + y0, p.acuity));
-        const Vec3 pt{(nx + x0) / wall.pixels_per_metre_x(), wall.height_m - (ny + y0) / wall.pixels_per_metre_y(), 0.0};
-        const double e = angle_between_deg(pt - v.eye, v.gaze - v.eye);
-        int q = p.threshold == AcuityQpParams::Threshold::foveal
-                    ? p.relation.coarsest_qp_within(detail)
-                    : p.relation.coarsest_qp_within(detail, visibility_threshold_rms(p, e));
-        if (e <= p.floor_deg) q = std::min(q, p.floor_qp);
-        q = std::clamp(q, p.best_qp, p.worst_qp);
-        auto& cell = m.qp[static_cast<std::size_t>(my) * m.mb_width + mx];
-        cell = static_cast<std::int8_t>(std::min<int>(cell, q));
-      }
-    }
+    for_each_macroblock_nearest_gaze(wall, x0, y0, width_px, height_px, v,
+                                     [&](std::size_t cell, double wx, double wy, double e) {
+      // A display shows nothing finer than its pixel: a viewer who resolves less than a pixel
+      // needs single pixels kept, no more (the Nyquist limit of sampling_density too).
+      const double detail = std::max(1.0, resolvable_detail_px(wall, v, wx, wy, p.acuity));
+      int q = p.threshold == AcuityQpParams::Threshold::foveal
+                  ? p.relation.coarsest_qp_within(detail)
+                  : p.relation.coarsest_qp_within(detail, visibility_threshold_rms(p, e));
+      if (e <= p.floor_deg) q = std::min(q, p.floor_qp);
+      q = std::clamp(q, p.best_qp, p.worst_qp);
+      m.qp[cell] = static_cast<std::int8_t>(std::min<int>(m.qp[cell], q));
+    });
   }
   return m;
 }
@@ -161,19 +178,11 @@ DetailMap acuity_detail_map(const Wall& wall, int x0, int y0, int width_px, int 
   m.detail_px.assign(n, any ? std::numeric_limits<float>::infinity() : 1.0f);
   for (const Viewer& v : viewers) {
     if (!(v.eye.z > 0)) continue;
-    const double gx = v.gaze.x * wall.pixels_per_metre_x() - x0;  // node pixels
-    const double gy = (wall.height_m - v.gaze.y) * wall.pixels_per_metre_y() - y0;
-    for (int my = 0; my < m.mb_height; ++my) {
-      const double ny = std::clamp(gy, my * 16.0, std::min<double>(height_px, my * 16.0 + 16));
-      for (int mx = 0; mx < m.mb_width; ++mx) {
-        const double nx = std::clamp(gx, mx * 16.0, std::min<double>(width_px, mx * 16.0 + 16));
-        const Vec3 pt{(nx + x0) / wall.pixels_per_metre_x(), wall.height_m - (ny + y0) / wall.pixels_per_metre_y(), 0.0};
-        const double e = angle_between_deg(pt - v.eye, v.gaze - v.eye);
-        const double detail = e <= fovea_deg ? 1.0 : std::max(1.0, resolvable_detail_px(wall, v, nx + x0, ny + y0, acuity));
-        auto& cell = m.detail_px[static_cast<std::size_t>(my) * m.mb_width + mx];
-        cell = std::min(cell, static_cast<float>(detail));
-      }
-    }
+    for_each_macroblock_nearest_gaze(wall, x0, y0, width_px, height_px, v,
+                                     [&](std::size_t cell, double wx, double wy, double e) {
+      const double detail = e <= fovea_deg ? 1.0 : std::max(1.0, resolvable_detail_px(wall, v, wx, wy, acuity));
+      m.detail_px[cell] = std::min(m.detail_px[cell], static_cast<float>(detail));
+    });
   }
   return m;
 }
