@@ -61,6 +61,14 @@ need() {
 
 loadavg() { cut -d' ' -f1-3 /proc/loadavg; }
 
+# publish_plot SRC NAME: a plot a page shows goes next to the page when the JSON goes into the
+# repository's own data folder (the default --out), else next to the JSON, so a rerun into another
+# folder leaves the working tree clean (each later block's run JSON records a dirty tree otherwise).
+publish_plot() {
+  if [ "$OUT" = "$ROOT/docs/benchmarks/data" ]; then cp "$1" "$ROOT/docs/benchmarks/$2" || true
+  else cp "$1" "$OUT/$2" || true; fi
+}
+
 # run_block NAME: runs bench_NAME and writes NAME-run.json.
 run_block() {
   local name=$1 start load0 t0 t1
@@ -256,7 +264,7 @@ bench_faults() {
 
 # --- adapt: docs/benchmarks/adapt.md (gazecast-bench adapt, issue 15). Owner: the adaptive-rendering
 # engineer. Each run replays a shipped 30 s sequence at 512^2 in four modes (61 frames each) and
-# keeps its per-frame CSV next to the JSON; the plots are copied next to the page. All four
+# keeps its per-frame CSV next to the JSON; the plots are copied next to the page (publish_plot). All four
 # (Mandelbulb, high-frequency, MRI, Mandelbulb foveated at the Mandelbulb's T) take 140 s at high
 # priority on a quiet machine (2026-12-17, 2ffc766, the gradient-texture raycaster: T, chosen from
 # the run's own frames, falls with the renderer and the run time with it); 384 s at nice -15
@@ -268,13 +276,13 @@ bench_adapt() {
   for s in mandelbulb highfreq mri; do
     "$BIN/gazecast-bench" adapt --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" \
       --json "$OUT/adapt-$s.json" --out-dir "$SCRATCH/adapt-$s"
-    cp "$SCRATCH/adapt-$s/frame_times.png" "$ROOT/docs/benchmarks/adapt-$s.png" || true
+    publish_plot "$SCRATCH/adapt-$s/frame_times.png" "adapt-$s.png"
     cp "$SCRATCH/adapt-$s/frames.csv" "$OUT/adapt-$s-frames.csv"
   done
   t=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['target_ms'])" "$OUT/adapt-mandelbulb.json")
   "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" \
     --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
-  cp "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "$ROOT/docs/benchmarks/adapt-mandelbulb-foveated.png" || true
+  publish_plot "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "adapt-mandelbulb-foveated.png"
   cp "$SCRATCH/adapt-mandelbulb-foveated/frames.csv" "$OUT/adapt-mandelbulb-foveated-frames.csv"
   # The noise floor (adapt.md "Noise and model error"): one fixed frame 40 times and three
   # no-adaption passes over each sequence, lavapipe's default threads (one per core); the
