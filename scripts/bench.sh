@@ -332,13 +332,14 @@ bench_wall_volume() {
 }
 # --- wall-volume-pairs: docs/benchmarks/wall.md "Rendered content", the K = 2 / K = 1 ratio as
 # alternating pairs (which order runs first is the first rank count), since one pair's ratio moves
-# with whatever else the machine does. About 4-6 minutes (228 s on 2026-12-18 at load 3-4): three
-# pairs each way on the default wall (120 frames), two each way on the thesis wall at 1/8 (36
-# frames). Each JSON's cpu_s (cpu_s.frame_loop) says which process took how much of the cores.
+# with whatever else the machine does. About 5-6 minutes (on 2026-12-18, baea51a: 245 s for three
+# pairs each way plus 99 s for two more on the default wall): five pairs each way on the default
+# wall (120 frames), two each way on the thesis wall at 1/8 (36 frames). Each JSON's cpu_s
+# (cpu_s.frame_loop) says which process took how much of the cores.
 bench_wall_volume_pairs() {
   need gazecast-bench gazecast-server gazecast-wall
   local mri=$MRI/ch2better.nii.gz i
-  for i in 1 2 3; do
+  for i in 1 2 3 4 5; do
     LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
       --tf tissue --server-ranks 2 --compare-server-ranks 1 --json "$OUT/wall-volume-n4-k2-vs-k1-pair$i.json"
     LP_NUM_THREADS=1 "$BIN/gazecast-bench" --log-level warn wall --nodes 4 --frames 120 --content volume --volume "$mri" \
