@@ -126,19 +126,38 @@ TEST(Prefilter, ChromaPlanesTakeTheLevelOneLower) {
   EXPECT_TRUE(std::all_of(img.y.begin(), img.y.end(), [](std::uint8_t v) { return v == 100; }));
 }
 
-// A real x264 stream: one node of 320 x 320 px on a 0.64 m square (2 mm pixels), a viewer 1 m
-// away looking at its centre. The acuity session with the prefilter sends fewer bits than the
-// same session without it, and the prefilter map keeps the gaze's macroblocks at level 0.
-TEST(Prefilter, BitsFallOnARealX264Stream) {
-  const WallLayout layout = WallLayout::grid(320, 320, 0.64, 0.64, 1, 1);
+namespace {
+
+// The real-stream tests' node: 320 x 320 px on a 0.64 m square (2 mm pixels).
+WallLayout one_node_of_2mm_pixels() { return WallLayout::grid(320, 320, 0.64, 0.64, 1, 1); }
+
+// A foveated acuity session with the QP 29 floor within 2.5 deg, on one encoder thread.
+SessionConfig acuity_session() {
   SessionConfig s;
   s.mode = Mode::foveated;
   s.regions = Regions::acuity;
   s.acuity.floor_deg = 2.5;
   s.acuity.floor_qp = 29;
   s.encoder.threads = 1;
+  return s;
+}
+
+// One viewer 1 m in front of the node's centre, looking at it.
+Gaze viewer_1m_before_the_centre() {
   Gaze gaze;
   gaze.viewers.push_back({{0.32, 0.32, 1.0}, {0.32, 0.32, 0.0}});
+  return gaze;
+}
+
+}  // namespace
+
+// A real x264 stream: one node of 320 x 320 px on a 0.64 m square (2 mm pixels), a viewer 1 m
+// away looking at its centre. The acuity session with the prefilter sends fewer bits than the
+// same session without it, and the prefilter map keeps the gaze's macroblocks at level 0.
+TEST(Prefilter, BitsFallOnARealX264Stream) {
+  const WallLayout layout = one_node_of_2mm_pixels();
+  SessionConfig s = acuity_session();
+  const Gaze gaze = viewer_1m_before_the_centre();
   SyntheticScene scene(512, 7);
   std::vector<ImageRGBA8> frames(3);
   for (int i = 0; i < 3; ++i) scene.render(i, 30, 320, 320, frames[static_cast<std::size_t>(i)]);
@@ -171,16 +190,10 @@ TEST(Prefilter, BitsFallOnARealX264Stream) {
 // frames on the blurred reference stayed 0.6 dB short here for good: x264 skips macroblocks
 // whose residual quantises to zero, the blur stays.)
 TEST(Prefilter, RefinementEncodesTheStillPictureUnfiltered) {
-  const WallLayout layout = WallLayout::grid(320, 320, 0.64, 0.64, 1, 1);
-  SessionConfig s;
-  s.mode = Mode::foveated;
-  s.regions = Regions::acuity;
-  s.acuity.floor_deg = 2.5;
-  s.acuity.floor_qp = 29;
-  s.encoder.threads = 1;
+  const WallLayout layout = one_node_of_2mm_pixels();
+  SessionConfig s = acuity_session();
   s.refine = {.enabled = true, .target_qp = 31, .step = 8};
-  Gaze gaze;
-  gaze.viewers.push_back({{0.32, 0.32, 1.0}, {0.32, 0.32, 0.0}});
+  const Gaze gaze = viewer_1m_before_the_centre();
   SyntheticScene scene(512, 7);
   ImageRGBA8 pic;
   scene.render(0, 30, 320, 320, pic);
