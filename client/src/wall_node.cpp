@@ -735,8 +735,10 @@ class Swapper {
       held_.frames.erase(held_.frames.begin(), std::next(it));
     }
     const std::int64_t frame_index = key & 0xffffffff;
-    // (swaps_ holds this frame's entry when the dump rule below is checked.)
-    const bool dump_due = cfg_.dump_every > 0 && (swaps_.size() + 1) % static_cast<std::size_t>(cfg_.dump_every) == 1;
+    // The first shown frame and every dump_every-th after it. swaps_ gets this frame's entry
+    // below, so its size is how many were shown before (the old (n + 1) % k == 1 was the same
+    // for k > 1 and never true for k = 1).
+    const bool dump_due = cfg_.dump_every > 0 && swaps_.size() % static_cast<std::size_t>(cfg_.dump_every) == 0;
     const bool save_due = saver_.wants(frame_index);
     // Converted only when something looks at it: the window, or a dump or save of this frame
     // (the benchmark keeps pictures for a few saved frames, and converting all the others took

@@ -32,6 +32,23 @@ TEST(WallSession, ThreeNodesSwapInLockstepAndShowNearlyEveryFrame) {
   }
 }
 
+// --dump-every 1 dumps every shown frame of every node (the rule once dumped none for 1: the
+// first shown frame and every n-th after it, counted as (shown + 1) % n == 1).
+TEST(WallSession, DumpEveryOneWritesEveryShownFrame) {
+  constexpr int kFrames = 12;
+  auto dir = fresh_dir("dump-every");
+  Session s = run_session(dir, 2, kFrames, {"--dump-dir", (dir / "dump").string(), "--dump-every", "1", "--max-lag", "32"});
+  ASSERT_EQ(s.ranks.size(), 2u);
+  ASSERT_TRUE(fs::is_directory(dir / "dump")) << "nothing was dumped:\n" << tail(dir / "wall.log");
+  for (int r = 0; r < 2; ++r) {
+    std::size_t pngs = 0;
+    for (const auto& e : fs::directory_iterator(dir / "dump"))
+      pngs += e.path().filename().string().rfind("node" + std::to_string(r) + "_frame", 0) == 0;
+    EXPECT_GT(pngs, 0u) << "node " << r;
+    EXPECT_EQ(pngs, s.ranks[static_cast<std::size_t>(r)]["swaps"].size()) << "node " << r;
+  }
+}
+
 TEST(WallSession, FovealRegionChangeReachesTheServersQpMapWithinTwoFrames) {
   auto dir = fresh_dir("fovea");
   // Two walkers: regions change every frame as they move along the wall.
