@@ -227,6 +227,16 @@ class Receiver {
     });
   }
 
+  // Pushes a packet into the assembler; true when it took it (not a duplicate, not too late).
+  // The time of the last packet taken decides when a frame lost whole is probed (next_tick_in).
+  bool accept(std::span<const std::uint8_t> d, std::int64_t now) {
+    const auto before = assembler_.stats().packets_accepted;
+    assembler_.push(d, now);
+    if (assembler_.stats().packets_accepted == before) return false;
+    last_accept_us_ = now;
+    return true;
+  }
+
   void on_datagram(std::span<const std::uint8_t> d, std::int64_t now) {
     if (in_outage_) end_outage(now);
     if (!got_any_) {
@@ -247,20 +257,11 @@ class Receiver {
     }
     // Parity (payload type 97) goes to the FEC decoder only; media to both. What FEC rebuilds
     // enters the assembler as if it had arrived now.
-    if (!FecDecoder::is_parity(d)) {
-      const auto accepted = assembler_.stats().packets_accepted;
-      assembler_.push(d, now);
-      if (assembler_.stats().packets_accepted > accepted) last_accept_us_ = now;
-    }
+    if (!FecDecoder::is_parity(d)) accept(d, now);
     for (const auto& r : fec_.push(d)) {
       // Useful when the assembler took it; a parity that overtook the last packet of its row
       // (jitter) rebuilds one that is still on its way, and that copy is then a duplicate.
-      const auto accepted = assembler_.stats().packets_accepted;
-      assembler_.push(r, now);
-      if (assembler_.stats().packets_accepted > accepted) {
-        ++fec_useful_;
-        last_accept_us_ = now;
-      }
+      if (accept(r, now)) ++fec_useful_;
     }
     drain();
     send_nacks(now);
