@@ -230,13 +230,6 @@ void refine_map(foveation::QpMap& map, const RefineParams& r, int still) {
     q = static_cast<std::int8_t>(std::min<int>(q, lowered));
   }
 }
-// The prefilter while refining: none. Refinement aims at the whole wall at the target QP's
-// quality, and detail brought back into a P frame (a level per frame was tried, and all at
-// once) stays in x264's dead zone: a macroblock whose residual quantises to zero is skipped, the
-// blur stays (0.3-0.6 dB short of the target for good).
-void refine_blur(BlurMap& map, int still) {
-  if (still > 0) std::fill(map.level.begin(), map.level.end(), 0.0f);
-}
 }  // namespace
 
 Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const Gaze& gaze) {
@@ -257,10 +250,13 @@ Result<WallFrame> WallEncoder::encode(const RgbaView& wall_frame, const Gaze& ga
         if (n.still > 0) {
           refine_map(map, s.config.refine, n.still);
           if (blur) {
-            refine_blur(*blur, n.still);
-            // The blurred reference would keep P macroblocks skipped (x264's dead zone): the
+            // No prefilter while refining: refinement aims at the whole wall at the target QP's
+            // quality, and detail brought back into a P frame (a level per frame was tried, and
+            // all at once) stays in x264's dead zone: a macroblock whose residual quantises to
+            // zero is skipped, the blur stays (0.3-0.6 dB short of the target for good). So the
             // first still frame is coded afresh, the later ones refine it as without the filter.
             if (n.still == 1) s.nodes[k].encoder.request_keyframe();
+            blur.reset();
           }
         }
         out.refine_steps.push_back(n.still);
