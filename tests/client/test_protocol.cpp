@@ -759,6 +759,7 @@ TEST(Assembler, RetriesWaitForTheMeasuredRoundTripWhereTheDeadlineLeavesRoom) {
   FrameAssembler a(cfg);
   Stream s(1000);
   const std::int64_t t = ask_for_a_packet_after_training(a, s, 40000);
+  ASSERT_FALSE(HasFailure()) << "the first request was not sent";
   ASSERT_EQ(a.stats().nack_rtt_us, 40000);  // every training sample was exactly 40 ms
   EXPECT_TRUE(a.take_nacks(t + 2100 + 8000).empty());   // the short spacing would have asked here
   EXPECT_TRUE(a.take_nacks(t + 2100 + 39000).empty());  // the answer may still be on its way
@@ -777,6 +778,7 @@ TEST(Assembler, RetriesKeepTheShortSpacingWhereOnlyEarlyRequestsCanBeAnswered) {
   FrameAssembler a(cfg);
   Stream s(1000);
   const std::int64_t t = ask_for_a_packet_after_training(a, s, 20000);
+  ASSERT_FALSE(HasFailure()) << "the first request was not sent";
   EXPECT_EQ(a.take_nacks(t + 2100 + 8000).size(), 1u);
   EXPECT_EQ(a.take_nacks(t + 2100 + 16000).size(), 1u);
 }
