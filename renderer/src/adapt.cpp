@@ -1,5 +1,7 @@
 #include "gazecast/renderer/adapt.hpp"
 
+#include "gazecast/common/stats.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -78,10 +80,7 @@ double pairwise_robust_log_sd(const std::vector<std::vector<double>>& repeats) {
         if (r[a] > 0 && r[b] > 0) d.push_back(std::fabs(std::log(r[a] / r[b])));
   }
   if (d.empty()) return 0.0;
-  std::sort(d.begin(), d.end());
-  const std::size_t m = d.size() / 2;
-  const double median = d.size() % 2 ? d[m] : 0.5 * (d[m - 1] + d[m]);
-  return 1.4826 * median / std::sqrt(2.0);
+  return 1.4826 * percentile(std::move(d), 50.0) / std::sqrt(2.0);
 }
 
 double pass_corrected_log_sd(const std::vector<std::vector<double>>& repeats) {
