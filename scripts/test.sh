@@ -8,7 +8,12 @@ root="$(cd "$here/.." && pwd)"
 "$here/setup.sh" --deps-only
 cd "$root"
 # lavapipe and Xvfb want a private runtime folder; no display is assumed (tests start Xvfb).
-export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d /tmp/gazecast-xdg.XXXXXX)}"
+# A folder made here is removed when the script exits, pass or fail.
+if [[ -z "${XDG_RUNTIME_DIR:-}" ]]; then
+  XDG_RUNTIME_DIR="$(mktemp -d /tmp/gazecast-xdg.XXXXXX)"
+  trap 'rm -rf "$XDG_RUNTIME_DIR"' EXIT
+fi
+export XDG_RUNTIME_DIR
 chmod 700 "$XDG_RUNTIME_DIR"
 unset DISPLAY
 cmake --preset ci >/dev/null

@@ -5,8 +5,6 @@
 // recomputed here from the raw parts of each report (per-configuration CSV, dumped .264 files,
 // the server's and every rank's own JSON), never taken from the figure under test.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -19,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "gazecast_test/cli.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -26,28 +26,9 @@ namespace {
 
 const std::string kBench = std::string(GAZECAST_BIN_DIR) + "/gazecast-bench";
 
-struct Run {
-  int code;
-  std::string output;
-};
+gazecast::test::CommandResult run(const std::string& args) { return gazecast::test::run_command(kBench + " " + args); }
 
-Run run(const std::string& args) {
-  std::string cmd = kBench + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return {-1, "popen failed"};
-  std::string out;
-  char buf[4096];
-  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
-fs::path work_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("gazecast-bench-invariants-" + std::to_string(::getpid())) / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path work_dir(const std::string& name) { return gazecast::test::scratch_dir("gazecast-bench-invariants", name); }
 
 json load(const fs::path& p) {
   std::ifstream in(p);

@@ -1,6 +1,5 @@
 // Integration: the built gazecast-gaze on the sample recordings, checked through its JSON.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "gazecast_test/cli.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -16,25 +17,11 @@ namespace {
 const std::string kBin = std::string(GAZECAST_BIN_DIR) + "/gazecast-gaze";
 std::string data(const std::string& name) { return std::string(GAZECAST_TEST_DATA_DIR) + "/gaze/" + name; }
 
-struct Run {
-  int code;
-  std::string output;  // stdout and stderr
-};
+gazecast::test::CommandResult run(const std::string& args) { return gazecast::test::run_command(kBin + " " + args); }
 
-Run run(const std::string& args) {
-  std::string cmd = kBin + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return {-1, "popen failed"};
-  std::string out;
-  char buf[4096];
-  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
+// One scratch folder per process, created on first use and removed at exit if every test passed.
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("gazecast-gaze-cli-" + std::to_string(::getpid()));
-  fs::create_directories(d);
+  static const fs::path d = gazecast::test::scratch_dir("gazecast-gaze-cli", "out");
   return d;
 }
 

@@ -4,10 +4,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <system_error>
+#include <vector>
 
 namespace gazecast::test {
 
@@ -29,12 +33,39 @@ inline CommandResult run_command(const std::string& command_line) {
   return r;
 }
 
-// An empty folder under the temp directory, unique per process: <prefix>-<pid>-<name>.
+// Folders removed when the test process exits, unless a test in it failed: then they stay, so
+// what the tool under test wrote can still be read. Without this every CLI test run left its
+// scratch folders in /tmp (hundreds after a day of CI runs).
+class ScratchFolders {
+ public:
+  static ScratchFolders& instance() {
+    static ScratchFolders folders;
+    return folders;
+  }
+  void remove_at_exit(const std::filesystem::path& dir) { dirs_.push_back(dir); }
+  ScratchFolders(const ScratchFolders&) = delete;
+  ScratchFolders& operator=(const ScratchFolders&) = delete;
+  ~ScratchFolders() {
+    if (unit_test_->Failed()) return;
+    std::error_code ec;  // a folder already gone, or one a test still holds, is not an error here
+    for (const auto& d : dirs_) std::filesystem::remove_all(d, ec);
+  }
+
+ private:
+  // GoogleTest's singleton is created first, so it is destroyed after this one.
+  ScratchFolders() : unit_test_(::testing::UnitTest::GetInstance()) {}
+  ::testing::UnitTest* unit_test_;
+  std::vector<std::filesystem::path> dirs_;
+};
+
+// An empty folder under the temp directory, unique per process: <prefix>-<pid>-<name>; removed
+// when the process exits if every test passed.
 inline std::filesystem::path scratch_dir(const std::string& prefix, const std::string& name) {
   namespace fs = std::filesystem;
   fs::path d = fs::temp_directory_path() / (prefix + "-" + std::to_string(::getpid()) + "-" + name);
   fs::remove_all(d);
   fs::create_directories(d);
+  ScratchFolders::instance().remove_at_exit(d);
   return d;
 }
 
