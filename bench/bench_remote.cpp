@@ -28,6 +28,7 @@
 #include "gazecast/client/h264_rtp.hpp"
 #include "gazecast/client/relay.hpp"
 #include "gazecast/client/remote.hpp"
+#include "gazecast/client/remote_levels.hpp"
 #include "gazecast/client/samples_payload.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image_quality.hpp"
@@ -76,9 +77,14 @@ struct RemoteConfig {
   bool no_coders = false;       // skip the coder table
   // x264 rows of the coder table (parse_slot_variant): the cast-order and mask-slot layouts with
   // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
-  // stream at the ramp that meets foveated-h264's foveal PSNR.
+  // stream at the ramp that meets foveated-h264's foveal PSNR; then the screen-aligned level
+  // packing following the gaze and held, with ultrafast and veryfast, and at QP 29-45 (with 1 QP
+  // less per level: the periphery's coarse cells).
   std::vector<std::string> slots = {"order=cast,hold=0", "order=cast,hold=1", "hold=0", "hold=1",
-                                    "order=cast,hold=1,qp=31,worst=45,preset=veryfast"};
+                                    "order=cast,hold=1,qp=31,worst=45,preset=veryfast",
+                                    "order=levels,hold=0", "order=levels,hold=1", "order=levels,hold=1,preset=veryfast",
+                                    "order=levels,hold=1,preset=veryfast,worst=45",
+                                    "order=levels,hold=1,preset=veryfast,worst=45,lq=1"};
   std::uint32_t seed = 1;
   std::string device = "auto";
   std::string mask_cache;
@@ -550,8 +556,18 @@ struct SlotCoderOptions {
   bool cast_order = false;
   bool raster = false;
   bool fill = true;  // slots of rays not cast continue the last cast ray's value (false: black)
+  // levels: screen-aligned cells per density level (client/remote_levels.hpp), 4:2:0 RGB.
+  bool levels = false;
+  double level_bias = 0;     // added to the level before its floor (> 0: coarser cells, more sharing)
+  double level_qp_step = 0;  // QP lowered per level
+  int max_level = 4;
   std::string name() const {
-    char b[160];
+    char b[200];
+    if (levels) {
+      std::snprintf(b, sizeof(b), "x264-levels hold %.2g deg, QP %d-%d over %.3g deg, bias %.2g, -%.2g QP/level, max level %d, %s",
+                    hold_deg, best_qp, worst_qp, region_deg, level_bias, level_qp_step, max_level, preset.c_str());
+      return b;
+    }
     std::snprintf(b, sizeof(b), "x264-%s%s%s hold %.2g deg, QP %d-%d over %.3g deg, chroma +%d, %s", cast_order ? "cast" : "slots",
                   raster ? "-raster" : "", fill ? "" : " black", hold_deg, best_qp, worst_qp, region_deg, chroma_qp_offset, preset.c_str());
     return b;
@@ -576,14 +592,18 @@ Result<SlotCoderOptions> parse_slot_variant(const std::string& spec) {
       else if (k == "chroma") o.chroma_qp_offset = std::stoi(v);
       else if (k == "preset") o.preset = v;
       else if (k == "fill") o.fill = v != "0";
+      else if (k == "bias") o.level_bias = std::stod(v);
+      else if (k == "lq") o.level_qp_step = std::stod(v);
+      else if (k == "maxlevel") o.max_level = std::stoi(v);
       else if (k == "order") {
-        if (v != "slots" && v != "cast") return Error{"--slots: order=" + v + " (slots, cast)"};
+        if (v != "slots" && v != "cast" && v != "levels") return Error{"--slots: order=" + v + " (slots, cast, levels)"};
         o.cast_order = v == "cast";
+        o.levels = v == "levels";
       } else if (k == "mbs") {
         if (v != "z" && v != "raster") return Error{"--slots: mbs=" + v + " (z, raster)"};
         o.raster = v == "raster";
       }
-      else return Error{"--slots: unknown key '" + k + "' in '" + spec + "' (hold, qp, worst, region, chroma, preset)"};
+      else return Error{"--slots: unknown key '" + k + "' in '" + spec + "' (hold, qp, worst, region, chroma, preset, order, mbs, fill, bias, lq, maxlevel)"};
     } catch (const std::exception&) {
       return Error{"--slots: '" + v + "' is not a number in '" + spec + "'"};
     }
@@ -831,9 +851,23 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
       const double hold_deg = so.hold_deg;
       auto cast_fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
       auto client = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
-      SlotCoder coder(*sh.mask, so);
+      std::optional<SlotCoder> slot_coder;
+      std::optional<gc::LevelSamplesCoder> level_coder;
+      if (so.levels) {
+        gc::LevelCoderOptions lo;
+        lo.layout.bias = so.level_bias;
+        lo.layout.max_level = so.max_level;
+        lo.best_qp = so.best_qp;
+        lo.worst_qp = so.worst_qp;
+        lo.region_deg = so.region_deg;
+        lo.level_qp_step = so.level_qp_step;
+        lo.preset = so.preset;
+        level_coder.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), lo).value());
+      } else {
+        slot_coder.emplace(*sh.mask, so);
+      }
       GazeHold hold{hold_deg * ppd};
-      std::vector<double> b, enc_ms, dec_ms;
+      std::vector<double> b, enc_ms, dec_ms, shared;
       gr::QualitySum qf, qp;
       int moves = 0, idr = 0;
       std::array<int, 2> last{-1, -1};
@@ -843,12 +877,15 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
         auto cast = cast_fov.cast_samples(camera_at(sh.base_camera, cfg, k), {h[0], h[1], g.saccade}, sh.fo).value();
         if (cast.gaze_x != last[0] || cast.gaze_y != last[1]) ++moves;
         last = {cast.gaze_x, cast.gaze_y};
-        auto coded = coder.encode(cast.colours, cast.gaze_x, cast.gaze_y, g.x, g.y);
+        auto coded = level_coder ? level_coder->encode(cast.colours, cast.gaze_x, cast.gaze_y, g.x, g.y).value()
+                                 : slot_coder->encode(cast.colours, cast.gaze_x, cast.gaze_y, g.x, g.y);
+        if (level_coder) shared.push_back(static_cast<double>(level_coder->last_shared()) / std::max<std::size_t>(1, cast.colours.size()));
         idr += coded.idr ? 1 : 0;
         enc_ms.push_back(coded.encode_ms);
         b.push_back(static_cast<double>(coded.data.size() + coded.nals.size() * 40));
         const auto t0 = std::chrono::steady_clock::now();
-        auto colours = coder.decode(coded, cast.gaze_x, cast.gaze_y);
+        auto colours = level_coder ? level_coder->decode(coded.data, cast.gaze_x, cast.gaze_y, gr::kSampleNotCast).value()
+                                   : slot_coder->decode(coded, cast.gaze_x, cast.gaze_y);
         dec_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         auto img = client.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, colours}, show).value().image;
         if (auto it = dense_refs.find(k); it != dense_refs.end()) {
@@ -859,9 +896,12 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
       }
       const std::string name = so.name();
       auto r = row(name, b, qf, qp,
-                   "mask-slot layout (every mask ray a fixed packed pixel, Z-curve macroblocks), Y/Cb/Cr planes in luma, "
-                   "QP per macroblock from the foveal ramp at its cast ray nearest the true gaze, chroma planes +" +
-                       std::to_string(so.chroma_qp_offset) + "; colour only");
+                   so.levels ? "screen-aligned level packing (each cast ray in the 2^L px cell of its density level, one "
+                               "sub-picture per level, pull-push fill), RGB in 4:2:0, QP per macroblock from the foveal ramp "
+                               "at its screen point nearest the true gaze; colour only"
+                             : "mask-slot layout (every mask ray a fixed packed pixel, Z-curve macroblocks), Y/Cb/Cr planes in luma, "
+                               "QP per macroblock from the foveal ramp at its cast ray nearest the true gaze, chroma planes +" +
+                                   std::to_string(so.chroma_qp_offset) + "; colour only");
       r["variant"] = spec;
       r["hold_deg"] = hold_deg;
       r["best_qp"] = so.best_qp;
@@ -871,7 +911,23 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
       r["preset"] = so.preset;
       r["mask_offset_changes"] = moves;
       r["idr_frames"] = idr;
-      r["picture"] = std::to_string(coder.layout().width()) + "x" + std::to_string(coder.layout().height());
+      if (level_coder) {
+        const auto& lay = level_coder->layout();
+        r["picture"] = std::to_string(lay.picture_width()) + "x" + std::to_string(lay.picture_height());
+        nlohmann::json wins = nlohmann::json::array();
+        std::vector<std::size_t> per_level(8, 0);
+        for (std::size_t i = 0; i < sh.mask->ray_count(); ++i) ++per_level[static_cast<std::size_t>(lay.level_of(static_cast<std::uint32_t>(i)))];
+        for (const auto& w : lay.windows())
+          wins.push_back({{"level", w.level}, {"cells", std::to_string(w.cells_w) + "x" + std::to_string(w.cells_h)},
+                          {"at", std::to_string(w.pic_x) + "," + std::to_string(w.pic_y)},
+                          {"mask_rays", per_level[static_cast<std::size_t>(w.level)]}});
+        r["level_windows"] = wins;
+        r["level_bias"] = so.level_bias;
+        r["level_qp_step"] = so.level_qp_step;
+        r["shared_cell_fraction"] = to_json(summarize(shared));
+      } else {
+        r["picture"] = std::to_string(slot_coder->layout().width()) + "x" + std::to_string(slot_coder->layout().height());
+      }
       r["encode_ms"] = to_json(summarize(enc_ms));
       r["decode_unpack_ms"] = to_json(summarize(dec_ms));
       rows.push_back(r);
@@ -1102,8 +1158,9 @@ Body add_remote(CLI::App& app) {
   cmd->add_option("--orbit-deg-per-frame", cfg->orbit_deg_per_frame, "camera orbit per frame")->capture_default_str();
   cmd->add_flag("--no-coders", cfg->no_coders, "skip the coder table (raw / zstd-delta / x264-packed)");
   cmd->add_option("--slots", cfg->slots,
-                  "coder table: x264-slots rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P' "
-                  "(any subset; defaults 0, 29, 51, 10, 6, ultrafast)")
+                  "coder table: x264 rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P,"
+                  "order=slots|cast|levels,mbs=z|raster,fill=0|1,bias=B,lq=DQ,maxlevel=L' (any subset; defaults 0, 29, 51, 10, 6, "
+                  "ultrafast, slots, z, 1, 0, 0, 4; bias, lq, maxlevel: levels only)")
       ->delimiter(';')->capture_default_str();
   cmd->add_option("--seed", cfg->seed, "simulator and mask seed")->capture_default_str();
   cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | <index> | <name>")->capture_default_str();

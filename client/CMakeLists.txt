@@ -35,6 +35,7 @@ add_library(gazecast_client
   src/process.cpp
   src/relay.cpp
   src/remote.cpp
+  src/remote_levels.cpp
   src/remote_session.cpp)
 add_library(gazecast::client ALIAS gazecast_client)
 target_include_directories(gazecast_client PUBLIC include)

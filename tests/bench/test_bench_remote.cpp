@@ -39,7 +39,8 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // and the cast-order layout with the mask following the gaze and held for 2 deg.
   const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --mask-cache " +
                            (dir / "masks").string() + " --json " + (dir / "remote.json").string() +
-                           " --slots 'hold=0,qp=0,worst=0;order=cast,hold=0,qp=0,worst=0;order=cast,hold=0;order=cast,hold=2'",
+                           " --slots 'hold=0,qp=0,worst=0;order=cast,hold=0,qp=0,worst=0;order=cast,hold=0;order=cast,hold=2;"
+                           "order=levels,hold=0,qp=0,worst=0'",
                        out);
   ASSERT_EQ(code, 0) << out;
   std::ifstream in(dir / "remote.json");
@@ -84,9 +85,9 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // target, which the 1024^2 benchmark (100%) and test_remote_cli (>= 95% through gazecast-relay)
   // measure on longer sessions.
   EXPECT_GE(by["samples"]["shown_fraction_loss_5"].get<double>(), 0.9);
-  // Coders: raw, zstd-delta, x264-packed, the four x264 rows asked for; zstd-delta is smaller
+  // Coders: raw, zstd-delta, x264-packed, the five x264 rows asked for; zstd-delta is smaller
   // than raw and as exact.
-  ASSERT_EQ(doc["coders"].size(), 7u);
+  ASSERT_EQ(doc["coders"].size(), 8u);
   const json& raw = doc["coders"][0];
   const json& zstd = doc["coders"][1];
   EXPECT_EQ(raw["coder"], "raw");
@@ -99,7 +100,8 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // x264 at QP 0 in both layouts: the client reconstructs what the lossless coder gives, within
   // the Y/Cb/Cr rounding (a ray unpacked from another ray's slot would cost far more than 1 dB).
   const double exact = zstd["foveal_psnr_content_db"].get<double>();
-  for (int i : {3, 4}) {
+  // The level packing too (its foveal rays are in 1x1 cells; PSNR is luma's, which 4:2:0 keeps).
+  for (int i : {3, 4, 7}) {
     const json& c = doc["coders"][i];
     EXPECT_EQ(c["best_qp"], 0) << c.dump();
     EXPECT_GE(c["foveal_psnr_content_db"].get<double>(), exact - 1.0) << c["coder"];
@@ -107,6 +109,10 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   }
   EXPECT_EQ(doc["coders"][3]["coder"].get<std::string>().rfind("x264-slots", 0), 0u);
   EXPECT_EQ(doc["coders"][4]["coder"].get<std::string>().rfind("x264-cast", 0), 0u);
+  const json& levels = doc["coders"][7];
+  EXPECT_EQ(levels["coder"].get<std::string>().rfind("x264-levels", 0), 0u);
+  ASSERT_GE(levels["level_windows"].size(), 1u) << levels.dump();
+  EXPECT_EQ(levels["level_windows"][0]["level"], 0) << "the fovea's rays in 1x1 cells: " << levels.dump();
   // The held mask moves at most as often as the one following the gaze, and at least once
   // (the first frame places it).
   const int follow = doc["coders"][5]["mask_offset_changes"].get<int>(), held = doc["coders"][6]["mask_offset_changes"].get<int>();

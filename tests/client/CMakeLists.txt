@@ -11,6 +11,13 @@ gazecast_add_test(test_samples_payload
   LABELS unit
   TIMEOUT 60)
 
+# The samples' screen-aligned level packing for x264 (issue 16), with the real encoder and decoder.
+gazecast_add_test(test_remote_levels
+  SOURCES test_remote_levels.cpp
+  LIBS gazecast::client
+  LABELS unit
+  TIMEOUT 60)
+
 # The remote session as processes: gazecast-server --remote, gazecast-client, gazecast-relay.
 gazecast_add_test(test_remote_cli
   SOURCES test_remote_cli.cpp

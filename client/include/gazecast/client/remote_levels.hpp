@@ -1,0 +1,127 @@
+#pragma once
+// Screen-aligned level packing of a frame's cast samples for x264 (issue 16, "levels" coder).
+//
+// Every mask ray has a density level L (0..max_level) from the mask alone: the rays per pixel
+// around its origin, rho, give L = floor(log2(1 / rho) / 2 + bias), clamped. A cell of level L
+// is a 2^L x 2^L block of screen pixels on a grid aligned with the screen (cell (cx, cy) covers
+// pixels [cx 2^L, (cx + 1) 2^L) x [cy 2^L, (cy + 1) 2^L)). For a mask offset (gaze_x, gaze_y) a
+// cast ray at screen pixel (sx, sy) goes into cell (sx >> L, sy >> L) of its level. Each level
+// is a window of cells, a screen-aligned sub-picture whose size is fixed by the mask and whose
+// place on the screen follows the mask offset, and the windows are tiled into one picture. So the
+// camera's motion on the screen is motion inside each sub-picture, which x264's P-frames predict
+// with motion vectors, and a client holding the same mask derives the same assignment from the
+// mask offset alone. Rays of one level that meet in one cell share it (the server writes their
+// mean; the client gives each the cell's colour). Cells no ray fills are filled smoothly
+// (pull-push) so they cost few bits. docs/PROTOCOL.md "Level packing" is the normative text.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "gazecast/common/image.hpp"
+#include "gazecast/common/result.hpp"
+#include "gazecast/encoder/h264_decoder.hpp"
+#include "gazecast/encoder/h264_encoder.hpp"
+#include "gazecast/foveation/maps.hpp"
+#include "gazecast/stippling/mask.hpp"
+
+namespace gazecast::client {
+
+struct LevelLayoutOptions {
+  int max_level = 4;        // coarsest cells 16x16 px
+  double bias = 0.0;        // added to log2(1/rho)/2 before the floor: > 0 coarser cells (more sharing)
+  int density_block = 8;    // density: rays counted in blocks of this many mask pixels ...
+  int density_reach = 2;    // ... over (2 reach + 1)^2 blocks around a ray's block
+};
+
+struct LevelWindow {
+  int level = 0;
+  int cells_w = 0, cells_h = 0;  // the window's size in cells (fixed by the mask)
+  int pic_x = 0, pic_y = 0;      // its top-left in the packed picture (multiples of 16)
+  int ext_x0 = 0, ext_y0 = 0;    // extent of the level's rays relative to the mask centre (pixels)
+};
+
+// Where each cast ray of a frame goes: its packed pixel, in cast order.
+struct LevelAssignment {
+  int gaze_x = 0, gaze_y = 0;
+  std::vector<std::array<int, 2>> origin;  // per level: the window's first cell on the screen
+  std::vector<std::uint32_t> rays;         // the cast rays' mask indices (rays_on_screen)
+  std::vector<std::uint32_t> pixel;        // per cast ray: y * picture_width + x
+  std::size_t shared = 0;                  // cast rays that share their cell with an earlier ray
+};
+
+class LevelLayout {
+ public:
+  static Result<LevelLayout> create(const stippling::SamplingMask& mask, const LevelLayoutOptions& options = {});
+
+  int picture_width() const { return pic_w_; }
+  int picture_height() const { return pic_h_; }
+  const std::vector<LevelWindow>& windows() const { return windows_; }
+  int level_of(std::uint32_t ray) const { return level_[ray]; }
+  // The cast rays (rays_on_screen order) for a mask offset and their packed pixels.
+  LevelAssignment assign(int gaze_x, int gaze_y) const;
+  // The screen pixel at the centre of packed pixel (x, y), or nullopt outside every window.
+  std::optional<std::array<double, 3>> screen_of(const LevelAssignment& a, int x, int y) const;  // {sx, sy, cell px}
+  // Which window holds packed pixel (x, y) (-1: none).
+  int window_at(int x, int y) const;
+
+ private:
+  const stippling::SamplingMask* mask_ = nullptr;
+  std::vector<std::uint8_t> level_;
+  std::vector<LevelWindow> windows_;
+  int pic_w_ = 0, pic_h_ = 0;
+};
+
+// Fills the pixels of an RGB float picture whose weight is 0 by pull-push (averages of the
+// written pixels over a pyramid, pushed back down with bilinear interpolation), within each
+// window's tile (the window rounded up to 16 x 16) separately; pixels outside every tile become
+// mid grey. weight: one per pixel, > 0 where a ray wrote.
+void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight);
+
+struct LevelCoderOptions {
+  LevelLayoutOptions layout;
+  int best_qp = 29;          // foveal ramp (the wall's ramp shape, encoder::SessionConfig)
+  int worst_qp = 51;
+  double region_deg = 10;
+  double level_qp_step = 0;  // QP lowered by this much per level (a coarse cell stands for more pixels)
+  std::string preset = "ultrafast";
+  int keyframe_interval = 60;
+};
+
+// One x264 stream of level-packed samples: the server's encoder and the client's decoder (each
+// side uses its half).
+class LevelSamplesCoder {
+ public:
+  static Result<LevelSamplesCoder> create(const stippling::SamplingMask& mask, const foveation::QpMapParams& ramp_shape,
+                                          const LevelCoderOptions& options);
+  LevelSamplesCoder(LevelSamplesCoder&&) noexcept = default;
+  LevelSamplesCoder& operator=(LevelSamplesCoder&&) noexcept = default;
+
+  // Server: the cast colours (cast order for mask offset gaze_x/y, RGBA8 packed) coded, the QP
+  // ramp centred on the true gaze (tx, ty).
+  Result<encoder::EncodedFrame> encode(std::span<const std::uint32_t> cast, int gaze_x, int gaze_y, double tx, double ty);
+  // Client: decoded and moved to mask order (rays not cast renderer's kSampleNotCast = not_cast;
+  // opacity 255: the picture carries colour over the background).
+  Result<std::vector<std::uint32_t>> decode(std::span<const std::uint8_t> annex_b, int gaze_x, int gaze_y,
+                                            std::uint32_t not_cast);
+  const LevelLayout& layout() const { return layout_; }
+  std::size_t last_shared() const { return last_shared_; }
+  void request_keyframe();
+
+ private:
+  LevelSamplesCoder(LevelLayout layout, const stippling::SamplingMask& mask, foveation::QpMapParams ramp, LevelCoderOptions o,
+                    encoder::H264Encoder enc, encoder::H264Decoder dec);
+  LevelLayout layout_;
+  const stippling::SamplingMask* mask_;
+  foveation::QpMapParams ramp_;
+  LevelCoderOptions o_;
+  std::optional<encoder::H264Encoder> enc_;
+  std::optional<encoder::H264Decoder> dec_;
+  ImageRGBA8 pic_;
+  std::vector<float> rgb_, weight_;
+  std::size_t last_shared_ = 0;
+};
+
+}  // namespace gazecast::client

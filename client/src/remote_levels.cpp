@@ -1,0 +1,330 @@
+// Screen-aligned level packing of cast samples (remote_levels.hpp, docs/PROTOCOL.md "Level packing").
+#include "gazecast/client/remote_levels.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "gazecast/encoder/frame.hpp"
+
+namespace gazecast::client {
+namespace {
+
+int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+int round16(int v) { return (v + 15) / 16 * 16; }
+int screen_cells(int pixels, int level) { return (pixels + (1 << level) - 1) >> level; }
+
+// Each window's first cell on the screen for a mask offset: the cell of the level's leftmost
+// (topmost) ray, kept inside the screen's cells.
+std::array<int, 2> window_origin(const LevelWindow& w, int gaze_x, int gaze_y, int screen_w, int screen_h) {
+  const int s = 1 << w.level;
+  const int ox = std::clamp(floor_div(gaze_x + w.ext_x0, s), 0, screen_cells(screen_w, w.level) - w.cells_w);
+  const int oy = std::clamp(floor_div(gaze_y + w.ext_y0, s), 0, screen_cells(screen_h, w.level) - w.cells_h);
+  return {ox, oy};
+}
+
+}  // namespace
+
+Result<LevelLayout> LevelLayout::create(const stippling::SamplingMask& mask, const LevelLayoutOptions& o) {
+  if (o.max_level < 0 || o.max_level > 6) return Error{"level layout: max_level " + std::to_string(o.max_level) + " (0..6)"};
+  if (o.density_block < 1 || o.density_reach < 0) return Error{"level layout: density_block >= 1 and density_reach >= 0"};
+  if (mask.ray_count() == 0 || mask.screen_width <= 0 || mask.screen_height <= 0) return Error{"level layout: empty mask"};
+  LevelLayout l;
+  l.mask_ = &mask;
+  const int B = o.density_block;
+  const int bw = (mask.mask_width + B - 1) / B, bh = (mask.mask_height + B - 1) / B;
+  std::vector<int> count(static_cast<std::size_t>(bw) * bh, 0);
+  auto block_of = [&](std::size_t i) {
+    const int mx = static_cast<int>(std::floor(mask.ray_x[i])), my = static_cast<int>(std::floor(mask.ray_y[i]));
+    return std::array<int, 2>{std::clamp(mx / B, 0, bw - 1), std::clamp(my / B, 0, bh - 1)};
+  };
+  for (std::size_t i = 0; i < mask.ray_count(); ++i) {
+    auto b = block_of(i);
+    ++count[static_cast<std::size_t>(b[1]) * bw + b[0]];
+  }
+  // Summed-area table for the window counts.
+  std::vector<long> sat(static_cast<std::size_t>(bw + 1) * (bh + 1), 0);
+  for (int y = 0; y < bh; ++y)
+    for (int x = 0; x < bw; ++x)
+      sat[static_cast<std::size_t>(y + 1) * (bw + 1) + x + 1] = count[static_cast<std::size_t>(y) * bw + x] +
+                                                                 sat[static_cast<std::size_t>(y) * (bw + 1) + x + 1] +
+                                                                 sat[static_cast<std::size_t>(y + 1) * (bw + 1) + x] -
+                                                                 sat[static_cast<std::size_t>(y) * (bw + 1) + x];
+  const int R = o.density_reach;
+  l.level_.resize(mask.ray_count());
+  std::vector<std::array<int, 4>> ext(static_cast<std::size_t>(o.max_level) + 1, {1 << 30, 1 << 30, -(1 << 30), -(1 << 30)});
+  for (std::size_t i = 0; i < mask.ray_count(); ++i) {
+    auto b = block_of(i);
+    const int x0 = std::max(0, b[0] - R), x1 = std::min(bw, b[0] + R + 1);
+    const int y0 = std::max(0, b[1] - R), y1 = std::min(bh, b[1] + R + 1);
+    const long n = sat[static_cast<std::size_t>(y1) * (bw + 1) + x1] - sat[static_cast<std::size_t>(y0) * (bw + 1) + x1] -
+                   sat[static_cast<std::size_t>(y1) * (bw + 1) + x0] + sat[static_cast<std::size_t>(y0) * (bw + 1) + x0];
+    const double area = static_cast<double>(x1 - x0) * (y1 - y0) * B * B;
+    const double rho = static_cast<double>(std::max<long>(1, n)) / area;
+    const int level = std::clamp(static_cast<int>(std::floor(0.5 * std::log2(1.0 / rho) + o.bias)), 0, o.max_level);
+    l.level_[i] = static_cast<std::uint8_t>(level);
+    const int ox = static_cast<int>(std::floor(mask.ray_x[i])) - mask.screen_width;
+    const int oy = static_cast<int>(std::floor(mask.ray_y[i])) - mask.screen_height;
+    auto& e = ext[static_cast<std::size_t>(level)];
+    e = {std::min(e[0], ox), std::min(e[1], oy), std::max(e[2], ox), std::max(e[3], oy)};
+  }
+  for (int L = 0; L <= o.max_level; ++L) {
+    const auto& e = ext[static_cast<std::size_t>(L)];
+    if (e[2] < e[0]) continue;  // no ray of this level
+    LevelWindow w;
+    w.level = L;
+    w.ext_x0 = e[0];
+    w.ext_y0 = e[1];
+    w.cells_w = std::min((e[2] - e[0]) / (1 << L) + 2, screen_cells(mask.screen_width, L));
+    w.cells_h = std::min((e[3] - e[1]) / (1 << L) + 2, screen_cells(mask.screen_height, L));
+    l.windows_.push_back(w);
+  }
+  // Shelves, tallest first, as wide as the widest window.
+  std::vector<std::size_t> order(l.windows_.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return l.windows_[a].cells_h > l.windows_[b].cells_h; });
+  int width = 16;
+  for (const auto& w : l.windows_) width = std::max(width, round16(w.cells_w));
+  int x = 0, y = 0, shelf = 0;
+  for (std::size_t k : order) {
+    auto& w = l.windows_[k];
+    if (x + round16(w.cells_w) > width) {
+      y += shelf;
+      x = 0;
+      shelf = 0;
+    }
+    w.pic_x = x;
+    w.pic_y = y;
+    x += round16(w.cells_w);
+    shelf = std::max(shelf, round16(w.cells_h));
+  }
+  l.pic_w_ = width;
+  l.pic_h_ = std::max(16, y + shelf);
+  return l;
+}
+
+LevelAssignment LevelLayout::assign(int gaze_x, int gaze_y) const {
+  const auto& m = *mask_;
+  LevelAssignment a;
+  a.gaze_x = gaze_x;
+  a.gaze_y = gaze_y;
+  std::vector<int> window_of_level(8, -1);
+  for (std::size_t k = 0; k < windows_.size(); ++k) {
+    window_of_level[static_cast<std::size_t>(windows_[k].level)] = static_cast<int>(k);
+    a.origin.push_back(window_origin(windows_[k], gaze_x, gaze_y, m.screen_width, m.screen_height));
+  }
+  a.rays = stippling::rays_on_screen(m, gaze_x, gaze_y);
+  const auto& on = a.rays;
+  a.pixel.resize(on.size());
+  std::vector<std::uint8_t> used(static_cast<std::size_t>(pic_w_) * pic_h_, 0);
+  for (std::size_t k = 0; k < on.size(); ++k) {
+    const std::uint32_t i = on[k];
+    const int sx = static_cast<int>(std::floor(m.ray_x[i])) + gaze_x - m.screen_width;
+    const int sy = static_cast<int>(std::floor(m.ray_y[i])) + gaze_y - m.screen_height;
+    const int w = window_of_level[level_[i]];
+    const auto& win = windows_[static_cast<std::size_t>(w)];
+    const auto& org = a.origin[static_cast<std::size_t>(w)];
+    const int px = win.pic_x + (sx >> win.level) - org[0], py = win.pic_y + (sy >> win.level) - org[1];
+    const std::uint32_t p = static_cast<std::uint32_t>(py) * static_cast<std::uint32_t>(pic_w_) + static_cast<std::uint32_t>(px);
+    a.pixel[k] = p;
+    if (used[p]) ++a.shared;
+    used[p] = 1;
+  }
+  return a;
+}
+
+int LevelLayout::window_at(int x, int y) const {
+  for (std::size_t k = 0; k < windows_.size(); ++k) {
+    const auto& w = windows_[k];
+    if (x >= w.pic_x && y >= w.pic_y && x < w.pic_x + w.cells_w && y < w.pic_y + w.cells_h) return static_cast<int>(k);
+  }
+  return -1;
+}
+
+std::optional<std::array<double, 3>> LevelLayout::screen_of(const LevelAssignment& a, int x, int y) const {
+  const int k = window_at(x, y);
+  if (k < 0) return std::nullopt;
+  const auto& w = windows_[static_cast<std::size_t>(k)];
+  const auto& org = a.origin[static_cast<std::size_t>(k)];
+  const double s = 1 << w.level;
+  return std::array<double, 3>{(org[0] + x - w.pic_x + 0.5) * s, (org[1] + y - w.pic_y + 0.5) * s, s};
+}
+
+void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight) {
+  const int PW = layout.picture_width(), PH = layout.picture_height();
+  std::vector<std::uint8_t> inside(static_cast<std::size_t>(PW) * PH, 0);
+  for (const auto& win : layout.windows()) {
+    // The whole tile (the window rounded up to macroblocks) is filled, so x264's 4:2:0 chroma
+    // and its macroblocks at a window's edge see the fill's continuation, not the grey.
+    const int tw = round16(win.cells_w), th = round16(win.cells_h);
+    // Pyramid of (sum colour, sum weight) per level, each half the size of the one below.
+    struct Level {
+      int w, h;
+      std::vector<float> c, wt;
+    };
+    std::vector<Level> pyr;
+    Level base{tw, th, std::vector<float>(static_cast<std::size_t>(tw) * th * 3), std::vector<float>(static_cast<std::size_t>(tw) * th)};
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        inside[p] = 1;
+        const float w = weight[p] > 0 ? 1.0f : 0.0f;
+        base.wt[q] = w;
+        for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
+      }
+    pyr.push_back(std::move(base));
+    while (pyr.back().w > 1 || pyr.back().h > 1) {
+      const Level& lo = pyr.back();
+      Level up{(lo.w + 1) / 2, (lo.h + 1) / 2, {}, {}};
+      up.c.assign(static_cast<std::size_t>(up.w) * up.h * 3, 0.0f);
+      up.wt.assign(static_cast<std::size_t>(up.w) * up.h, 0.0f);
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x, u = static_cast<std::size_t>(y / 2) * up.w + x / 2;
+          up.wt[u] += lo.wt[q];
+          for (int c = 0; c < 3; ++c) up.c[u * 3 + c] += lo.c[q * 3 + c];
+        }
+      pyr.push_back(std::move(up));
+    }
+    // Normalise, then push: a cell with no weight takes its parent level's colour, bilinearly
+    // interpolated at the cell's centre, so filled areas are smooth ramps.
+    for (auto& lv : pyr)
+      for (std::size_t q = 0; q < lv.wt.size(); ++q)
+        if (lv.wt[q] > 0)
+          for (int c = 0; c < 3; ++c) lv.c[q * 3 + c] /= lv.wt[q];
+    if (pyr.back().wt[0] <= 0) std::fill(pyr.back().c.begin(), pyr.back().c.end(), 128.0f);
+    for (int n = static_cast<int>(pyr.size()) - 2; n >= 0; --n) {
+      Level& lo = pyr[static_cast<std::size_t>(n)];
+      const Level& up = pyr[static_cast<std::size_t>(n) + 1];
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
+          if (lo.wt[q] > 0) continue;
+          const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0), fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
+          const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+          const int x1 = std::min(x0 + 1, up.w - 1), y1 = std::min(y0 + 1, up.h - 1);
+          const double ax = fx - x0, ay = fy - y0;
+          for (int c = 0; c < 3; ++c) {
+            auto at = [&](int xx, int yy) { return up.c[(static_cast<std::size_t>(yy) * up.w + xx) * 3 + c]; };
+            lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) +
+                                                 ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1)));
+          }
+        }
+    }
+    const Level& out = pyr.front();
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        if (weight[p] > 0) continue;
+        for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = out.c[q * 3 + c];
+      }
+  }
+  for (std::size_t p = 0; p < inside.size(); ++p)
+    if (!inside[p])
+      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = 128.0f;
+}
+
+LevelSamplesCoder::LevelSamplesCoder(LevelLayout layout, const stippling::SamplingMask& mask, foveation::QpMapParams ramp,
+                                     LevelCoderOptions o, encoder::H264Encoder enc, encoder::H264Decoder dec)
+    : layout_(std::move(layout)), mask_(&mask), ramp_(ramp), o_(std::move(o)), enc_(std::move(enc)), dec_(std::move(dec)) {
+  pic_ = ImageRGBA8(layout_.picture_width(), layout_.picture_height());
+}
+
+Result<LevelSamplesCoder> LevelSamplesCoder::create(const stippling::SamplingMask& mask, const foveation::QpMapParams& ramp_shape,
+                                                    const LevelCoderOptions& o) {
+  if (o.best_qp < 0 || o.worst_qp < o.best_qp || o.worst_qp > 51) return Error{"levels coder: QPs 0 <= best <= worst <= 51"};
+  if (!(o.region_deg > 0)) return Error{"levels coder: region_deg > 0"};
+  auto layout = LevelLayout::create(mask, o.layout);
+  if (!layout) return layout.error();
+  encoder::EncoderConfig ec;
+  ec.width = layout->picture_width();
+  ec.height = layout->picture_height();
+  ec.base_qp = o.worst_qp;
+  ec.threads = 1;
+  ec.preset = o.preset;
+  ec.keyframe_interval = o.keyframe_interval;
+  auto enc = encoder::H264Encoder::create(ec);
+  if (!enc) return enc.error();
+  auto dec = encoder::H264Decoder::create();
+  if (!dec) return dec.error();
+  foveation::QpMapParams ramp = ramp_shape;
+  ramp.best_qp = o.best_qp;
+  ramp.worst_qp = o.worst_qp;
+  return LevelSamplesCoder(std::move(*layout), mask, ramp, o, std::move(*enc), std::move(*dec));
+}
+
+void LevelSamplesCoder::request_keyframe() { enc_->request_keyframe(); }
+
+Result<encoder::EncodedFrame> LevelSamplesCoder::encode(std::span<const std::uint32_t> cast, int gaze_x, int gaze_y, double tx,
+                                                        double ty) {
+  const auto a = layout_.assign(gaze_x, gaze_y);
+  if (a.pixel.size() != cast.size())
+    return Error{"levels coder: " + std::to_string(cast.size()) + " cast colours for " + std::to_string(a.pixel.size()) +
+                 " rays on screen at mask offset (" + std::to_string(gaze_x) + ", " + std::to_string(gaze_y) + ")"};
+  last_shared_ = a.shared;
+  const int PW = layout_.picture_width(), PH = layout_.picture_height();
+  rgb_.assign(static_cast<std::size_t>(PW) * PH * 3, 0.0f);
+  weight_.assign(static_cast<std::size_t>(PW) * PH, 0.0f);
+  for (std::size_t k = 0; k < cast.size(); ++k) {
+    const std::uint32_t p = a.pixel[k], c = cast[k];
+    rgb_[p * 3 + 0] += static_cast<float>(c & 0xff);
+    rgb_[p * 3 + 1] += static_cast<float>((c >> 8) & 0xff);
+    rgb_[p * 3 + 2] += static_cast<float>((c >> 16) & 0xff);
+    weight_[p] += 1.0f;
+  }
+  for (std::size_t p = 0; p < weight_.size(); ++p)
+    if (weight_[p] > 1)
+      for (int c = 0; c < 3; ++c) rgb_[p * 3 + c] /= weight_[p];
+  pull_push_fill(layout_, rgb_, weight_);
+  for (std::size_t p = 0; p < weight_.size(); ++p) {
+    std::uint8_t* px = pic_.pixels.data() + p * 4;
+    for (int c = 0; c < 3; ++c) px[c] = static_cast<std::uint8_t>(std::clamp(std::lround(rgb_[p * 3 + c]), 0L, 255L));
+    px[3] = 255;
+  }
+  // QP per macroblock: the ramp at the macroblock's screen point nearest the true gaze, lowered
+  // per level; macroblocks outside every window are flat grey at the worst QP.
+  foveation::QpMap qp;
+  qp.mb_width = PW / 16;
+  qp.mb_height = PH / 16;
+  qp.qp.assign(static_cast<std::size_t>(qp.mb_width) * qp.mb_height, static_cast<std::int8_t>(o_.worst_qp));
+  const double region_px = o_.region_deg * mask_->view.display.pixels_per_degree();
+  for (int my = 0; my < qp.mb_height; ++my)
+    for (int mx = 0; mx < qp.mb_width; ++mx) {
+      const int k = layout_.window_at(mx * 16, my * 16);
+      if (k < 0) continue;
+      const auto& w = layout_.windows()[static_cast<std::size_t>(k)];
+      const auto& org = a.origin[static_cast<std::size_t>(k)];
+      const double s = 1 << w.level;
+      const double x0 = (org[0] + mx * 16 - w.pic_x) * s, y0 = (org[1] + my * 16 - w.pic_y) * s;
+      const double dx = std::max({x0 - tx, 0.0, tx - (x0 + 16 * s)}), dy = std::max({y0 - ty, 0.0, ty - (y0 + 16 * s)});
+      const int q = foveation::qp_at_normalised_distance(ramp_, std::hypot(dx, dy) / region_px);
+      qp.qp[static_cast<std::size_t>(my) * qp.mb_width + mx] = static_cast<std::int8_t>(
+          std::clamp(static_cast<int>(std::lround(q - o_.level_qp_step * w.level)), o_.best_qp, o_.worst_qp));
+    }
+  return enc_->encode(encoder::RgbaView::of(pic_), &qp);
+}
+
+Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std::uint8_t> annex_b, int gaze_x, int gaze_y,
+                                                             std::uint32_t not_cast) {
+  auto pics = dec_->decode(annex_b.data(), annex_b.size());
+  if (!pics) return pics.error();
+  if (pics->empty()) return Error{"levels coder: the access unit completed no picture"};
+  const auto& pic = pics->back().picture;
+  if (pic.width != layout_.picture_width() || pic.height != layout_.picture_height())
+    return Error{"levels coder: decoded picture " + std::to_string(pic.width) + "x" + std::to_string(pic.height) + ", layout " +
+                 std::to_string(layout_.picture_width()) + "x" + std::to_string(layout_.picture_height())};
+  auto rgba = encoder::yuv420_to_rgba(pic.view());
+  if (!rgba) return rgba.error();
+  const auto a = layout_.assign(gaze_x, gaze_y);
+  const auto& on = a.rays;
+  std::vector<std::uint32_t> out(mask_->ray_count(), not_cast);
+  for (std::size_t k = 0; k < on.size(); ++k) {
+    const std::uint8_t* px = rgba->pixels.data() + static_cast<std::size_t>(a.pixel[k]) * 4;
+    std::uint32_t c = px[0] | (px[1] << 8) | (px[2] << 16) | (0xffu << 24);
+    if (c == not_cast) c ^= 1u;
+    out[on[k]] = c;
+  }
+  return out;
+}
+
+}  // namespace gazecast::client

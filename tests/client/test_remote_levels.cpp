@@ -1,0 +1,232 @@
+// The screen-aligned level packing of cast samples (client/remote_levels.hpp): levels from a
+// hand-built mask's density, the windows' sizes and places, the cell of a ray for a mask offset
+// (worked out by hand below), shared cells, the pull-push fill, and a round trip through the
+// real x264 encoder and decoder.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gazecast/client/remote_levels.hpp"
+
+using namespace gazecast;
+using namespace gazecast::client;
+
+namespace {
+
+// A 64x64 screen's 128x128 mask: every pixel of mask [56, 72)^2 holds a ray (1 ray per pixel),
+// and outside it one ray at (8i + 4, 8j + 4) of every 8x8 block (1 ray per 64 pixels).
+stippling::SamplingMask two_density_mask() {
+  stippling::SamplingMask m;
+  m.screen_width = m.screen_height = 64;
+  m.mask_width = m.mask_height = 128;
+  m.view = foveation::View::centred(foveation::Display::from_diagonal(64, 64, 2.0, 0.6), 64, 64);
+  auto dense = [](int x, int y) { return x >= 56 && x < 72 && y >= 56 && y < 72; };
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x) {
+      const bool sparse = x % 8 == 4 && y % 8 == 4 && !dense(x, y);
+      if (dense(x, y) || sparse) {
+        m.ray_x.push_back(static_cast<float>(x) + 0.5f);
+        m.ray_y.push_back(static_cast<float>(y) + 0.5f);
+      }
+    }
+  return m;
+}
+
+std::uint32_t ray_at(const stippling::SamplingMask& m, int x, int y) {
+  for (std::size_t i = 0; i < m.ray_count(); ++i)
+    if (static_cast<int>(m.ray_x[i]) == x && static_cast<int>(m.ray_y[i]) == y) return static_cast<std::uint32_t>(i);
+  ADD_FAILURE() << "no ray at " << x << "," << y;
+  return 0;
+}
+
+// The packed pixel of mask ray `ray` for a mask offset, or -1 when it is not cast.
+long pixel_of(const LevelAssignment& a, std::uint32_t ray) {
+  for (std::size_t k = 0; k < a.rays.size(); ++k)
+    if (a.rays[k] == ray) return a.pixel[k];
+  return -1;
+}
+
+LevelLayoutOptions block_density() {
+  LevelLayoutOptions o;
+  o.density_block = 8;
+  o.density_reach = 0;  // each 8x8 block's own count: exact densities 1 and 1/64
+  return o;
+}
+
+}  // namespace
+
+TEST(RemoteLevels, LevelsAndWindowsFollowTheMaskDensity) {
+  const auto m = two_density_mask();
+  auto l = LevelLayout::create(m, block_density()).value();
+  EXPECT_EQ(l.level_of(ray_at(m, 60, 61)), 0);  // 1 ray per pixel: 1x1 cells
+  EXPECT_EQ(l.level_of(ray_at(m, 76, 44)), 3);  // 1 per 64: floor(log2(64) / 2) = 3, 8x8 cells
+  ASSERT_EQ(l.windows().size(), 2u);
+  // Level 0: offsets -8..7 from the mask centre: 15 / 1 + 2 = 17 cells. Level 3: offsets
+  // -60..60, 120 / 8 + 2 = 17 cells, but the screen has only 64 / 8 = 8.
+  const auto& w0 = l.windows()[0];
+  const auto& w3 = l.windows()[1];
+  EXPECT_EQ(w0.level, 0);
+  EXPECT_EQ(w0.cells_w, 17);
+  EXPECT_EQ(w0.cells_h, 17);
+  EXPECT_EQ(w3.level, 3);
+  EXPECT_EQ(w3.cells_w, 8);
+  EXPECT_EQ(w3.cells_h, 8);
+  // Tallest first on shelves as wide as the widest (32 px): level 0 at (0, 0), level 3 below it.
+  EXPECT_EQ(w0.pic_x, 0);
+  EXPECT_EQ(w0.pic_y, 0);
+  EXPECT_EQ(w3.pic_x, 0);
+  EXPECT_EQ(w3.pic_y, 32);
+  EXPECT_EQ(l.picture_width(), 32);
+  EXPECT_EQ(l.picture_height(), 48);
+}
+
+TEST(RemoteLevels, CellsAreScreenAlignedForEveryMaskOffset) {
+  const auto m = two_density_mask();
+  auto l = LevelLayout::create(m, block_density()).value();
+  {
+    // Gaze (32, 32): mask (60, 61) lands on screen (28, 29); the level-0 window starts at
+    // screen (32 - 8, 32 - 8) = (24, 24), so packed (4, 5). Mask (76, 44) lands on (44, 12),
+    // level-3 cell (5, 1); that window starts at cell max(0, floor(-28 / 8)) = 0: packed (5, 33).
+    auto a = l.assign(32, 32);
+    EXPECT_EQ(pixel_of(a, ray_at(m, 60, 61)), 5 * 32 + 4);
+    EXPECT_EQ(pixel_of(a, ray_at(m, 76, 44)), 33 * 32 + 5);
+    EXPECT_EQ(a.shared, 0u);
+    EXPECT_EQ(a.origin[0], (std::array<int, 2>{24, 24}));
+  }
+  {
+    // Gaze (63, 63): the level-0 window would start at 55 but must end on the screen: 64 - 17 = 47.
+    // Mask (60, 60) lands on (59, 59): packed (12, 12).
+    auto a = l.assign(63, 63);
+    EXPECT_EQ(a.origin[0], (std::array<int, 2>{47, 47}));
+    EXPECT_EQ(pixel_of(a, ray_at(m, 60, 60)), 12 * 32 + 12);
+    EXPECT_EQ(pixel_of(a, ray_at(m, 71, 71)), -1);  // screen (70, 70): not cast
+  }
+  {
+    // The camera's motion is motion inside a window: the same screen pixel is the same packed
+    // pixel whichever ray lands there. Gaze (33, 32) puts mask (59, 61) on screen (28, 29), as
+    // mask (60, 61) was for gaze (32, 32), and the window moved with the gaze by one cell:
+    // packed (28 - 25, 29 - 24) = (3, 5), one to the left of (4, 5): the window's content
+    // shifted, as a picture of the screen does when the window follows the gaze.
+    auto a = l.assign(33, 32);
+    EXPECT_EQ(pixel_of(a, ray_at(m, 59, 61)), 5 * 32 + 3);
+    // Level 3: mask (76, 44) now on screen (45, 12), still cell (5, 1), the window still at 0.
+    EXPECT_EQ(pixel_of(a, ray_at(m, 76, 44)), 33 * 32 + 5);
+  }
+}
+
+TEST(RemoteLevels, RaysOfACellShareIt) {
+  const auto m = two_density_mask();
+  auto o = block_density();
+  o.bias = 1;  // the dense rays in 2x2 cells (four per cell), the sparse ones in 16x16 (one each)
+  auto l = LevelLayout::create(m, o).value();
+  EXPECT_EQ(l.level_of(ray_at(m, 60, 61)), 1);
+  EXPECT_EQ(l.level_of(ray_at(m, 76, 44)), 4);
+  // Gaze (32, 32): the dense 16x16 block lands on screen [24, 40)^2, 64 whole 2x2 cells: 256
+  // rays, 64 first in their cell, 192 sharing. The sparse rays sit 8 px apart in 16x16 cells,
+  // 4 per cell: of the 4 x 4 cells of screen 64x64 ... each holds 4 sparse rays but those whose
+  // origin is in the dense block; counted by hand below.
+  auto a = l.assign(32, 32);
+  const auto p0 = pixel_of(a, ray_at(m, 56, 56)), p1 = pixel_of(a, ray_at(m, 57, 57));
+  EXPECT_EQ(p0, p1);  // screen (24, 24) and (25, 25): one 2x2 cell
+  EXPECT_NE(p0, pixel_of(a, ray_at(m, 58, 56)));
+  // Sparse rays on screen: mask (8i + 4, 8j + 4) with 32 <= 8i + 4 < 96, i.e. 8 x 8 = 64
+  // positions, minus the 4 inside the dense block (60, 68 in both): 60 rays in 16 cells.
+  // The 16x16 cells of screen [16, 32) x ... each cell has 4 positions; the 4 removed ones are
+  // one per cell of the 2 x 2 cells around screen (32, 32): 16 cells * 4 - 4 = 60 rays, 16 of
+  // them first: 44 shared. Total 192 + 44.
+  EXPECT_EQ(a.shared, 192u + 44u);
+}
+
+TEST(RemoteLevels, PullPushFillsEachWindowSmoothlyFromItsOwnCells) {
+  const auto m = two_density_mask();
+  auto l = LevelLayout::create(m, block_density()).value();
+  const int W = l.picture_width(), H = l.picture_height();
+  std::vector<float> rgb(static_cast<std::size_t>(W) * H * 3, -1.0f), weight(static_cast<std::size_t>(W) * H, 0.0f);
+  auto set = [&](int x, int y, float r, float g, float b) {
+    const std::size_t p = static_cast<std::size_t>(y) * W + x;
+    rgb[p * 3] = r, rgb[p * 3 + 1] = g, rgb[p * 3 + 2] = b;
+    weight[p] = 1;
+  };
+  set(3, 3, 200, 100, 50);                 // level 0's only cell
+  set(0, 32, 10, 20, 30);                  // level 3: two cells
+  set(7, 39, 50, 60, 70);
+  pull_push_fill(l, rgb, weight);
+  auto px = [&](int x, int y, int c) { return rgb[(static_cast<std::size_t>(y) * W + x) * 3 + c]; };
+  // One cell: its window's tile (32x32) takes its colour everywhere; the other window's cells
+  // do not leak in.
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      EXPECT_FLOAT_EQ(px(x, y, 0), 200.0f);
+      EXPECT_FLOAT_EQ(px(x, y, 2), 50.0f);
+    }
+  // Two cells: the written ones unchanged, the rest between them, nearer each near it.
+  EXPECT_FLOAT_EQ(px(0, 32, 0), 10.0f);
+  EXPECT_FLOAT_EQ(px(7, 39, 0), 50.0f);
+  for (int y = 32; y < 40; ++y)
+    for (int x = 0; x < 8; ++x) {
+      EXPECT_GE(px(x, y, 0), 10.0f);
+      EXPECT_LE(px(x, y, 0), 50.0f);
+    }
+  EXPECT_LT(px(1, 33, 0), px(6, 38, 0));
+  // Level 3's tile is 16x16 and fills beyond its 8x8 cells; right of it (16..31) no tile: grey.
+  EXPECT_GE(px(12, 44, 0), 10.0f);
+  EXPECT_LE(px(12, 44, 0), 50.0f);
+  EXPECT_FLOAT_EQ(px(20, 40, 1), 128.0f);
+  EXPECT_FLOAT_EQ(px(31, 47, 1), 128.0f);
+}
+
+TEST(RemoteLevels, RoundTripThroughX264) {
+  const auto m = two_density_mask();
+  LevelCoderOptions o;
+  o.layout = block_density();
+  o.best_qp = o.worst_qp = 12;  // near lossless: colours back within the YUV round trip's rounding
+  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  const std::uint32_t not_cast = 0x00ff00ffu;
+  for (int frame = 0; frame < 3; ++frame) {
+    const int gx = 30 + frame, gy = 34;
+    const auto on = stippling::rays_on_screen(m, gx, gy);
+    // A smooth field over the screen, moving one pixel a frame (the camera's motion), in luma
+    // only (r, g, b = v, v + 20, v + 40 have the same chroma everywhere), so 4:2:0's shared
+    // chroma of neighbouring cells costs nothing; a ray read one cell off is 2 (level 0) to 16
+    // (level 3) off in every channel, a swapped channel 20 or 40.
+    std::vector<std::uint32_t> cast(on.size());
+    std::vector<std::array<int, 3>> want(m.ray_count(), {-1, -1, -1});
+    for (std::size_t k = 0; k < on.size(); ++k) {
+      const int sx = static_cast<int>(m.ray_x[on[k]]) + gx - 64, sy = static_cast<int>(m.ray_y[on[k]]) + gy - 64;
+      const int v = 10 + 2 * sx + sy + frame, r = v, g = v + 20, b = v + 40;
+      cast[k] = static_cast<std::uint32_t>(r) | (static_cast<std::uint32_t>(g) << 8) | (static_cast<std::uint32_t>(b) << 16) | 0xff000000u;
+      want[on[k]] = {r, g, b};
+    }
+    auto coded = server.encode(cast, gx, gy, gx, gy).value();
+    EXPECT_EQ(coded.idr, frame == 0);
+    auto back = client.decode(coded.data, gx, gy, not_cast).value();
+    ASSERT_EQ(back.size(), m.ray_count());
+    int worst = 0;
+    double sum = 0;
+    int n = 0;
+    for (std::size_t i = 0; i < back.size(); ++i) {
+      if (want[i][0] < 0) {
+        EXPECT_EQ(back[i], not_cast) << "ray " << i << " was not cast";
+        continue;
+      }
+      EXPECT_EQ(back[i] >> 24, 0xffu);
+      for (int c = 0; c < 3; ++c) {
+        const int e = std::abs(static_cast<int>((back[i] >> (8 * c)) & 0xff) - want[i][c]);
+        sum += e;
+        ++n;
+        if (e > 5) ADD_FAILURE() << "ray " << i << " at " << m.ray_x[i] << "," << m.ray_y[i] << " channel " << c << " error " << e;
+        worst = std::max(worst, e);
+      }
+    }
+    // QP 12's quantisation and the limited-range YUV round trip: a few levels at most, under one
+    // on average (a ray one cell off would add 2 or more).
+    EXPECT_LE(worst, 5) << "frame " << frame;
+    EXPECT_LT(sum / n, 1.0) << "frame " << frame;
+  }
+  // The cast list must be the mask offset's: another count is refused with a message.
+  std::vector<std::uint32_t> wrong(10, 0xff000000u);
+  auto bad = server.encode(wrong, 32, 32, 32, 32);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("10 cast colours"), std::string::npos) << bad.error().message;
+}
