@@ -11,7 +11,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <thread>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -71,6 +73,7 @@ struct AdaptBenchConfig {
   int noise_frames = 40;   // renders of one fixed frame
   int noise_passes = 3;    // no-adaption passes over the sequence
   double noise_time_s = 0; // sequence time of the fixed frame
+  double noise_gap_ms = 0;  // idle time between the fixed frame's renders (the idle-wake test)
 };
 
 struct FrameRecord {
@@ -166,6 +169,33 @@ nlohmann::json log_dist_json(const std::vector<double>& ms) {
   return j;
 }
 
+// The scheduler's view of this process: summed over its threads, CPU time run and time spent
+// runnable but waiting for a CPU (/proc/self/task/*/schedstat, ns), and the machine's steal time
+// (/proc/stat, ticks). Read between renders, outside the timed interval: a slow render whose
+// threads waited tells another process took the cores; one that ran longer at the same work
+// tells the cores themselves were slower (the host, not the guest).
+struct SchedSample {
+  double run_ms = 0, wait_ms = 0, steal_ticks = 0;
+};
+
+SchedSample sched_sample() {
+  SchedSample s;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc/self/task", ec)) {
+    std::ifstream in(e.path() / "schedstat");
+    double run = 0, wait = 0;
+    if (in >> run >> wait) s.run_ms += run * 1e-6, s.wait_ms += wait * 1e-6;
+  }
+  std::ifstream st("/proc/stat");
+  std::string cpu;
+  double v[8] = {};
+  if (st >> cpu) {
+    for (double& x : v) st >> x;
+    s.steal_ticks = v[7];
+  }
+  return s;
+}
+
 // The frame-time noise floor: what no predictor of this frame's cost can remove on this machine,
 // because the same work does not take the same time twice. (1) One fixed frame (the sequence's
 // camera at --noise-time, its transfer function there, step 1, full resolution) rendered
@@ -186,10 +216,16 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   if (auto s = ns.renderer.set_transfer_function(ns.tf_of(tf_fixed)); !s) throw ErrorException(s.error());
   const gr::Camera cam = ns.path.camera_at(t_fixed);
   for (int i = 0; i < 2; ++i) (void)ns.renderer.render(cam, ns.w, ns.h, ro).value();  // warm-up
-  std::vector<double> fixed_host, fixed_gpu;
+  std::vector<double> fixed_host, fixed_gpu, fixed_run, fixed_wait, fixed_steal;
   for (int i = 0; i < cfg.noise_frames; ++i) {
+    if (cfg.noise_gap_ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(cfg.noise_gap_ms));
+    const SchedSample before = sched_sample();
     auto f = ns.renderer.render(cam, ns.w, ns.h, ro).value();
+    const SchedSample after = sched_sample();
     fixed_host.push_back(f.stats.cpu_ms);
+    fixed_run.push_back(after.run_ms - before.run_ms);
+    fixed_wait.push_back(after.wait_ms - before.wait_ms);
+    fixed_steal.push_back(after.steal_ticks - before.steal_ticks);
     if (f.stats.raycast_gpu_ms > 0) fixed_gpu.push_back(f.stats.raycast_gpu_ms);
     if ((i + 1) % 20 == 0) log::info("adapt noise floor: fixed frame ", i + 1, "/", cfg.noise_frames);
   }
@@ -268,7 +304,14 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
       {"fixed_frame", {{"sequence_time_s", t_fixed},
                        {"transfer_function", tf_fixed},
                        {"renders", cfg.noise_frames},
+                       {"gap_ms", cfg.noise_gap_ms},
                        {"host_ms", log_dist_json(fixed_host)},
+                       {"per_render_host_ms", fixed_host},
+                       // Per render, summed over the process's threads (render() includes the
+                       // image read-back after the fence, so run/wait cover a little more than host_ms).
+                       {"per_render_cpu_run_ms", fixed_run},
+                       {"per_render_cpu_wait_ms", fixed_wait},
+                       {"per_render_steal_ticks", fixed_steal},
                        {"timestamp_ms", fixed_gpu.empty() ? nlohmann::json() : log_dist_json(fixed_gpu)}}},
       {"path", {{"passes", passes},
                 {"frames_per_pass", n},
@@ -627,6 +670,9 @@ Body add_adapt(CLI::App& app) {
       ->capture_default_str()->check(CLI::Range(2, 100));
   cmd->add_option("--noise-time", cfg->noise_time_s, "--noise-floor: sequence time (s) of the fixed frame")
       ->capture_default_str()->check(CLI::Range(0.0, 1e6));
+  cmd->add_option("--noise-gap-ms", cfg->noise_gap_ms,
+                  "--noise-floor: sleep this long before each render of the fixed frame (cores idle between frames)")
+      ->capture_default_str()->check(CLI::Range(0.0, 10000.0));
   return [cfg] { return run(*cfg); };
 }
 

@@ -135,7 +135,7 @@ TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
   }
   fs::path json = dir / "n.json";
   auto r = run("gazecast-bench", "adapt --noise-floor --resolution 48x48 --sequence " + (dir / "s.seq").string() +
-                                     " --fps 2 --noise-frames 5 --noise-passes 2 --json " + json.string());
+                                     " --fps 2 --noise-frames 5 --noise-passes 2 --noise-gap-ms 3 --json " + json.string());
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("noise floor"), std::string::npos) << r.output;
   std::ifstream in(json);
@@ -146,6 +146,18 @@ TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
   EXPECT_EQ(fixed["renders"].get<int>(), 5);
   EXPECT_GT(fixed["host_ms"]["median"].get<double>(), 0.0);
   EXPECT_GE(fixed["host_ms"]["sd_log"].get<double>(), 0.0);
+  EXPECT_EQ(fixed["gap_ms"].get<double>(), 3.0);
+  // Per render: its time and what the scheduler says the process's threads did meanwhile.
+  // lavapipe raycasts on threads of this process, so each render ran some CPU time.
+  ASSERT_EQ(fixed["per_render_host_ms"].size(), 5u);
+  ASSERT_EQ(fixed["per_render_cpu_run_ms"].size(), 5u);
+  ASSERT_EQ(fixed["per_render_cpu_wait_ms"].size(), 5u);
+  ASSERT_EQ(fixed["per_render_steal_ticks"].size(), 5u);
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_GT(fixed["per_render_host_ms"][i].get<double>(), 0.0);
+    EXPECT_GT(fixed["per_render_cpu_run_ms"][i].get<double>(), 0.0);
+    EXPECT_GE(fixed["per_render_cpu_wait_ms"][i].get<double>(), 0.0);
+  }
   const auto& path = doc["path"];
   EXPECT_EQ(path["passes"].get<int>(), 2);
   // 1.5 s at 2 per second: 4 sequence times, each rendered once per pass.
