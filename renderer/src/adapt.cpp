@@ -139,15 +139,6 @@ std::vector<double> linear_inputs(const FrameSituation& s, const Knobs& k) {
   return {CostPredictor::work(s, k) * 1e-6, rays_cast(s, k) * 1e-5};
 }
 
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 1.0;
-  std::sort(v.begin(), v.end());
-  double pos = q * static_cast<double>(v.size() - 1);
-  auto i = static_cast<std::size_t>(pos);
-  double f = pos - static_cast<double>(i);
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v.back();
-}
-
 }  // namespace
 
 CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind), krls_(params), linear_(2, 0.95) {}
@@ -206,7 +197,7 @@ void CostPredictor::train(const FrameSituation& s, const Knobs& k, double measur
   // unit test's hidden 1.4x slowdown too slowly: 5-6% of its frames over T.)
   recent_sigmas_.push_back(sigma);
   while (recent_sigmas_.size() > 3) recent_sigmas_.pop_front();
-  sigma_recent_ = quantile(std::vector<double>(recent_sigmas_.begin(), recent_sigmas_.end()), 0.5);
+  sigma_recent_ = percentile(std::vector<double>(recent_sigmas_.begin(), recent_sigmas_.end()), 50.0);
   ++samples_;
   krls_.train(features(s, k), sigma / sigma0_ - 1.0);
   linear_.train(linear_inputs(s, k), measured_ms);
@@ -219,10 +210,10 @@ double AdaptController::aim_ms() const {
   if (static_cast<int>(ratios_.size()) < std::max(3, config_.margin_window / 4)) return config_.start_aim * t;
   std::vector<double> logs;
   for (double r : ratios_) logs.push_back(std::log(std::max(r, 1e-6)));
-  const double m = quantile(logs, 0.5);
+  const double m = percentile(logs, 50.0);
   std::vector<double> dev;
   for (double l : logs) dev.push_back(std::fabs(l - m));
-  const double sd = 1.4826 * quantile(dev, 0.5);
+  const double sd = 1.4826 * percentile(dev, 50.0);
   return std::clamp(t * std::exp(-(m + config_.margin_z * sd)), 0.6 * t, t);
 }
 
