@@ -68,6 +68,7 @@ struct StreamConfig {
   int refine_qp = 31;
   int refine_step = 4;
   bool no_prefilter = false;           // foveated-acuity without the foveation prefilter
+  double prefilter_offset = PrefilterParams{}.level_offset;  // PrefilterParams::level_offset
   double still_at_s = 0.5;             // still: the camera stops here ...
   double still_for_s = 5.0;            // ... for this long
   int content_scale = 1;               // volume: rendered at 1/k of the wall's size, upsampled
@@ -352,7 +353,8 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
   aq.threshold = foveation::AcuityQpParams::Threshold::eccentric;
   aq.floor_deg = cfg.acuity_floor_deg;
   aq.floor_qp = cfg.acuity_floor_qp;
-  const PrefilterParams pp;
+  PrefilterParams pp;
+  pp.level_offset = cfg.prefilter_offset;
   const BlurMap blur = blur_map(foveation::acuity_detail_map(part, 0, 0, w, h, viewer, aq.acuity, pp.fovea_deg), pp);
   const foveation::QpMap acuity_map = foveation::acuity_qp_map(part, 0, 0, w, h, viewer, aq);
   for (const char* what : {"foveated", "medium", "foveated-acuity"}) {
@@ -461,6 +463,7 @@ scenario_ok:
     s.acuity.floor_deg = cfg.acuity_floor_deg;
     s.acuity.floor_qp = cfg.acuity_floor_qp;
     s.prefilter.enabled = !unfiltered && !cfg.no_prefilter;
+    s.prefilter.level_offset = cfg.prefilter_offset;
     s.refine = {.enabled = cfg.refine && r.mode == Mode::foveated, .target_qp = cfg.refine_qp, .step = cfg.refine_step};
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
@@ -879,6 +882,9 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::Range(0.0, 90.0))->capture_default_str();
   cmd->add_option("--acuity-floor-qp", cfg->acuity_floor_qp, "foveated-acuity: the floor's QP")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_flag("--refine", cfg->refine, "progressive refinement of still pictures in the foveated rows");
+  cmd->add_option("--prefilter-offset", cfg->prefilter_offset,
+                  "foveated-acuity: prefilter level = log2(detail px) - this (larger: less blur; 0.5 halves a grating at the resolvable detail)")
+      ->check(CLI::Range(-2.0, 4.0))->capture_default_str();
   cmd->add_flag("--no-prefilter", cfg->no_prefilter,
                 "foveated-acuity without the foveation prefilter (the row foveated-acuity-unfiltered shows both in one run)");
   cmd->add_option("--refine-qp", cfg->refine_qp, "refinement target QP (default: medium's)")->check(CLI::Range(0, 51))->capture_default_str();

@@ -126,6 +126,39 @@ TEST(Prefilter, ChromaPlanesTakeTheLevelOneLower) {
   EXPECT_TRUE(std::all_of(img.y.begin(), img.y.end(), [](std::uint8_t v) { return v == 100; }));
 }
 
+TEST(Prefilter, TwoThreadsSharingLumaRowsGiveTheOneThreadPicture) {
+  // The two-thread schedule hands luma's full-resolution rows out in bands of 16 to whichever
+  // thread is free; every row must come out as the single thread computes it. Odd sizes (a last
+  // partial macroblock and band), a level-0 fovea, fractional and level-6 macroblocks; run twice
+  // so the second frame reuses the scratch buffers.
+  const int w = 333, h = 197, mbw = (w + 15) / 16, mbh = (h + 15) / 16;
+  BlurMap map{mbw, mbh, std::vector<float>(static_cast<std::size_t>(mbw) * mbh)};
+  for (int y = 0; y < mbh; ++y)
+    for (int x = 0; x < mbw; ++x)
+      map.level[static_cast<std::size_t>(y) * mbw + x] = std::min(6.0f, 0.37f * static_cast<float>(std::abs(x - 6) + std::abs(y - 5)));
+  for (int frame = 0; frame < 2; ++frame) {
+    Yuv420Image one(w, h);
+    one.y = noise(w, h, 11 + frame);
+    one.u = noise(one.chroma_width(), one.chroma_height(), 21 + frame);
+    one.v = noise(one.chroma_width(), one.chroma_height(), 31 + frame);
+    Yuv420Image two = one;
+    const Yuv420Image orig = one;
+    Prefilter single, shared;
+    single.apply(one, map, 1);
+    shared.apply(two, map, 0);
+    EXPECT_NE(one.y, orig.y);  // the map does blur
+    EXPECT_EQ(two.y, one.y) << frame;
+    EXPECT_EQ(two.u, one.u) << frame;
+    EXPECT_EQ(two.v, one.v) << frame;
+    // The fovea macroblock (level 0, its corners too) is untouched by either.
+    for (int y = 5 * 16 + 1; y < 6 * 16 - 1; ++y)
+      for (int x = 6 * 16 + 1; x < 7 * 16 - 1; ++x) {
+        const std::size_t i = static_cast<std::size_t>(y) * w + x;
+        ASSERT_EQ(two.y[i], orig.y[i]) << x << "," << y;
+      }
+  }
+}
+
 namespace {
 
 // The real-stream tests' node: 320 x 320 px on a 0.64 m square (2 mm pixels).

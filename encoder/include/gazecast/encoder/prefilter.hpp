@@ -46,8 +46,9 @@ BlurMap blur_map(const foveation::DetailMap& detail, const PrefilterParams& para
 class Prefilter {
  public:
   // Filters a 4:2:0 picture in place: luma with the map's levels on 16-px macroblocks, chroma
-  // (a chroma pixel spans two luma pixels) one level lower on 8-px ones. Luma runs on a second
-  // thread while the chroma planes run on the caller's unless `threads` is 1.
+  // (a chroma pixel spans two luma pixels) one level lower on 8-px ones. Unless `threads` is 1, a
+  // second thread builds luma's pyramid while the caller filters chroma, then both share luma's
+  // full-resolution rows; the pixels are the same as with one thread.
   void apply(std::uint8_t* const planes[3], const int strides[3], int width, int height, const BlurMap& map,
              int threads = 0);
   void apply(Yuv420Image& image, const BlurMap& map, int threads = 0);
@@ -57,16 +58,29 @@ class Prefilter {
                    int level_shift);
 
  private:
+  struct RowBuffers {
+    std::vector<float> col, up;  // one row of the level above, expanded
+    std::vector<float> rc;       // the row's corner levels
+  };
   struct Workspace {
     std::vector<std::vector<float>> levels;  // level k >= 1, tightly packed
     std::vector<float> tmp;                  // a reduction's vertical pass
     std::vector<std::uint16_t> tmp16;        // the same for the 8-bit plane
     std::vector<float> corners;
-    std::vector<float> col, up;              // one row of the level above, expanded
+    std::vector<int> w, h;                   // each level's size (level 0: the plane)
+    bool active = false;
+    RowBuffers rows;
   };
+  // Corner levels and the Gaussian pyramid; false when the plane stays as it is.
+  bool prepare(Workspace& ws, const std::uint8_t* data, std::ptrdiff_t stride, int width, int height, const BlurMap& map,
+               int level_shift);
+  // Rows [j0, j1) of level k (0: the plane itself), from level k + 1 already collapsed.
+  void collapse(Workspace& ws, RowBuffers& buf, std::uint8_t* data, std::ptrdiff_t stride, const BlurMap& map,
+                int mb_px, int k, int j0, int j1);
   void filter(Workspace& ws, std::uint8_t* data, std::ptrdiff_t stride, int width, int height, const BlurMap& map,
               int mb_px, int level_shift);
   Workspace ws_[3];
+  RowBuffers helper_rows_;  // the calling thread's share of luma's full-resolution rows
 };
 
 }  // namespace gazecast::encoder
