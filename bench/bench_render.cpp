@@ -71,6 +71,7 @@ struct RenderBenchConfig {
   double density_floor = gr::kDefaultDensityFloor; // the mask's least density
   double step_start_deg = gr::kDefaultStepStartDeg; // where steps start to coarsen (< 0: fovea edge)
   bool coarse_periphery = true;
+  int coarse_step = gr::kDefaultCoarseStep;  // pixels per coarse grid point (4 or 8)
   bool temporal = true;
   bool plots = true;
 };
@@ -357,6 +358,7 @@ int run(const RenderBenchConfig& cfg) {
       fo.temporal = cfg.temporal;
       fo.count_rays = true;
       fo.coarse_periphery = cfg.coarse_periphery;
+      fo.coarse_step = cfg.coarse_step;
       fo.step_start_deg = cfg.step_start_deg;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
@@ -642,6 +644,7 @@ int run(const RenderBenchConfig& cfg) {
       {"seed", cfg.seed},
       {"temporal", cfg.temporal},
       {"coarse_periphery", cfg.coarse_periphery},
+      {"coarse_step", cfg.coarse_step},
       {"passes",
        "reconstruct = scatter + coarse grid (+ the exact region when temporal smoothing is off); temporal = the exact "
        "region's reconstruction and temporal mean in one pass; upsample = the coarse grid interpolated onto the pixels "
@@ -735,6 +738,9 @@ Body add_render(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
                 "reconstruct every pixel exactly (no coarse grid in the far periphery)");
+  cmd->add_option("--coarse-step", cfg->coarse_step, "pixels per coarse grid point in each axis (4 or 8)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({4, 8}));
   cmd->add_flag("!--no-temporal", cfg->temporal, "foveated frames without temporal smoothing");
   cmd->add_flag("!--no-plots", cfg->plots, "skip the gnuplot PNGs");
   return [cfg] { return run(*cfg); };

@@ -7,44 +7,83 @@
 // lavapipe ran over every pixel of the image (the exact region too) at about the cost of the
 // whole reconstruction.
 //
-// With a grid of exactly one point per 4 x 4 pixels (the screen a multiple of 4: the usual case;
-// FoveatedRenderer sets kBlocks at creation) one invocation writes the 4 x 4 pixels that lie between two grid columns
-// and two grid rows - x from 4a - 2 to 4a + 1 between columns a - 1 and a, at the fixed fractions
-// 1/8, 3/8, 5/8, 7/8 - so it loads 4 grid points for 16 pixels. Otherwise one invocation per
-// pixel.
+// With a grid of exactly one point per s x s pixels (s = kBlockStep, 4 or 8: the screen a
+// multiple of s, the usual case; FoveatedRenderer picks the pipeline per frame) one invocation
+// writes the s x s pixels that lie between two grid columns and two grid rows - x from
+// s a - s/2 to s a + s/2 - 1 between columns a - 1 and a, at the fixed fractions (i + 0.5) / s -
+// so it loads 4 grid points for s^2 pixels. Otherwise (kBlockStep 0) one invocation per pixel.
+//
+// The 8-pixel grid (pc.frame.y == 8, where the mask is at its density floor: rays about 11 px
+// apart) is interpolated with Catmull-Rom cubics instead (the 4 x 4 grid points around the
+// pixel, edges clamped), which pass through the grid points like the bilinear filter but follow
+// the natural-neighbour interpolant between them more closely: bilinear from 8 px cost peripheral
+// SSIM that the 4-pixel grid did not (docs/FOVEATED.md).
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
 
 layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(rgba8, binding = 16) uniform readonly image2D coarse_image;
 // A specialisation constant, not a test of the push constants: llvmpipe runs both sides of a
-// branch in lockstep, so the per-pixel path's grid loads ran beside the blocks' for every invocation.
-layout(constant_id = 0) const bool kBlocks = true;
+// branch in lockstep, so the per-pixel path's grid loads ran beside the blocks' for every
+// invocation; a constant block size also lets the loops below unroll.
+layout(constant_id = 0) const int kBlockStep = 4;
 
 
 vec4 grid(ivec2 g) { return imageLoad(coarse_image, clamp(g, ivec2(0), pc.box.zw - 1)); }
+
+// Catmull-Rom weights of the grid points at -1, 0, 1, 2 for a position t in [0, 1) between 0 and 1.
+vec4 cubic_weights(float t) {
+  float t2 = t * t, t3 = t2 * t;
+  return 0.5 * vec4(-t3 + 2.0 * t2 - t, 3.0 * t3 - 5.0 * t2 + 2.0, -3.0 * t3 + 4.0 * t2 + t, t3 - t2);
+}
+
+bool cubic() { return pc.frame.y == 8u; }
 
 void blocks() {
   ivec2 a = ivec2(gl_GlobalInvocationID.xy);
   ivec2 grid_size = pc.box.zw;
   if (a.x > grid_size.x || a.y > grid_size.y) return;
-  ivec2 p0 = 4 * a - 2;
+  ivec2 p0 = kBlockStep * a - kBlockStep / 2;
   // The whole block inside the exact region: nothing to write.
-  // The block spans at most 2 x 2 tiles and the region is whole tiles: two rows decide.
-  ivec2 lo = max(p0, ivec2(0)), hi = min(p0 + 3, pc.screen.xy - 1);
+  // The block (at most 8 x 8) spans at most 2 x 2 tiles and the region is whole tiles: two rows decide.
+  ivec2 lo = max(p0, ivec2(0)), hi = min(p0 + kBlockStep - 1, pc.screen.xy - 1);
   ivec2 row_lo = texelFetch(exact_rows, lo.y >> 3).xy, row_hi = texelFetch(exact_rows, hi.y >> 3).xy;
   if (lo.x >= row_lo.x && hi.x < row_lo.y && lo.x >= row_hi.x && hi.x < row_hi.y) return;
+  const float inv = 1.0 / float(kBlockStep);
+  if (kBlockStep == 8) {
+    // Catmull-Rom over grid columns a - 2 .. a + 1 and rows a - 2 .. a + 1.
+    vec4 g[4][4];
+    for (int r = 0; r < 4; ++r)
+      for (int k = 0; k < 4; ++k) g[r][k] = grid(a + ivec2(k - 2, r - 2));
+    // The same fractions in both axes: one set of weights for the whole block.
+    vec4 w[8];  // kBlockStep == 8 here (a spec-constant size would be 0 in the per-pixel pipeline)
+    for (int i = 0; i < kBlockStep; ++i) w[i] = cubic_weights((float(i) + 0.5) * inv);
+    for (int j = 0; j < kBlockStep; ++j) {
+      vec4 wy = w[j];
+      vec4 col[4];
+      for (int k = 0; k < 4; ++k) col[k] = wy.x * g[0][k] + wy.y * g[1][k] + wy.z * g[2][k] + wy.w * g[3][k];
+      int y = p0.y + j;
+      ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
+      for (int i = 0; i < kBlockStep; ++i) {
+        int x = p0.x + i;
+        if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
+        vec4 wx = w[i];
+        imageStore(out_image, ivec2(x, y), clamp(wx.x * col[0] + wx.y * col[1] + wx.z * col[2] + wx.w * col[3], 0.0, 1.0));
+      }
+    }
+    return;
+  }
   vec4 c00 = grid(a - 1), c10 = grid(ivec2(a.x, a.y - 1));
   vec4 c01 = grid(ivec2(a.x - 1, a.y)), c11 = grid(a);
-  for (int j = 0; j < 4; ++j) {
-    float fy = (float(j) + 0.5) * 0.25;
+  for (int j = 0; j < kBlockStep; ++j) {
+    float fy = (float(j) + 0.5) * inv;
     vec4 left = mix(c00, c01, fy), right = mix(c10, c11, fy);
     int y = p0.y + j;
     ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < kBlockStep; ++i) {
       int x = p0.x + i;
       if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
-      imageStore(out_image, ivec2(x, y), mix(left, right, (float(i) + 0.5) * 0.25));
+      imageStore(out_image, ivec2(x, y), mix(left, right, (float(i) + 0.5) * inv));
     }
   }
 }
@@ -55,13 +94,26 @@ void pixels() {
   vec2 u = (vec2(p) + 0.5) * vec2(pc.box.zw) / vec2(pc.screen.xy) - 0.5;
   ivec2 g = ivec2(floor(u));
   vec2 f = u - vec2(g);
+  // A push-constant test: llvmpipe runs both sides here, but only screens that are not a multiple
+  // of the step take this path.
+  if (cubic()) {
+    vec4 wx = cubic_weights(f.x), wy = cubic_weights(f.y);
+    vec4 c = vec4(0.0);
+    for (int r = 0; r < 4; ++r) {
+      vec4 line = wx.x * grid(g + ivec2(-1, r - 1)) + wx.y * grid(g + ivec2(0, r - 1)) + wx.z * grid(g + ivec2(1, r - 1)) +
+                  wx.w * grid(g + ivec2(2, r - 1));
+      c += wy[r] * line;
+    }
+    imageStore(out_image, p, clamp(c, 0.0, 1.0));
+    return;
+  }
   vec4 top = mix(grid(g), grid(g + ivec2(1, 0)), f.x);
   vec4 bottom = mix(grid(g + ivec2(0, 1)), grid(g + ivec2(1, 1)), f.x);
   imageStore(out_image, p, mix(top, bottom, f.y));
 }
 
 void main() {
-  if (kBlocks) {
+  if (kBlockStep > 0) {
     blocks();
   } else {
     pixels();

@@ -41,7 +41,11 @@ constexpr std::uint32_t kFlagSparse = 2;
 constexpr std::uint32_t kFlagTemporal = 8;
 constexpr std::uint32_t kScanBlock = 256;  // mask rays per compaction invocation (shaders' kBlock)
 constexpr int kStepTableSize = 1024;
-constexpr int kCoarseStep = 4;  // pixels per coarse grid point in each axis (far periphery)
+// The coarse periphery starts where the mask's rays lie about 1.4 grid steps of 4 pixels apart;
+// the grid step itself is FoveatedOptions::coarse_step (4 or 8). Buffers are sized for 4.
+constexpr int kCoarseStartSpacing = 4;
+constexpr int kFinestCoarseStep = 4;
+bool valid_coarse_step(int step) { return step == 4 || step == 8; }
 
 enum Binding : std::uint32_t {
   kMaskPos = 0,
@@ -97,9 +101,9 @@ void compute_barrier(VkCommandBuffer c, VkAccessFlags dst_access, VkPipelineStag
 
 // Where the coarse periphery may start: beyond the last half-degree ring (eccentricity from the
 // mask centre, the gaze at the viewport centre) in which the mask has more than one ray per
-// 2 * kCoarseStep^2 pixels - beyond it its rays lie about 1.4 grid steps apart or more, so the
+// 2 * kCoarseStartSpacing^2 pixels - beyond it its rays lie about 1.4 grid steps apart or more, so the
 // interpolant changes little within a grid cell - and never within 1.5 degrees of the fovea's
-// edge. (One ray per (2 * kCoarseStep)^2 pixels, two grid steps, made the exact region 21%
+// edge. (One ray per (2 * kCoarseStartSpacing)^2 pixels, two grid steps, made the exact region 21%
 // larger for 0.0003 more peripheral SSIM: docs/FOVEATED.md.) Measured on the mask itself, not its acuity model: a mask denser than its model (one
 // ray per pixel) gets no coarse periphery. Infinity when it has none.
 double coarse_eccentricity(const stippling::SamplingMask& mask) {
@@ -129,7 +133,7 @@ double coarse_eccentricity(const stippling::SamplingMask& mask) {
       pixels_in[at] += kEvery * kEvery;
     }
   }
-  const double sparse = 1.0 / (2.0 * kCoarseStep * kCoarseStep);
+  const double sparse = 1.0 / (2.0 * kCoarseStartSpacing * kCoarseStartSpacing);
   double from = mask.acuity.fovea_radius_deg + 1.5;
   for (std::size_t i = 0; i < rays_in.size(); ++i) {
     // Rings at the mask's corners hold few pixels; one ray more or less there says nothing.
@@ -162,16 +166,22 @@ struct FoveatedRenderer::Impl {
   Buffer image_readback, count_readback;
   UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view, exact_rows_view;
   Image out;
-  Image coarse;  // the far periphery's reconstruction, coarse_w x coarse_h, upsampled onto `out`
+  // The far periphery's reconstruction, upsampled onto `out`: coarse_w x coarse_h for the finest
+  // step; a coarser step uses its top-left grid_size(step).
+  Image coarse;
   int coarse_w = 0, coarse_h = 0;
+  std::array<int, 2> grid_size(int step) const { return {(width + step - 1) / step, (height + step - 1) / step}; }
   double coarse_from_deg = 0;  // beyond this eccentricity the coarse grid is shown
   // Screen pixels at least this far from every edge have a cast kept neighbour whatever the gaze:
   // there the passes run their variant without the far-word fallback (kFarWords false), which
   // llvmpipe would otherwise evaluate for every pixel (lanes in lockstep).
   int edge_margin = 0;
-  // The coarse grid is exactly one point per 4x4 pixels: upsample.comp writes 4x4 blocks (kBlocks).
-  bool upsample_blocks() const {
-    return kCoarseStep == 4 && coarse_w * kCoarseStep == width && coarse_h * kCoarseStep == height;
+  // The grid is exactly one point per step x step pixels: upsample.comp writes blocks of that
+  // size (kBlockStep), else one pixel per invocation.
+  bool upsample_blocks(int step) const { return width % step == 0 && height % step == 0; }
+  VkPipeline upsample_pipeline(int step) const {
+    if (!upsample_blocks(step)) return p_upsample.get();
+    return step == 8 ? p_upsample8.get() : p_upsample4.get();
   }
   bool coarse_supported = false;  // RGBA8 storage images (the grid is loaded by upsample.comp)
   UniqueDescriptorSetLayout set_layout;
@@ -179,6 +189,7 @@ struct FoveatedRenderer::Impl {
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
   UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal, p_upsample;
+  UniquePipeline p_upsample4, p_upsample8;  // kBlockStep 4, 8 (p_upsample: per pixel)
   UniquePipeline p_coarse_near, p_reconstruct_near, p_temporal_near;  // kFarWords = false
   UniqueQueryPool queries;
   bool timestamps_ok = false;
@@ -189,6 +200,7 @@ struct FoveatedRenderer::Impl {
   int history = 0;      // frames in the ring before this one (0: restart)
   int ring_slot = 0;    // slot the next frame writes
   int coarse_history = 0;  // frames in the coarse grid's ring before this one
+  int coarse_step = kFinestCoarseStep;  // the grid step those frames used
   std::uint32_t frame = 0;  // serial number of the frame being recorded
   std::optional<Camera> last_camera;
   std::vector<std::array<float, 4>> last_tf;
@@ -222,6 +234,8 @@ struct FoveatedRenderer::Impl {
     std::array<int, 4> box{};
     std::vector<std::array<std::int32_t, 2>> rows;  // exact_rows_for(gaze, box)
     bool coarse = false;
+    int step = kFinestCoarseStep;  // coarse grid: pixels per point, points across and down
+    std::array<int, 2> grid{};
     bool temporal = false;
   };
   // After last_gaze is set and frame advanced: the history restarts when `restart` (camera or
@@ -418,10 +432,10 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(count, 16, storage | VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                     MemoryUse::device); !s) return s;
   if (auto s = make(colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
-  // The coarse grid of the far periphery: one point per kCoarseStep x kCoarseStep pixels. Its
+  // The coarse grid of the far periphery, sized for the finest step (4 x 4 pixels per point). Its
   // ring and sums follow the full-resolution ones in the same buffers.
-  coarse_w = (width + kCoarseStep - 1) / kCoarseStep;
-  coarse_h = (height + kCoarseStep - 1) / kCoarseStep;
+  coarse_w = grid_size(kFinestCoarseStep)[0];
+  coarse_h = grid_size(kFinestCoarseStep)[1];
   const std::size_t coarse_points = static_cast<std::size_t>(coarse_w) * coarse_h;
   coarse_from_deg = coarse_eccentricity(mask);
   const std::size_t tiles = static_cast<std::size_t>((width + 7) / 8) * static_cast<std::size_t>((height + 7) / 8);
@@ -585,7 +599,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   layout = UniquePipelineLayout(dev, pl);
 
   auto pipeline = [&](std::span<const std::uint32_t> spv, const char* name, UniquePipeline& outp,
-                      bool far_words = true) -> Status {
+                      std::uint32_t constant = 1) -> Status {
     auto module = create_shader_module(*ctx, spv);
     if (!module) return module.error();
     VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
@@ -593,10 +607,11 @@ Status FoveatedRenderer::Impl::create_pipelines() {
     ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
     ci.stage.module = module->get();
     ci.stage.pName = "main";
-    // fov_reconstruct.glsl's kFarWords or upsample.comp's kBlocks (constant_id 0), a 32-bit bool.
-    const VkBool32 far_value = far_words ? VK_TRUE : VK_FALSE;
-    const VkSpecializationMapEntry far_entry{0, 0, sizeof(VkBool32)};
-    const VkSpecializationInfo spec{1, &far_entry, sizeof(far_value), &far_value};
+    // fov_reconstruct.glsl's kFarWords (a 32-bit bool) or upsample.comp's kBlockStep (an int),
+    // constant_id 0.
+    const std::uint32_t value = constant;
+    const VkSpecializationMapEntry entry{0, 0, sizeof(std::uint32_t)};
+    const VkSpecializationInfo spec{1, &entry, sizeof(value), &value};
     ci.stage.pSpecializationInfo = &spec;
     ci.layout = pl;
     VkPipeline pipe = VK_NULL_HANDLE;
@@ -611,13 +626,16 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
-  // upsample.comp's kBlocks (constant_id 0): 4x4 pixels per invocation when the grid is exactly one
-  // point per 4x4 pixels, else one pixel per invocation (record_reconstruction dispatches to match).
-  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample, upsample_blocks()); !s) return s;
-  if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse_near, false); !s) return s;
-  if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct_near, false); !s)
+  // upsample.comp's kBlockStep (constant_id 0): step x step pixels per invocation when the grid is
+  // exactly one point per step x step pixels, else (0) one pixel per invocation
+  // (record_reconstruction dispatches to match).
+  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample, 0); !s) return s;
+  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample4, 4); !s) return s;
+  if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample8, 8); !s) return s;
+  if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse_near, 0); !s) return s;
+  if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct_near, 0); !s)
     return s;
-  if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal_near, false); !s) return s;
+  if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal_near, 0); !s) return s;
 
   timestamps_ok = ctx->timestamp_valid_bits() > 0;
   if (timestamps_ok) {
@@ -658,7 +676,7 @@ FoveatedPush FoveatedRenderer::Impl::push(const GazeInput& g, std::uint32_t flag
   p.box[2] = coarse_w;
   p.box[3] = coarse_h;
   p.frame[0] = frame;
-  p.frame[1] = static_cast<std::uint32_t>(kCoarseStep);
+  p.frame[1] = static_cast<std::uint32_t>(kFinestCoarseStep);
   return p;
 }
 
@@ -720,8 +738,12 @@ FoveatedRenderer::Impl::FramePlan FoveatedRenderer::Impl::plan_frame(bool restar
   std::array<int, 4> box{0, 0, m.width, m.height};
   if (options.coarse_periphery && m.coarse_supported && !options.sparse_only) box = m.exact_box(m.last_gaze[0], m.last_gaze[1]);
   const bool coarse = box[0] > 0 || box[1] > 0 || box[2] < m.width || box[3] < m.height;
-  if (!coarse || !m.last_coarse) m.coarse_history = 0;  // its ring holds nothing usable
+  // Its ring holds nothing usable: no grid last frame, or one of another step.
+  if (!coarse || !m.last_coarse || options.coarse_step != m.coarse_step) m.coarse_history = 0;
   m.last_coarse = coarse;
+  m.coarse_step = options.coarse_step;
+  plan.step = options.coarse_step;
+  plan.grid = m.grid_size(plan.step);
   plan.rows = m.exact_rows_for(m.last_gaze[0], m.last_gaze[1], box);
 
   std::uint32_t flags = (options.step_factors ? kFlagStepFactors : 0u) | (options.sparse_only ? kFlagSparse : 0u) |
@@ -733,6 +755,9 @@ FoveatedRenderer::Impl::FramePlan FoveatedRenderer::Impl::plan_frame(bool restar
   pc.box[1] = box[1];
   pc.frame[2] = static_cast<std::uint32_t>(box[2]);
   pc.frame[3] = static_cast<std::uint32_t>(box[3]);
+  pc.box[2] = plan.grid[0];
+  pc.box[3] = plan.grid[1];
+  pc.frame[1] = static_cast<std::uint32_t>(plan.step);
   FoveatedPush pc_coarse = pc;
   pc_coarse.bits[2] = static_cast<std::uint32_t>(m.coarse_history);
   m.last_timed = m.timestamps_ok && options.timestamps;
@@ -812,6 +837,8 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
                                 const FoveatedOptions& options) {
   Impl& m = *impl_;
   if (!m.renderer) return Error{"foveated: a reconstruction-only renderer cannot cast rays"};
+  if (!valid_coarse_step(options.coarse_step))
+    return Error{"foveated: coarse_step " + std::to_string(options.coarse_step) + " (must be 4 or 8)"};
   stippling::SamplingMask geometry;
   geometry.screen_width = m.width;
   geometry.screen_height = m.height;
@@ -901,20 +928,20 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
       }
       return std::array<int, 2>{up8(first), down8(last + 1)};
     };
-    const auto gx = grid_range(m.coarse_w, m.width), gy = grid_range(m.coarse_h, m.height);
-    m.dispatch_split(c, plan.pc_coarse, {0, 0, m.coarse_w, m.coarse_h}, {gx[0], gy[0], gx[1], gy[1]}, m.p_coarse.get(),
-                     m.p_coarse_near.get());
+    const auto gx = grid_range(plan.grid[0], m.width), gy = grid_range(plan.grid[1], m.height);
+    m.dispatch_split(c, plan.pc_coarse, {0, 0, plan.grid[0], plan.grid[1]}, {gx[0], gy[0], gx[1], gy[1]},
+                     m.p_coarse.get(), m.p_coarse_near.get());
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
   if (coarse) {
-    // The grid spread over the pixels outside the exact region (upsample.comp: 4x4 pixels per
-    // invocation between two grid rows and columns, so one more block than grid points).
+    // The grid spread over the pixels outside the exact region (upsample.comp: step x step pixels
+    // per invocation between two grid rows and columns, so one more block than grid points).
     compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
-    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_upsample.get());
-    const bool fours = m.upsample_blocks();
-    const auto ux = static_cast<std::uint32_t>(fours ? m.coarse_w + 1 : m.width);
-    const auto uy = static_cast<std::uint32_t>(fours ? m.coarse_h + 1 : m.height);
+    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.upsample_pipeline(plan.step));
+    const bool blocks = m.upsample_blocks(plan.step);
+    const auto ux = static_cast<std::uint32_t>(blocks ? plan.grid[0] + 1 : m.width);
+    const auto uy = static_cast<std::uint32_t>(blocks ? plan.grid[1] + 1 : m.height);
     vkCmdDispatch(c, (ux + 7) / 8, (uy + 7) / 8, 1);
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQUpsample);
@@ -1136,6 +1163,8 @@ Result<CastSamples> FoveatedRenderer::cast_samples(const Camera& camera, const G
 
 Result<FoveatedFrame> FoveatedRenderer::reconstruct_samples(const ReceivedSamples& in, const FoveatedOptions& options) {
   Impl& m = *impl_;
+  if (!valid_coarse_step(options.coarse_step))
+    return Error{"foveated: coarse_step " + std::to_string(options.coarse_step) + " (must be 4 or 8)"};
   if (in.mask_colours.size() != m.rays)
     return Error{"foveated: " + std::to_string(in.mask_colours.size()) + " received colours for a mask of " +
                  std::to_string(m.rays) + " rays"};

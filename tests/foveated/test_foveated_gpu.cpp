@@ -1,6 +1,7 @@
 // The foveated frame on the GPU (lavapipe here): compaction, reconstruction, temporal filter.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <optional>
@@ -376,12 +377,15 @@ TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
 
 // The far periphery on the coarse grid: every pixel of the exact region around the gaze equals
 // the exact reconstruction, the region holds every pixel within coarse_from_deg() of the gaze,
-// and every pixel outside it is the linear blit of the grid (grid point i at pixel
+// and every pixel outside it is the linear blit of the grid - Catmull-Rom cubics for the 8-pixel
+// grid - (grid point i at pixel
 // floor((i + 0.5) * W / grid width) of the exact image; Vulkan's linear filter: texel centres at
 // i + 0.5, edges clamped).
 // The region is whole 8x8 tiles of exact_region()'s box, row by row (exact_rows(): the box's
-// corners beyond coarse_from_deg() are coarse). 128^2 takes upsample.comp's 4x4-block path,
-// 126^2 (not a multiple of the grid step) its per-pixel one.
+// corners beyond coarse_from_deg() are coarse). For both grid steps (4 and 8 pixels per point):
+// 128^2 takes upsample.comp's block path (4x4 or 8x8 pixels per invocation), 126^2 (not a
+// multiple of either step) its per-pixel one. The renderer alternates the steps frame by frame,
+// so a grid of one step never shows the other's leftovers.
 TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
   GAZECAST_REQUIRE_GPU(ctx);
   for (const int side : {128, 126}) {
@@ -401,8 +405,10 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
     o.temporal = false;
     auto exact_options = o;
     exact_options.coarse_periphery = false;
-    const int cw = (w + 3) / 4, ch = (h + 3) / 4;
-    for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {20, 100}}) {
+    for (auto [step, gx, gy] : std::vector<std::array<int, 3>>{{4, 64, 64}, {8, 64, 64}, {4, 20, 100}, {8, 20, 100}}) {
+      SCOPED_TRACE(step);
+      o.coarse_step = step;
+      const int cw = (w + step - 1) / step, ch = (h + step - 1) / step;
       auto exact = f->render(cam, {double(gx), double(gy), false}, exact_options);
       auto coarse = f->render(cam, {double(gx), double(gy), false}, o);
       ASSERT_TRUE(exact && coarse);
@@ -447,8 +453,23 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
               double u = (x + 0.5) * cw / w - 0.5, t = (y + 0.5) * ch / h - 0.5;
               int i0 = int(std::floor(u)), j0 = int(std::floor(t));
               double fu = u - i0, ft_ = t - j0;
-              double want = (1 - ft_) * ((1 - fu) * grid(i0, j0, c) + fu * grid(i0 + 1, j0, c)) +
-                            ft_ * ((1 - fu) * grid(i0, j0 + 1, c) + fu * grid(i0 + 1, j0 + 1, c));
+              double want = 0;
+              if (step == 8) {
+                // Catmull-Rom over the 4 x 4 grid points around the pixel, clamped to the range.
+                auto weights = [](double s) {
+                  double s2 = s * s, s3 = s2 * s;
+                  return std::array<double, 4>{0.5 * (-s3 + 2 * s2 - s), 0.5 * (3 * s3 - 5 * s2 + 2),
+                                               0.5 * (-3 * s3 + 4 * s2 + s), 0.5 * (s3 - s2)};
+                };
+                auto wx = weights(fu), wy = weights(ft_);
+                for (int row_k = 0; row_k < 4; ++row_k)
+                  for (int k = 0; k < 4; ++k)
+                    want += wy[std::size_t(row_k)] * wx[std::size_t(k)] * grid(i0 + k - 1, j0 + row_k - 1, c);
+                want = std::clamp(want, 0.0, 255.0);
+              } else {
+                want = (1 - ft_) * ((1 - fu) * grid(i0, j0, c) + fu * grid(i0 + 1, j0, c)) +
+                       ft_ * ((1 - fu) * grid(i0, j0 + 1, c) + fu * grid(i0 + 1, j0 + 1, c));
+              }
               worst_blit = std::max(worst_blit, int(std::ceil(std::abs(got - want) - 0.5)));
             }
           }
@@ -457,10 +478,60 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
       EXPECT_EQ(near_outside, 0u) << "pixels within " << f->coarse_from_deg() << " deg left out of the exact region";
       EXPECT_EQ(worst_exact, 0) << "gaze " << gx << "," << gy;
       // The blit filters in its own precision: within one level of the exact bilinear mean.
-      EXPECT_LE(worst_blit, 1) << "gaze " << gx << "," << gy;
+      EXPECT_LE(worst_blit, 1) << "gaze " << gx << "," << gy << ", step " << step;
       if (worst_exact || worst_blit > 1) gr::testing::save_failure_images("foveated-coarse", coarse->image, exact->image);
     }
+    // A step the buffers and pipelines are not made for is refused with a message.
+    o.coarse_step = 6;
+    auto odd = f->render(cam, {64.0, 64.0, false}, o);
+    ASSERT_FALSE(odd);
+    EXPECT_NE(odd.error().message.find("coarse_step 6"), std::string::npos) << odd.error().message;
   }
+}
+
+// A change of the coarse grid's step restarts the grid's history (its ring holds points of the
+// other step): the first frame at the new step shows, outside the exact region, exactly what a
+// frame without temporal smoothing shows, while the exact region keeps averaging.
+TEST(foveated_gpu, CoarseStepChangeRestartsTheGridsHistory) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  const int w = 128, h = 128;
+  auto mask = ft::build_mask(ft::small_config(w, h));
+  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
+  ASSERT_TRUE(r) << r.error().message;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  gr::FoveatedOptions o;
+  o.readback = true;
+  o.coarse_step = 4;
+  // Jitter by a pixel so the frames differ and the means are not the current frame.
+  for (int i = 0; i < 8; ++i) ASSERT_TRUE(f->render(cam, {64.0 + (i % 2), 64.0, false}, o));
+  o.coarse_step = 8;
+  auto fr = f->render(cam, {64.0, 64.0, false}, o);
+  auto plain_options = o;
+  plain_options.temporal = false;
+  auto now = f->render(cam, {64.0, 64.0, false}, plain_options);
+  ASSERT_TRUE(fr && now);
+  EXPECT_EQ(fr->stats.frames_averaged, gr::kTemporalFrames) << "the exact region's history must go on";
+  auto rows = f->exact_rows(64, 64);
+  int coarse_differ = 0, coarse_pixels = 0, exact_differ = 0;
+  for (int y = 0; y < h; ++y) {
+    const auto& row = rows[std::size_t(y / 8)];
+    for (int x = 0; x < w; ++x) {
+      int d = 0;
+      for (int c = 0; c < 4; ++c) d = std::max(d, std::abs(int(fr->image.at(x, y)[c]) - int(now->image.at(x, y)[c])));
+      if (x >= row[0] && x < row[1]) {
+        exact_differ += d > 0;
+      } else {
+        ++coarse_pixels;
+        coarse_differ += d > 0;
+      }
+    }
+  }
+  ASSERT_GT(coarse_pixels, 0);
+  EXPECT_EQ(coarse_differ, 0) << "the 8-pixel grid averaged points of the 4-pixel one";
+  EXPECT_GT(exact_differ, 0) << "the exact region was not averaged";
 }
 
 // The exact region follows the gaze without a saccade (fixational drift): tiles that join it

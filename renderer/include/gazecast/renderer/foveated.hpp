@@ -50,6 +50,12 @@ inline constexpr int kReconstructionSlots = 4;
 inline constexpr double kDefaultStepStartDeg = 1.0;
 inline constexpr double kDefaultMarSamples = 2.5;
 inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
+// Pixels per coarse grid point in each axis (FoveatedOptions::coarse_step): 4 or 8. The coarse
+// periphery starts where the mask has one ray per 32 pixels or fewer (rays about 5.7 px apart)
+// and reaches the 1/128 floor (11.3 px apart) within about 0.1 deg beyond, so 8 (interpolated
+// with Catmull-Rom cubics) serves nearly all of it; 4 (bilinear) costs 4x the grid points and
+// about 0.003 more peripheral SSIM and FWQI on the Mandelbulb (docs/FOVEATED.md, session 7).
+inline constexpr int kDefaultCoarseStep = 8;
 
 struct FoveatedOptions {
   RenderOptions render;       // the raycaster's options (render.readback is ignored)
@@ -60,9 +66,13 @@ struct FoveatedOptions {
   bool count_rays = false;    // copy the number of cast rays to the host (16 bytes)
   bool timestamps = true;
   // Reconstruct and smooth the far periphery (beyond the eccentricity where the mask has one ray
-  // per 32 pixels or fewer) on a grid of one point per 4x4 pixels, spread over the image by
-  // bilinear interpolation (upsample.comp); the pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
+  // per 32 pixels or fewer) on a grid of one point per coarse_step x coarse_step pixels, spread
+  // over the image by interpolation (upsample.comp: bilinear for 4, Catmull-Rom for 8); the
+  // pixels around the gaze stay exact. Off: every pixel is reconstructed exactly.
   bool coarse_periphery = true;
+  // 4 or 8 (anything else: record() and reconstruct_samples() return an error). A change
+  // restarts the grid's history.
+  int coarse_step = kDefaultCoarseStep;
   // Where the step factors start to grow (foveation::AcuityParams::step_start_deg; negative: the
   // fovea's edge, as the mask's acuity model says). 1 deg: steps coarsen inside the fovea's
   // outer ring already, where the eye resolves 2-4x less than at its centre (docs/FOVEATED.md).
