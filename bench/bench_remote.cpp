@@ -75,6 +75,7 @@ struct RemoteConfig {
   double deadline_ms = 60;      // after a frame's first datagram
   double rate_mbps = 400;       // pacing
   bool no_coders = false;       // skip the coder table
+  std::string samples_coder = "x264-levels";  // the samples mode's wire coder (or zstd-delta)
   // x264 rows of the coder table (parse_slot_variant): the cast-order and mask-slot layouts with
   // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
   // stream at the ramp that meets foveated-h264's foveal PSNR; then the screen-aligned level
@@ -205,6 +206,7 @@ struct RunResult {
   gc::RemoteServerCounters server;
   std::uint64_t relay_dropped = 0;
   std::size_t nacked = 0, repaired = 0;
+  std::size_t damaged = 0;  // samples over x264-levels: frames with slices missing or undecodable (a key frame asked for)
   nlohmann::json client_counters;  // what the client's socket saw (diagnosis of lost frames)
   double shown_fraction() const {
     double n = 0;
@@ -245,6 +247,12 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
     auto fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
     std::optional<encoder::H264Encoder> enc;
     std::optional<gc::H264Packetizer> pack;
+    std::optional<gc::LevelSamplesCoder> levels;  // samples over x264-levels: the session's defaults
+    std::optional<gc::MaskHold> hold;
+    if (mode == "samples" && cfg.samples_coder == "x264-levels") {
+      levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
+      hold.emplace(levels->options().hold_deg * sh.mask->view.display.pixels_per_degree());
+    }
     if (mode != "samples") {
       encoder::EncoderConfig ec;
       ec.width = cfg.width;
@@ -269,14 +277,21 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
       gr::GazeInput gi{g->x_px, g->y_px, g->saccade};
       gc::SentFrame sent;
       if (mode == "samples") {
-        auto cast = fov.cast_samples(cam, gi, sh.fo).value();
+        const auto at = hold ? hold->apply(g->x_px, g->y_px, g->saccade) : std::array<double, 2>{g->x_px, g->y_px};
+        auto cast = fov.cast_samples(cam, {at[0], at[1], g->saccade}, sh.fo).value();
         gc::SamplesFrameInfo info;
         info.frame_index = static_cast<std::uint32_t>(k);
         info.gaze_x = static_cast<std::int16_t>(cast.gaze_x);
         info.gaze_y = static_cast<std::int16_t>(cast.gaze_y);
         info.gaze_capture_us = g->capture_us;
         info.restart_history = cast.restart_history;
-        sent = server.send_samples(info, cast.colours).value();
+        if (levels) {
+          if (server.take_keyframe_request()) levels->request_keyframe();
+          auto coded = levels->encode(cast.colours, cast.gaze_x, cast.gaze_y, g->x_px, g->y_px).value();
+          sent = server.send_bitstream(info, coded.data).value();
+        } else {
+          sent = server.send_samples(info, cast.colours).value();
+        }
       } else {
         gr::FoveatedOptions o = sh.fo;
         o.readback = true;
@@ -336,6 +351,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   ac.deadline_us = cc.deadline_us;
   gc::FrameAssembler assembler(ac);
   ImageRGBA8 previous;
+  std::optional<gc::LevelSamplesCoder> levels;  // x264-levels frames: the stream's decoder
   std::vector<std::uint8_t> buf;
   std::optional<std::uint16_t> next_seq;  // H.264: the sequence number after the newest datagram
   gr::FoveatedOptions show = sh.fo;
@@ -355,9 +371,20 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
         auto fr = client.receive_frame(kFrameTimeoutUs).value();
         if (fr) {
           const auto t0 = std::chrono::steady_clock::now();
-          auto colours = gr::mask_order_samples(*sh.mask, fr->info.gaze_x, fr->info.gaze_y, fr->colours,
-                                                fr->complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(fr->received),
-                                                previous.width > 0 ? &previous : nullptr);
+          std::vector<std::uint32_t> colours;
+          if (fr->info.coder == gc::SamplesCoder::x264_levels) {
+            if (!levels) levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
+            auto lf = levels->decode_frame(*fr, previous.width > 0 ? &previous : nullptr).value();
+            if (lf.damaged) {
+              ++result.damaged;
+              client.request_keyframe().value();
+            }
+            colours = std::move(lf.mask_colours);
+          } else {
+            colours = gr::mask_order_samples(*sh.mask, fr->info.gaze_x, fr->info.gaze_y, fr->colours,
+                                             fr->complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(fr->received),
+                                             previous.width > 0 ? &previous : nullptr);
+          }
           const auto t1 = std::chrono::steady_clock::now();
           auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours}, show).value();
           const auto t2 = std::chrono::steady_clock::now();
@@ -375,8 +402,10 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           rec.rays_fraction = fr->info.rays_cast ? static_cast<double>(fr->rays_received) / fr->info.rays_cast : 1.0;
           rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
           rec.client_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0 + recon_ms;
-          rec.gaze_x = fr->info.gaze_x;
-          rec.gaze_y = fr->info.gaze_y;
+          // Quality around the true gaze (a held mask's offset lags it by up to the hold).
+          const auto tg = gr::mask_gaze(*sh.mask, g.x, g.y);
+          rec.gaze_x = tg[0];
+          rec.gaze_y = tg[1];
           result.nacked += fr->nacked;
           result.repaired += fr->repaired;
           previous = std::move(img.image);
@@ -450,7 +479,8 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   {
     const auto c = client.counters();
     result.client_counters = {{"datagrams", c.datagrams}, {"garbage", c.garbage}, {"stale", c.stale},
-                              {"nack_requests", c.nack_requests}};
+                              {"nack_requests", c.nack_requests}, {"damaged_frames", result.damaged},
+                              {"keyframe_requests_at_server", result.server.keyframe_requests}};
     if (mode != "samples") result.client_counters["h264_assembler"] = gc::to_json(assembler.stats());
   }
   server->stop();
@@ -1111,7 +1141,7 @@ int run(const RemoteConfig& cfg_in) {
         {"diagonal_in", cfg.diagonal_in}, {"display_px_per_deg", mask.view.display.pixels_per_degree()},
         {"deadline_ms", cfg.deadline_ms}, {"rate_mbps", cfg.rate_mbps}, {"losses", cfg.losses},
         {"mask", mask_file.filename().string()}, {"mask_rays", mask.ray_count()}, {"mask_hash", gc::hash_hex(mask_hash)},
-        {"samples_coder", "zstd-delta"}, {"seed", cfg.seed}}},
+        {"samples_coder", cfg.samples_coder}, {"seed", cfg.seed}}},
       {"modes", modes},
       {"ratios", ratios},
       {"coders", coders}};
@@ -1156,6 +1186,9 @@ Body add_remote(CLI::App& app) {
   cmd->add_option("--rate-mbps", cfg->rate_mbps, "server pacing")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--fps", cfg->fps, "nominal frame rate for bits per second")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--orbit-deg-per-frame", cfg->orbit_deg_per_frame, "camera orbit per frame")->capture_default_str();
+  cmd->add_option("--samples-coder", cfg->samples_coder,
+                  "samples mode's wire coder: x264-levels (level-packed picture as H.264, the session's defaults) | zstd-delta (lossless)")
+      ->capture_default_str()->check(CLI::IsMember({"x264-levels", "zstd-delta"}));
   cmd->add_flag("--no-coders", cfg->no_coders, "skip the coder table (raw / zstd-delta / x264-packed)");
   cmd->add_option("--slots", cfg->slots,
                   "coder table: x264 rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P,"

@@ -17,7 +17,7 @@ int remote_main(int argc, char** argv) {
   using namespace gazecast;
   client::RemoteServeConfig c;
   bool remote = false;
-  std::string send_to, coder = "zstd-delta", mask, report;
+  std::string send_to, coder = "x264-levels", mask, report;
   CLI::App app{"gazecast-server --remote: render the sampling mask's rays for a remote viewer's gaze and send their "
                "colours (docs/PROTOCOL.md, Samples payload) to gazecast-client",
                "gazecast-server --remote"};
@@ -35,14 +35,17 @@ int remote_main(int argc, char** argv) {
   app.add_option("--idle-exit-s", c.idle_exit_s, "stop this long after the last gaze (0: never)")->check(CLI::NonNegativeNumber);
   app.add_option("--orbit-deg-per-frame", c.orbit_deg_per_frame, "camera orbit per frame served")->capture_default_str();
   app.add_option("--rate-mbps", c.rate_mbps, "pacing rate")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--coder", coder, "samples coder: zstd-delta | raw")->capture_default_str()
-      ->check(CLI::IsMember({"zstd-delta", "raw"}));
+  app.add_option("--coder", coder,
+                 "samples coder: x264-levels (the level-packed picture as H.264) | zstd-delta | raw (lossless)")
+      ->capture_default_str()->check(CLI::IsMember({"x264-levels", "zstd-delta", "raw"}));
   app.add_option("--device", c.device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
   app.add_option("--report", report, "JSON summary of the session");
   return run_app(app, argc, argv, [&] {
     c.mask_file = mask;
     c.report = report;
-    c.coder = coder == "raw" ? client::SamplesCoder::raw : client::SamplesCoder::zstd_delta;
+    c.coder = coder == "raw"          ? client::SamplesCoder::raw
+              : coder == "zstd-delta" ? client::SamplesCoder::zstd_delta
+                                      : client::SamplesCoder::x264_levels;
     if (!send_to.empty()) c.send_to = client::parse_endpoint(send_to).value();
     log::set_prefix("server");
     client::serve_remote(c).value();

@@ -177,6 +177,9 @@ void RemoteServer::receive_loop() {
       if (!newest_ || g->seq > newest_->seq || g->seq + 100 < newest_->seq) newest_ = *g;  // far below: a restarted client
       client_ = from;
       gaze_cv_.notify_all();
+    } else if (std::get_if<KeyframeRequestMsg>(&*msg)) {
+      ++counters_.keyframe_requests;
+      keyframe_requested_ = true;
     } else if (auto* nack = std::get_if<NackMsg>(&*msg)) {
       ++counters_.nack_messages;
       auto to = destination();
@@ -256,6 +259,33 @@ Result<SentFrame> RemoteServer::send_samples(const SamplesFrameInfo& frame, std:
   return sent;
 }
 
+Result<SentFrame> RemoteServer::send_bitstream(const SamplesFrameInfo& frame, std::span<const std::uint8_t> annex_b) {
+  const auto t0 = std::chrono::steady_clock::now();
+  SamplesFrameInfo f = frame;
+  f.mask_hash = mask_hash_;
+  auto payloads = encode_samples_bitstream(f, annex_b, config_.codec.max_payload);
+  if (!payloads) return payloads.error();
+  std::uint16_t seq;
+  {
+    std::unique_lock lock(mutex_);
+    seq = sequence_;
+  }
+  auto dgs = packetize_samples(*payloads, config_.ssrc, seq, frame.frame_index * 1500u, static_cast<std::uint64_t>(now_us()));
+  {
+    std::unique_lock lock(mutex_);
+    sequence_ = seq;
+  }
+  const double encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  auto sent = send_datagrams(dgs);
+  if (sent) sent->encode_ms = encode_ms;
+  return sent;
+}
+
+bool RemoteServer::take_keyframe_request() {
+  std::unique_lock lock(mutex_);
+  return std::exchange(keyframe_requested_, false);
+}
+
 RemoteServerCounters RemoteServer::counters() const {
   std::unique_lock lock(mutex_);
   return counters_;
@@ -294,6 +324,14 @@ Status RemoteClient::send_nack(std::uint32_t ssrc, std::vector<std::uint16_t> se
   return ok_status();
 }
 
+Status RemoteClient::request_keyframe() {
+  KeyframeRequestMsg m;
+  m.seq = keyframe_seq_++;
+  m.sent_us = static_cast<std::uint64_t>(now_us());
+  if (!socket_.send_to(encode(BackChannelMsg{m}), server_)) return Error{"remote client: sending a key frame request failed"};
+  return ok_status();
+}
+
 std::optional<std::size_t> RemoteClient::receive_datagram(std::vector<std::uint8_t>& buffer, std::int64_t timeout_us) {
   auto n = socket_.receive(buffer, nullptr, timeout_us);
   if (n) ++counters_.datagrams;
@@ -315,6 +353,7 @@ Result<std::optional<ReceivedFrame>> RemoteClient::receive_frame(std::int64_t ti
   auto finish = [&](bool complete) -> Result<std::optional<ReceivedFrame>> {
     out.info = assembly->frame();
     out.colours = assembly->colours();
+    out.bitstream = assembly->bytes();
     out.received = assembly->received();
     out.rays_received = assembly->received_rays();
     out.complete = complete;
@@ -326,8 +365,11 @@ Result<std::optional<ReceivedFrame>> RemoteClient::receive_frame(std::int64_t ti
     const std::int64_t now = now_us();
     if (assembly && now >= out.first_us + config_.deadline_us) return finish(false);
     if (!assembly && now >= start + timeout_us) return std::optional<ReceivedFrame>{};
+    // Waiting for a frame's first datagram wakes up for the probes (a frame lost whole sends
+    // nothing that would wake the socket).
+    const bool probing = config_.nack && config_.probe_us > 0;
     std::int64_t wait = assembly ? std::min<std::int64_t>(out.first_us + config_.deadline_us - now, 2000)
-                                 : start + timeout_us - now;
+                                 : std::min<std::int64_t>(start + timeout_us - now, probing ? config_.probe_us : timeout_us);
     auto n = socket_.receive(buffer_, nullptr, std::max<std::int64_t>(wait, 0));
     if (n) {
       ++counters_.datagrams;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "gazecast/encoder/frame.hpp"
+#include "gazecast/renderer/foveated.hpp"
 
 namespace gazecast::client {
 namespace {
@@ -224,6 +225,15 @@ void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const st
       for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = 128.0f;
 }
 
+std::array<double, 2> MaskHold::apply(double gx, double gy, bool saccade) {
+  if (!have_ || saccade || std::hypot(gx - x_, gy - y_) > hold_px_) {
+    x_ = gx;
+    y_ = gy;
+    have_ = true;
+  }
+  return {x_, y_};
+}
+
 LevelSamplesCoder::LevelSamplesCoder(LevelLayout layout, const stippling::SamplingMask& mask, foveation::QpMapParams ramp,
                                      LevelCoderOptions o, encoder::H264Encoder enc, encoder::H264Decoder dec)
     : layout_(std::move(layout)), mask_(&mask), ramp_(ramp), o_(std::move(o)), enc_(std::move(enc)), dec_(std::move(dec)) {
@@ -243,6 +253,7 @@ Result<LevelSamplesCoder> LevelSamplesCoder::create(const stippling::SamplingMas
   ec.threads = 1;
   ec.preset = o.preset;
   ec.keyframe_interval = o.keyframe_interval;
+  ec.slice_max_size = o.slice_max_size;
   auto enc = encoder::H264Encoder::create(ec);
   if (!enc) return enc.error();
   auto dec = encoder::H264Decoder::create();
@@ -309,6 +320,7 @@ Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std
   auto pics = dec_->decode(annex_b.data(), annex_b.size());
   if (!pics) return pics.error();
   if (pics->empty()) return Error{"levels coder: the access unit completed no picture"};
+  last_damaged_ = pics->back().damaged;
   const auto& pic = pics->back().picture;
   if (pic.width != layout_.picture_width() || pic.height != layout_.picture_height())
     return Error{"levels coder: decoded picture " + std::to_string(pic.width) + "x" + std::to_string(pic.height) + ", layout " +
@@ -324,6 +336,30 @@ Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std
     if (c == not_cast) c ^= 1u;
     out[on[k]] = c;
   }
+  return out;
+}
+
+Result<LevelFrame> LevelSamplesCoder::decode_frame(const ReceivedFrame& f, const ImageRGBA8* previous) {
+  if (f.info.coder != SamplesCoder::x264_levels)
+    return Error{std::string("levels coder: a ") + to_string(f.info.coder) + " frame is not an x264-levels frame"};
+  LevelFrame out;
+  if (!f.complete) need_idr_ = true;
+  else if (!need_idr_ || annex_b_has_idr(f.bitstream)) {
+    if (auto c = decode(f.bitstream, f.info.gaze_x, f.info.gaze_y, renderer::kSampleNotCast)) {
+      out.mask_colours = std::move(c).value();
+      out.decoded = true;
+      out.damaged = last_damaged_;
+      need_idr_ = last_damaged_;
+      return out;
+    }
+    need_idr_ = true;
+  }
+  // Not decoded: the previous picture stays under every cast ray.
+  const auto on = stippling::rays_on_screen(*mask_, f.info.gaze_x, f.info.gaze_y);
+  const std::vector<std::uint32_t> none(on.size(), renderer::kSampleNotCast);
+  const std::vector<std::uint8_t> missing(on.size(), 0);
+  out.mask_colours = renderer::mask_order_samples(*mask_, f.info.gaze_x, f.info.gaze_y, none, missing, previous);
+  out.damaged = true;
   return out;
 }
 

@@ -7,9 +7,11 @@
 #include <nlohmann/json.hpp>
 
 #include "gazecast/client/display.hpp"
+#include "gazecast/client/remote_levels.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/log.hpp"
 #include "gazecast/common/stats.hpp"
+#include "gazecast/encoder/wall_encoder.hpp"
 #include "gazecast/gaze_sim/read.hpp"
 #include "gazecast/gaze_sim/source.hpp"
 #include "gazecast/renderer/foveated_session.hpp"
@@ -72,6 +74,16 @@ Status serve_remote(const RemoteServeConfig& cfg) {
   gr::FoveatedOptions fo;
   fo.render.early_termination = true;
   fo.render.empty_space_skipping = true;
+  // x264-levels: the level-packed picture's stream, the wall's ramp shape, the mask held
+  // during fixations (remote_levels.hpp).
+  std::optional<LevelSamplesCoder> levels;
+  std::optional<MaskHold> hold;
+  if (cfg.coder == SamplesCoder::x264_levels) {
+    auto lc = LevelSamplesCoder::create(mask, encoder::SessionConfig{}.fovea, LevelCoderOptions{});
+    if (!lc) return lc.error();
+    levels.emplace(std::move(lc).value());
+    hold.emplace(levels->options().hold_deg * mask.view.display.pixels_per_degree());
+  }
   std::int64_t last_seq = -1;
   int served = 0;
   std::int64_t last_gaze_us = 0;
@@ -90,7 +102,8 @@ Status serve_remote(const RemoteServeConfig& cfg) {
     const auto t0 = std::chrono::steady_clock::now();
     gr::Camera cam = base;
     cam.azimuth_deg += static_cast<float>(cfg.orbit_deg_per_frame * served);
-    auto cast = fov->cast_samples(cam, {g->x_px, g->y_px, g->saccade}, fo);
+    const auto at = hold ? hold->apply(g->x_px, g->y_px, g->saccade) : std::array<double, 2>{g->x_px, g->y_px};
+    auto cast = fov->cast_samples(cam, {at[0], at[1], g->saccade}, fo);
     if (!cast) return cast.error();
     SamplesFrameInfo info;
     info.frame_index = static_cast<std::uint32_t>(served);
@@ -98,7 +111,15 @@ Status serve_remote(const RemoteServeConfig& cfg) {
     info.gaze_y = static_cast<std::int16_t>(cast->gaze_y);
     info.gaze_capture_us = g->capture_us;
     info.restart_history = cast->restart_history;
-    auto sent = (*server)->send_samples(info, cast->colours);
+    Result<SentFrame> sent = Error{""};
+    if (levels) {
+      if ((*server)->take_keyframe_request()) levels->request_keyframe();
+      auto coded = levels->encode(cast->colours, cast->gaze_x, cast->gaze_y, g->x_px, g->y_px);
+      if (!coded) return coded.error();
+      sent = (*server)->send_bitstream(info, coded->data);
+    } else {
+      sent = (*server)->send_samples(info, cast->colours);
+    }
     if (!sent) return sent.error();
     bytes.push_back(static_cast<double>(sent->bytes));
     server_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -115,6 +136,8 @@ Status serve_remote(const RemoteServeConfig& cfg) {
               static_cast<unsigned long long>(c.garbage), static_cast<unsigned long long>(c.mask_mismatches));
   if (!cfg.report.empty()) {
     nlohmann::json j{{"frames", served},
+                     {"coder", to_string(cfg.coder)},
+                     {"keyframe_requests", c.keyframe_requests},
                      {"gaze_messages", c.gaze_messages},
                      {"mask_mismatches", c.mask_mismatches},
                      {"retransmitted", c.retransmitted},
@@ -186,7 +209,8 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
   gr::FoveatedOptions show;
   show.readback = true;
   ImageRGBA8 previous;
-  int shown = 0, complete = 0, attempts = 0;
+  std::optional<LevelSamplesCoder> levels;  // x264-levels frames: the stream's decoder
+  int shown = 0, complete = 0, attempts = 0, damaged = 0;
   std::vector<double> latency, bytes;
   double gx = w / 2.0, gy = h / 2.0;
   std::int64_t last_frame_us = now_us();
@@ -229,9 +253,26 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
       continue;
     }
     const ReceivedFrame& f = **fr;
-    auto colours = gr::mask_order_samples(mask, f.info.gaze_x, f.info.gaze_y, f.colours,
-                                          f.complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(f.received),
-                                          previous.width > 0 ? &previous : nullptr);
+    std::vector<std::uint32_t> colours;
+    if (f.info.coder == SamplesCoder::x264_levels) {
+      // The stream's decoder lives as long as the session (P-frames need their references).
+      if (!levels) {
+        auto lc = LevelSamplesCoder::create(mask, encoder::SessionConfig{}.fovea, LevelCoderOptions{});
+        if (!lc) return lc.error();
+        levels.emplace(std::move(lc).value());
+      }
+      auto lf = levels->decode_frame(f, previous.width > 0 ? &previous : nullptr);
+      if (!lf) return lf.error();
+      if (lf->damaged) {
+        ++damaged;
+        if (auto s = client->request_keyframe(); !s) return s;
+      }
+      colours = std::move(lf->mask_colours);
+    } else {
+      colours = gr::mask_order_samples(mask, f.info.gaze_x, f.info.gaze_y, f.colours,
+                                       f.complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(f.received),
+                                       previous.width > 0 ? &previous : nullptr);
+    }
     auto img = recon->reconstruct_samples({f.info.gaze_x, f.info.gaze_y, f.info.restart_history, colours}, show);
     if (!img) return img.error();
     previous = std::move(img->image);
@@ -251,10 +292,11 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
     complete += f.complete ? 1 : 0;
   }
   const auto c = client->counters();
-  std::printf("shown %d of %d frames (%d complete), %llu NACKed datagrams\n", shown, attempts, complete,
+  std::printf("shown %d of %d frames (%d complete, %d damaged), %llu NACKed datagrams\n", shown, attempts, complete, damaged,
               static_cast<unsigned long long>(c.nack_requests));
   if (!cfg.report.empty()) {
     nlohmann::json j{{"frames_requested", attempts}, {"frames_shown", shown}, {"frames_complete", complete},
+                     {"frames_damaged", damaged},
                      {"latency_ms", to_json(summarize(latency))}, {"bytes_per_frame", to_json(summarize(bytes))},
                      {"nack_requests", c.nack_requests}, {"garbage", c.garbage}, {"stale", c.stale},
                      {"mask_hash", hash_hex(m->hash)}};

@@ -90,6 +90,7 @@ const char* to_string(SamplesCoder coder) {
   switch (coder) {
     case SamplesCoder::raw: return "raw";
     case SamplesCoder::zstd_delta: return "zstd-delta";
+    case SamplesCoder::x264_levels: return "x264-levels";
   }
   return "unknown";
 }
@@ -98,6 +99,7 @@ Result<std::vector<std::vector<std::uint8_t>>> encode_samples(const SamplesFrame
                                                               std::span<const std::uint32_t> colours,
                                                               const SamplesCodecOptions& o) {
   if (o.max_payload < kSamplesHeaderBytes + 64 || o.max_payload > 65000) return bad("max_payload out of range");
+  if (o.coder == SamplesCoder::x264_levels) return bad("x264-levels frames are coded by encode_samples_bitstream");
   SamplesFrameInfo frame = frame_in;
   frame.coder = o.coder;
   frame.rays_cast = static_cast<std::uint32_t>(colours.size());
@@ -153,13 +155,78 @@ Result<std::vector<std::vector<std::uint8_t>>> encode_samples(const SamplesFrame
   return out;
 }
 
+std::vector<std::size_t> annex_b_starts(std::span<const std::uint8_t> b) {
+  std::vector<std::size_t> out;
+  for (std::size_t i = 0; i + 2 < b.size(); ++i) {
+    if (b[i] != 0 || b[i + 1] != 0) continue;
+    if (b[i + 2] == 1) {
+      out.push_back(i > 0 && b[i - 1] == 0 ? i - 1 : i);
+      i += 2;
+    }
+  }
+  return out;
+}
+
+bool annex_b_has_idr(std::span<const std::uint8_t> b) {
+  for (std::size_t s : annex_b_starts(b)) {
+    const std::size_t at = s + (b[s + 2] == 1 ? 3 : 4);
+    if (at < b.size() && (b[at] & 0x1f) == 5) return true;
+  }
+  return false;
+}
+
+Result<std::vector<std::vector<std::uint8_t>>> encode_samples_bitstream(const SamplesFrameInfo& frame_in,
+                                                                        std::span<const std::uint8_t> au,
+                                                                        std::size_t max_payload) {
+  if (max_payload < kSamplesHeaderBytes + 64 || max_payload > 65000) return bad("max_payload out of range");
+  if (au.empty()) return bad("an empty access unit");
+  if (au.size() > 0xffffffffu) return bad("access unit too large");
+  SamplesFrameInfo frame = frame_in;
+  frame.coder = SamplesCoder::x264_levels;
+  frame.rays_cast = static_cast<std::uint32_t>(au.size());
+  const std::size_t room = max_payload - kSamplesHeaderBytes;
+  auto starts = annex_b_starts(au);
+  starts.push_back(au.size());
+  std::vector<std::pair<std::size_t, std::size_t>> cuts;  // [begin, end)
+  // NAL units (bytes before the first start code count as one) join the open chunk while they
+  // fit; one that does not closes it, and one longer than a chunk is cut into full chunks.
+  std::size_t begin = 0, end = 0, nal_begin = 0;
+  for (std::size_t k = 0; k < starts.size(); ++k) {
+    const std::size_t nal_end = starts[k];
+    if (nal_end <= nal_begin) continue;
+    if (nal_end - begin > room && end > begin) {
+      cuts.push_back({begin, end});
+      begin = end;
+    }
+    while (nal_end - begin > room) {
+      cuts.push_back({begin, begin + room});
+      begin += room;
+    }
+    end = nal_end;
+    nal_begin = nal_end;
+  }
+  if (end > begin) cuts.push_back({begin, end});
+  if (cuts.size() > 65535) return bad("frame needs more than 65535 chunks");
+  std::vector<std::vector<std::uint8_t>> out;
+  for (std::size_t i = 0; i < cuts.size(); ++i) {
+    const auto [b, e] = cuts[i];
+    std::vector<std::uint8_t> p;
+    p.reserve(kSamplesHeaderBytes + (e - b));
+    write_header(p, frame, static_cast<std::uint32_t>(b), static_cast<std::uint16_t>(e - b), static_cast<std::uint16_t>(i),
+                 static_cast<std::uint16_t>(cuts.size()), static_cast<std::uint16_t>(e - b));
+    p.insert(p.end(), au.begin() + static_cast<std::ptrdiff_t>(b), au.begin() + static_cast<std::ptrdiff_t>(e));
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
 Result<SamplesChunk> decode_samples_chunk(std::span<const std::uint8_t> d) {
   if (d.size() < kSamplesHeaderBytes)
     return bad("datagram of " + std::to_string(d.size()) + " bytes is shorter than the 48-byte header");
   const std::uint8_t* p = d.data();
   if (get32(p) != kSamplesMagic) return bad("not a samples payload (magic)");
   if (p[4] != kSamplesVersion) return bad("unknown version " + std::to_string(p[4]));
-  if (p[5] > 1) return bad("unknown coder " + std::to_string(p[5]));
+  if (p[5] > 2) return bad("unknown coder " + std::to_string(p[5]));
   if (p[6] > 1 || p[7] != 0) return bad("reserved flag bits set");
   SamplesChunk c;
   c.frame.coder = static_cast<SamplesCoder>(p[5]);
@@ -188,6 +255,11 @@ Result<SamplesChunk> decode_samples_chunk(std::span<const std::uint8_t> d) {
     return bad("rays " + std::to_string(c.first_ray) + "+" + std::to_string(count) + " past the frame's " +
                std::to_string(c.frame.rays_cast));
   const std::uint8_t* body = p + kSamplesHeaderBytes;
+  if (c.frame.coder == SamplesCoder::x264_levels) {
+    if (coded != count) return bad("x264-levels chunk of " + std::to_string(count) + " bytes carries " + std::to_string(coded));
+    c.bytes.assign(body, body + coded);
+    return c;
+  }
   if (c.frame.coder == SamplesCoder::raw) {
     if (coded != 4u * count) return bad("raw chunk of " + std::to_string(count) + " rays is not 4 bytes per ray");
     c.colours.resize(count);
@@ -209,8 +281,10 @@ Result<SamplesChunk> decode_samples_chunk(std::span<const std::uint8_t> d) {
   return c;
 }
 
-SamplesFrameAssembly::SamplesFrameAssembly(const SamplesFrameInfo& frame)
-    : frame_(frame), colours_(frame.rays_cast, 0u), received_(frame.rays_cast, 0) {}
+SamplesFrameAssembly::SamplesFrameAssembly(const SamplesFrameInfo& frame) : frame_(frame), received_(frame.rays_cast, 0) {
+  if (frame.coder == SamplesCoder::x264_levels) bytes_.assign(frame.rays_cast, 0);
+  else colours_.assign(frame.rays_cast, 0u);
+}
 
 Status SamplesFrameAssembly::add(const SamplesChunk& c) {
   SamplesFrameInfo f = c.frame;
@@ -224,11 +298,13 @@ Status SamplesFrameAssembly::add(const SamplesChunk& c) {
     return bad("chunk count changed within frame " + std::to_string(frame_.frame_index));
   }
   if (chunk_seen_[c.chunk_index]) return ok_status();  // a duplicate or a repaired copy that came twice
-  const std::size_t first = c.first_ray, n = c.colours.size();
-  if (first + n > colours_.size()) return bad("chunk past the frame's rays");
+  const bool bitstream = frame_.coder == SamplesCoder::x264_levels;
+  const std::size_t first = c.first_ray, n = bitstream ? c.bytes.size() : c.colours.size();
+  if (first + n > received_.size()) return bad("chunk past the frame's rays");
   for (std::size_t k = 0; k < n; ++k)
     if (received_[first + k]) return bad("chunk overlaps rays already received");
-  std::copy(c.colours.begin(), c.colours.end(), colours_.begin() + static_cast<std::ptrdiff_t>(first));
+  if (bitstream) std::copy(c.bytes.begin(), c.bytes.end(), bytes_.begin() + static_cast<std::ptrdiff_t>(first));
+  else std::copy(c.colours.begin(), c.colours.end(), colours_.begin() + static_cast<std::ptrdiff_t>(first));
   std::fill_n(received_.begin() + static_cast<std::ptrdiff_t>(first), n, std::uint8_t{1});
   chunk_seen_[c.chunk_index] = 1;
   received_rays_ += n;

@@ -37,8 +37,9 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   std::string out;
   // x264 rows: both layouts at QP 0 everywhere (what the packing loses beyond x264's rounding),
   // and the cast-order layout with the mask following the gaze and held for 2 deg.
-  const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --mask-cache " +
-                           (dir / "masks").string() + " --json " + (dir / "remote.json").string() +
+  // The samples mode with the lossless coder (its bits are checked against the coder table's).
+  const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --samples-coder zstd-delta "
+                       "--mask-cache " + (dir / "masks").string() + " --json " + (dir / "remote.json").string() +
                            " --slots 'hold=0,qp=0,worst=0;order=cast,hold=0,qp=0,worst=0;order=cast,hold=0;order=cast,hold=2;"
                            "order=levels,hold=0,qp=0,worst=0'",
                        out);
@@ -119,6 +120,33 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   EXPECT_GE(held, 1);
   EXPECT_LE(held, follow);
   EXPECT_EQ(doc["coders"][6]["hold_deg"].get<double>(), 2.0);
+  fs::remove_all(dir);
+}
+
+// The session's default coder over the wire: x264 on the level-packed picture, through real UDP
+// with 1% and 5% loss and NACK; far fewer bits than the lossless coder's at this size (which
+// the test above measures at 1.8 Mb/s), every frame shown without loss.
+TEST(BenchRemote, SamplesOverX264LevelsThroughLossyUdp) {
+  const fs::path dir = fs::temp_directory_path() / ("gazecast-bench-remote-x264-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string out;
+  const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 10 --quality-every 3 --modes samples "
+                       "--no-coders --mask-cache " + (dir / "masks").string() + " --json " + (dir / "remote.json").string(),
+                       out);
+  ASSERT_EQ(code, 0) << out;
+  std::ifstream in(dir / "remote.json");
+  ASSERT_TRUE(in) << out;
+  const json doc = json::parse(in);
+  EXPECT_EQ(doc["config"]["samples_coder"], "x264-levels");
+  ASSERT_EQ(doc["modes"].size(), 1u);
+  const json& m = doc["modes"][0];
+  EXPECT_EQ(m["shown_fraction_loss_0"].get<double>(), 1.0);
+  EXPECT_EQ(m["client_counters_loss_0"]["damaged_frames"].get<int>(), 0) << m.dump();
+  EXPECT_GT(m["avg_mbps"].get<double>(), 0);
+  EXPECT_LT(m["avg_mbps"].get<double>(), 1.0) << "x264-levels should code far below zstd-delta's 1.8 Mb/s";
+  EXPECT_GT(m["foveal_psnr_content_db"].get<double>(), 15);
+  EXPECT_GE(m["shown_fraction_loss_5"].get<double>(), 0.9) << m.dump();
   fs::remove_all(dir);
 }
 

@@ -111,6 +111,10 @@ TEST(remote_cli, ServerAndHeadlessClientShowEveryFrame) {
   EXPECT_GE(s["frames"].get<int>(), kFrames);
   EXPECT_EQ(s["mask_mismatches"].get<int>(), 0);
   EXPECT_GT(s["bytes_per_frame"]["min"].get<double>(), 0);
+  // The default coder is x264 on the level-packed picture; nothing lost, nothing damaged.
+  EXPECT_EQ(s["coder"], "x264-levels");
+  EXPECT_EQ(c["frames_damaged"].get<int>(), 0);
+  EXPECT_EQ(s["keyframe_requests"].get<int>(), 0);
   fs::remove_all(dir);
 }
 

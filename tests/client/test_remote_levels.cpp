@@ -4,7 +4,9 @@
 // real x264 encoder and decoder.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "gazecast/client/remote_levels.hpp"
 
@@ -229,4 +231,132 @@ TEST(RemoteLevels, RoundTripThroughX264) {
   auto bad = server.encode(wrong, 32, 32, 32, 32);
   ASSERT_FALSE(bad);
   EXPECT_NE(bad.error().message.find("10 cast colours"), std::string::npos) << bad.error().message;
+}
+
+namespace {
+
+// The cast colours of a luma-only field for a mask offset (as in RoundTripThroughX264).
+// saw: a sawtooth pattern instead of the ramp (costly to code: many slices).
+std::vector<std::uint32_t> field(const stippling::SamplingMask& m, int gx, int gy, int offset, bool saw = false) {
+  const auto on = stippling::rays_on_screen(m, gx, gy);
+  std::vector<std::uint32_t> cast(on.size());
+  for (std::size_t k = 0; k < on.size(); ++k) {
+    const int sx = static_cast<int>(m.ray_x[on[k]]) + gx - 64, sy = static_cast<int>(m.ray_y[on[k]]) + gy - 64;
+    const int v = saw ? 40 + (sx * 37) % 60 + (sy * 23) % 50 + offset : 10 + sx + sy + offset;
+    cast[k] = static_cast<std::uint32_t>(v) | (static_cast<std::uint32_t>(v + 20) << 8) | (static_cast<std::uint32_t>(v + 40) << 16) |
+              0xff000000u;
+  }
+  return cast;
+}
+
+// A frame through the samples payload: chunks as the server sends them, all but `lost` assembled
+// as RemoteClient::receive_frame does.
+ReceivedFrame through_payload(const encoder::EncodedFrame& coded, int gx, int gy, std::size_t max_payload,
+                              std::vector<std::size_t> lost, std::size_t* chunks = nullptr) {
+  SamplesFrameInfo info;
+  info.gaze_x = static_cast<std::int16_t>(gx);
+  info.gaze_y = static_cast<std::int16_t>(gy);
+  auto payloads = encode_samples_bitstream(info, coded.data, max_payload).value();
+  if (chunks) *chunks = payloads.size();
+  std::optional<SamplesFrameAssembly> a;
+  for (std::size_t i = 0; i < payloads.size(); ++i) {
+    if (std::find(lost.begin(), lost.end(), i) != lost.end()) continue;
+    auto c = decode_samples_chunk(payloads[i]).value();
+    if (!a) a.emplace(c.frame);
+    EXPECT_TRUE(a->add(c));
+  }
+  ReceivedFrame f;
+  f.info = a->frame();
+  f.bitstream = a->bytes();
+  f.received = a->received();
+  f.complete = a->complete();
+  return f;
+}
+
+}  // namespace
+
+TEST(RemoteLevels, TheSamplesPayloadCarriesTheAccessUnitWhole) {
+  const auto m = two_density_mask();
+  LevelCoderOptions o;
+  o.layout = block_density();
+  o.best_qp = o.worst_qp = 12;
+  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto coded = server.encode(field(m, 32, 32, 0), 32, 32, 32, 32).value();
+  std::size_t chunks = 0;
+  auto f = through_payload(coded, 32, 32, 112, {}, &chunks);  // 64 bytes of access unit per chunk
+  EXPECT_GE(chunks, (coded.data.size() + 63) / 64);
+  EXPECT_TRUE(f.complete);
+  EXPECT_EQ(f.bitstream, coded.data);
+  EXPECT_EQ(f.info.coder, SamplesCoder::x264_levels);
+  EXPECT_EQ(f.info.rays_cast, coded.data.size());
+  auto lf = client.decode_frame(f, nullptr).value();
+  EXPECT_TRUE(lf.decoded);
+  EXPECT_FALSE(lf.damaged);
+}
+
+TEST(RemoteLevels, ALostChunkKeepsThePreviousPictureUntilTheKeyFrameItAsksFor) {
+  const auto m = two_density_mask();
+  LevelCoderOptions o;
+  o.layout = block_density();
+  o.best_qp = o.worst_qp = 12;
+  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  ImageRGBA8 previous(64, 64);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) previous.set(x, y, 77, 88, 99, 255);
+  const std::uint32_t kept = 77u | (88u << 8) | (99u << 16);
+  const auto on = stippling::rays_on_screen(m, 32, 32);
+  // Frame 0 (IDR, a ramp) arrives whole and decodes.
+  auto c0 = server.encode(field(m, 32, 32, 0), 32, 32, 32, 32).value();
+  auto f0 = client.decode_frame(through_payload(c0, 32, 32, 112, {}), &previous).value();
+  EXPECT_TRUE(f0.decoded);
+  EXPECT_FALSE(f0.damaged);
+  EXPECT_NEAR(static_cast<int>(f0.mask_colours[on[0]] & 0xff), static_cast<int>(field(m, 32, 32, 0)[0] & 0xff), 5);
+  // Frame 1 (a sawtooth, several chunks) loses one: the previous picture stays, damaged.
+  auto c1 = server.encode(field(m, 32, 32, 0, true), 32, 32, 32, 32).value();
+  std::size_t chunks = 0;
+  through_payload(c1, 32, 32, 112, {}, &chunks);
+  ASSERT_GE(chunks, 2u);
+  auto f1 = client.decode_frame(through_payload(c1, 32, 32, 112, {1}), &previous).value();
+  EXPECT_FALSE(f1.decoded);
+  EXPECT_TRUE(f1.damaged);
+  for (std::uint32_t i : on) ASSERT_EQ(f1.mask_colours[i] & 0xffffffu, kept) << "ray " << i;
+  // Frame 2 arrives whole but predicts from frame 1, which this decoder never saw: skipped too.
+  auto c2 = server.encode(field(m, 32, 32, 5, true), 32, 32, 32, 32).value();
+  EXPECT_FALSE(c2.idr);
+  auto f2 = client.decode_frame(through_payload(c2, 32, 32, 112, {}), &previous).value();
+  EXPECT_FALSE(f2.decoded);
+  EXPECT_TRUE(f2.damaged);
+  // The client asked; the server's next frame is an IDR frame and decodes again.
+  server.request_keyframe();
+  auto c3 = server.encode(field(m, 32, 32, 10, true), 32, 32, 32, 32).value();
+  EXPECT_TRUE(c3.idr);
+  auto f3 = client.decode_frame(through_payload(c3, 32, 32, 112, {}), &previous).value();
+  EXPECT_TRUE(f3.decoded);
+  EXPECT_FALSE(f3.damaged);
+  const auto want3 = field(m, 32, 32, 10, true);
+  for (std::size_t k = 0; k < on.size(); ++k)
+    ASSERT_NEAR(static_cast<int>(f3.mask_colours[on[k]] & 0xff), static_cast<int>(want3[k] & 0xff), 5) << "ray " << on[k];
+}
+
+TEST(RemoteLevels, NothingDecodableKeepsThePreviousPicture) {
+  const auto m = two_density_mask();
+  LevelCoderOptions o;
+  o.layout = block_density();
+  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto c0 = server.encode(field(m, 32, 32, 0), 32, 32, 32, 32).value();
+  std::size_t chunks = 0;
+  through_payload(c0, 32, 32, 112, {}, &chunks);
+  std::vector<std::size_t> all_but_last;
+  for (std::size_t i = 0; i + 1 < chunks; ++i) all_but_last.push_back(i);
+  auto f = through_payload(c0, 32, 32, 112, all_but_last);  // the key frame's parameter sets lost
+  ImageRGBA8 previous(64, 64);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) previous.set(x, y, 77, 88, 99, 255);
+  auto lf = client.decode_frame(f, &previous).value();
+  EXPECT_FALSE(lf.decoded);
+  EXPECT_TRUE(lf.damaged);
+  for (std::uint32_t i : stippling::rays_on_screen(m, 32, 32)) EXPECT_EQ(lf.mask_colours[i] & 0xffffffu, 77u | (88u << 8) | (99u << 16));
 }

@@ -90,6 +90,7 @@ struct RemoteServerCounters {
   std::uint64_t not_in_history = 0;
   std::uint64_t datagrams_sent = 0;   // first transmissions
   std::uint64_t bytes_sent = 0;       // first transmissions, RTP headers included
+  std::uint64_t keyframe_requests = 0;
 };
 
 struct SentFrame {
@@ -113,6 +114,10 @@ class RemoteServer {
   std::optional<GazeSampleMsg> wait_gaze(std::int64_t after_seq, std::chrono::milliseconds timeout);
   // One frame's samples: coded, packetised, paced out and remembered for NACKs.
   Result<SentFrame> send_samples(const SamplesFrameInfo& frame, std::span<const std::uint32_t> colours);
+  // One frame's x264-levels access unit (remote_levels.hpp), chunked, paced out, remembered.
+  Result<SentFrame> send_bitstream(const SamplesFrameInfo& frame, std::span<const std::uint8_t> annex_b);
+  // True once after the client asked for a key frame (back channel type 2: a reference was lost).
+  bool take_keyframe_request();
   // A stream packetised elsewhere (the pixel modes of gazecast-bench remote).
   Result<SentFrame> send_datagrams(const std::vector<std::vector<std::uint8_t>>& datagrams);
   // Where the stream goes from now on (instead of the newest gaze's sender).
@@ -134,6 +139,7 @@ class RemoteServer {
   std::condition_variable gaze_cv_;
   std::optional<GazeSampleMsg> newest_;
   std::optional<sockaddr_in> client_;
+  bool keyframe_requested_ = false;
   RetransmitHistory history_;
   RemoteServerCounters counters_;
   std::uint16_t sequence_ = 0;
@@ -163,7 +169,8 @@ struct RemoteClientConfig {
 struct ReceivedFrame {
   SamplesFrameInfo info;
   std::vector<std::uint32_t> colours;  // cast order
-  std::vector<std::uint8_t> received;  // per cast ray
+  std::vector<std::uint8_t> bitstream; // x264_levels: the access unit (bytes not received 0)
+  std::vector<std::uint8_t> received;  // per cast ray (x264_levels: per byte)
   std::size_t rays_received = 0;
   bool complete = false;
   std::size_t datagrams = 0, bytes = 0;
@@ -192,6 +199,9 @@ class RemoteClient {
   // For other streams on the same socket (gazecast-bench remote's pixel modes).
   std::optional<std::size_t> receive_datagram(std::vector<std::uint8_t>& buffer, std::int64_t timeout_us);
   Status send_nack(std::uint32_t ssrc, std::vector<std::uint16_t> sequences);
+  // x264_levels: the picture lost a reference (a slice missing at the deadline); the server's
+  // next frame is an IDR frame.
+  Status request_keyframe();
   RemoteClientCounters counters() const { return counters_; }
 
  private:
@@ -202,6 +212,7 @@ class RemoteClient {
   sockaddr_in server_;
   std::uint64_t mask_hash_;
   std::uint32_t gaze_seq_ = 0;
+  std::uint32_t keyframe_seq_ = 0;
   std::uint64_t last_capture_us_ = 0;
   std::optional<std::uint16_t> next_seq_;  // after the newest datagram of the stream
   RemoteClientCounters counters_;

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "gazecast/client/remote.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/result.hpp"
 #include "gazecast/encoder/h264_decoder.hpp"
@@ -80,14 +81,39 @@ class LevelLayout {
 // mid grey. weight: one per pixel, > 0 where a ray wrote.
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight);
 
+// The mask offset the server casts with: the gaze itself (hold_px 0), or held until the gaze
+// leaves a circle of hold_px around it or a saccade starts, so during a fixation's drift and
+// tremor every frame casts the same rays at the same screen pixels (P-frames predict them).
+class MaskHold {
+ public:
+  explicit MaskHold(double hold_px) : hold_px_(hold_px) {}
+  std::array<double, 2> apply(double gx, double gy, bool saccade);
+
+ private:
+  double hold_px_ = 0;
+  bool have_ = false;
+  double x_ = 0, y_ = 0;
+};
+
+// The live session's x264-levels defaults (docs/benchmarks/remote.md, "Coders"): the wall's ramp
+// shape from QP 29 to 45 over 10 deg, one QP less per level, veryfast, the mask held for 1 deg.
 struct LevelCoderOptions {
   LevelLayoutOptions layout;
   int best_qp = 29;          // foveal ramp (the wall's ramp shape, encoder::SessionConfig)
-  int worst_qp = 51;
+  int worst_qp = 45;
   double region_deg = 10;
-  double level_qp_step = 0;  // QP lowered by this much per level (a coarse cell stands for more pixels)
-  std::string preset = "ultrafast";
-  int keyframe_interval = 60;
+  double level_qp_step = 1;  // QP lowered by this much per level (a coarse cell stands for more pixels)
+  std::string preset = "veryfast";
+  int keyframe_interval = 60;  // periodic intra refresh sweeps the picture this often (frames)
+  double hold_deg = 1;         // the server's MaskHold
+  int slice_max_size = 1100;   // bytes: a slice and the samples header fit one datagram
+};
+
+// What a client makes of one received x264-levels frame.
+struct LevelFrame {
+  std::vector<std::uint32_t> mask_colours;  // for reconstruct_samples
+  bool decoded = false;   // its picture was decoded (else every ray took the previous picture's pixel)
+  bool damaged = false;   // not decoded, or decoded with errors: ask for a key frame
 };
 
 // One x264 stream of level-packed samples: the server's encoder and the client's decoder (each
@@ -106,8 +132,17 @@ class LevelSamplesCoder {
   // opacity 255: the picture carries colour over the background).
   Result<std::vector<std::uint32_t>> decode(std::span<const std::uint8_t> annex_b, int gaze_x, int gaze_y,
                                             std::uint32_t not_cast);
+  // Client: a frame as RemoteClient::receive_frame gives it, complete or at its deadline. A
+  // complete frame is decoded. An incomplete one is not fed to the decoder (its slices would
+  // leave the decoder's reference unlike the encoder's): every cast ray keeps the previous
+  // picture's pixel under it (mask_order_samples), and so do the P-frames after it until an IDR
+  // frame arrives; such frames are damaged, and the caller asks for a key frame
+  // (RemoteClient::request_keyframe) so the next frame is one.
+  Result<LevelFrame> decode_frame(const ReceivedFrame& frame, const ImageRGBA8* previous);
   const LevelLayout& layout() const { return layout_; }
+  const LevelCoderOptions& options() const { return o_; }
   std::size_t last_shared() const { return last_shared_; }
+  bool last_damaged() const { return last_damaged_; }
   void request_keyframe();
 
  private:
@@ -122,6 +157,8 @@ class LevelSamplesCoder {
   ImageRGBA8 pic_;
   std::vector<float> rgb_, weight_;
   std::size_t last_shared_ = 0;
+  bool last_damaged_ = false;
+  bool need_idr_ = true;  // client: no IDR decoded yet, or a frame was skipped since the last one
 };
 
 }  // namespace gazecast::client

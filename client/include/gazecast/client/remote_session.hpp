@@ -23,7 +23,7 @@ struct RemoteServeConfig {
   double idle_exit_s = 0;             // stop after this long without a gaze once one came (0: never)
   double orbit_deg_per_frame = 0.0;   // camera orbit per frame served
   double rate_mbps = 400;
-  SamplesCoder coder = SamplesCoder::zstd_delta;
+  SamplesCoder coder = SamplesCoder::x264_levels;  // zstd-delta / raw: lossless, every chunk on its own
   std::string device = "auto";
   std::filesystem::path report;       // JSON summary (optional)
 };

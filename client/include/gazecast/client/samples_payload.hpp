@@ -28,6 +28,10 @@ inline constexpr std::size_t kSamplesMaxPayload = 1200;
 enum class SamplesCoder : std::uint8_t {
   raw = 0,         // 4 bytes per ray (R, G, B, A)
   zstd_delta = 1,  // per channel: byte difference to the previous ray of the chunk, planar, zstd
+  // The H.264 access unit of the frame's level-packed picture (remote_levels.hpp): the frame's
+  // "rays" are the access unit's bytes (rays_cast = its length, first_ray = a chunk's offset),
+  // chunks cut at NAL unit boundaries where they fit.
+  x264_levels = 2,
 };
 const char* to_string(SamplesCoder coder);
 
@@ -50,6 +54,7 @@ struct SamplesChunk {
   std::uint16_t chunk_index = 0;
   std::uint16_t chunk_count = 0;  // 0: a header-only reply (the server's mask identity, nothing cast)
   std::vector<std::uint32_t> colours;  // packed RGBA8 (r | g << 8 | b << 16 | a << 24)
+  std::vector<std::uint8_t> bytes;     // x264_levels: the access unit's bytes first_ray.. of this chunk
 };
 
 struct SamplesCodecOptions {
@@ -64,6 +69,17 @@ struct SamplesCodecOptions {
 Result<std::vector<std::vector<std::uint8_t>>> encode_samples(const SamplesFrameInfo& frame,
                                                               std::span<const std::uint32_t> colours,
                                                               const SamplesCodecOptions& options = {});
+// x264_levels: the payloads of one frame's access unit (Annex B): every byte in exactly one
+// chunk, in order; a chunk ends at a NAL unit's start code when the next NAL unit does not fit
+// (one larger than a chunk is cut), so a lost datagram mostly costs whole slices.
+Result<std::vector<std::vector<std::uint8_t>>> encode_samples_bitstream(const SamplesFrameInfo& frame,
+                                                                        std::span<const std::uint8_t> annex_b,
+                                                                        std::size_t max_payload = kSamplesMaxPayload);
+// Where Annex B start codes (00 00 01, or 00 00 00 01) begin.
+std::vector<std::size_t> annex_b_starts(std::span<const std::uint8_t> annex_b);
+// Whether an access unit holds an IDR slice (NAL unit type 5): a decoder can start there.
+bool annex_b_has_idr(std::span<const std::uint8_t> annex_b);
+
 // Parses and decodes one payload; every length and range is checked against the datagram and
 // the header ("samples payload: ..." says what was wrong).
 Result<SamplesChunk> decode_samples_chunk(std::span<const std::uint8_t> payload);
@@ -81,12 +97,14 @@ class SamplesFrameAssembly {
   std::size_t chunks_received() const { return chunks_seen_; }
   int chunk_count() const { return chunk_count_; }  // -1 until a chunk said
   const std::vector<std::uint32_t>& colours() const { return colours_; }
-  // 1 for every cast ray whose colour arrived.
+  const std::vector<std::uint8_t>& bytes() const { return bytes_; }  // x264_levels
+  // 1 for every cast ray whose colour arrived (x264_levels: every byte).
   const std::vector<std::uint8_t>& received() const { return received_; }
 
  private:
   SamplesFrameInfo frame_;
   std::vector<std::uint32_t> colours_;
+  std::vector<std::uint8_t> bytes_;
   std::vector<std::uint8_t> received_;
   std::vector<std::uint8_t> chunk_seen_;
   std::size_t received_rays_ = 0;
