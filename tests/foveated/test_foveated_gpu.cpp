@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <optional>
 
 #include "../renderer/gpu_fixture.hpp"
@@ -41,6 +42,37 @@ gr::RenderOptions unshaded() {
   gr::RenderOptions o;
   o.shading = false;
   return o;
+}
+
+// The scene most of these tests render: a 48^3 Mandelbulb framed whole, the default transfer
+// function, and a foveated renderer on a small stippled mask for a w x h screen. Held by
+// pointer: the foveated renderer keeps a reference to the renderer.
+struct MandelbulbScene {
+  gs::SamplingMask mask;
+  gr::Volume volume;
+  std::optional<gr::Renderer> renderer;
+  std::optional<gr::FoveatedRenderer> fov;
+  gr::Camera camera;
+};
+
+std::unique_ptr<MandelbulbScene> mandelbulb_scene(const gr::VulkanContext& ctx, int w, int h) {
+  auto s = std::make_unique<MandelbulbScene>();
+  s->mask = ft::build_mask(ft::small_config(w, h));
+  s->volume = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
+  auto r = gr::Renderer::create(ctx, s->volume, gr::preset("default").value());
+  if (!r) {
+    ADD_FAILURE() << r.error().message;
+    return nullptr;
+  }
+  s->renderer.emplace(std::move(r).value());
+  auto f = gr::FoveatedRenderer::create(ctx, *s->renderer, s->mask);
+  if (!f) {
+    ADD_FAILURE() << f.error().message;
+    return nullptr;
+  }
+  s->fov.emplace(std::move(f).value());
+  s->camera = gr::frame_box(s->volume.half_extent(), 1.0f);
+  return s;
 }
 
 const std::vector<std::pair<int, int>> kGazes = {{64, 64}, {0, 0}, {128, 0}, {0, 128}, {128, 128}, {17, 99}};
@@ -94,13 +126,11 @@ TEST(foveated_gpu, ConstantColourReconstructsExactlyAndNoRayIsCastOffScreen) {
 // reconstruction's fetches, so a wrong slot or a leaked weighted mean would show here).
 TEST(foveated_gpu, SparseViewShowsEachCastRaysOwnColourAndBackgroundElsewhere) {
   GAZECAST_REQUIRE_GPU(ctx);
-  auto mask = ft::build_mask(ft::small_config(128, 128));
-  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-  ASSERT_TRUE(r) << r.error().message;
-  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-  ASSERT_TRUE(f) << f.error().message;
-  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  auto scene = mandelbulb_scene(*ctx, 128, 128);
+  ASSERT_TRUE(scene);
+  const auto& mask = scene->mask;
+  auto& f = scene->fov;
+  const auto& cam = scene->camera;
   gr::FoveatedOptions o;
   o.readback = true;
   o.temporal = false;
@@ -290,13 +320,11 @@ TEST(foveated_gpu, StepFactorsKeepOpacity) {
 // moves, and restarts on a saccade or a transfer-function change.
 TEST(foveated_gpu, TemporalFilterIsOffDuringCameraMotion) {
   GAZECAST_REQUIRE_GPU(ctx);
-  auto mask = ft::build_mask(ft::small_config(128, 128));
-  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-  ASSERT_TRUE(r) << r.error().message;
-  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-  ASSERT_TRUE(f) << f.error().message;
-  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  auto scene = mandelbulb_scene(*ctx, 128, 128);
+  ASSERT_TRUE(scene);
+  auto& f = scene->fov;
+  auto& r = scene->renderer;
+  auto cam = scene->camera;  // a copy: the camera moves below
   gr::FoveatedOptions o;
   o.readback = true;
   auto off = o;
@@ -391,15 +419,13 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
   for (const int side : {128, 126}) {
     SCOPED_TRACE(side);
     const int w = side, h = side;
-    auto mask = ft::build_mask(ft::small_config(w, h));
-    auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-    auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-    ASSERT_TRUE(r) << r.error().message;
-    auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-    ASSERT_TRUE(f) << f.error().message;
+    auto scene = mandelbulb_scene(*ctx, w, h);
+    ASSERT_TRUE(scene);
+    const auto& mask = scene->mask;
+    auto& f = scene->fov;
     ASSERT_GE(f->coarse_from_deg(), mask.acuity.fovea_radius_deg + 1.5);
     std::printf("coarse periphery from %.2f deg\n", f->coarse_from_deg());
-    auto cam = gr::frame_box(v.half_extent(), 1.0f);
+    const auto& cam = scene->camera;
     gr::FoveatedOptions o;
     o.readback = true;
     o.temporal = false;
@@ -495,13 +521,10 @@ TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
 TEST(foveated_gpu, CoarseStepChangeRestartsTheGridsHistory) {
   GAZECAST_REQUIRE_GPU(ctx);
   const int w = 128, h = 128;
-  auto mask = ft::build_mask(ft::small_config(w, h));
-  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-  ASSERT_TRUE(r) << r.error().message;
-  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-  ASSERT_TRUE(f) << f.error().message;
-  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  auto scene = mandelbulb_scene(*ctx, w, h);
+  ASSERT_TRUE(scene);
+  auto& f = scene->fov;
+  const auto& cam = scene->camera;
   gr::FoveatedOptions o;
   o.readback = true;
   o.coarse_step = 4;
@@ -540,13 +563,10 @@ TEST(foveated_gpu, CoarseStepChangeRestartsTheGridsHistory) {
 TEST(foveated_gpu, TilesJoiningTheExactRegionStartTheirHistoryAgain) {
   GAZECAST_REQUIRE_GPU(ctx);
   const int w = 128, h = 128;
-  auto mask = ft::build_mask(ft::small_config(w, h));
-  auto v = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 48);
-  auto r = gr::Renderer::create(*ctx, v, gr::preset("default").value());
-  ASSERT_TRUE(r) << r.error().message;
-  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
-  ASSERT_TRUE(f) << f.error().message;
-  auto cam = gr::frame_box(v.half_extent(), 1.0f);
+  auto scene = mandelbulb_scene(*ctx, w, h);
+  ASSERT_TRUE(scene);
+  auto& f = scene->fov;
+  const auto& cam = scene->camera;
   gr::FoveatedOptions o;
   o.readback = true;
   auto plain = o;
