@@ -60,7 +60,9 @@ enum Binding : std::uint32_t {
   kImage = 9,
   kRing = 10,
   kSums = 11,
-  kCurrent = 12,  // unused (see create())
+  // 12 held the reconstruction for a separate temporal pass; temporal.comp reconstructs itself
+  // since session 5, so no shader uses it and the set has no binding 12 (kUnused).
+  kUnused = 12,
   kFullColours = 13,
   kFullColourTexels = 14,
   kNeighboursFar = 15,
@@ -160,7 +162,7 @@ struct FoveatedRenderer::Impl {
   float table_per_deg = 1;
   double table_start_deg = -1;  // step_start_deg the step table holds
 
-  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, current, full_colours;
+  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
   Buffer exact_rows;    // per row of 8x8 tiles, the exact region's pixels [x0, x1) (exact_rows_for)
   Buffer image_readback, count_readback;
@@ -447,9 +449,6 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
                     VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device);
       !s)
     return s;
-  // Binding kCurrent held the reconstruction for a separate temporal pass; since temporal.comp
-  // reconstructs itself no shader reads it: a placeholder keeps the set's bindings contiguous.
-  if (auto s = make(current, 16, storage, MemoryUse::device); !s) return s;
   if (auto s = make(full_colours, rays * 4ull,
                     storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                     MemoryUse::device); !s)
@@ -506,15 +505,20 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
 
 Status FoveatedRenderer::Impl::create_pipelines() {
   VkDevice dev = ctx->device();
-  std::vector<VkDescriptorSetLayoutBinding> b(kBindings);
-  for (std::uint32_t i = 0; i < kBindings; ++i) {
-    b[i].binding = i;
-    b[i].descriptorType = descriptor_type(i);
-    b[i].descriptorCount = 1;
-    b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+  // Every binding number below kBindings but kUnused (Vulkan allows gaps in a set's numbers).
+  std::vector<std::uint32_t> used;
+  for (std::uint32_t i = 0; i < kBindings; ++i)
+    if (i != kUnused) used.push_back(i);
+  const auto nused = static_cast<std::uint32_t>(used.size());
+  std::vector<VkDescriptorSetLayoutBinding> b(nused);
+  for (std::uint32_t k = 0; k < nused; ++k) {
+    b[k].binding = used[k];
+    b[k].descriptorType = descriptor_type(used[k]);
+    b[k].descriptorCount = 1;
+    b[k].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }
   VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-  li.bindingCount = kBindings;
+  li.bindingCount = nused;
   li.pBindings = b.data();
   VkDescriptorSetLayout sl = VK_NULL_HANDLE;
   VkResult r = vkCreateDescriptorSetLayout(dev, &li, nullptr, &sl);
@@ -524,7 +528,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   VkDescriptorPoolSize sizes[] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 0},
                                   {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 0},
                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 0}};
-  for (std::uint32_t i = 0; i < kBindings; ++i)
+  for (std::uint32_t i : used)
     for (auto& size : sizes)
       if (size.type == descriptor_type(i)) ++size.descriptorCount;
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
@@ -543,7 +547,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateDescriptorSets", r);
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
-                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums, &current, &full_colours,
+                                   &step_table, &neighbours, &colours, nullptr, &ring, &sums, nullptr, &full_colours,
                                    &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
     VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
@@ -568,24 +572,26 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
   VkDescriptorImageInfo coarse_info{VK_NULL_HANDLE, coarse.view(), VK_IMAGE_LAYOUT_GENERAL};
-  std::vector<VkWriteDescriptorSet> writes(kBindings, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
-  for (std::uint32_t i = 0; i < kBindings; ++i) {
-    writes[i].dstSet = set;
-    writes[i].dstBinding = i;
-    writes[i].descriptorCount = 1;
-    writes[i].descriptorType = b[i].descriptorType;
+  std::vector<VkWriteDescriptorSet> writes(nused, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
+  for (std::uint32_t k = 0; k < nused; ++k) {
+    const std::uint32_t i = used[k];
+    auto& w = writes[k];
+    w.dstSet = set;
+    w.dstBinding = i;
+    w.descriptorCount = 1;
+    w.descriptorType = b[k].descriptorType;
     if (i == kImage) {
-      writes[i].pImageInfo = &image_info;
+      w.pImageInfo = &image_info;
     } else if (i == kCoarseImage) {
-      writes[i].pImageInfo = &coarse_info;
+      w.pImageInfo = &coarse_info;
     } else if (texel_views[i] != VK_NULL_HANDLE) {
-      writes[i].pTexelBufferView = &texel_views[i];
+      w.pTexelBufferView = &texel_views[i];
     } else {
       infos[i] = {bufs[i]->get(), 0, VK_WHOLE_SIZE};
-      writes[i].pBufferInfo = &infos[i];
+      w.pBufferInfo = &infos[i];
     }
   }
-  vkUpdateDescriptorSets(dev, kBindings, writes.data(), 0, nullptr);
+  vkUpdateDescriptorSets(dev, nused, writes.data(), 0, nullptr);
 
   VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(FoveatedPush)};
   VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
