@@ -88,6 +88,7 @@ struct FrameRecord {
   bool tf_change = false;
   double gpu_ms = -1;
   std::array<double, 3> by{-1, -1, -1};  // krls, linear, combined
+  double cpu_run_ms = -1, cpu_wait_ms = -1;  // the scheduler's view over the frame (sched_sample())
 };
 
 struct ModeRun {
@@ -233,7 +234,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   // (2) passes over the sequence at step 1, predicted as mode none predicts.
   const int passes = cfg.noise_passes;
   const auto n = static_cast<std::size_t>(ns.frames);
-  std::vector<std::vector<double>> host(n), gpu(n);
+  std::vector<std::vector<double>> host(n), gpu(n), run_ms(n), wait_ms(n);
   std::vector<std::vector<double>> pred(3);  // krls, linear, combined: pass after pass
   std::vector<double> measured;              // the same order
   for (int pass = 0; pass < passes; ++pass) {
@@ -253,7 +254,11 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
         if (auto s = ns.renderer.set_transfer_function(tf); !s) throw ErrorException(s.error());
         adaptive.set_transfer_function(tf);
       }
+      const SchedSample before = sched_sample();
       auto f = adaptive.render(ns.path.camera_at(t), gr::GazeInput{ns.w / 2.0, ns.h / 2.0, i == 0}, false).value();
+      const SchedSample after = sched_sample();
+      run_ms[i].push_back(after.run_ms - before.run_ms);
+      wait_ms[i].push_back(after.wait_ms - before.wait_ms);
       host[i].push_back(f.frame_ms);
       if (f.gpu_ms > 0) gpu[i].push_back(f.gpu_ms);
       if (f.predicted_by[0] > 0) {
@@ -327,7 +332,10 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
                 {"noise_rmse_floor_fraction_of_T", 2.0 * path_noise},
                 {"predictors", predictors},
                 {"per_frame_host_ms", host},
-                {"per_frame_timestamp_ms", gpu}}},
+                {"per_frame_timestamp_ms", gpu},
+                // Over each frame's whole adaptive render (cost estimate, prediction, frame, training).
+                {"per_frame_cpu_run_ms", run_ms},
+                {"per_frame_cpu_wait_ms", wait_ms}}},
   };
   if (auto s = write_json_atomic(json_path, doc); !s) throw ErrorException(s.error());
   std::printf("noise floor (LP_NUM_THREADS=%s): fixed frame host sd(log) %.4f (median %.1f ms)", lp_threads ? lp_threads : "unset",
@@ -463,7 +471,11 @@ int run(const AdaptBenchConfig& cfg) {
       }
       gr::GazeInput gaze = centre;
       gaze.saccade = i == 0;
+      const SchedSample before = sched_sample();
       auto f = adaptive.render(path.camera_at(r.t_s), gaze, true).value();
+      const SchedSample after = sched_sample();
+      r.cpu_run_ms = after.run_ms - before.run_ms;
+      r.cpu_wait_ms = after.wait_ms - before.wait_ms;
       r.ms = f.frame_ms;
       r.predicted = f.predicted_ms.value_or(-1);
       r.alternative = f.alternative_ms.value_or(-1);
@@ -507,7 +519,7 @@ int run(const AdaptBenchConfig& cfg) {
   std::ostringstream csv;
   csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
          "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change,estimated_shaded_per_ray,estimated_jumps_per_ray,"
-         "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms\n";
+         "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms,cpu_run_ms,cpu_wait_ms\n";
   std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
               "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
   for (auto& run : runs) {
@@ -535,7 +547,7 @@ int run(const AdaptBenchConfig& cfg) {
           << r.alternative << ',' << r.knobs.step_factor << ',' << r.knobs.resolution_scale << ',' << fs_ << ','
           << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
           << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << ',' << r.gpu_ms
-          << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << '\n';
+          << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << ',' << r.cpu_run_ms << ',' << r.cpu_wait_ms << '\n';
     }
     const double n = static_cast<double>(run.frames.size());
     auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };

@@ -108,6 +108,23 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
     EXPECT_TRUE(m["prediction_error"]["p95"].is_number());
     EXPECT_EQ(m["frames"].get<int>(), 13);
   }
+  // The per-frame CSV ends with the scheduler's view of each frame: lavapipe renders on this
+  // process's threads, so every frame ran CPU time; the wait is >= 0.
+  {
+    std::ifstream csv(dir / "a-plots" / "frames.csv");
+    std::string line;
+    ASSERT_TRUE(std::getline(csv, line));
+    EXPECT_NE(line.find(",combined_ms,cpu_run_ms,cpu_wait_ms"), std::string::npos) << line;
+    int rows = 0;
+    while (std::getline(csv, line)) {
+      const auto wait_at = line.rfind(',');
+      const auto run_at = line.rfind(',', wait_at - 1);
+      EXPECT_GT(std::stod(line.substr(run_at + 1, wait_at - run_at - 1)), 0.0) << line;
+      EXPECT_GE(std::stod(line.substr(wait_at + 1)), 0.0) << line;
+      ++rows;
+    }
+    EXPECT_EQ(rows, 4 * 13);
+  }
   // No adaption uses the fixed step; its quality is the reference itself.
   EXPECT_DOUBLE_EQ(doc["modes"][0]["mean_step_factor"].get<double>(), 1.0);
   EXPECT_DOUBLE_EQ(doc["modes"][0]["ssim"].get<double>(), 1.0);
@@ -163,6 +180,12 @@ TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
   // 1.5 s at 2 per second: 4 sequence times, each rendered once per pass.
   ASSERT_EQ(path["per_frame_host_ms"].size(), 4u);
   for (const auto& f : path["per_frame_host_ms"]) EXPECT_EQ(f.size(), 2u);
+  ASSERT_EQ(path["per_frame_cpu_run_ms"].size(), 4u);
+  ASSERT_EQ(path["per_frame_cpu_wait_ms"].size(), 4u);
+  for (const auto& f : path["per_frame_cpu_run_ms"]) {
+    ASSERT_EQ(f.size(), 2u);
+    for (const auto& v : f) EXPECT_GT(v.get<double>(), 0.0);
+  }
   EXPECT_GE(path["noise_sd_log"].get<double>(), 0.0);
   ASSERT_EQ(path["predictors"].size(), 3u);
   for (const auto& p : path["predictors"]) {
