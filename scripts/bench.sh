@@ -294,6 +294,19 @@ bench_adapt() {
   done
   LP_NUM_THREADS=1 "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 \
     --sequence "$ROOT/renderer/sequences/mandelbulb.seq" --json "$OUT/adapt-noise-mandelbulb-lp1.json"
+  # The idle-core test (adapt.md "Where the noise comes from"): the Mandelbulb's noise floor with
+  # two nice-19 busy loops that only fill the cores' idle time (so neither vCPU ever idles), then
+  # once more without them; on a quiet machine a lower sd with the loops points at the idle cores.
+  # About 80 s.
+  local spin=() p rc=0
+  for p in 1 2; do nice -n 19 bash -c 'while :; do :; done' & spin+=($!); done
+  "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 \
+    --sequence "$ROOT/renderer/sequences/mandelbulb.seq" --json "$OUT/adapt-noise-mandelbulb-busy.json" || rc=$?
+  kill "${spin[@]}"
+  wait "${spin[@]}" 2>/dev/null || true
+  [ "$rc" -eq 0 ] || return "$rc"
+  "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 \
+    --sequence "$ROOT/renderer/sequences/mandelbulb.seq" --json "$OUT/adapt-noise-mandelbulb-again.json"
 }
 
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
