@@ -96,13 +96,15 @@ class MaskHold {
 };
 
 // The live session's x264-levels defaults (docs/benchmarks/remote.md, "Coders"): the wall's ramp
-// shape from QP 29 to 45 over 10 deg, one QP less per level, veryfast, the mask held for 1 deg.
+// shape from QP 29 to 40 over 10 deg, veryfast, the mask held for 1 deg. (QP 29-45 with one QP
+// less per level takes a quarter fewer bits at 1 dB less foveal PSNR, but its peripheral SSIM
+// fell to 0.46 with the 8x8 coarse grid, against 0.71 here.)
 struct LevelCoderOptions {
   LevelLayoutOptions layout;
   int best_qp = 29;          // foveal ramp (the wall's ramp shape, encoder::SessionConfig)
-  int worst_qp = 45;
+  int worst_qp = 40;
   double region_deg = 10;
-  double level_qp_step = 1;  // QP lowered by this much per level (a coarse cell stands for more pixels)
+  double level_qp_step = 0;  // QP lowered by this much per level (a coarse cell stands for more pixels)
   std::string preset = "veryfast";
   int keyframe_interval = 60;  // periodic intra refresh sweeps the picture this often (frames)
   double hold_deg = 1;         // the server's MaskHold
