@@ -256,3 +256,50 @@ TEST(SamplesPayload, MaskIdentity) {
   EXPECT_NE(missing.error().message.find("cannot open"), std::string::npos);
   EXPECT_EQ(hash_hex(0xabcull), "0000000000000abc");
 }
+
+// x264-levels (coder 2): the access unit's bytes in chunks cut at NAL units where they fit.
+TEST(SamplesPayload, BitstreamChunksFollowNalUnits) {
+  // Four NAL units with 4-byte start codes: bodies of 500, 500, 300 and 1500 bytes (types 7, 8,
+  // 5, 1), so 504, 504, 304 and 1504 bytes each. Room per chunk: 1200 - 48 = 1152. Units 1+2
+  // (1008) fit, + unit 3 would be 1312: chunk 0 = 1008; unit 3 opens chunk 1, + unit 4 would be
+  // 1808: chunk 1 = 304; unit 4 alone is over the room: 1152 + 352.
+  Bytes au;
+  const int bodies[4] = {500, 500, 300, 1500}, types[4] = {7, 8, 5, 1};
+  for (int u = 0; u < 4; ++u) {
+    for (std::uint8_t b : {0, 0, 0, 1}) au.push_back(b);
+    au.push_back(static_cast<std::uint8_t>(0x60 | types[u]));
+    for (int i = 1; i < bodies[u]; ++i) au.push_back(static_cast<std::uint8_t>(0x80 | (i % 100)));  // never 00 00 01
+  }
+  ASSERT_EQ(au.size(), 504u + 504 + 304 + 1504);
+  EXPECT_EQ(annex_b_starts(au), (std::vector<std::size_t>{0, 504, 1008, 1312}));
+  EXPECT_TRUE(annex_b_has_idr(au));
+  auto payloads = encode_samples_bitstream(frame_info(), au).value();
+  ASSERT_EQ(payloads.size(), 4u);
+  const std::size_t want_first[4] = {0, 1008, 1312, 2464}, want_size[4] = {1008, 304, 1152, 352};
+  Bytes back;
+  for (std::size_t i = 0; i < 4; ++i) {
+    auto c = decode_samples_chunk(payloads[i]).value();
+    EXPECT_EQ(c.frame.coder, SamplesCoder::x264_levels);
+    EXPECT_EQ(c.frame.rays_cast, au.size());
+    EXPECT_EQ(c.first_ray, want_first[i]) << i;
+    EXPECT_EQ(c.bytes.size(), want_size[i]) << i;
+    EXPECT_EQ(c.chunk_index, i);
+    EXPECT_EQ(c.chunk_count, 4);
+    EXPECT_TRUE(c.colours.empty());
+    back.insert(back.end(), c.bytes.begin(), c.bytes.end());
+  }
+  EXPECT_EQ(back, au);
+  // The lossless entry point refuses the bitstream coder, and a coder byte past 2 is unknown.
+  SamplesCodecOptions o;
+  o.coder = SamplesCoder::x264_levels;
+  EXPECT_FALSE(encode_samples(frame_info(), std::vector<std::uint32_t>(10, 0u), o));
+  Bytes bad = payloads[1];
+  bad[5] = 3;
+  auto refused = decode_samples_chunk(bad);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("unknown coder 3"), std::string::npos) << refused.error().message;
+  // No IDR slice: types 7, 8, 1 only.
+  Bytes p_frame(au.begin(), au.begin() + 1008);
+  p_frame.insert(p_frame.end(), au.begin() + 1312, au.end());
+  EXPECT_FALSE(annex_b_has_idr(p_frame));
+}
