@@ -373,10 +373,10 @@ bench_wall_volume_pairs() {
 # engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
 # medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
 # loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
-# table (raw, zstd-delta, x264-packed and the ten default x264 --slots rows, five of them the
+# table (raw, zstd-delta, x264-packed and the eleven default x264 --slots rows, six of them the
 # screen-aligned level packing, each with its own cast and reconstruction); the samples mode
-# codes with x264-levels (the live session's coder since 7fc262d). About 96 s at high priority
-# at load 3 (2026-12-18, 7fc262d); 76 s with five x264 rows at load 7 (5966b12).
+# codes with x264-levels (the live session's coder since 7fc262d). About 112 s at high priority
+# at load 1.3 (2026-12-18, ed50d20); 76 s with five x264 rows at load 7 (5966b12).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
