@@ -196,6 +196,11 @@ struct FrameRecord {
   // copy), of which submit-to-fence, and the GPU's passes.
   double wire_ms = NAN, order_ms = NAN, recon_ms = NAN, fence_ms = NAN, gpu_ms = NAN;
   double gpu_reconstruct_ms = NAN, gpu_temporal_ms = NAN, gpu_upsample_ms = NAN;
+  // H.264 modes: the client's decode and YUV-to-RGBA conversion of the shown picture (ms).
+  double decode_ms = NAN, convert_ms = NAN;
+  // samples over x264-levels: the decode's stages (LevelSamplesCoder::Stages; NaN on a frame
+  // not decoded).
+  double level_x264_ms = NAN, level_convert_ms = NAN, level_assign_ms = NAN, level_pack_ms = NAN;
   int gaze_x = 0, gaze_y = 0;
   ImageRGBA8 image;          // kept on quality frames only
 };
@@ -203,6 +208,12 @@ struct FrameRecord {
 struct RunResult {
   std::vector<double> bytes;      // per frame sent (first transmissions)
   std::vector<double> server_ms;  // per frame
+  // The server's time split per frame (ms): render (samples: cast_samples; H.264: the foveated
+  // render with its read-back), encode (samples: level packing, fill and x264; H.264: x264 of
+  // the frame, NAL split and packetizing), send (pacing onto the socket).
+  std::vector<double> server_render_ms, server_encode_ms, server_send_ms;
+  // samples over x264-levels: the encode's stages (LevelSamplesCoder::Stages), per frame.
+  std::vector<double> level_assign_ms, level_pack_ms, level_fill_ms, level_convert_ms, level_x264_ms;
   std::vector<FrameRecord> frames;
   gc::RemoteServerCounters server;
   std::uint64_t relay_dropped = 0;
@@ -277,9 +288,11 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
       const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
       gr::GazeInput gi{g->x_px, g->y_px, g->saccade};
       gc::SentFrame sent;
+      std::chrono::steady_clock::time_point t_render, t_encode;
       if (mode == "samples") {
         const auto at = hold ? hold->apply(g->x_px, g->y_px, g->saccade) : std::array<double, 2>{g->x_px, g->y_px};
         auto cast = fov.cast_samples(cam, {at[0], at[1], g->saccade}, sh.fo).value();
+        t_render = std::chrono::steady_clock::now();
         gc::SamplesFrameInfo info;
         info.frame_index = static_cast<std::uint32_t>(k);
         info.gaze_x = static_cast<std::int16_t>(cast.gaze_x);
@@ -289,14 +302,23 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
         if (levels) {
           if (server.take_keyframe_request()) levels->request_keyframe();
           auto coded = levels->encode(cast.colours, cast.gaze_x, cast.gaze_y, g->x_px, g->y_px).value();
+          t_encode = std::chrono::steady_clock::now();
+          const auto& st = levels->last_stages();
+          result.level_assign_ms.push_back(st.assign_ms);
+          result.level_pack_ms.push_back(st.pack_ms);
+          result.level_fill_ms.push_back(st.fill_ms);
+          result.level_convert_ms.push_back(st.convert_ms);
+          result.level_x264_ms.push_back(st.x264_ms);
           sent = server.send_bitstream(info, coded.data).value();
         } else {
+          t_encode = std::chrono::steady_clock::now();
           sent = server.send_samples(info, cast.colours).value();
         }
       } else {
         gr::FoveatedOptions o = sh.fo;
         o.readback = true;
         auto frame = fov.render(cam, gi, o).value();
+        t_render = std::chrono::steady_clock::now();
         std::optional<foveation::QpMap> qp;
         if (mode == "foveated-h264") qp = foveal_qp_map(cfg, sh.mask->view, frame.stats.gaze_x, frame.stats.gaze_y);
         auto coded = enc->encode(encoder::RgbaView::of(frame.image), qp ? &*qp : nullptr).value();
@@ -304,10 +326,16 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
         // The RTP timestamp carries the gaze's capture time (90 kHz is not needed here): the
         // client matches the frame to the gaze it sent, as the samples header's echo does.
         auto dgs = pack->packetize(nals, static_cast<std::uint32_t>(k), g->capture_us, static_cast<std::uint32_t>(k));
+        t_encode = std::chrono::steady_clock::now();
         sent = server.send_datagrams(dgs).value();
       }
       result.bytes.push_back(static_cast<double>(sent.bytes));
-      result.server_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      const auto t_sent = std::chrono::steady_clock::now();
+      auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+      result.server_ms.push_back(ms(t0, t_sent));
+      result.server_render_ms.push_back(ms(t0, t_render));
+      result.server_encode_ms.push_back(ms(t_render, t_encode));
+      result.server_send_ms.push_back(ms(t_encode, t_sent));
     }
   } catch (const std::exception& e) {
     error = e.what();
@@ -376,6 +404,13 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           if (fr->info.coder == gc::SamplesCoder::x264_levels) {
             if (!levels) levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
             auto lf = levels->decode_frame(*fr, previous.width > 0 ? &previous : nullptr).value();
+            if (lf.decoded) {
+              const auto& st = levels->last_stages();
+              rec.level_x264_ms = st.x264_ms;
+              rec.level_convert_ms = st.convert_ms;
+              rec.level_assign_ms = st.assign_ms;
+              rec.level_pack_ms = st.pack_ms;
+            }
             if (lf.damaged) {
               ++result.damaged;
               client.request_keyframe().value();
@@ -444,10 +479,14 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           for (auto& f : assembler.take_frames()) {
             if (f.frame_index != static_cast<std::uint32_t>(k)) continue;
             done = true;
+            const auto d0 = std::chrono::steady_clock::now();
             auto pics = decoder.decode(f.data.annex_b.data(), f.data.annex_b.size());
             if (!pics || pics->empty()) break;
+            const auto d1 = std::chrono::steady_clock::now();
             auto rgba = encoder::yuv420_to_rgba(pics->back().picture.view());
             if (!rgba) break;
+            rec.decode_ms = std::chrono::duration<double, std::milli>(d1 - d0).count();
+            rec.convert_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d1).count();
             rec.shown = true;
             rec.complete = !pics->back().damaged;
             rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
@@ -1057,13 +1096,14 @@ int run(const RemoteConfig& cfg_in) {
     mean_bytes /= static_cast<double>(std::max<std::size_t>(1, clean.bytes.size()));
     const Distribution lat = summarize(latency);
     nlohmann::json breakdown = nlohmann::json::object();
+    auto dist = [&](double FrameRecord::*field) {
+      std::vector<double> v;
+      for (const auto& f : clean.frames)
+        if (std::isfinite(f.*field)) v.push_back(f.*field);
+      return to_json(summarize(v));
+    };
+    if (mode != "samples") breakdown = {{"decode_ms", dist(&FrameRecord::decode_ms)}, {"convert_ms", dist(&FrameRecord::convert_ms)}};
     if (mode == "samples") {
-      auto dist = [&](double FrameRecord::*field) {
-        std::vector<double> v;
-        for (const auto& f : clean.frames)
-          if (std::isfinite(f.*field)) v.push_back(f.*field);
-        return to_json(summarize(v));
-      };
       breakdown = {{"wire_ms", dist(&FrameRecord::wire_ms)},
                    {"mask_order_ms", dist(&FrameRecord::order_ms)},
                    {"reconstruct_samples_ms", dist(&FrameRecord::recon_ms)},
@@ -1072,6 +1112,22 @@ int run(const RemoteConfig& cfg_in) {
                    {"gpu_reconstruct_ms", dist(&FrameRecord::gpu_reconstruct_ms)},
                    {"gpu_temporal_ms", dist(&FrameRecord::gpu_temporal_ms)},
                    {"gpu_upsample_ms", dist(&FrameRecord::gpu_upsample_ms)}};
+      if (cfg.samples_coder == "x264-levels") {
+        breakdown["levels_decode_x264_ms"] = dist(&FrameRecord::level_x264_ms);
+        breakdown["levels_decode_convert_ms"] = dist(&FrameRecord::level_convert_ms);
+        breakdown["levels_decode_assign_ms"] = dist(&FrameRecord::level_assign_ms);
+        breakdown["levels_decode_unpack_ms"] = dist(&FrameRecord::level_pack_ms);
+      }
+    }
+    nlohmann::json server_breakdown{{"render_ms", to_json(summarize(clean.server_render_ms))},
+                                    {"encode_ms", to_json(summarize(clean.server_encode_ms))},
+                                    {"send_ms", to_json(summarize(clean.server_send_ms))}};
+    if (!clean.level_x264_ms.empty()) {
+      server_breakdown["levels_assign_ms"] = to_json(summarize(clean.level_assign_ms));
+      server_breakdown["levels_pack_ms"] = to_json(summarize(clean.level_pack_ms));
+      server_breakdown["levels_fill_ms"] = to_json(summarize(clean.level_fill_ms));
+      server_breakdown["levels_convert_ms"] = to_json(summarize(clean.level_convert_ms));
+      server_breakdown["levels_x264_ms"] = to_json(summarize(clean.level_x264_ms));
     }
     nlohmann::json row{{"mode", mode},
                        {"avg_mbps", mean_bytes * 8 * cfg.fps / 1e6},
@@ -1085,6 +1141,7 @@ int run(const RemoteConfig& cfg_in) {
                        {"server_ms", to_json(summarize(clean.server_ms))},
                        {"client_ms", to_json(summarize(client_ms))},
                        {"client_breakdown", breakdown},
+                       {"server_breakdown", server_breakdown},
                        {"shown_fraction_loss_0", clean.shown_fraction()},
                        {"client_counters_loss_0", clean.client_counters},
                        {"server_counters_loss_0", {{"datagrams_sent", clean.server.datagrams_sent},

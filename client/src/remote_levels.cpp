@@ -2,6 +2,7 @@
 #include "gazecast/client/remote_levels.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "gazecast/encoder/frame.hpp"
@@ -13,6 +14,14 @@ namespace {
 int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 int round16(int v) { return (v + 15) / 16 * 16; }
 int screen_cells(int pixels, int level) { return (pixels + (1 << level) - 1) >> level; }
+
+// Milliseconds since `t`, and `t` moved to now (one stage's time).
+double lap(std::chrono::steady_clock::time_point& t) {
+  const auto now = std::chrono::steady_clock::now();
+  const double ms = std::chrono::duration<double, std::milli>(now - t).count();
+  t = now;
+  return ms;
+}
 
 // Each window's first cell on the screen for a mask offset: the cell of the level's leftmost
 // (topmost) ray, kept inside the screen's cells.
@@ -152,67 +161,107 @@ std::optional<std::array<double, 3>> LevelLayout::screen_of(const LevelAssignmen
 }
 
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight) {
+  PullPushScratch scratch;
+  pull_push_fill(layout, rgb, weight, scratch);
+}
+
+// The same arithmetic, in the same order, as the straightforward definition (each coarser cell
+// the sum of its up-to-four finer cells in raster order, divided by their weight once the
+// coarser level is built; each empty finer cell the bilinear blend in double of the coarser
+// level around its centre), so the picture and the bits are the same; only storage is reused
+// and the push's per-column interpolation set-up is hoisted out of the rows.
+void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& s) {
   const int PW = layout.picture_width(), PH = layout.picture_height();
-  std::vector<std::uint8_t> inside(static_cast<std::size_t>(PW) * PH, 0);
+  s.inside.assign(static_cast<std::size_t>(PW) * PH, 0);
   for (const auto& win : layout.windows()) {
-    // The whole tile (the window rounded up to macroblocks) is filled, so x264's 4:2:0 chroma
-    // and its macroblocks at a window's edge see the fill's continuation, not the grey.
     const int tw = round16(win.cells_w), th = round16(win.cells_h);
-    // Pyramid of (sum colour, sum weight) per level, each half the size of the one below.
-    struct Level {
-      int w, h;
-      std::vector<float> c, wt;
+    std::size_t n_levels = 0;
+    auto level = [&](int w, int h) -> PullPushScratch::Level& {
+      if (s.levels.size() <= n_levels) s.levels.emplace_back();
+      auto& lv = s.levels[n_levels++];
+      lv.w = w;
+      lv.h = h;
+      lv.c.resize(static_cast<std::size_t>(w) * h * 3);
+      lv.wt.resize(static_cast<std::size_t>(w) * h);
+      return lv;
     };
-    std::vector<Level> pyr;
-    Level base{tw, th, std::vector<float>(static_cast<std::size_t>(tw) * th * 3), std::vector<float>(static_cast<std::size_t>(tw) * th)};
-    for (int y = 0; y < th; ++y)
-      for (int x = 0; x < tw; ++x) {
-        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
-        inside[p] = 1;
-        const float w = weight[p] > 0 ? 1.0f : 0.0f;
-        base.wt[q] = w;
-        for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
-      }
-    pyr.push_back(std::move(base));
-    while (pyr.back().w > 1 || pyr.back().h > 1) {
-      const Level& lo = pyr.back();
-      Level up{(lo.w + 1) / 2, (lo.h + 1) / 2, {}, {}};
-      up.c.assign(static_cast<std::size_t>(up.w) * up.h * 3, 0.0f);
-      up.wt.assign(static_cast<std::size_t>(up.w) * up.h, 0.0f);
-      for (int y = 0; y < lo.h; ++y)
-        for (int x = 0; x < lo.w; ++x) {
-          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x, u = static_cast<std::size_t>(y / 2) * up.w + x / 2;
-          up.wt[u] += lo.wt[q];
-          for (int c = 0; c < 3; ++c) up.c[u * 3 + c] += lo.c[q * 3 + c];
+    {
+      auto& base = level(tw, th);
+      for (int y = 0; y < th; ++y) {
+        const std::size_t row = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x;
+        std::fill_n(s.inside.begin() + static_cast<std::ptrdiff_t>(row), tw, std::uint8_t{1});
+        for (int x = 0; x < tw; ++x) {
+          const std::size_t p = row + x, q = static_cast<std::size_t>(y) * tw + x;
+          const float w = weight[p] > 0 ? 1.0f : 0.0f;
+          base.wt[q] = w;
+          for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
         }
-      pyr.push_back(std::move(up));
+      }
     }
-    // Normalise, then push: a cell with no weight takes its parent level's colour, bilinearly
-    // interpolated at the cell's centre, so filled areas are smooth ramps.
-    for (auto& lv : pyr)
+    auto normalise = [](PullPushScratch::Level& lv) {
       for (std::size_t q = 0; q < lv.wt.size(); ++q)
         if (lv.wt[q] > 0)
           for (int c = 0; c < 3; ++c) lv.c[q * 3 + c] /= lv.wt[q];
-    if (pyr.back().wt[0] <= 0) std::fill(pyr.back().c.begin(), pyr.back().c.end(), 128.0f);
-    for (int n = static_cast<int>(pyr.size()) - 2; n >= 0; --n) {
-      Level& lo = pyr[static_cast<std::size_t>(n)];
-      const Level& up = pyr[static_cast<std::size_t>(n) + 1];
-      for (int y = 0; y < lo.h; ++y)
+    };
+    while (s.levels[n_levels - 1].w > 1 || s.levels[n_levels - 1].h > 1) {
+      const int lw = s.levels[n_levels - 1].w, lh = s.levels[n_levels - 1].h;
+      auto& up = level((lw + 1) / 2, (lh + 1) / 2);
+      const auto& lo = s.levels[n_levels - 2];  // after level(): emplace_back may move the levels
+      for (int uy = 0; uy < up.h; ++uy)
+        for (int ux = 0; ux < up.w; ++ux) {
+          float sw = 0.0f, s0 = 0.0f, s1 = 0.0f, s2 = 0.0f;
+          for (int y = 2 * uy; y < std::min(2 * uy + 2, lh); ++y)
+            for (int x = 2 * ux; x < std::min(2 * ux + 2, lw); ++x) {
+              const std::size_t q = static_cast<std::size_t>(y) * lw + x;
+              sw += lo.wt[q];
+              s0 += lo.c[q * 3 + 0];
+              s1 += lo.c[q * 3 + 1];
+              s2 += lo.c[q * 3 + 2];
+            }
+          const std::size_t u = static_cast<std::size_t>(uy) * up.w + ux;
+          up.wt[u] = sw;
+          up.c[u * 3 + 0] = s0;
+          up.c[u * 3 + 1] = s1;
+          up.c[u * 3 + 2] = s2;
+        }
+      normalise(s.levels[n_levels - 2]);
+    }
+    auto& top = s.levels[n_levels - 1];
+    normalise(top);
+    if (top.wt[0] <= 0) std::fill(top.c.begin(), top.c.end(), 128.0f);
+    for (int n = static_cast<int>(n_levels) - 2; n >= 0; --n) {
+      auto& lo = s.levels[static_cast<std::size_t>(n)];
+      const auto& up = s.levels[static_cast<std::size_t>(n) + 1];
+      s.x0.resize(static_cast<std::size_t>(lo.w));
+      s.x1.resize(static_cast<std::size_t>(lo.w));
+      s.ax.resize(static_cast<std::size_t>(lo.w));
+      for (int x = 0; x < lo.w; ++x) {
+        const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0);
+        const int x0 = static_cast<int>(fx);
+        s.x0[static_cast<std::size_t>(x)] = x0;
+        s.x1[static_cast<std::size_t>(x)] = std::min(x0 + 1, up.w - 1);
+        s.ax[static_cast<std::size_t>(x)] = fx - x0;
+      }
+      for (int y = 0; y < lo.h; ++y) {
+        const double fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
+        const int y0 = static_cast<int>(fy);
+        const int y1 = std::min(y0 + 1, up.h - 1);
+        const double ay = fy - y0;
+        const float* r0 = up.c.data() + static_cast<std::size_t>(y0) * up.w * 3;
+        const float* r1 = up.c.data() + static_cast<std::size_t>(y1) * up.w * 3;
         for (int x = 0; x < lo.w; ++x) {
           const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
           if (lo.wt[q] > 0) continue;
-          const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0), fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
-          const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
-          const int x1 = std::min(x0 + 1, up.w - 1), y1 = std::min(y0 + 1, up.h - 1);
-          const double ax = fx - x0, ay = fy - y0;
-          for (int c = 0; c < 3; ++c) {
-            auto at = [&](int xx, int yy) { return up.c[(static_cast<std::size_t>(yy) * up.w + xx) * 3 + c]; };
-            lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) +
-                                                 ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1)));
-          }
+          const std::size_t a = static_cast<std::size_t>(s.x0[static_cast<std::size_t>(x)]) * 3;
+          const std::size_t b = static_cast<std::size_t>(s.x1[static_cast<std::size_t>(x)]) * 3;
+          const double ax = s.ax[static_cast<std::size_t>(x)];
+          for (int c = 0; c < 3; ++c)
+            lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * r0[a + c] + ax * r0[b + c]) +
+                                                 ay * ((1 - ax) * r1[a + c] + ax * r1[b + c]));
         }
+      }
     }
-    const Level& out = pyr.front();
+    const auto& out = s.levels.front();
     for (int y = 0; y < th; ++y)
       for (int x = 0; x < tw; ++x) {
         const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
@@ -220,8 +269,8 @@ void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const st
         for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = out.c[q * 3 + c];
       }
   }
-  for (std::size_t p = 0; p < inside.size(); ++p)
-    if (!inside[p])
+  for (std::size_t p = 0; p < s.inside.size(); ++p)
+    if (!s.inside[p])
       for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = 128.0f;
 }
 
@@ -266,9 +315,17 @@ Result<LevelSamplesCoder> LevelSamplesCoder::create(const stippling::SamplingMas
 
 void LevelSamplesCoder::request_keyframe() { enc_->request_keyframe(); }
 
+const LevelAssignment& LevelSamplesCoder::assignment(int gaze_x, int gaze_y) {
+  if (!assigned_ || assigned_->gaze_x != gaze_x || assigned_->gaze_y != gaze_y) assigned_ = layout_.assign(gaze_x, gaze_y);
+  return *assigned_;
+}
+
 Result<encoder::EncodedFrame> LevelSamplesCoder::encode(std::span<const std::uint32_t> cast, int gaze_x, int gaze_y, double tx,
                                                         double ty) {
-  const auto a = layout_.assign(gaze_x, gaze_y);
+  stages_ = {};
+  auto t = std::chrono::steady_clock::now();
+  const auto& a = assignment(gaze_x, gaze_y);
+  stages_.assign_ms = lap(t);
   if (a.pixel.size() != cast.size())
     return Error{"levels coder: " + std::to_string(cast.size()) + " cast colours for " + std::to_string(a.pixel.size()) +
                  " rays on screen at mask offset (" + std::to_string(gaze_x) + ", " + std::to_string(gaze_y) + ")"};
@@ -286,10 +343,17 @@ Result<encoder::EncodedFrame> LevelSamplesCoder::encode(std::span<const std::uin
   for (std::size_t p = 0; p < weight_.size(); ++p)
     if (weight_[p] > 1)
       for (int c = 0; c < 3; ++c) rgb_[p * 3 + c] /= weight_[p];
-  pull_push_fill(layout_, rgb_, weight_);
+  stages_.pack_ms = lap(t);
+  pull_push_fill(layout_, rgb_, weight_, fill_scratch_);
+  stages_.fill_ms = lap(t);
   for (std::size_t p = 0; p < weight_.size(); ++p) {
     std::uint8_t* px = pic_.pixels.data() + p * 4;
-    for (int c = 0; c < 3; ++c) px[c] = static_cast<std::uint8_t>(std::clamp(std::lround(rgb_[p * 3 + c]), 0L, 255L));
+    // std::lround and the clamp, without the library call per channel: for v >= 0, v + 0.5 in
+    // double is exact and its truncation is the half-away-from-zero rounding lround does.
+    for (int c = 0; c < 3; ++c) {
+      const float v = rgb_[p * 3 + c];
+      px[c] = v <= 0 ? std::uint8_t{0} : static_cast<std::uint8_t>(std::min(255.0, static_cast<double>(v) + 0.5));
+    }
     px[3] = 255;
   }
   // QP per macroblock: the ramp at the macroblock's screen point nearest the true gaze, lowered
@@ -312,12 +376,18 @@ Result<encoder::EncodedFrame> LevelSamplesCoder::encode(std::span<const std::uin
       qp.qp[static_cast<std::size_t>(my) * qp.mb_width + mx] = static_cast<std::int8_t>(
           std::clamp(static_cast<int>(std::lround(q - o_.level_qp_step * w.level)), o_.best_qp, o_.worst_qp));
     }
-  return enc_->encode(encoder::RgbaView::of(pic_), &qp);
+  stages_.convert_ms = lap(t);
+  auto coded = enc_->encode(encoder::RgbaView::of(pic_), &qp);
+  stages_.x264_ms = lap(t);
+  return coded;
 }
 
 Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std::uint8_t> annex_b, int gaze_x, int gaze_y,
                                                              std::uint32_t not_cast) {
+  stages_ = {};
+  auto t = std::chrono::steady_clock::now();
   auto pics = dec_->decode(annex_b.data(), annex_b.size());
+  stages_.x264_ms = lap(t);
   if (!pics) return pics.error();
   if (pics->empty()) return Error{"levels coder: the access unit completed no picture"};
   last_damaged_ = pics->back().damaged;
@@ -327,7 +397,9 @@ Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std
                  std::to_string(layout_.picture_width()) + "x" + std::to_string(layout_.picture_height())};
   auto rgba = encoder::yuv420_to_rgba(pic.view());
   if (!rgba) return rgba.error();
-  const auto a = layout_.assign(gaze_x, gaze_y);
+  stages_.convert_ms = lap(t);
+  const auto& a = assignment(gaze_x, gaze_y);
+  stages_.assign_ms = lap(t);
   const auto& on = a.rays;
   std::vector<std::uint32_t> out(mask_->ray_count(), not_cast);
   for (std::size_t k = 0; k < on.size(); ++k) {
@@ -336,6 +408,7 @@ Result<std::vector<std::uint32_t>> LevelSamplesCoder::decode(std::span<const std
     if (c == not_cast) c ^= 1u;
     out[on[k]] = c;
   }
+  stages_.pack_ms = lap(t);
   return out;
 }
 

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <optional>
 
 #include "gazecast/client/remote_levels.hpp"
@@ -175,6 +176,133 @@ TEST(RemoteLevels, PullPushFillsEachWindowSmoothlyFromItsOwnCells) {
   EXPECT_LE(px(12, 44, 0), 50.0f);
   EXPECT_FLOAT_EQ(px(20, 40, 1), 128.0f);
   EXPECT_FLOAT_EQ(px(31, 47, 1), 128.0f);
+}
+
+namespace {
+
+// The fill as first written (a fresh pyramid per window, every level normalised after the pull,
+// the push's interpolation worked out per pixel): pull_push_fill must give these floats bit for
+// bit (the x264 bits of a frame depend on them).
+void reference_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight) {
+  const int PW = layout.picture_width(), PH = layout.picture_height();
+  std::vector<std::uint8_t> inside(static_cast<std::size_t>(PW) * PH, 0);
+  for (const auto& win : layout.windows()) {
+    const int tw = (win.cells_w + 15) / 16 * 16, th = (win.cells_h + 15) / 16 * 16;
+    struct Level {
+      int w, h;
+      std::vector<float> c, wt;
+    };
+    std::vector<Level> pyr;
+    Level base{tw, th, std::vector<float>(static_cast<std::size_t>(tw) * th * 3), std::vector<float>(static_cast<std::size_t>(tw) * th)};
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        inside[p] = 1;
+        const float w = weight[p] > 0 ? 1.0f : 0.0f;
+        base.wt[q] = w;
+        for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
+      }
+    pyr.push_back(std::move(base));
+    while (pyr.back().w > 1 || pyr.back().h > 1) {
+      const Level& lo = pyr.back();
+      Level up{(lo.w + 1) / 2, (lo.h + 1) / 2, {}, {}};
+      up.c.assign(static_cast<std::size_t>(up.w) * up.h * 3, 0.0f);
+      up.wt.assign(static_cast<std::size_t>(up.w) * up.h, 0.0f);
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x, u = static_cast<std::size_t>(y / 2) * up.w + x / 2;
+          up.wt[u] += lo.wt[q];
+          for (int c = 0; c < 3; ++c) up.c[u * 3 + c] += lo.c[q * 3 + c];
+        }
+      pyr.push_back(std::move(up));
+    }
+    for (auto& lv : pyr)
+      for (std::size_t q = 0; q < lv.wt.size(); ++q)
+        if (lv.wt[q] > 0)
+          for (int c = 0; c < 3; ++c) lv.c[q * 3 + c] /= lv.wt[q];
+    if (pyr.back().wt[0] <= 0) std::fill(pyr.back().c.begin(), pyr.back().c.end(), 128.0f);
+    for (int n = static_cast<int>(pyr.size()) - 2; n >= 0; --n) {
+      Level& lo = pyr[static_cast<std::size_t>(n)];
+      const Level& up = pyr[static_cast<std::size_t>(n) + 1];
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
+          if (lo.wt[q] > 0) continue;
+          const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0), fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
+          const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+          const int x1 = std::min(x0 + 1, up.w - 1), y1 = std::min(y0 + 1, up.h - 1);
+          const double ax = fx - x0, ay = fy - y0;
+          for (int c = 0; c < 3; ++c) {
+            auto at = [&](int xx, int yy) { return up.c[(static_cast<std::size_t>(yy) * up.w + xx) * 3 + c]; };
+            lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) +
+                                                 ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1)));
+          }
+        }
+    }
+    const Level& out = pyr.front();
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        if (weight[p] > 0) continue;
+        for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = out.c[q * 3 + c];
+      }
+  }
+  for (std::size_t p = 0; p < inside.size(); ++p)
+    if (!inside[p])
+      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = 128.0f;
+}
+
+// A 128x128 mask whose dense square is 40 pixels wide: level 0's tile is 48 wide, so its
+// pyramid passes through odd sizes (48, 24, 12, 6, 3, 2, 1).
+stippling::SamplingMask wide_dense_mask() {
+  stippling::SamplingMask m;
+  m.screen_width = m.screen_height = 64;
+  m.mask_width = m.mask_height = 128;
+  m.view = foveation::View::centred(foveation::Display::from_diagonal(64, 64, 2.0, 0.6), 64, 64);
+  auto dense = [](int x, int y) { return x >= 44 && x < 84 && y >= 44 && y < 84; };
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x)
+      if (dense(x, y) || (x % 8 == 4 && y % 8 == 4)) {
+        m.ray_x.push_back(static_cast<float>(x) + 0.5f);
+        m.ray_y.push_back(static_cast<float>(y) + 0.5f);
+      }
+  return m;
+}
+
+}  // namespace
+
+TEST(RemoteLevels, TheFillWithAReusedScratchIsTheDefinitionsFillBitForBit) {
+  const auto wide = wide_dense_mask();
+  const auto small = two_density_mask();
+  const auto lw = LevelLayout::create(wide, block_density()).value();
+  const auto ls = LevelLayout::create(small, block_density()).value();
+  ASSERT_EQ(lw.windows().front().level, 0);
+  EXPECT_EQ((lw.windows().front().cells_w + 15) / 16 * 16, 48) << "the odd-sized pyramid this test is for";
+  PullPushScratch scratch;
+  std::uint32_t state = 12345;
+  auto next = [&] {
+    state = state * 1664525u + 1013904223u;
+    return state >> 8;
+  };
+  // One scratch through layouts of other sizes and other fractions written (none, sparse,
+  // dense), as a server's frames would use it.
+  int case_no = 0;
+  for (const LevelLayout* l : {&lw, &ls, &lw, &lw}) {
+    const std::uint32_t per_mille = case_no == 0 ? 0u : case_no == 1 ? 30u : case_no == 2 ? 450u : 900u;
+    const std::size_t n = static_cast<std::size_t>(l->picture_width()) * l->picture_height();
+    std::vector<float> rgb(n * 3), weight(n, 0.0f);
+    for (std::size_t p = 0; p < n; ++p) {
+      if (next() % 1000 < per_mille) weight[p] = static_cast<float>(1 + next() % 3);
+      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = static_cast<float>(next() % 25600) / 100.0f;
+    }
+    auto want = rgb;
+    reference_fill(*l, want, weight);
+    pull_push_fill(*l, rgb, weight, scratch);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < rgb.size(); ++i) differ += std::memcmp(&rgb[i], &want[i], sizeof(float)) != 0 ? 1 : 0;
+    EXPECT_EQ(differ, 0u) << "case " << case_no << ": " << differ << " of " << rgb.size() << " floats differ";
+    ++case_no;
+  }
 }
 
 TEST(RemoteLevels, RoundTripThroughX264) {

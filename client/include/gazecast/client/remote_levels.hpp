@@ -81,6 +81,21 @@ class LevelLayout {
 // mid grey. weight: one per pixel, > 0 where a ray wrote.
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight);
 
+// The pyramid's storage, kept from frame to frame by a caller that fills every frame (the fill
+// is on the server's gaze-to-photon path; allocating and zeroing its levels per frame is not
+// free). The result is the same with a fresh or a reused scratch.
+struct PullPushScratch {
+  struct Level {
+    int w = 0, h = 0;
+    std::vector<float> c, wt;
+  };
+  std::vector<Level> levels;
+  std::vector<int> x0, x1;  // push: per column of the finer level, the coarser level's columns
+  std::vector<double> ax;   // and the weight of the second
+  std::vector<std::uint8_t> inside;
+};
+void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& scratch);
+
 // The mask offset the server casts with: the gaze itself (hold_px 0), or held until the gaze
 // leaves a circle of hold_px around it or a saccade starts, so during a fixation's drift and
 // tremor every frame casts the same rays at the same screen pixels (P-frames predict them).
@@ -145,6 +160,15 @@ class LevelSamplesCoder {
   const LevelCoderOptions& options() const { return o_; }
   std::size_t last_shared() const { return last_shared_; }
   bool last_damaged() const { return last_damaged_; }
+  // Where the last encode's or decode's time went (ms; for the benchmark's per-stage breakdown).
+  struct Stages {
+    double assign_ms = 0;   // the mask offset's cells (0 when the offset is the last one's)
+    double pack_ms = 0;     // encode: colours into their cells; decode: cells into mask order
+    double fill_ms = 0;     // encode: pull-push fill
+    double convert_ms = 0;  // encode: float to RGBA8 and the QP map; decode: YUV 4:2:0 to RGBA
+    double x264_ms = 0;     // libx264 / libavcodec
+  };
+  const Stages& last_stages() const { return stages_; }
   void request_keyframe();
 
  private:
@@ -156,8 +180,14 @@ class LevelSamplesCoder {
   LevelCoderOptions o_;
   std::optional<encoder::H264Encoder> enc_;
   std::optional<encoder::H264Decoder> dec_;
+  // The assignment of the last mask offset: with the mask hold the offset stays for many frames,
+  // and both halves need it every frame.
+  const LevelAssignment& assignment(int gaze_x, int gaze_y);
   ImageRGBA8 pic_;
   std::vector<float> rgb_, weight_;
+  PullPushScratch fill_scratch_;
+  std::optional<LevelAssignment> assigned_;
+  Stages stages_;
   std::size_t last_shared_ = 0;
   bool last_damaged_ = false;
   bool need_idr_ = true;  // client: no IDR decoded yet, or a frame was skipped since the last one
