@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
+#include <thread>
 
 #include "gazecast/encoder/frame.hpp"
 #include "gazecast/renderer/foveated.hpp"
@@ -165,109 +167,135 @@ void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const st
   pull_push_fill(layout, rgb, weight, scratch);
 }
 
-// The same arithmetic, in the same order, as the straightforward definition (each coarser cell
-// the sum of its up-to-four finer cells in raster order, divided by their weight once the
-// coarser level is built; each empty finer cell the bilinear blend in double of the coarser
-// level around its centre), so the picture and the bits are the same; only storage is reused
-// and the push's per-column interpolation set-up is hoisted out of the rows.
+namespace {
+
+// One window's tile (what pull_push_fill does per window; windows are independent). The same
+// arithmetic, in the same order, as the straightforward definition (each coarser cell the sum
+// of its up-to-four finer cells in raster order, divided by their weight once the coarser level
+// is built; each empty finer cell the bilinear blend in double of the coarser level around its
+// centre), so the picture and the bits are the same; only storage is reused and the push's
+// per-column interpolation set-up is hoisted out of the rows.
+void fill_window(const LevelLayout& layout, const LevelWindow& win, std::vector<float>& rgb, const std::vector<float>& weight,
+                 PullPushScratch& s, std::vector<std::uint8_t>& inside) {
+  const int PW = layout.picture_width();
+  const int tw = round16(win.cells_w), th = round16(win.cells_h);
+  std::size_t n_levels = 0;
+  auto level = [&](int w, int h) -> PullPushScratch::Level& {
+    if (s.levels.size() <= n_levels) s.levels.emplace_back();
+    auto& lv = s.levels[n_levels++];
+    lv.w = w;
+    lv.h = h;
+    lv.c.resize(static_cast<std::size_t>(w) * h * 3);
+    lv.wt.resize(static_cast<std::size_t>(w) * h);
+    return lv;
+  };
+  {
+    auto& base = level(tw, th);
+    for (int y = 0; y < th; ++y) {
+      const std::size_t row = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x;
+      std::fill_n(inside.begin() + static_cast<std::ptrdiff_t>(row), tw, std::uint8_t{1});
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = row + x, q = static_cast<std::size_t>(y) * tw + x;
+        const float w = weight[p] > 0 ? 1.0f : 0.0f;
+        base.wt[q] = w;
+        for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
+      }
+    }
+  }
+  auto normalise = [](PullPushScratch::Level& lv) {
+    for (std::size_t q = 0; q < lv.wt.size(); ++q)
+      if (lv.wt[q] > 0)
+        for (int c = 0; c < 3; ++c) lv.c[q * 3 + c] /= lv.wt[q];
+  };
+  while (s.levels[n_levels - 1].w > 1 || s.levels[n_levels - 1].h > 1) {
+    const int lw = s.levels[n_levels - 1].w, lh = s.levels[n_levels - 1].h;
+    auto& up = level((lw + 1) / 2, (lh + 1) / 2);
+    const auto& lo = s.levels[n_levels - 2];  // after level(): emplace_back may move the levels
+    for (int uy = 0; uy < up.h; ++uy)
+      for (int ux = 0; ux < up.w; ++ux) {
+        float sw = 0.0f, s0 = 0.0f, s1 = 0.0f, s2 = 0.0f;
+        for (int y = 2 * uy; y < std::min(2 * uy + 2, lh); ++y)
+          for (int x = 2 * ux; x < std::min(2 * ux + 2, lw); ++x) {
+            const std::size_t q = static_cast<std::size_t>(y) * lw + x;
+            sw += lo.wt[q];
+            s0 += lo.c[q * 3 + 0];
+            s1 += lo.c[q * 3 + 1];
+            s2 += lo.c[q * 3 + 2];
+          }
+        const std::size_t u = static_cast<std::size_t>(uy) * up.w + ux;
+        up.wt[u] = sw;
+        up.c[u * 3 + 0] = s0;
+        up.c[u * 3 + 1] = s1;
+        up.c[u * 3 + 2] = s2;
+      }
+    normalise(s.levels[n_levels - 2]);
+  }
+  auto& top = s.levels[n_levels - 1];
+  normalise(top);
+  if (top.wt[0] <= 0) std::fill(top.c.begin(), top.c.end(), 128.0f);
+  for (int n = static_cast<int>(n_levels) - 2; n >= 0; --n) {
+    auto& lo = s.levels[static_cast<std::size_t>(n)];
+    const auto& up = s.levels[static_cast<std::size_t>(n) + 1];
+    s.x0.resize(static_cast<std::size_t>(lo.w));
+    s.x1.resize(static_cast<std::size_t>(lo.w));
+    s.ax.resize(static_cast<std::size_t>(lo.w));
+    for (int x = 0; x < lo.w; ++x) {
+      const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0);
+      const int x0 = static_cast<int>(fx);
+      s.x0[static_cast<std::size_t>(x)] = x0;
+      s.x1[static_cast<std::size_t>(x)] = std::min(x0 + 1, up.w - 1);
+      s.ax[static_cast<std::size_t>(x)] = fx - x0;
+    }
+    for (int y = 0; y < lo.h; ++y) {
+      const double fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
+      const int y0 = static_cast<int>(fy);
+      const int y1 = std::min(y0 + 1, up.h - 1);
+      const double ay = fy - y0;
+      const float* r0 = up.c.data() + static_cast<std::size_t>(y0) * up.w * 3;
+      const float* r1 = up.c.data() + static_cast<std::size_t>(y1) * up.w * 3;
+      for (int x = 0; x < lo.w; ++x) {
+        const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
+        if (lo.wt[q] > 0) continue;
+        const std::size_t a = static_cast<std::size_t>(s.x0[static_cast<std::size_t>(x)]) * 3;
+        const std::size_t b = static_cast<std::size_t>(s.x1[static_cast<std::size_t>(x)]) * 3;
+        const double ax = s.ax[static_cast<std::size_t>(x)];
+        for (int c = 0; c < 3; ++c)
+          lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * r0[a + c] + ax * r0[b + c]) +
+                                               ay * ((1 - ax) * r1[a + c] + ax * r1[b + c]));
+      }
+    }
+  }
+  const auto& out = s.levels.front();
+  for (int y = 0; y < th; ++y)
+    for (int x = 0; x < tw; ++x) {
+      const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+      if (weight[p] > 0) continue;
+      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = out.c[q * 3 + c];
+    }
+}
+
+}  // namespace
+
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& s) {
   const int PW = layout.picture_width(), PH = layout.picture_height();
   s.inside.assign(static_cast<std::size_t>(PW) * PH, 0);
-  for (const auto& win : layout.windows()) {
-    const int tw = round16(win.cells_w), th = round16(win.cells_h);
-    std::size_t n_levels = 0;
-    auto level = [&](int w, int h) -> PullPushScratch::Level& {
-      if (s.levels.size() <= n_levels) s.levels.emplace_back();
-      auto& lv = s.levels[n_levels++];
-      lv.w = w;
-      lv.h = h;
-      lv.c.resize(static_cast<std::size_t>(w) * h * 3);
-      lv.wt.resize(static_cast<std::size_t>(w) * h);
-      return lv;
-    };
-    {
-      auto& base = level(tw, th);
-      for (int y = 0; y < th; ++y) {
-        const std::size_t row = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x;
-        std::fill_n(s.inside.begin() + static_cast<std::ptrdiff_t>(row), tw, std::uint8_t{1});
-        for (int x = 0; x < tw; ++x) {
-          const std::size_t p = row + x, q = static_cast<std::size_t>(y) * tw + x;
-          const float w = weight[p] > 0 ? 1.0f : 0.0f;
-          base.wt[q] = w;
-          for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = rgb[p * 3 + c] * w;
-        }
-      }
-    }
-    auto normalise = [](PullPushScratch::Level& lv) {
-      for (std::size_t q = 0; q < lv.wt.size(); ++q)
-        if (lv.wt[q] > 0)
-          for (int c = 0; c < 3; ++c) lv.c[q * 3 + c] /= lv.wt[q];
-    };
-    while (s.levels[n_levels - 1].w > 1 || s.levels[n_levels - 1].h > 1) {
-      const int lw = s.levels[n_levels - 1].w, lh = s.levels[n_levels - 1].h;
-      auto& up = level((lw + 1) / 2, (lh + 1) / 2);
-      const auto& lo = s.levels[n_levels - 2];  // after level(): emplace_back may move the levels
-      for (int uy = 0; uy < up.h; ++uy)
-        for (int ux = 0; ux < up.w; ++ux) {
-          float sw = 0.0f, s0 = 0.0f, s1 = 0.0f, s2 = 0.0f;
-          for (int y = 2 * uy; y < std::min(2 * uy + 2, lh); ++y)
-            for (int x = 2 * ux; x < std::min(2 * ux + 2, lw); ++x) {
-              const std::size_t q = static_cast<std::size_t>(y) * lw + x;
-              sw += lo.wt[q];
-              s0 += lo.c[q * 3 + 0];
-              s1 += lo.c[q * 3 + 1];
-              s2 += lo.c[q * 3 + 2];
-            }
-          const std::size_t u = static_cast<std::size_t>(uy) * up.w + ux;
-          up.wt[u] = sw;
-          up.c[u * 3 + 0] = s0;
-          up.c[u * 3 + 1] = s1;
-          up.c[u * 3 + 2] = s2;
-        }
-      normalise(s.levels[n_levels - 2]);
-    }
-    auto& top = s.levels[n_levels - 1];
-    normalise(top);
-    if (top.wt[0] <= 0) std::fill(top.c.begin(), top.c.end(), 128.0f);
-    for (int n = static_cast<int>(n_levels) - 2; n >= 0; --n) {
-      auto& lo = s.levels[static_cast<std::size_t>(n)];
-      const auto& up = s.levels[static_cast<std::size_t>(n) + 1];
-      s.x0.resize(static_cast<std::size_t>(lo.w));
-      s.x1.resize(static_cast<std::size_t>(lo.w));
-      s.ax.resize(static_cast<std::size_t>(lo.w));
-      for (int x = 0; x < lo.w; ++x) {
-        const double fx = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, up.w - 1.0);
-        const int x0 = static_cast<int>(fx);
-        s.x0[static_cast<std::size_t>(x)] = x0;
-        s.x1[static_cast<std::size_t>(x)] = std::min(x0 + 1, up.w - 1);
-        s.ax[static_cast<std::size_t>(x)] = fx - x0;
-      }
-      for (int y = 0; y < lo.h; ++y) {
-        const double fy = std::clamp((y + 0.5) / 2.0 - 0.5, 0.0, up.h - 1.0);
-        const int y0 = static_cast<int>(fy);
-        const int y1 = std::min(y0 + 1, up.h - 1);
-        const double ay = fy - y0;
-        const float* r0 = up.c.data() + static_cast<std::size_t>(y0) * up.w * 3;
-        const float* r1 = up.c.data() + static_cast<std::size_t>(y1) * up.w * 3;
-        for (int x = 0; x < lo.w; ++x) {
-          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
-          if (lo.wt[q] > 0) continue;
-          const std::size_t a = static_cast<std::size_t>(s.x0[static_cast<std::size_t>(x)]) * 3;
-          const std::size_t b = static_cast<std::size_t>(s.x1[static_cast<std::size_t>(x)]) * 3;
-          const double ax = s.ax[static_cast<std::size_t>(x)];
-          for (int c = 0; c < 3; ++c)
-            lo.c[q * 3 + c] = static_cast<float>((1 - ay) * ((1 - ax) * r0[a + c] + ax * r0[b + c]) +
-                                                 ay * ((1 - ax) * r1[a + c] + ax * r1[b + c]));
-        }
-      }
-    }
-    const auto& out = s.levels.front();
-    for (int y = 0; y < th; ++y)
-      for (int x = 0; x < tw; ++x) {
-        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
-        if (weight[p] > 0) continue;
-        for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = out.c[q * 3 + c];
-      }
+  const auto& windows = layout.windows();
+  // The windows' tiles are disjoint: with a second core, a second thread fills the windows
+  // that are not the largest (the fovea's level-0 window is most of the picture), each with its
+  // own scratch; the floats are the same either way.
+  std::size_t largest = 0;
+  for (std::size_t k = 1; k < windows.size(); ++k)
+    if (windows[k].cells_w * windows[k].cells_h > windows[largest].cells_w * windows[largest].cells_h) largest = k;
+  if (windows.size() > 1 && std::thread::hardware_concurrency() > 1) {
+    if (!s.other) s.other = std::make_unique<PullPushScratch>();
+    std::thread rest([&] {
+      for (std::size_t k = 0; k < windows.size(); ++k)
+        if (k != largest) fill_window(layout, windows[k], rgb, weight, *s.other, s.inside);
+    });
+    fill_window(layout, windows[largest], rgb, weight, s, s.inside);
+    rest.join();
+  } else {
+    for (const auto& win : windows) fill_window(layout, win, rgb, weight, s, s.inside);
   }
   for (std::size_t p = 0; p < s.inside.size(); ++p)
     if (!s.inside[p])

@@ -15,6 +15,7 @@
 // (pull-push) so they cost few bits. docs/PROTOCOL.md "Level packing" is the normative text.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -93,6 +94,7 @@ struct PullPushScratch {
   std::vector<int> x0, x1;  // push: per column of the finer level, the coarser level's columns
   std::vector<double> ax;   // and the weight of the second
   std::vector<std::uint8_t> inside;
+  std::unique_ptr<PullPushScratch> other;  // the second thread's levels
 };
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& scratch);
 
