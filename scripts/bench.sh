@@ -380,6 +380,11 @@ bench_wall_volume_pairs() {
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
+  # Gaze-to-photon over 120 frames, samples vs foveated-h264 only (a 30-frame p95 is the
+  # second-largest of 30 and swings 15-30 ms between runs): no coder table, no quality frames,
+  # one loss run. About 40 s at nice -15, load 2 (6968adf).
+  "$BIN/gazecast-bench" remote --frames 120 --modes samples foveated-h264 --no-coders --quality-every 0 \
+    --losses 0.01 --json "$OUT/remote-latency-120.json"
 }
 
 for b in "${SELECTED[@]}"; do run_block "$b"; done
