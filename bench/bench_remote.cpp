@@ -214,6 +214,10 @@ struct RunResult {
   std::vector<double> server_render_ms, server_encode_ms, server_send_ms;
   // samples over x264-levels: the encode's stages (LevelSamplesCoder::Stages), per frame.
   std::vector<double> level_assign_ms, level_pack_ms, level_fill_ms, level_convert_ms, level_x264_ms;
+  // The server's GPU timestamps (ms): the cast's raycast, the reconstruction passes (H.264
+  // modes; the samples server runs none), first to last.
+  std::vector<double> gpu_raycast_ms, gpu_reconstruct_ms, gpu_temporal_ms, gpu_upsample_ms, gpu_frame_ms;
+  std::vector<double> fence_ms;  // the render's submit to fence
   std::vector<FrameRecord> frames;
   gc::RemoteServerCounters server;
   std::uint64_t relay_dropped = 0;
@@ -293,6 +297,9 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
         const auto at = hold ? hold->apply(g->x_px, g->y_px, g->saccade) : std::array<double, 2>{g->x_px, g->y_px};
         auto cast = fov.cast_samples(cam, {at[0], at[1], g->saccade}, sh.fo).value();
         t_render = std::chrono::steady_clock::now();
+        result.gpu_raycast_ms.push_back(cast.stats.raycast_gpu_ms);
+        result.gpu_frame_ms.push_back(cast.stats.frame_gpu_ms);
+        result.fence_ms.push_back(cast.stats.cpu_ms);
         gc::SamplesFrameInfo info;
         info.frame_index = static_cast<std::uint32_t>(k);
         info.gaze_x = static_cast<std::int16_t>(cast.gaze_x);
@@ -319,6 +326,12 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
         o.readback = true;
         auto frame = fov.render(cam, gi, o).value();
         t_render = std::chrono::steady_clock::now();
+        result.gpu_raycast_ms.push_back(frame.stats.raycast_gpu_ms);
+        result.gpu_reconstruct_ms.push_back(frame.stats.reconstruct_gpu_ms);
+        result.gpu_temporal_ms.push_back(frame.stats.temporal_gpu_ms);
+        result.gpu_upsample_ms.push_back(frame.stats.upsample_gpu_ms);
+        result.gpu_frame_ms.push_back(frame.stats.frame_gpu_ms);
+        result.fence_ms.push_back(frame.stats.cpu_ms);
         std::optional<foveation::QpMap> qp;
         if (mode == "foveated-h264") qp = foveal_qp_map(cfg, sh.mask->view, frame.stats.gaze_x, frame.stats.gaze_y);
         auto coded = enc->encode(encoder::RgbaView::of(frame.image), qp ? &*qp : nullptr).value();
@@ -1122,6 +1135,14 @@ int run(const RemoteConfig& cfg_in) {
     nlohmann::json server_breakdown{{"render_ms", to_json(summarize(clean.server_render_ms))},
                                     {"encode_ms", to_json(summarize(clean.server_encode_ms))},
                                     {"send_ms", to_json(summarize(clean.server_send_ms))}};
+    server_breakdown["gpu_raycast_ms"] = to_json(summarize(clean.gpu_raycast_ms));
+    server_breakdown["gpu_frame_ms"] = to_json(summarize(clean.gpu_frame_ms));
+    server_breakdown["submit_to_fence_ms"] = to_json(summarize(clean.fence_ms));
+    if (!clean.gpu_temporal_ms.empty()) {
+      server_breakdown["gpu_reconstruct_ms"] = to_json(summarize(clean.gpu_reconstruct_ms));
+      server_breakdown["gpu_temporal_ms"] = to_json(summarize(clean.gpu_temporal_ms));
+      server_breakdown["gpu_upsample_ms"] = to_json(summarize(clean.gpu_upsample_ms));
+    }
     if (!clean.level_x264_ms.empty()) {
       server_breakdown["levels_assign_ms"] = to_json(summarize(clean.level_assign_ms));
       server_breakdown["levels_pack_ms"] = to_json(summarize(clean.level_pack_ms));
