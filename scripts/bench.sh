@@ -269,8 +269,8 @@ bench_faults() {
 # priority on a quiet machine (2026-12-17, 2ffc766, the gradient-texture raycaster: T, chosen from
 # the run's own frames, falls with the renderer and the run time with it); 384 s at nice -15
 # under load 7-10 with the renderer before it (ca4e47f), 15-25 minutes a run at normal priority.
-# The noise-floor runs at the end add about 5 minutes, the busy-loop pair about 80 s more: about
-# 9-10 minutes for the block in all.
+# The noise-floor runs at the end add about 5 minutes, the busy-loop pair about 80 s more: 505 s
+# for the block in all at high priority on a quiet machine (db95da0, 2026-12-18).
 bench_adapt() {
   need gazecast-bench
   local s t
