@@ -167,7 +167,7 @@ bench_render() {
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
-# About 8 minutes at high priority on a quiet machine (490 s on 2026-12-17 at 8c3c51b, the scheduler group at
+# About 8 minutes at high priority (438 s on 2026-12-18 at 97492b7, load 1.2-2.8; 490 s on 2026-12-17 at 8c3c51b, the scheduler group at
 # nice -19; 550 s at c187353 with builds waiting): synthetic 60 frames (all six modes) ~20 s, rendered Mandelbulb
 # and MRI ~1 min each, 1080p speed ~10 s, thesis wall ~6 min. About 30 minutes at load 10 without it (thesis wall ~12 min).
 bench_stream() {
@@ -190,7 +190,7 @@ bench_stream() {
 # acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg); foveated-acuity
 # with the foveation prefilter (issue 14, session 6), foveated-acuity-unfiltered the same maps without it.
 # Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 9 minutes at high priority
-# (535 s on 2026-12-18 at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
+# (464 s on 2026-12-18 at 97492b7, nice -15, load 2.8-3.5; 535 s at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"
@@ -313,7 +313,7 @@ bench_adapt() {
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
 # engineer. gazecast dense and foveated beside VTK's fixed-point CPU and OpenGL (llvmpipe under
 # its own Xvfb) ray casters, 1024^2, 3 frames each after a warm-up, interleaved; needs
-# python3-vtk9. About 1.5 minutes for both volumes at high priority (70 s on a quiet machine at
+# python3-vtk9. About 1.5 minutes for both volumes at high priority (75 s at db95da0, load 3.1-3.3; 70 s on a quiet machine at
 # baea51a, 78 s at 2ffc766, 84-91 s at load 4-14 on c187353's renderer; the scheduler group at nice
 # -19), 12-15 minutes each at load 16-17 without it (VTK's GPU mapper on llvmpipe is the slowest:
 # ~3.1-3.9 s a frame at high priority, 50-75 s at load 17).
