@@ -376,7 +376,8 @@ bench_wall_volume_pairs() {
 # table (raw, zstd-delta, x264-packed and the eleven default x264 --slots rows, six of them the
 # screen-aligned level packing, each with its own cast and reconstruction); the samples mode
 # codes with x264-levels (the live session's coder since 7fc262d). About 112 s at high priority
-# at load 1.3 (2026-12-18, ed50d20); 76 s with five x264 rows at load 7 (5966b12).
+# at load 1.3 (2026-12-18, ed50d20); 76 s with five x264 rows at load 7 (5966b12). The whole block
+# with the 120-frame run: 137 s at high priority on a quiet machine (db95da0, 2026-12-18, load 3.3 -> 2.3).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
