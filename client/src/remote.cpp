@@ -243,20 +243,7 @@ Result<SentFrame> RemoteServer::send_samples(const SamplesFrameInfo& frame, std:
   f.mask_hash = mask_hash_;
   auto payloads = encode_samples(f, colours, config_.codec);
   if (!payloads) return payloads.error();
-  std::uint16_t seq;
-  {
-    std::unique_lock lock(mutex_);
-    seq = sequence_;
-  }
-  auto dgs = packetize_samples(*payloads, config_.ssrc, seq, frame.frame_index * 1500u, static_cast<std::uint64_t>(now_us()));
-  {
-    std::unique_lock lock(mutex_);
-    sequence_ = seq;
-  }
-  const double encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  auto sent = send_datagrams(dgs);
-  if (sent) sent->encode_ms = encode_ms;
-  return sent;
+  return send_payloads(*payloads, frame, t0);
 }
 
 Result<SentFrame> RemoteServer::send_bitstream(const SamplesFrameInfo& frame, std::span<const std::uint8_t> annex_b) {
@@ -265,17 +252,24 @@ Result<SentFrame> RemoteServer::send_bitstream(const SamplesFrameInfo& frame, st
   f.mask_hash = mask_hash_;
   auto payloads = encode_samples_bitstream(f, annex_b, config_.codec.max_payload);
   if (!payloads) return payloads.error();
+  return send_payloads(*payloads, frame, t0);
+}
+
+Result<SentFrame> RemoteServer::send_payloads(const std::vector<std::vector<std::uint8_t>>& payloads,
+                                              const SamplesFrameInfo& frame,
+                                              std::chrono::steady_clock::time_point coding_started) {
   std::uint16_t seq;
   {
     std::unique_lock lock(mutex_);
     seq = sequence_;
   }
-  auto dgs = packetize_samples(*payloads, config_.ssrc, seq, frame.frame_index * 1500u, static_cast<std::uint64_t>(now_us()));
+  auto dgs = packetize_samples(payloads, config_.ssrc, seq, frame.frame_index * 1500u, static_cast<std::uint64_t>(now_us()));
   {
     std::unique_lock lock(mutex_);
     sequence_ = seq;
   }
-  const double encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double encode_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - coding_started).count();
   auto sent = send_datagrams(dgs);
   if (sent) sent->encode_ms = encode_ms;
   return sent;

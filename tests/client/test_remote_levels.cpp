@@ -16,24 +16,25 @@ using namespace gazecast::client;
 
 namespace {
 
-// A 64x64 screen's 128x128 mask: every pixel of mask [56, 72)^2 holds a ray (1 ray per pixel),
+// A 64x64 screen's 128x128 mask: every pixel of mask [lo, hi)^2 holds a ray (1 ray per pixel),
 // and outside it one ray at (8i + 4, 8j + 4) of every 8x8 block (1 ray per 64 pixels).
-stippling::SamplingMask two_density_mask() {
+stippling::SamplingMask square_dense_mask(int lo, int hi) {
   stippling::SamplingMask m;
   m.screen_width = m.screen_height = 64;
   m.mask_width = m.mask_height = 128;
   m.view = foveation::View::centred(foveation::Display::from_diagonal(64, 64, 2.0, 0.6), 64, 64);
-  auto dense = [](int x, int y) { return x >= 56 && x < 72 && y >= 56 && y < 72; };
+  auto dense = [&](int x, int y) { return x >= lo && x < hi && y >= lo && y < hi; };
   for (int y = 0; y < 128; ++y)
-    for (int x = 0; x < 128; ++x) {
-      const bool sparse = x % 8 == 4 && y % 8 == 4 && !dense(x, y);
-      if (dense(x, y) || sparse) {
+    for (int x = 0; x < 128; ++x)
+      if (dense(x, y) || (x % 8 == 4 && y % 8 == 4)) {
         m.ray_x.push_back(static_cast<float>(x) + 0.5f);
         m.ray_y.push_back(static_cast<float>(y) + 0.5f);
       }
-    }
   return m;
 }
+
+// The dense square is mask [56, 72)^2, 16 pixels wide.
+stippling::SamplingMask two_density_mask() { return square_dense_mask(56, 72); }
 
 std::uint32_t ray_at(const stippling::SamplingMask& m, int x, int y) {
   for (std::size_t i = 0; i < m.ray_count(); ++i)
@@ -254,20 +255,7 @@ void reference_fill(const LevelLayout& layout, std::vector<float>& rgb, const st
 
 // A 128x128 mask whose dense square is 40 pixels wide: level 0's tile is 48 wide, so its
 // pyramid passes through odd sizes (48, 24, 12, 6, 3, 2, 1).
-stippling::SamplingMask wide_dense_mask() {
-  stippling::SamplingMask m;
-  m.screen_width = m.screen_height = 64;
-  m.mask_width = m.mask_height = 128;
-  m.view = foveation::View::centred(foveation::Display::from_diagonal(64, 64, 2.0, 0.6), 64, 64);
-  auto dense = [](int x, int y) { return x >= 44 && x < 84 && y >= 44 && y < 84; };
-  for (int y = 0; y < 128; ++y)
-    for (int x = 0; x < 128; ++x)
-      if (dense(x, y) || (x % 8 == 4 && y % 8 == 4)) {
-        m.ray_x.push_back(static_cast<float>(x) + 0.5f);
-        m.ray_y.push_back(static_cast<float>(y) + 0.5f);
-      }
-  return m;
-}
+stippling::SamplingMask wide_dense_mask() { return square_dense_mask(44, 84); }
 
 }  // namespace
 

@@ -130,6 +130,10 @@ class RemoteServer {
   RemoteServer(const RemoteServerConfig& config, UdpSocket socket, std::uint64_t mask_hash);
   void receive_loop();
   std::optional<sockaddr_in> destination() const;
+  // Packetises a frame's coded payloads from the stream's next sequence number and paces them
+  // out; encode_ms is the time since coding_started (coding plus packetising).
+  Result<SentFrame> send_payloads(const std::vector<std::vector<std::uint8_t>>& payloads, const SamplesFrameInfo& frame,
+                                  std::chrono::steady_clock::time_point coding_started);
 
   RemoteServerConfig config_;
   UdpSocket socket_;
