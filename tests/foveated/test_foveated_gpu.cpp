@@ -405,16 +405,15 @@ TEST(foveated_gpu, PassesAreTimedAndNothingIsReadBackUnlessAsked) {
 
 // The far periphery on the coarse grid: every pixel of the exact region around the gaze equals
 // the exact reconstruction, the region holds every pixel within coarse_from_deg() of the gaze,
-// and every pixel outside it is the linear blit of the grid - Catmull-Rom cubics for the 8-pixel
-// grid - (grid point i at pixel
-// floor((i + 0.5) * W / grid width) of the exact image; Vulkan's linear filter: texel centres at
-// i + 0.5, edges clamped).
+// and every pixel outside it is the grid upsampled: the linear blit of the 4-pixel grid, Catmull-Rom
+// cubics over the 8-pixel one (grid point i at pixel floor((i + 0.5) * W / grid width) of the
+// exact image; Vulkan's linear filter: texel centres at i + 0.5, edges clamped).
 // The region is whole 8x8 tiles of exact_region()'s box, row by row (exact_rows(): the box's
 // corners beyond coarse_from_deg() are coarse). For both grid steps (4 and 8 pixels per point):
 // 128^2 takes upsample.comp's block path (4x4 or 8x8 pixels per invocation), 126^2 (not a
 // multiple of either step) its per-pixel one. The renderer alternates the steps frame by frame,
 // so a grid of one step never shows the other's leftovers.
-TEST(foveated_gpu, CoarsePeripheryIsTheLinearBlitOfAGridAndExactAroundTheGaze) {
+TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
   GAZECAST_REQUIRE_GPU(ctx);
   for (const int side : {128, 126}) {
     SCOPED_TRACE(side);
