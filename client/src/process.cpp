@@ -135,10 +135,16 @@ std::filesystem::path executable_dir() {
   return ec ? std::filesystem::current_path() : p.parent_path();
 }
 
-std::vector<std::string> mpirun_prefix(const std::string& mpirun, int ranks) {
-  return {mpirun, "--allow-run-as-root", "--oversubscribe", "--mca", "btl", "self,vader,tcp",
-          "--mca", "btl_tcp_if_include", "lo", "--mca", "oob_tcp_if_include", "lo",
-          "-np", std::to_string(ranks)};
+std::vector<std::string> mpirun_prefix(const std::string& mpirun, int ranks, const std::filesystem::path& session_base) {
+  std::vector<std::string> cmd = {mpirun, "--allow-run-as-root", "--oversubscribe", "--mca", "btl", "self,vader,tcp",
+                                  "--mca", "btl_tcp_if_include", "lo", "--mca", "oob_tcp_if_include", "lo",
+                                  "-np", std::to_string(ranks)};
+  if (!session_base.empty()) {
+    std::error_code ec;  // a folder that cannot be made shows as mpirun's own clear error
+    std::filesystem::create_directories(session_base, ec);
+    cmd.insert(cmd.end(), {"--mca", "orte_tmpdir_base", session_base.string()});
+  }
+  return cmd;
 }
 
 }  // namespace gazecast::client

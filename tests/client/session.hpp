@@ -87,7 +87,7 @@ struct Session {
 inline Session run_session(const fs::path& dir, int nodes, int frames, std::vector<std::string> wall_extra = {},
                     std::vector<std::string> server_extra = {}) {
   const int bp = back_port();
-  std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
+  std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes, dir / "ompi-wall");
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(bp + 4),
                         std::string("--back-port"), std::to_string(bp), std::string("--frames"), std::to_string(frames),
                         std::string("--json-dir"), dir.string(),

@@ -22,7 +22,7 @@ struct FecRun {
 FecRun run(const std::string& name, std::vector<std::string> server_extra) {
   const int back = back_port(), server_base = back + 4, wall_base = back + 10;
   const fs::path dir = fresh_dir("fec-" + name);
-  std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, kNodes);
+  std::vector<std::string> wall = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, kNodes, dir / "ompi-wall");
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(wall_base),
                         std::string("--back-port"), std::to_string(back), std::string("--frames"), std::to_string(kFrames),
                         std::string("--json-dir"), dir.string(), std::string("--key-file"), (dir / "session.key").string(),

@@ -44,15 +44,15 @@ std::vector<std::string> server_args(const fs::path& dir, int bp, std::vector<st
   return a;
 }
 
-std::vector<std::string> mpi_server(int ranks, std::vector<std::string> args) {
-  std::vector<std::string> cmd = client::mpirun_prefix(GAZECAST_MPIRUN, ranks);
+std::vector<std::string> mpi_server(const fs::path& dir, int ranks, std::vector<std::string> args) {
+  std::vector<std::string> cmd = client::mpirun_prefix(GAZECAST_MPIRUN, ranks, dir / "ompi-server");
   cmd.insert(cmd.end(), {"--bind-to", "none", "-x", "LP_NUM_THREADS"});  // as gazecast-bench wall runs them
   cmd.insert(cmd.end(), args.begin(), args.end());
   return cmd;
 }
 
 std::vector<std::string> wall_args(const fs::path& dir, int bp, std::vector<std::string> extra = {}) {
-  std::vector<std::string> w = client::mpirun_prefix(GAZECAST_MPIRUN, kNodes);
+  std::vector<std::string> w = client::mpirun_prefix(GAZECAST_MPIRUN, kNodes, dir / "ompi-wall");
   for (const std::string& a :
        {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(bp + 4), std::string("--back-port"),
         std::to_string(bp), std::string("--frames"), std::to_string(kFrames), std::string("--fps"), std::to_string(kFps),
@@ -85,7 +85,7 @@ PipelineRun run_pipeline(const fs::path& dir, int server_ranks) {
   auto w = ChildProcess::start(wall_args(dir, bp), dir / "wall.log");
   EXPECT_TRUE(w) << (w ? "" : w.error().message);
   const auto args = server_args(dir, bp);
-  auto s = ChildProcess::start(server_ranks == 1 ? args : mpi_server(server_ranks, args), dir / "server.log");
+  auto s = ChildProcess::start(server_ranks == 1 ? args : mpi_server(dir, server_ranks, args), dir / "server.log");
   EXPECT_TRUE(s) << (s ? "" : s.error().message);
   if (!w || !s) return out;
   auto src = s->wait(60s);
@@ -235,7 +235,7 @@ TEST(PipelineFaults, MissingVolumeGivesOneMessageAndFailsTheJob) {
   auto args = server_args(dir, back_port(), {});
   set_arg(args, "--volume", missing);
   setenv("LP_NUM_THREADS", "1", 1);
-  auto s = ChildProcess::start(mpi_server(2, args), dir / "server.log");
+  auto s = ChildProcess::start(mpi_server(dir, 2, args), dir / "server.log");
   ASSERT_TRUE(s) << s.error().message;
   const auto rc = s->wait(30s);
   ASSERT_TRUE(rc) << "the server hung:\n" << tail(dir / "server.log");
@@ -257,7 +257,7 @@ TEST(PipelineFaults, BrokenCameraPathNamesFileAndLine) {
         << "key 1 1 1 two  0 0 0  0 1 0  35\n";
   }
   setenv("LP_NUM_THREADS", "1", 1);
-  auto s = ChildProcess::start(mpi_server(2, server_args(dir, back_port(), {"--camera", path.string()})), dir / "server.log");
+  auto s = ChildProcess::start(mpi_server(dir, 2, server_args(dir, back_port(), {"--camera", path.string()})), dir / "server.log");
   ASSERT_TRUE(s) << s.error().message;
   const auto rc = s->wait(30s);
   ASSERT_TRUE(rc) << "the server hung:\n" << tail(dir / "server.log");
@@ -279,7 +279,7 @@ TEST(PipelineFaults, KilledServerRankEndsTheJobAndTheWallKeepsItsPicture) {
   ASSERT_TRUE(w) << w.error().message;
   auto args = server_args(dir, bp);
   set_arg(args, "--frames", "0");  // until stopped
-  auto s = ChildProcess::start(mpi_server(2, args), dir / "server.log");
+  auto s = ChildProcess::start(mpi_server(dir, 2, args), dir / "server.log");
   ASSERT_TRUE(s) << s.error().message;
   // Until the server streams (after the nodes' hellos), then a few frames.
   for (int i = 0; i < 400 && read_all(dir / "server.log").find("streaming") == std::string::npos; ++i)

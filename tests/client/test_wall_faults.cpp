@@ -47,7 +47,7 @@ std::string key_for(const fs::path& dir) {
 
 std::vector<std::string> wall_command(const Ports& p, int nodes, std::int64_t frames, const fs::path& dir,
                                       std::vector<std::string> extra = {}) {
-  std::vector<std::string> w = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes);
+  std::vector<std::string> w = gazecast::client::mpirun_prefix(GAZECAST_MPIRUN, nodes, dir / "ompi-wall");
   for (std::string a : {kBin + "/gazecast-wall", std::string("--base-port"), std::to_string(p.wall_base),
                         std::string("--back-port"), std::to_string(p.back), std::string("--frames"),
                         std::to_string(frames), std::string("--json-dir"), dir.string(), std::string("--key-file"),

@@ -53,7 +53,11 @@ class ChildProcess {
 // The directory of the running executable (to find sibling tools in build/bin).
 std::filesystem::path executable_dir();
 // The mpirun command line prefix gazecast uses on one host: loopback only, root allowed,
-// oversubscription allowed (more ranks than cores).
-std::vector<std::string> mpirun_prefix(const std::string& mpirun, int ranks);
+// oversubscription allowed (more ranks than cores). session_base (created if missing): where
+// Open MPI puts this job's session directory instead of the shared /tmp/ompi.<host>.<uid>, which
+// two mpiruns starting at the same moment race to create ("mkdir ... File exists", orte_init
+// fails) and one removes when it ends while the other may be creating its own part.
+std::vector<std::string> mpirun_prefix(const std::string& mpirun, int ranks,
+                                       const std::filesystem::path& session_base = {});
 
 }  // namespace gazecast::client
