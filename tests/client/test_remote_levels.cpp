@@ -57,6 +57,15 @@ LevelLayoutOptions block_density() {
   return o;
 }
 
+// One side of an x264-levels stream at QP 12 everywhere: near lossless, so colours come back
+// within the YUV round trip's rounding.
+LevelSamplesCoder near_lossless_coder(const stippling::SamplingMask& m) {
+  LevelCoderOptions o;
+  o.layout = block_density();
+  o.best_qp = o.worst_qp = 12;
+  return LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+}
+
 }  // namespace
 
 TEST(RemoteLevels, LevelsAndWindowsFollowTheMaskDensity) {
@@ -295,11 +304,8 @@ TEST(RemoteLevels, TheFillWithAReusedScratchIsTheDefinitionsFillBitForBit) {
 
 TEST(RemoteLevels, RoundTripThroughX264) {
   const auto m = two_density_mask();
-  LevelCoderOptions o;
-  o.layout = block_density();
-  o.best_qp = o.worst_qp = 12;  // near lossless: colours back within the YUV round trip's rounding
-  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
-  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto server = near_lossless_coder(m);
+  auto client = near_lossless_coder(m);
   const std::uint32_t not_cast = 0x00ff00ffu;
   for (int frame = 0; frame < 3; ++frame) {
     const int gx = 30 + frame, gy = 34;
@@ -393,11 +399,8 @@ ReceivedFrame through_payload(const encoder::EncodedFrame& coded, int gx, int gy
 
 TEST(RemoteLevels, TheSamplesPayloadCarriesTheAccessUnitWhole) {
   const auto m = two_density_mask();
-  LevelCoderOptions o;
-  o.layout = block_density();
-  o.best_qp = o.worst_qp = 12;
-  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
-  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto server = near_lossless_coder(m);
+  auto client = near_lossless_coder(m);
   auto coded = server.encode(field(m, 32, 32, 0), 32, 32, 32, 32).value();
   std::size_t chunks = 0;
   auto f = through_payload(coded, 32, 32, 112, {}, &chunks);  // 64 bytes of access unit per chunk
@@ -413,11 +416,8 @@ TEST(RemoteLevels, TheSamplesPayloadCarriesTheAccessUnitWhole) {
 
 TEST(RemoteLevels, ALostChunkKeepsThePreviousPictureUntilTheKeyFrameItAsksFor) {
   const auto m = two_density_mask();
-  LevelCoderOptions o;
-  o.layout = block_density();
-  o.best_qp = o.worst_qp = 12;
-  auto server = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
-  auto client = LevelSamplesCoder::create(m, foveation::QpMapParams{}, o).value();
+  auto server = near_lossless_coder(m);
+  auto client = near_lossless_coder(m);
   ImageRGBA8 previous(64, 64);
   for (int y = 0; y < 64; ++y)
     for (int x = 0; x < 64; ++x) previous.set(x, y, 77, 88, 99, 255);
