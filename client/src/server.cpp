@@ -298,23 +298,31 @@ FrameOrder decode_order(const std::vector<std::uint8_t>& in) {
   return o;
 }
 
-// Rank 0: the back channel's news for frame `frame` (taken: key-frame requests are passed once).
+// Rank 0, as frame `frame` starts: whether to stop, and the key-frame requests (taken: each is
+// passed once). The regions come later, with take_regions.
 FrameOrder take_order(BackChannelState& state, std::int64_t frame, bool stop, std::uint32_t ts0) {
   FrameOrder o;
   o.frame = frame;
   o.stop = stop;
   o.ts0 = ts0;
   std::lock_guard lock(state.mutex);
-  if (state.regions) {
-    o.regions = state.regions->regions;
-    o.viewers = state.regions->viewers;
-    o.regions_seq = state.regions->seq;
-    for (auto& l : state.region_log)
-      if (l.first_frame < 0 && l.seq <= static_cast<std::uint32_t>(o.regions_seq)) l.first_frame = frame;
-  }
   o.keyframe_wanted = state.keyframe_wanted;
   std::fill(state.keyframe_wanted.begin(), state.keyframe_wanted.end(), -1);
   return o;
+}
+
+// Rank 0, once frame `frame` is rendered and about to be encoded: the newest regions and viewers.
+// Taken here rather than at the frame's start so that a change that arrives while the frame
+// renders shapes that frame's QP map (the map is the encoder's, not the renderer's): under load a
+// render takes several frame periods, and regions taken before it were that much older.
+void take_regions(BackChannelState& state, std::int64_t frame, FrameOrder& o) {
+  std::lock_guard lock(state.mutex);
+  if (!state.regions) return;
+  o.regions = state.regions->regions;
+  o.viewers = state.regions->viewers;
+  o.regions_seq = state.regions->seq;
+  for (auto& l : state.region_log)
+    if (l.first_frame < 0 && l.seq <= static_cast<std::uint32_t>(o.regions_seq)) l.first_frame = frame;
 }
 
 // ---- Encoding ---------------------------------------------------------------------------------
@@ -794,7 +802,8 @@ class RankSession {
       if (streamer_->wants_keyframe(k, asked, frame, capture)) encoder_->request_keyframe(k);
     }
     const auto t_enc = std::chrono::steady_clock::now();
-    auto encoded = encoder_->encode(frame_, encoder::Gaze{order.regions, order.viewers});
+    const FrameOrder gaze = newest_regions(frame);
+    auto encoded = encoder_->encode(frame_, encoder::Gaze{gaze.regions, gaze.viewers});
     if (!encoded) return encoded.error();
     const double encode_ms = ms_since(t_enc);
     double convert_ms = 0;  // of all this rank's nodes, part of encode_ms
@@ -822,7 +831,7 @@ class RankSession {
                             {"strip", use_strips_ ? nlohmann::json::array({strips[group_.rank()], strips[group_.rank() + 1]}) : nlohmann::json()},
                             {"strip_ms", strip_ms}, {"exchange_ms", exchange_ms},
                             {"convert_ms", convert_ms}, {"encode_ms", encode_ms}, {"send_ms", send_ms}, {"rtp_timestamp", ts},
-                            {"regions_seq", order.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
+                            {"regions_seq", gaze.regions_seq}, {"sent_us", now_us()}, {"nodes", std::move(nj)}});
     return ok_status();
   }
 
@@ -854,6 +863,15 @@ class RankSession {
       c.bin_work.assign(all.begin() + static_cast<std::ptrdiff_t>(2 * r), all.end());
     }
     return c;
+  }
+
+  // Collective: rank 0 takes the newest regions for frame `frame`'s encoding and every rank gets
+  // the same ones (one small broadcast after the census, so every node of a frame shares them).
+  FrameOrder newest_regions(std::int64_t frame) {
+    FrameOrder o;
+    o.frame = frame;
+    if (group_.rank() == 0) take_regions(state_, frame, o);
+    return decode_order(group_.broadcast(group_.rank() == 0 ? encode(o) : std::vector<std::uint8_t>{}));
   }
 
   // This rank's strip's work per column, binned by kStripQuantum columns across the whole wall
