@@ -14,6 +14,7 @@
 #include <fstream>
 #include <functional>
 #include <thread>
+#include <unistd.h>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -63,6 +64,7 @@ struct AdaptBenchConfig {
   double max_step = 8;
   int probes = 24;
   bool count_samples = false;
+  bool prime = true;  // the warm start (AdaptiveRenderer::prime) before each mode's replay
   std::string device = "auto";
   std::string json_path = "adapt.json";
   std::string mask_cache;
@@ -87,8 +89,13 @@ struct FrameRecord {
   double psnr = 0, ssim = 0;
   bool tf_change = false;
   double gpu_ms = -1;
-  std::array<double, 3> by{-1, -1, -1};  // krls, linear, combined
+  std::array<double, 4> by{-1, -1, -1, -1};  // krls, linear, combined, geometric
   double cpu_run_ms = -1, cpu_wait_ms = -1;  // the scheduler's view over the frame (sched_sample())
+  // The machine's view over the same interval (/proc/stat): its CPUs' idle time, and the busy
+  // time not this process's (another process, the kernel, interrupts). A frame whose thread
+  // waited for a CPU while a CPU sat idle was placed badly by the guest's scheduler; one whose
+  // thread waited while other work ran lost the CPU to that work.
+  double sys_idle_ms = -1, sys_other_ms = -1;
 };
 
 struct ModeRun {
@@ -177,7 +184,13 @@ nlohmann::json log_dist_json(const std::vector<double>& ms) {
 // tells the cores themselves were slower (the host, not the guest).
 struct SchedSample {
   double run_ms = 0, wait_ms = 0, steal_ticks = 0;
+  double idle_ticks = 0, busy_ticks = 0;  // all CPUs: idle + iowait, and the rest
 };
+
+double ms_per_tick() {
+  static const double v = 1000.0 / static_cast<double>(std::max(1L, sysconf(_SC_CLK_TCK)));
+  return v;
+}
 
 SchedSample sched_sample() {
   SchedSample s;
@@ -193,6 +206,9 @@ SchedSample sched_sample() {
   if (st >> cpu) {
     for (double& x : v) st >> x;
     s.steal_ticks = v[7];
+    // user nice system idle iowait irq softirq steal
+    s.idle_ticks = v[3] + v[4];
+    s.busy_ticks = v[0] + v[1] + v[2] + v[5] + v[6] + v[7];
   }
   return s;
 }
@@ -235,7 +251,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   const int passes = cfg.noise_passes;
   const auto n = static_cast<std::size_t>(ns.frames);
   std::vector<std::vector<double>> host(n), gpu(n), run_ms(n), wait_ms(n);
-  std::vector<std::vector<double>> pred(3);  // krls, linear, combined: pass after pass
+  std::vector<std::vector<double>> pred(4);  // krls, linear, combined, geometric: pass after pass
   std::vector<double> measured;              // the same order
   for (int pass = 0; pass < passes; ++pass) {
     gr::AdaptiveOptions ao;
@@ -263,7 +279,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
       if (f.gpu_ms > 0) gpu[i].push_back(f.gpu_ms);
       if (f.predicted_by[0] > 0) {
         measured.push_back(f.frame_ms);
-        for (int k = 0; k < 3; ++k) pred[static_cast<std::size_t>(k)].push_back(f.predicted_by[static_cast<std::size_t>(k)]);
+        for (std::size_t k = 0; k < pred.size(); ++k) pred[k].push_back(f.predicted_by[k]);
       }
     }
     log::info("adapt noise floor: pass ", pass + 1, "/", passes, " over ", n, " sequence times");
@@ -278,8 +294,8 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   const double path_noise_gpu = gr::pooled_log_sd(gpu_full);
 
   nlohmann::json predictors = nlohmann::json::array();
-  const char* names[] = {"krls", "linear", "combined"};
-  for (int k = 0; k < 3; ++k) {
+  const char* names[] = {"krls", "linear", "combined", "geometric"};
+  for (int k = 0; k < 4; ++k) {
     const auto& p = pred[static_cast<std::size_t>(k)];
     std::vector<double> err;
     for (std::size_t i = 0; i < p.size(); ++i) err.push_back(std::fabs(p[i] - measured[i]) / measured[i]);
@@ -439,6 +455,7 @@ int run(const AdaptBenchConfig& cfg) {
   }
 
   double target = cfg.target_ms;
+  int prime_frames = 0;
   std::vector<ImageRGBA8> reference;  // the no-adaption frames
   std::vector<ModeRun> runs;
   for (gr::AdaptMode mode : {gr::AdaptMode::none, gr::AdaptMode::predictive, gr::AdaptMode::last_frame, gr::AdaptMode::two_pass}) {
@@ -455,6 +472,12 @@ int run(const AdaptBenchConfig& cfg) {
     if (auto s = renderer.set_transfer_function(tf_of(first_tf)); !s) throw ErrorException(s.error());
     for (auto& f : fov) f.reset_history();
     auto adaptive = gr::AdaptiveRenderer::create(ctx, renderer, vol, w, h, levels, default_level, ao).value();
+    if (cfg.prime) {
+      // The warm start: the first view at the same knobs in every mode, untimed for the report;
+      // then the foveated renderers forget those frames, so each mode's images start alike.
+      prime_frames = adaptive.prime(path.camera_at(0), {centre.x_px, centre.y_px, true}).value();
+      for (auto& f : fov) f.reset_history();
+    }
     ModeRun run{mode, {}, 0, 0, 0};
     int tf_key = path.transfer_function_key_at(0);
     log::info("adapt bench: mode ", gr::to_string(mode), ", ", frames, " frames", target > 0 ? "" : " (choosing T)");
@@ -476,6 +499,8 @@ int run(const AdaptBenchConfig& cfg) {
       const SchedSample after = sched_sample();
       r.cpu_run_ms = after.run_ms - before.run_ms;
       r.cpu_wait_ms = after.wait_ms - before.wait_ms;
+      r.sys_idle_ms = (after.idle_ticks - before.idle_ticks) * ms_per_tick();
+      r.sys_other_ms = (after.busy_ticks - before.busy_ticks) * ms_per_tick() - r.cpu_run_ms;
       r.ms = f.frame_ms;
       r.predicted = f.predicted_ms.value_or(-1);
       r.alternative = f.alternative_ms.value_or(-1);
@@ -519,7 +544,8 @@ int run(const AdaptBenchConfig& cfg) {
   std::ostringstream csv;
   csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
          "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change,estimated_shaded_per_ray,estimated_jumps_per_ray,"
-         "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms,cpu_run_ms,cpu_wait_ms\n";
+         "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms,cpu_run_ms,cpu_wait_ms,geometric_ms,"
+         "sys_idle_ms,sys_other_ms\n";
   std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
               "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
   for (auto& run : runs) {
@@ -547,7 +573,8 @@ int run(const AdaptBenchConfig& cfg) {
           << r.alternative << ',' << r.knobs.step_factor << ',' << r.knobs.resolution_scale << ',' << fs_ << ','
           << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
           << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << ',' << r.gpu_ms
-          << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << ',' << r.cpu_run_ms << ',' << r.cpu_wait_ms << '\n';
+          << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << ',' << r.cpu_run_ms << ',' << r.cpu_wait_ms << ','
+          << r.by[3] << ',' << r.sys_idle_ms << ',' << r.sys_other_ms << '\n';
     }
     const double n = static_cast<double>(run.frames.size());
     auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };
@@ -578,8 +605,8 @@ int run(const AdaptBenchConfig& cfg) {
     // Every predictor's error on the same frames (only the active one chose the knobs), with the
     // sd of its log error: the quantity the margin and so the RMSE follow (docs/benchmarks/adapt.md).
     nlohmann::json by = nlohmann::json::object();
-    const char* names[] = {"krls", "linear", "combined"};
-    for (std::size_t k = 0; k < 3; ++k) {
+    const char* names[] = {"krls", "linear", "combined", "geometric"};
+    for (std::size_t k = 0; k < 4; ++k) {
       std::vector<double> e, meas, pr;
       for (const auto& r : run.frames) {
         if (r.by[k] <= 0) continue;
@@ -623,6 +650,8 @@ int run(const AdaptBenchConfig& cfg) {
       {"mask_mar_samples", gr::kDefaultMarSamples},
       {"mask_density_floor", gr::kDefaultDensityFloor},
       {"predictor", gr::to_string(predictor)},
+      {"primed", cfg.prime},
+      {"prime_frames", prime_frames},
       {"fps", cfg.fps},
       {"frames_per_mode", frames},
       {"max_step_factor", cfg.max_step},
@@ -659,7 +688,12 @@ Body add_adapt(CLI::App& app) {
   cmd->add_flag("--foveated", cfg->foveated, "foveated frames (masks at --foveation-scales, gaze at the centre)");
   cmd->add_option("--foveation-scales", cfg->foveation_scales, "mask density scales, comma-separated, including 1")
       ->capture_default_str();
-  cmd->add_option("--predictor", cfg->predictor, "krls | linear | combined (geometric mean of the two; every one's error is reported)")->capture_default_str();
+  cmd->add_option("--predictor", cfg->predictor,
+                  "krls | linear | combined (the two's geometric mean weighted by their recent errors) | geometric "
+                  "(unweighted); every one's error is reported")
+      ->capture_default_str();
+  cmd->add_flag("!--no-prime", cfg->prime,
+                "no warm start: each mode's predictor starts untrained at the first frame (the earlier behaviour)");
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));

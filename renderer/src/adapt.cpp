@@ -29,15 +29,16 @@ const char* to_string(PredictorKind k) {
     case PredictorKind::krls: return "krls";
     case PredictorKind::linear: return "linear";
     case PredictorKind::combined: return "combined";
+    case PredictorKind::geometric: return "geometric";
   }
   return "?";
 }
 
 Result<PredictorKind> parse_predictor_kind(std::string_view t) {
-  for (PredictorKind k : {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined}) {
+  for (PredictorKind k : {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined, PredictorKind::geometric}) {
     if (t == to_string(k)) return k;
   }
-  return Error{"predictor '" + std::string(t) + "' is not one of krls, linear, combined"};
+  return Error{"predictor '" + std::string(t) + "' is not one of krls, linear, combined, geometric"};
 }
 
 double sample_sd(const std::vector<double>& v) {
@@ -169,11 +170,13 @@ std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs
 // first frame's cost per unit, not a free frame.
 std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const Knobs& k, PredictorKind kind) const {
   if (samples_ == 0) return std::nullopt;
-  if (kind == PredictorKind::combined) {
+  if (kind == PredictorKind::combined || kind == PredictorKind::geometric) {
     // Geometric: the errors are ratios. A linear prediction at or below 0 (it can extrapolate
     // there) leaves KRLS alone.
     const double a = *predict_ms(s, k, PredictorKind::krls), b = *predict_ms(s, k, PredictorKind::linear);
-    return b > 0 ? std::sqrt(a * b) : a;
+    if (!(b > 0) || !(a > 0)) return a;
+    const double w = kind == PredictorKind::combined ? krls_weight() : 0.5;
+    return std::exp(w * std::log(a) + (1.0 - w) * std::log(b));
   }
   if (kind == PredictorKind::linear) return std::max(0.0, linear_.predict(linear_inputs(s, k)));
   double rel = krls_.predict(features(s, k));
@@ -184,10 +187,26 @@ std::optional<double> CostPredictor::predict_ms(const FrameSituation& s, const K
   return sigma * work(s, k) * 1e-6;
 }
 
+double CostPredictor::krls_weight() const {
+  if (static_cast<int>(recent_log_errors_.size()) < kCombineMinFrames) return 0.5;
+  double ek = 0, el = 0;
+  for (const auto& e : recent_log_errors_) ek += e[0] * e[0], el += e[1] * e[1];
+  const double n = static_cast<double>(recent_log_errors_.size());
+  const double wk = 1.0 / (ek / n + kCombineFloor), wl = 1.0 / (el / n + kCombineFloor);
+  return wk / (wk + wl);
+}
+
 void CostPredictor::train(const FrameSituation& s, const Knobs& k, double measured_ms) {
   if (!(measured_ms > 0) || !std::isfinite(measured_ms)) return;
   double w = work(s, k);
   if (!(w > 0)) return;
+  if (samples_ > 0) {
+    const double a = *predict_ms(s, k, PredictorKind::krls), b = *predict_ms(s, k, PredictorKind::linear);
+    if (a > 0 && b > 0) {
+      recent_log_errors_.push_back({std::log(measured_ms / a), std::log(measured_ms / b)});
+      while (static_cast<int>(recent_log_errors_.size()) > kCombineWindow) recent_log_errors_.pop_front();
+    }
+  }
   double sigma = measured_ms / (w * 1e-6);
   if (samples_ == 0) sigma0_ = sigma;
   // The median of the last 3: one preempted frame (or a first frame that paid for something
@@ -431,6 +450,14 @@ std::optional<Knobs> AdaptController::second_pass(const FrameSituation& s, const
   k.step_factor = std::clamp(k.step_factor, config_.min_step, config_.max_step);
   if (k.step_factor >= first.step_factor) return std::nullopt;
   return k;
+}
+
+void AdaptController::seed(const Knobs& shown, double frame_ms, double work) {
+  if (!(frame_ms > 0)) return;
+  last_ = shown;
+  last_ms_ = frame_ms;
+  last_work_ = work;
+  started_ = true;
 }
 
 void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms, double work) {

@@ -189,10 +189,11 @@ struct AdaptiveRenderer::Impl {
     return out;
   }
 
-  std::array<double, 3> predicted_by(const FrameSituation& s, const Knobs& k) const {
-    std::array<double, 3> out{-1, -1, -1};
-    const PredictorKind kinds[] = {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined};
-    for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(i)] = active.predict_ms(s, k, kinds[i]).value_or(-1);
+  std::array<double, 4> predicted_by(const FrameSituation& s, const Knobs& k) const {
+    std::array<double, 4> out{-1, -1, -1, -1};
+    const PredictorKind kinds[] = {PredictorKind::krls, PredictorKind::linear, PredictorKind::combined,
+                                   PredictorKind::geometric};
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = active.predict_ms(s, k, kinds[i]).value_or(-1);
     return out;
   }
 
@@ -237,6 +238,33 @@ Result<AdaptiveRenderer> AdaptiveRenderer::create(const VulkanContext& ctx, Rend
 }
 
 void AdaptiveRenderer::set_transfer_function(const TransferFunction& tf) { impl_->cost.set_transfer_function(tf); }
+
+std::vector<Knobs> AdaptiveRenderer::prime_knobs() const {
+  const AdaptConfig& c = impl_->options.config;
+  const int def = impl_->default_level;
+  const double start = std::clamp(c.start_step, c.min_step, c.max_step);
+  std::vector<Knobs> out;
+  for (int l = 0; l < static_cast<int>(std::max<std::size_t>(1, impl_->levels.size())); ++l) {
+    if (l != def) out.push_back({start, 1.0, l});
+  }
+  out.push_back({std::clamp(2.0 * start, c.min_step, c.max_step), 1.0, def});
+  out.push_back({std::clamp(0.5 * start, c.min_step, c.max_step), 1.0, def});
+  out.push_back({start, 1.0, def});
+  return out;
+}
+
+Result<int> AdaptiveRenderer::prime(const Camera& camera, const GazeInput& gaze) {
+  const FrameSituation s = impl_->situation(camera, gaze);
+  int n = 0;
+  for (const Knobs& k : prime_knobs()) {
+    auto r = impl_->pass(camera, gaze, k);
+    if (!r) return r.error().wrap("adaptive: priming the predictor");
+    impl_->train(s, k, r->ms);
+    impl_->controller.seed(k, r->ms, CostPredictor::work(s, k));
+    ++n;
+  }
+  return n;
+}
 
 AdaptivePlan AdaptiveRenderer::plan(const Camera& camera, const GazeInput& gaze) {
   auto t0 = Clock::now();
@@ -283,7 +311,7 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
       t_train = Clock::now();
       f.frame_ms += second->ms;
       f.gpu_ms = f.gpu_ms > 0 && second->gpu_ms > 0 ? f.gpu_ms + second->gpu_ms : -1;
-      for (std::size_t i = 0; i < 3; ++i) {
+      for (std::size_t i = 0; i < f.predicted_by.size(); ++i) {
         f.predicted_by[i] = f.predicted_by[i] > 0 && by2[i] > 0 ? f.predicted_by[i] + by2[i] : -1;
       }
       f.rays = second->rays;

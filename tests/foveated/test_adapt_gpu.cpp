@@ -280,6 +280,41 @@ TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
   EXPECT_LT(r.work[sw], 0.6 * base.work[sw]) << "the frame of the switch";
 }
 
+// The warm start: prime() renders the first view at prime_knobs() and trains the predictor, so
+// the first frame shown is predicted and planned from the model and that measurement; without
+// it the first frame has no prediction and is drawn at start_step.
+TEST(AdaptGpu, PrimeTrainsThePredictorBeforeTheFirstFrame) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  const auto path = short_sequence(tmp.path);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
+  const gr::GazeInput gaze{kSize / 2.0, kSize / 2.0, true};
+  gr::AdaptiveOptions o;
+  o.mode = gr::AdaptMode::predictive;
+  o.config.start_step = o.config.max_step;
+  o.config.target_ms = 1000;
+  auto cold = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
+  auto c = cold.render(path.camera_at(0), gaze, false).value();
+  EXPECT_FALSE(c.predicted_ms.has_value());
+  EXPECT_EQ(c.knobs.step_factor, o.config.max_step);
+  // A target 4x the coarsest step's frame: the primed first frame samples finer than that.
+  o.config.target_ms = 4.0 * c.frame_ms;
+  auto warm = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
+  const auto knobs = warm.prime_knobs();
+  ASSERT_EQ(knobs.size(), 3u);
+  EXPECT_EQ(knobs.back().step_factor, o.config.max_step) << "last: what the unprimed start draws";
+  auto n = warm.prime(path.camera_at(0), gaze);
+  ASSERT_TRUE(n.ok()) << n.error().message;
+  EXPECT_EQ(*n, 3);
+  auto w = warm.render(path.camera_at(0), gaze, false).value();
+  ASSERT_TRUE(w.predicted_ms.has_value());
+  EXPECT_GT(*w.predicted_ms, 0.0);
+  EXPECT_LT(w.knobs.step_factor, o.config.max_step);
+}
+
 TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);

@@ -227,31 +227,81 @@ TEST_P(AdaptControllerByPredictor, PredictiveHoldsTheTargetThroughAVisibleJump) 
 }
 
 INSTANTIATE_TEST_SUITE_P(Kinds, AdaptControllerByPredictor,
-                         ::testing::Values(gr::PredictorKind::krls, gr::PredictorKind::combined),
+                         ::testing::Values(gr::PredictorKind::krls, gr::PredictorKind::combined, gr::PredictorKind::geometric),
                          [](const auto& param_info) { return std::string(gr::to_string(param_info.param)); });
 
-TEST(AdaptPredictor, CombinedIsTheGeometricMeanOfKrlsAndLinear) {
+TEST(AdaptPredictor, GeometricIsTheMeanAndCombinedWeighsEachByItsRecentErrors) {
   gr::CostPredictor p(gr::PredictorKind::combined);
   gr::FrameSituation s;
   s.levels = {{1.0, 65536.0, 40.0}};
   EXPECT_FALSE(p.predict_ms(s, {1.0, 1.0, 0}).has_value()) << "nothing before the first frame";
   // Frames whose time is not proportional to the work: the two regressors disagree a little.
+  // Each one's error on a frame is taken before it learns that frame (what a plan would have seen).
+  std::vector<double> ek, el;
   for (int i = 0; i < 12; ++i) {
     s.levels[0].samples_per_ray = 20.0 + 5.0 * i;
     gr::Knobs k{1.0 + 0.1 * i, 1.0, 0};
-    p.train(s, k, 5.0 + 0.002 * gr::CostPredictor::work(s, k) * 1e-3);
+    const double ms = 5.0 + 0.002 * gr::CostPredictor::work(s, k) * 1e-3;
+    if (i > 0) {
+      ek.push_back(std::log(ms / p.predict_ms(s, k, gr::PredictorKind::krls).value()));
+      el.push_back(std::log(ms / p.predict_ms(s, k, gr::PredictorKind::linear).value()));
+    }
+    p.train(s, k, ms);
   }
   s.levels[0].samples_per_ray = 60.0;
   const gr::Knobs k{1.5, 0.75, 0};
   const double a = p.predict_ms(s, k, gr::PredictorKind::krls).value();
   const double b = p.predict_ms(s, k, gr::PredictorKind::linear).value();
   EXPECT_GT(std::fabs(a - b), 1e-6 * a) << "the test needs two different predictions";
-  EXPECT_NEAR(p.predict_ms(s, k).value(), std::sqrt(a * b), 1e-9 * a);
+  EXPECT_NEAR(p.predict_ms(s, k, gr::PredictorKind::geometric).value(), std::sqrt(a * b), 1e-9 * a);
+  // Inverse mean squared log error over the last 8 frames, each plus 1e-3.
+  double mk = 0, ml = 0;
+  for (std::size_t i = ek.size() - 8; i < ek.size(); ++i) mk += ek[i] * ek[i] / 8, ml += el[i] * el[i] / 8;
+  const double w = (1 / (mk + 1e-3)) / (1 / (mk + 1e-3) + 1 / (ml + 1e-3));
+  EXPECT_NEAR(p.krls_weight(), w, 1e-9);
+  EXPECT_NEAR(p.predict_ms(s, k).value(), std::pow(a, w) * std::pow(b, 1 - w), 1e-9 * a);
   EXPECT_EQ(p.kind(), gr::PredictorKind::combined);
   EXPECT_EQ(gr::parse_predictor_kind("combined").value(), gr::PredictorKind::combined);
+  EXPECT_EQ(gr::parse_predictor_kind("geometric").value(), gr::PredictorKind::geometric);
   auto bad = gr::parse_predictor_kind("mean");
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().message.find("combined"), std::string::npos);
+  // Until 4 errors are known the two count the same.
+  gr::CostPredictor q(gr::PredictorKind::combined);
+  for (int i = 0; i < 4; ++i) q.train(s, {1.0 + 0.2 * i, 1.0, 0}, 10.0 + i);
+  EXPECT_EQ(q.krls_weight(), 0.5);
+}
+
+// The cost per unit of work follows the view direction (a side of the volume that costs more per
+// sample), which KRLS sees through its azimuth features and the linear model cannot: the
+// weighted combination leans on KRLS and predicts better than the plain geometric mean.
+TEST(AdaptPredictor, CombinedLeansOnTheRegressorThatHasBeenRight) {
+  gr::CostPredictor p(gr::PredictorKind::combined);
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  s.dense = true;
+  s.box_depth = 1.2;
+  s.hit_fraction = 0.8;
+  double err_combined = 0, err_geometric = 0;
+  int n = 0;
+  for (int i = 0; i < 160; ++i) {
+    s.azimuth_deg = 9.0 * i;  // 2.5 turns, 40 frames a turn
+    s.levels[0].samples_per_ray = 40.0 + 10.0 * std::sin(0.37 * i);
+    const gr::Knobs k{1.0 + 0.5 * std::sin(0.23 * i) * std::sin(0.23 * i), 1.0, 0};
+    const double per_unit = 4e-6 * (1.0 + 0.6 * std::sin(s.azimuth_deg * 3.14159265358979 / 180.0));
+    const double ms = per_unit * gr::CostPredictor::work(s, k);
+    if (i >= 80) {
+      err_combined += std::fabs(std::log(ms / p.predict_ms(s, k).value()));
+      err_geometric += std::fabs(std::log(ms / p.predict_ms(s, k, gr::PredictorKind::geometric).value()));
+      ++n;
+    }
+    p.train(s, k, ms);
+  }
+  const double krls_weight = p.krls_weight();
+  std::printf("mean |log error| over the last 80 frames: combined %.4f, geometric %.4f; KRLS weight %.2f\n",
+              err_combined / n, err_geometric / n, krls_weight);
+  EXPECT_GT(krls_weight, 0.6);
+  EXPECT_LT(err_combined, 0.8 * err_geometric);
 }
 
 // Time = a x work + b x rays (a per-ray cost the work does not count). Trained at full
@@ -311,6 +361,43 @@ TEST(AdaptNoise, PooledAndRobustSdRecoverAKnownNoise) {
   EXPECT_NEAR(gr::model_error_sd(0.05, 0.03), 0.04, 1e-12);
   EXPECT_EQ(gr::model_error_sd(0.02, 0.03), 0.0);
   EXPECT_NEAR(gr::log_ratio_sd({100, 200, 50}, {100, 100, 100}), gr::sample_sd({0.0, std::log(2.0), std::log(0.5)}), 1e-12);
+}
+
+// The warm start (AdaptiveRenderer::prime): a frame measured before the first one shown is the
+// controller's frame before - an unprimed controller draws its first frame at start_step, a
+// seeded one plans it from the model and the measurement - and it is not noise for the margin.
+TEST(AdaptController, ASeededFrameIsTheFrameBeforeButNotInTheMargin) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  gr::FrameSituation s;
+  s.levels = {{1.0, 65536.0, 40.0}};
+  gr::CostPredictor pred;
+  const gr::Knobs start{1.0, 1.0, 0};
+  // 25 ms at step 1 (time about 1 / step): a quarter of T.
+  for (double step : {2.0, 0.5, 1.0}) pred.train(s, {step, 1.0, 0}, 25.0 / step);
+  gr::AdaptController cold(cfg);
+  EXPECT_EQ(cold.plan(gr::AdaptMode::predictive, s, pred).step_factor, cfg.start_step);
+  gr::AdaptController warm(cfg);
+  warm.seed(start, 25.0, gr::CostPredictor::work(s, start));
+  const gr::Knobs k = warm.plan(gr::AdaptMode::predictive, s, pred);
+  // The measured frame says step 1 takes 0.25 T: finer than the damping's 0.8 alone allows,
+  // within the start aim.
+  EXPECT_LT(k.step_factor, 0.8 * start.step_factor);
+  EXPECT_LE(pred.predict_ms(s, k).value(), cfg.start_aim * cfg.target_ms * 1.0001);
+  EXPECT_EQ(warm.aim_ms(), cfg.start_aim * cfg.target_ms) << "no ratio counted";
+  // Last-frame goes by the seeded frame's time as by a shown one.
+  gr::AdaptController last(cfg);
+  last.seed(start, 25.0, gr::CostPredictor::work(s, start));
+  EXPECT_NEAR(last.plan(gr::AdaptMode::last_frame, s, pred).step_factor,
+              std::max(cfg.finer_limit, 25.0 / (cfg.last_frame_aim * cfg.target_ms)), 1e-9);
+  // The margin's learning frames start with the first shown frame: after seeding, the first
+  // margin_learning_frames observed ratios are still left out, so five more make five ratios, too
+  // few for a margin (six), and the aim stays at the start aim (with six: T / 1.2).
+  for (int i = 0; i < cfg.margin_learning_frames; ++i) warm.observe(start, 100.0, 100.0, gr::CostPredictor::work(s, start));
+  for (int i = 0; i < 5; ++i) warm.observe(start, 120.0, 100.0, gr::CostPredictor::work(s, start));
+  EXPECT_EQ(warm.aim_ms(), cfg.start_aim * cfg.target_ms);
+  warm.observe(start, 120.0, 100.0, gr::CostPredictor::work(s, start));
+  EXPECT_NEAR(warm.aim_ms(), cfg.target_ms / 1.2, 1e-9);
 }
 
 TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {

@@ -12,6 +12,7 @@
 // The modes of the thesis' evaluation (4.5): none (fixed sampling, predicted but not adapted),
 // predictive, last-frame (scales the sampling by the last frame's measured time) and two-pass
 // (a quarter of the last frame's sampling, then a second pass sized to the budget left).
+#include <array>
 #include <deque>
 #include <optional>
 #include <string>
@@ -54,10 +55,16 @@ struct FrameSituation {
   double azimuth_deg = 0, elevation_deg = 0;
 };
 
-// krls: the thesis' regressor; linear: RLS on work and rays; combined: the geometric mean of the
+// krls: the thesis' regressor; linear: RLS on work and rays; geometric: the geometric mean of the
 // two (their errors are partly independent: on the 2ffc766 runs' frames the mean's log error sd
-// was below both in all eight runs, see docs/benchmarks/adapt.md).
-enum class PredictorKind { krls, linear, combined };
+// was below both in all eight runs, see docs/benchmarks/adapt.md); combined: a weighted geometric
+// mean, each weighted by the inverse of its mean squared log error over the last
+// kCombineWindow frames (equal weights until kCombineMinFrames are known). Where one regressor
+// goes wrong for a stretch - KRLS extrapolating in the foveated run's haze section, 15-20% low
+// for five frames while linear was within 5% - the weights move to the other within a few frames;
+// replayed on the logged predictions of 31 recorded runs (93 modes) it lowered the log error sd
+// of 69 and the median error of 61 against the plain geometric mean (docs/benchmarks/adapt.md).
+enum class PredictorKind { krls, linear, combined, geometric };
 const char* to_string(PredictorKind k);
 Result<PredictorKind> parse_predictor_kind(std::string_view text);
 
@@ -84,6 +91,13 @@ class CostPredictor {
   // setup about two samples.
   static constexpr double kRaySetupUnits = 2.0;
   static double work(const FrameSituation& s, const Knobs& k);
+  static constexpr int kCombineWindow = 8;
+  static constexpr int kCombineMinFrames = 4;
+  // Added to each mean squared log error before inverting: two regressors both within ~3% are
+  // weighted about equally, not by which one's tiny error is tinier.
+  static constexpr double kCombineFloor = 1e-3;
+  // combined's weight on KRLS (linear gets 1 - it), from the errors seen so far.
+  double krls_weight() const;
   // KRLS inputs, each on a scale of tens (the thesis' gamma assumes such scales).
   static std::vector<double> features(const FrameSituation& s, const Knobs& k);
 
@@ -94,6 +108,9 @@ class CostPredictor {
   double sigma0_ = 1.0;        // the first frame's cost per unit of work (ns)
   double sigma_recent_ = 1.0;  // median of the last 3 measured costs per unit
   std::deque<double> recent_sigmas_;
+  // log(measured / predicted) of KRLS and linear on each trained frame, predicted before it was
+  // learnt (what the frame's plan saw): combined's weights.
+  std::deque<std::array<double, 2>> recent_log_errors_;
   std::size_t samples_ = 0;
 };
 
@@ -155,6 +172,9 @@ class AdaptController {
   // After the frame was shown: its knobs, measured time (all passes), what was predicted and
   // its work (CostPredictor::work of its situation and knobs; <= 0: unknown).
   void observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms, double work = -1);
+  // A frame measured before the first one shown (AdaptiveRenderer::prime): the frame before for
+  // the next plan (its knobs, time and work), not counted in the margin or its learning frames.
+  void seed(const Knobs& shown, double frame_ms, double work);
   // The predictive mode's current aim (ms).
   double aim_ms() const;
   const AdaptConfig& config() const { return config_; }

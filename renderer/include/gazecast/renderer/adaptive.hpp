@@ -50,7 +50,7 @@ struct AdaptivePlan {
   Knobs knobs;                          // the first (or only) pass's
   std::optional<double> predicted_ms;   // by the active predictor, for these knobs
   std::optional<double> alternative_ms; // by the other predictor (KRLS <-> linear; combined: KRLS)
-  std::array<double, 3> predicted_by{-1, -1, -1};  // krls, linear, combined, for these knobs (-1: untrained)
+  std::array<double, 4> predicted_by{-1, -1, -1, -1};  // krls, linear, combined, geometric, for these knobs (-1: untrained)
   double plan_ms = 0;                   // host time of estimate + prediction + choice
 };
 
@@ -59,7 +59,7 @@ struct AdaptiveFrame {
   Knobs knobs;                          // of the image shown
   double frame_ms = 0;                  // all passes, host submit -> fence
   double gpu_ms = -1;                   // all passes, the queue's timestamps (-1: not available)
-  std::array<double, 3> predicted_by{-1, -1, -1};  // krls, linear, combined (two-pass: summed)
+  std::array<double, 4> predicted_by{-1, -1, -1, -1};  // krls, linear, combined, geometric (two-pass: summed)
   std::optional<double> predicted_ms;   // prediction of the frame (two-pass: of its passes, summed)
   std::optional<double> alternative_ms;
   double predictor_ms = 0;              // plan + training, host time
@@ -84,6 +84,17 @@ class AdaptiveRenderer {
   AdaptiveRenderer& operator=(AdaptiveRenderer&&) noexcept;
   ~AdaptiveRenderer();
 
+  // A warm start, before the first frame is shown: renders this view at prime_knobs() (the
+  // same knobs in every mode), trains the predictors on their measured times and gives the
+  // controller the last of them (the first frame's knobs, step 1 at the default level) as the
+  // frame before, without a prediction to count in its margin. Returns the frames rendered.
+  // Foveated renderers keep these frames in their temporal history: reset it before a replay
+  // that compares images.
+  Result<int> prime(const Camera& camera, const GazeInput& gaze);
+  // Coarser and finer steps at the default level (and step 1 on every other level), last the
+  // knobs an unprimed adapting mode starts with: the controller's first plan then has a
+  // measured frame at the same view to go by.
+  std::vector<Knobs> prime_knobs() const;
   // After the renderer's transfer function changed (the cost model's cells follow it).
   void set_transfer_function(const TransferFunction& tf);
   AdaptivePlan plan(const Camera& camera, const GazeInput& gaze);
