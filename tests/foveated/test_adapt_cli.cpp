@@ -6,11 +6,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -108,22 +110,71 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
     EXPECT_TRUE(m["prediction_error"]["p95"].is_number());
     EXPECT_EQ(m["frames"].get<int>(), 13);
   }
-  // The per-frame CSV ends with the scheduler's view of each frame: lavapipe renders on this
-  // process's threads, so every frame ran CPU time; the wait is >= 0.
+  // The per-frame CSV has the scheduler's view of each frame: lavapipe renders on this
+  // process's threads, so every frame ran CPU time; the wait and the machine's idle time are
+  // >= 0. With the warm start (the default) every mode's first frame is predicted.
   {
     std::ifstream csv(dir / "a-plots" / "frames.csv");
     std::string line;
     ASSERT_TRUE(std::getline(csv, line));
-    EXPECT_NE(line.find(",combined_ms,cpu_run_ms,cpu_wait_ms"), std::string::npos) << line;
+    EXPECT_NE(line.find(",combined_ms,cpu_run_ms,cpu_wait_ms,geometric_ms,sys_idle_ms,sys_other_ms"), std::string::npos)
+        << line;
+    auto fields = [](const std::string& l) {
+      std::vector<std::string> out;
+      std::stringstream ss(l);
+      std::string f;
+      while (std::getline(ss, f, ',')) out.push_back(f);
+      return out;
+    };
+    const auto header = fields(line);
+    auto col = [&](const char* name) {
+      return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+    };
+    const std::size_t run_c = col("cpu_run_ms"), wait_c = col("cpu_wait_ms"), idle_c = col("sys_idle_ms"),
+                      frame_c = col("frame"), pred_c = col("predicted_ms"), geo_c = col("geometric_ms");
+    ASSERT_LT(std::max({run_c, wait_c, idle_c, frame_c, pred_c, geo_c}), header.size());
     int rows = 0;
     while (std::getline(csv, line)) {
-      const auto wait_at = line.rfind(',');
-      const auto run_at = line.rfind(',', wait_at - 1);
-      EXPECT_GT(std::stod(line.substr(run_at + 1, wait_at - run_at - 1)), 0.0) << line;
-      EXPECT_GE(std::stod(line.substr(wait_at + 1)), 0.0) << line;
+      const auto f = fields(line);
+      ASSERT_EQ(f.size(), header.size()) << line;
+      EXPECT_GT(std::stod(f[run_c]), 0.0) << line;
+      EXPECT_GE(std::stod(f[wait_c]), 0.0) << line;
+      EXPECT_GE(std::stod(f[idle_c]), 0.0) << line;
+      EXPECT_GT(std::stod(f[geo_c]), 0.0) << line;
+      if (f[frame_c] == "0") {
+        EXPECT_GT(std::stod(f[pred_c]), 0.0) << "primed: the first frame is predicted: " << line;
+      }
       ++rows;
     }
     EXPECT_EQ(rows, 4 * 13);
+  }
+  EXPECT_TRUE(doc["primed"].get<bool>());
+  EXPECT_EQ(doc["prime_frames"].get<int>(), 3);
+  EXPECT_EQ(doc["predictor"].get<std::string>(), "combined");
+  for (const char* k : {"krls", "linear", "combined", "geometric"}) {
+    EXPECT_TRUE(doc["modes"][1]["prediction_error_by_predictor"][k]["median"].is_number()) << k;
+  }
+  // --no-prime: the cold start, nothing predicted for the first frame.
+  {
+    fs::path cold = dir / "cold.json";
+    auto c = run("gazecast-bench", "adapt --resolution 64x64 --sequence " + (dir / "s.seq").string() +
+                                       " --fps 4 --no-plots --no-prime --target-ms " +
+                                       std::to_string(doc["target_ms"].get<double>()) + " --json " + cold.string());
+    ASSERT_EQ(c.code, 0) << c.output;
+    std::ifstream cin(cold);
+    auto cd = nlohmann::json::parse(cin);
+    EXPECT_FALSE(cd["primed"].get<bool>());
+    EXPECT_EQ(cd["prime_frames"].get<int>(), 0);
+    std::ifstream csv(dir / "cold-plots" / "frames.csv");
+    std::string line;
+    std::getline(csv, line);
+    ASSERT_TRUE(std::getline(csv, line));
+    EXPECT_EQ(line.rfind("none,0,", 0), 0u) << line;
+    // mode,frame,t_s,frame_ms,predicted_ms,...
+    std::stringstream row(line);
+    std::string f;
+    for (int i = 0; i < 5; ++i) std::getline(row, f, ',');
+    EXPECT_EQ(f, "-1") << "no prediction for a cold first frame: " << line;
   }
   // No adaption uses the fixed step; its quality is the reference itself.
   EXPECT_DOUBLE_EQ(doc["modes"][0]["mean_step_factor"].get<double>(), 1.0);
@@ -187,7 +238,7 @@ TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
     for (const auto& v : f) EXPECT_GT(v.get<double>(), 0.0);
   }
   EXPECT_GE(path["noise_sd_log"].get<double>(), 0.0);
-  ASSERT_EQ(path["predictors"].size(), 3u);
+  ASSERT_EQ(path["predictors"].size(), 4u);  // krls, linear, combined, geometric
   for (const auto& p : path["predictors"]) {
     // Two passes of 4 frames, each pass's first frame unpredicted.
     EXPECT_EQ(p["frames"].get<int>(), 6) << p["predictor"];
