@@ -1130,6 +1130,14 @@ Result<CastSamples> FoveatedRenderer::cast_samples(const Camera& camera, const G
       [&](VkCommandBuffer c) -> Status {
         m.record_begin(c, plan);
         if (auto st = m.record_cast(c, camera, plan, options); !st) return st;
+        if (m.last_timed) {
+          // No reconstruction passes: their timestamps close at the raycast's end, so the
+          // frame's span (kQStart..kQTemporal) is compaction plus raycast. Unwritten, the
+          // query results were never available and read_stats gave -1 for every pass.
+          VkQueryPool q = m.queries.get();
+          for (Query k : {kQCoarse, kQUpsample, kQRecon, kQTemporal})
+            vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, k);
+        }
         VkMemoryBarrier to_copy{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
         to_copy.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
         to_copy.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;

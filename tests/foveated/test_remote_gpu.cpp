@@ -80,6 +80,14 @@ TEST(foveated_remote_gpu, ClientReconstructionIsTheLocalFoveatedRender) {
     // The local renderer's history restarts exactly when the server says so.
     EXPECT_EQ(cast->restart_history, want->stats.frames_averaged == 1) << "frame " << i;
     restarts += cast->restart_history ? 1 : 0;
+    // The cast is timed as the local render is (it read -1 for every pass before: the
+    // reconstruction's timestamps were never written, so no query result was available).
+    if (want->stats.raycast_gpu_ms >= 0) {
+      EXPECT_GE(cast->stats.raycast_gpu_ms, 0) << "frame " << i;
+      EXPECT_GE(cast->stats.compact_gpu_ms, 0) << "frame " << i;
+      // The frame's span closes after the raycast (lavapipe stamps each write as it executes).
+      EXPECT_GE(cast->stats.frame_gpu_ms, cast->stats.compact_gpu_ms + cast->stats.raycast_gpu_ms) << "frame " << i;
+    }
     auto colours = gr::mask_order_samples(mask, cast->gaze_x, cast->gaze_y, cast->colours, {}, nullptr);
     auto got = client->reconstruct_samples({cast->gaze_x, cast->gaze_y, cast->restart_history, colours}, o);
     ASSERT_TRUE(got) << got.error().message;
