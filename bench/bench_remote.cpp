@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <future>
 #include <random>
 #include <thread>
 
@@ -75,6 +76,11 @@ struct RemoteConfig {
   double deadline_ms = 60;      // after a frame's first datagram
   double rate_mbps = 400;       // pacing
   bool no_coders = false;       // skip the coder table
+  // Frames each end's GPU work runs before the session's first gaze, in every mode (lavapipe
+  // compiles a pipeline on its first dispatch: 50-70 ms each, and the samples mode has twice
+  // the devices to warm). Their cameras are none of the session's, so frame 0 restarts the
+  // history as before; x264 is not warmed (its stream would start with another picture).
+  int warm_up = 2;
   std::string samples_coder = "x264-levels";  // the samples mode's wire coder (or zstd-delta)
   // x264 rows of the coder table (parse_slot_variant): the cast-order and mask-slot layouts with
   // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
@@ -95,6 +101,9 @@ struct RemoteConfig {
 };
 
 constexpr int kContentAlpha = 26;
+
+struct RunResult;
+nlohmann::json timeline_json(const RunResult& r);
 
 // The foveal QP ramp the wall streams with today (encoder::SessionConfig's defaults).
 foveation::QpMapParams wall_fovea() { return encoder::SessionConfig{}.fovea; }  // as bench render: 10% opacity is content
@@ -202,8 +211,23 @@ struct FrameRecord {
   // not decoded).
   double level_x264_ms = NAN, level_convert_ms = NAN, level_assign_ms = NAN, level_pack_ms = NAN;
   int gaze_x = 0, gaze_y = 0;
+  // The client's stamps along the gaze-to-photon path (now_us(), one clock with the server's):
+  // the gaze's capture, the frame's first and last datagram, its payload decoded (samples:
+  // levels decode and mask order; H.264: decode and YUV-to-RGBA), reconstructed (samples:
+  // reconstruct_samples with its read-back; H.264: = decoded) and shown (the latency's end).
+  std::int64_t capture_us = 0, first_us = 0, last_us = 0, decoded_us = 0, reconstructed_us = 0, shown_us = 0;
   ImageRGBA8 image;          // kept on quality frames only
 };
+
+// The server's stamps for one frame (now_us()): the gaze off the socket, the frame's start,
+// render, encode and last datagram handed to the socket.
+struct ServerStamps {
+  int frame = -1;
+  std::int64_t arrival_us = 0, start_us = 0, render_us = 0, encode_us = 0, sent_us = 0;
+};
+std::int64_t stamp_us(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(t.time_since_epoch()).count();
+}
 
 struct RunResult {
   std::vector<double> bytes;      // per frame sent (first transmissions)
@@ -218,6 +242,7 @@ struct RunResult {
   // modes; the samples server runs none), first to last.
   std::vector<double> gpu_raycast_ms, gpu_reconstruct_ms, gpu_temporal_ms, gpu_upsample_ms, gpu_frame_ms;
   std::vector<double> fence_ms;  // the render's submit to fence
+  std::vector<ServerStamps> stamps;  // per frame served
   std::vector<FrameRecord> frames;
   gc::RemoteServerCounters server;
   std::uint64_t relay_dropped = 0;
@@ -257,7 +282,11 @@ constexpr int kProbeCount = 4;
 bool quality_frame(const RemoteConfig& cfg, int k) { return cfg.quality_every > 0 && k % cfg.quality_every == 0; }
 
 // The server's half of one run: serves every gaze until the client's last frame.
-void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, RunResult& result, std::string& error) {
+// `ready` is set once the server is set up and warmed (or has failed): the client's first gaze
+// waits for it, so no mode's frame 0 carries the other side's set-up.
+void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, RunResult& result, std::string& error,
+           std::promise<void>& ready) {
+  bool announced = false;
   try {
     const RemoteConfig& cfg = sh.cfg;
     auto fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
@@ -281,9 +310,24 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
       pc.ssrc = 0x48323634;  // "H264"
       pack.emplace(pc);
     }
+    for (int i = 0; i < cfg.warm_up; ++i) {
+      gr::Camera cam = sh.base_camera;
+      cam.azimuth_deg += 180.0f + 7.0f * static_cast<float>(i);
+      const gr::GazeInput centre{cfg.width / 2.0, cfg.height / 2.0, false};
+      if (mode == "samples") {
+        (void)fov.cast_samples(cam, centre, sh.fo).value();
+      } else {
+        gr::FoveatedOptions o = sh.fo;
+        o.readback = true;
+        (void)fov.render(cam, centre, o).value();
+      }
+    }
+    announced = true;
+    ready.set_value();
     std::int64_t last_seq = -1;
     for (;;) {
-      auto g = server.wait_gaze(last_seq, std::chrono::milliseconds(20000));
+      std::int64_t arrival_us = 0;
+      auto g = server.wait_gaze(last_seq, std::chrono::milliseconds(20000), &arrival_us);
       if (!g) throw ErrorException(Error{"server: no gaze for 20 s"});
       last_seq = g->seq;
       const int k = static_cast<int>(g->seq);
@@ -349,10 +393,12 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
       result.server_render_ms.push_back(ms(t0, t_render));
       result.server_encode_ms.push_back(ms(t_render, t_encode));
       result.server_send_ms.push_back(ms(t_encode, t_sent));
+      result.stamps.push_back({k, arrival_us, stamp_us(t0), stamp_us(t_render), stamp_us(t_encode), stamp_us(t_sent)});
     }
   } catch (const std::exception& e) {
     error = e.what();
   }
+  if (!announced) ready.set_value();
 }
 
 RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
@@ -385,7 +431,8 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
     server->set_destination(gc::Endpoint{"127.0.0.1", client.port()}).value();
   }
   std::string server_error;
-  std::thread server_thread([&] { serve(sh, mode, *server, result, server_error); });
+  std::promise<void> server_ready;
+  std::thread server_thread([&] { serve(sh, mode, *server, result, server_error, server_ready); });
 
   auto recon = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
   auto decoder = encoder::H264Decoder::create().value();
@@ -398,6 +445,15 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   std::optional<std::uint16_t> next_seq;  // H.264: the sequence number after the newest datagram
   gr::FoveatedOptions show = sh.fo;
   show.readback = true;
+  if (mode == "samples") {
+    // The client's set-up: its stream decoder, and its reconstruction passes warmed on blank
+    // frames (what a client would do while it connects).
+    if (cfg.samples_coder == "x264-levels") levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
+    const std::vector<std::uint32_t> blank(sh.mask->ray_count(), gr::kSampleNotCast);
+    for (int i = 0; i < cfg.warm_up; ++i)
+      (void)recon.reconstruct_samples({sh.mask->screen_width / 2, sh.mask->screen_height / 2, true, blank}, show).value();
+  }
+  server_ready.get_future().wait();
   try {
     for (int k = 0; k < cfg.frames; ++k) {
       const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
@@ -409,6 +465,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
       m.saccade = g.saccade;
       client.send_gaze(m).value();
       FrameRecord rec;
+      rec.capture_us = static_cast<std::int64_t>(m.capture_us);
       if (mode == "samples") {
         auto fr = client.receive_frame(kFrameTimeoutUs).value();
         if (fr) {
@@ -449,8 +506,13 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           rec.shown = true;
           rec.complete = fr->complete;
           rec.rays_fraction = fr->info.rays_cast ? static_cast<double>(fr->rays_received) / fr->info.rays_cast : 1.0;
-          rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
+          rec.shown_us = gc::now_us();
+          rec.latency_ms = static_cast<double>(rec.shown_us - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
           rec.client_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0 + recon_ms;
+          rec.first_us = fr->first_us;
+          rec.last_us = fr->done_us;
+          rec.decoded_us = stamp_us(t1);
+          rec.reconstructed_us = stamp_us(t2);
           // Quality around the true gaze (a held mask's offset lags it by up to the hold).
           const auto tg = gr::mask_gaze(*sh.mask, g.x, g.y);
           rec.gaze_x = tg[0];
@@ -502,8 +564,13 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
             rec.convert_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d1).count();
             rec.shown = true;
             rec.complete = !pics->back().damaged;
-            rec.latency_ms = static_cast<double>(gc::now_us() - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
-            rec.client_ms = static_cast<double>(gc::now_us() - f.first_packet_us) / 1000.0;
+            rec.shown_us = gc::now_us();
+            rec.latency_ms = static_cast<double>(rec.shown_us - static_cast<std::int64_t>(m.capture_us)) / 1000.0;
+            rec.client_ms = static_cast<double>(rec.shown_us - f.first_packet_us) / 1000.0;
+            rec.first_us = f.first_packet_us;
+            rec.last_us = f.complete_us > 0 ? f.complete_us : stamp_us(d0);
+            rec.decoded_us = rec.shown_us;
+            rec.reconstructed_us = rec.shown_us;
             previous = std::move(rgba).value();
           }
         }
@@ -544,6 +611,42 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   }
   if (!server_error.empty()) throw ErrorException(Error{mode + " server: " + server_error});
   return result;
+}
+
+// Where each frame's gaze-to-photon time went, along the critical path of the lockstep: the
+// gaze's way to the server, its wait there for the frame to start, render, encode, send (the
+// last datagram handed to the socket), the wire (to the client's last datagram of the frame),
+// the client's payload decode, reconstruction (samples) and the rest to the shown picture. The
+// segments add up to the frame's latency; per frame, and their median and p95 over the frames.
+nlohmann::json timeline_json(const RunResult& r) {
+  static const char* kSegments[] = {"gaze_to_server_ms", "server_wait_ms", "render_ms", "encode_ms", "send_ms",
+                                    "wire_ms",           "client_decode_ms", "reconstruct_ms", "show_ms"};
+  constexpr std::size_t kN = std::size(kSegments);
+  std::map<int, const ServerStamps*> by_frame;
+  for (const auto& st : r.stamps) by_frame[st.frame] = &st;
+  nlohmann::json frames = nlohmann::json::array();
+  std::vector<std::vector<double>> per(kN);
+  for (int k = 0; k < static_cast<int>(r.frames.size()); ++k) {
+    const auto& f = r.frames[static_cast<std::size_t>(k)];
+    auto it = by_frame.find(k);
+    if (!f.shown || it == by_frame.end()) continue;
+    const ServerStamps& st = *it->second;
+    const std::int64_t at[kN + 1] = {f.capture_us, st.arrival_us, st.start_us, st.render_us, st.encode_us,
+                                     st.sent_us,   f.last_us,     f.decoded_us, f.reconstructed_us, f.shown_us};
+    nlohmann::json row{{"frame", k}, {"latency_ms", std::round(f.latency_ms * 100) / 100}};
+    for (std::size_t i = 0; i < kN; ++i) {
+      const double ms = static_cast<double>(at[i + 1] - at[i]) / 1000.0;
+      per[i].push_back(ms);
+      row[kSegments[i]] = ms;
+    }
+    frames.push_back(row);
+  }
+  nlohmann::json median = nlohmann::json::object(), p95 = nlohmann::json::object();
+  for (std::size_t i = 0; i < kN; ++i) {
+    median[kSegments[i]] = per[i].empty() ? nlohmann::json(nullptr) : nlohmann::json(percentile(per[i], 50));
+    p95[kSegments[i]] = per[i].empty() ? nlohmann::json(nullptr) : nlohmann::json(percentile(per[i], 95));
+  }
+  return {{"median", median}, {"p95", p95}, {"frames", frames}};
 }
 
 // Samples packed into a picture: rays in cast order, 256 per 16x16 macroblock (Morton order
@@ -1168,7 +1271,8 @@ int run(const RemoteConfig& cfg_in) {
                        {"server_counters_loss_0", {{"datagrams_sent", clean.server.datagrams_sent},
                                                    {"retransmitted", clean.server.retransmitted},
                                                    {"not_in_history", clean.server.not_in_history}}},
-                       {"frames", clean.frames.size()}};
+                       {"frames", clean.frames.size()},
+                       {"timeline", timeline_json(clean)}};
     for (double loss : cfg.losses) {
       log::info("remote bench: ", mode, ", ", loss * 100, "% loss");
       RunResult lossy = run_mode(sh, mode, loss);
@@ -1220,7 +1324,7 @@ int run(const RemoteConfig& cfg_in) {
         {"diagonal_in", cfg.diagonal_in}, {"display_px_per_deg", mask.view.display.pixels_per_degree()},
         {"deadline_ms", cfg.deadline_ms}, {"rate_mbps", cfg.rate_mbps}, {"losses", cfg.losses},
         {"mask", mask_file.filename().string()}, {"mask_rays", mask.ray_count()}, {"mask_hash", gc::hash_hex(mask_hash)},
-        {"samples_coder", cfg.samples_coder}, {"seed", cfg.seed}}},
+        {"samples_coder", cfg.samples_coder}, {"warm_up", cfg.warm_up}, {"seed", cfg.seed}}},
       {"modes", modes},
       {"ratios", ratios},
       {"coders", coders}};
@@ -1269,6 +1373,9 @@ Body add_remote(CLI::App& app) {
                   "samples mode's wire coder: x264-levels (level-packed picture as H.264, the session's defaults) | zstd-delta (lossless)")
       ->capture_default_str()->check(CLI::IsMember({"x264-levels", "zstd-delta"}));
   cmd->add_flag("--no-coders", cfg->no_coders, "skip the coder table (raw / zstd-delta / x264-packed)");
+  cmd->add_option("--warm-up", cfg->warm_up,
+                  "frames each end's GPU work runs before the first gaze, in every mode (pipelines compile on first dispatch; 0: none)")
+      ->capture_default_str()->check(CLI::Range(0, 100));
   cmd->add_option("--slots", cfg->slots,
                   "coder table: x264 rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P,"
                   "order=slots|cast|levels,mbs=z|raster,fill=0|1,bias=B,lq=DQ,maxlevel=L' (any subset; defaults 0, 29, 51, 10, 6, "

@@ -174,7 +174,10 @@ void RemoteServer::receive_loop() {
         }
         continue;
       }
-      if (!newest_ || g->seq > newest_->seq || g->seq + 100 < newest_->seq) newest_ = *g;  // far below: a restarted client
+      if (!newest_ || g->seq > newest_->seq || g->seq + 100 < newest_->seq) {  // far below: a restarted client
+        newest_ = *g;
+        newest_arrival_us_ = now_us();
+      }
       client_ = from;
       gaze_cv_.notify_all();
     } else if (std::get_if<KeyframeRequestMsg>(&*msg)) {
@@ -199,7 +202,8 @@ void RemoteServer::receive_loop() {
   }
 }
 
-std::optional<GazeSampleMsg> RemoteServer::wait_gaze(std::int64_t after_seq, std::chrono::milliseconds timeout) {
+std::optional<GazeSampleMsg> RemoteServer::wait_gaze(std::int64_t after_seq, std::chrono::milliseconds timeout,
+                                                     std::int64_t* arrival_us) {
   std::unique_lock lock(mutex_);
   auto fresh = [&] {
     if (!newest_) return false;
@@ -207,7 +211,10 @@ std::optional<GazeSampleMsg> RemoteServer::wait_gaze(std::int64_t after_seq, std
     return seq > after_seq || seq + 100 < after_seq;
   };
   gaze_cv_.wait_for(lock, timeout, fresh);
-  if (fresh()) return newest_;
+  if (fresh()) {
+    if (arrival_us) *arrival_us = newest_arrival_us_;
+    return newest_;
+  }
   return std::nullopt;
 }
 

@@ -28,6 +28,43 @@ int run(const std::string& args, std::string& out) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// The per-frame gaze-to-photon segments (bench_remote.cpp timeline_json): one row per shown
+// frame, the segments in stamp order and adding up to the frame's latency. The wire segment may
+// be a little negative (the client's thread can take the last datagram before the server's
+// thread stamps its send's return); every other segment is an interval on one thread or
+// between a stamp and a later one.
+void expect_timeline(const json& mode) {
+  const std::string name = mode["mode"].get<std::string>();
+  ASSERT_TRUE(mode.contains("timeline")) << name;
+  const json& t = mode["timeline"];
+  ASSERT_EQ(t["frames"].size(), mode["latency_ms"]["count"].get<std::size_t>()) << name;
+  static const char* kSegments[] = {"gaze_to_server_ms", "server_wait_ms", "render_ms", "encode_ms", "send_ms",
+                                    "wire_ms", "client_decode_ms", "reconstruct_ms", "show_ms"};
+  for (const auto& f : t["frames"]) {
+    double sum = 0;
+    for (const char* k : kSegments) {
+      ASSERT_TRUE(f.contains(k)) << name << " frame " << f["frame"] << " lacks " << k;
+      const double v = f[k].get<double>();
+      sum += v;
+      if (std::string(k) != "wire_ms") {
+        EXPECT_GE(v, 0) << name << " frame " << f["frame"] << " " << k;
+      }
+    }
+    EXPECT_NEAR(sum, f["latency_ms"].get<double>(), 0.011) << name << " frame " << f["frame"];
+    EXPECT_GT(f["render_ms"].get<double>(), 0) << name;
+    if (name == "samples") {
+      EXPECT_GT(f["reconstruct_ms"].get<double>(), 0) << "the client's reconstruction is on the samples path";
+    } else {
+      EXPECT_EQ(f["reconstruct_ms"].get<double>(), 0) << name << ": the server reconstructs";
+    }
+    ASSERT_TRUE(t["median"].contains(std::string(kSegments[0])));
+  }
+  // The server's GPU timestamps are read in every mode (the samples mode's read -1 before).
+  const json& sb = mode["server_breakdown"];
+  EXPECT_GE(sb["gpu_raycast_ms"]["median"].get<double>(), 0) << name;
+  EXPECT_GE(sb["gpu_frame_ms"]["median"].get<double>(), sb["gpu_raycast_ms"]["median"].get<double>()) << name;
+}
+
 }  // namespace
 
 TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
@@ -77,6 +114,7 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
       EXPECT_LE(m[key].get<double>(), 1);
     }
     EXPECT_EQ(m["shown_fraction_loss_0"].get<double>(), 1.0) << name << ": a frame was lost without loss";
+    expect_timeline(m);
   }
   // Samples: lossless, so at least the foveal quality of the coded pixels; frames shown at 5% loss.
   const double s = by["samples"]["avg_mbps"].get<double>(), med = by["medium-h264"]["avg_mbps"].get<double>();
@@ -147,6 +185,8 @@ TEST(BenchRemote, SamplesOverX264LevelsThroughLossyUdp) {
   EXPECT_LT(m["avg_mbps"].get<double>(), 1.0) << "x264-levels should code far below zstd-delta's 1.8 Mb/s";
   EXPECT_GT(m["foveal_psnr_content_db"].get<double>(), 15);
   EXPECT_GE(m["shown_fraction_loss_5"].get<double>(), 0.9) << m.dump();
+  expect_timeline(m);
+  EXPECT_EQ(doc["config"]["warm_up"], 2);
   fs::remove_all(dir);
 }
 

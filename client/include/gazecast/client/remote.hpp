@@ -111,7 +111,9 @@ class RemoteServer {
   int port() const { return socket_.port(); }
   // The newest gaze with a seq above `after_seq` (-1: any), waiting up to `timeout` for one. A
   // seq far below it is a restarted client and counts as new.
-  std::optional<GazeSampleMsg> wait_gaze(std::int64_t after_seq, std::chrono::milliseconds timeout);
+  // arrival_us (optional): when the receiver thread took that gaze off the socket (now_us()).
+  std::optional<GazeSampleMsg> wait_gaze(std::int64_t after_seq, std::chrono::milliseconds timeout,
+                                         std::int64_t* arrival_us = nullptr);
   // One frame's samples: coded, packetised, paced out and remembered for NACKs.
   Result<SentFrame> send_samples(const SamplesFrameInfo& frame, std::span<const std::uint32_t> colours);
   // One frame's x264-levels access unit (remote_levels.hpp), chunked, paced out, remembered.
@@ -142,6 +144,7 @@ class RemoteServer {
   mutable std::mutex mutex_;
   std::condition_variable gaze_cv_;
   std::optional<GazeSampleMsg> newest_;
+  std::int64_t newest_arrival_us_ = 0;
   std::optional<sockaddr_in> client_;
   bool keyframe_requested_ = false;
   RetransmitHistory history_;
