@@ -74,6 +74,9 @@ struct StreamConfig {
   int content_scale = 1;               // volume: rendered at 1/k of the wall's size, upsampled
   double cap_mbps = 0;           // 0: 30 Mb/s per wall megapixel
   std::string preset = "ultrafast";
+  // on | off: CABAC or CAVLC slices (EncoderConfig::entropy); the default is what the encoder's
+  // default config does, so the bench streams what the server streams.
+  std::string cabac = uses_cabac(EncoderConfig{}) ? "on" : "off";
   int threads = 1;               // per node encoder
   int slice_max_size = 1200;
   int quality_every = 1;         // decode + compare every k-th frame
@@ -303,6 +306,7 @@ struct ModeRun {
   std::vector<double> frame_bits;
   std::vector<double> node_encode_ms;
   std::vector<double> node_prefilter_ms;
+  std::vector<double> node_decode_ms;
   std::vector<double> plan_ms;
   quality::QualitySum fovea, core, region, periphery;
   std::vector<double> viewer_psnr;  // one per viewer and measured frame (content in the disc)
@@ -339,6 +343,8 @@ nlohmann::json quality_json(const quality::QualitySum& e) {
   return {{"psnr_db", num(e.psnr_db())}, {"ssim", num(e.ssim())}, {"pixels", e.pixels}};
 }
 
+Entropy entropy_of(const StreamConfig& cfg) { return cfg.cabac == "on" ? Entropy::cabac : Entropy::cavlc; }
+
 nlohmann::json speed_test(const StreamConfig& cfg) {
   const int w = 1920, h = 1080, frames = cfg.speed_frames;
   SyntheticScene scene(2048, cfg.seed + 11);
@@ -363,6 +369,7 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
     ec.height = h;
     ec.fps = cfg.fps;
     ec.preset = cfg.preset;
+    ec.entropy = entropy_of(cfg);
     ec.threads = cfg.speed_threads;
     ec.slice_max_size = cfg.slice_max_size;
     const bool acuity = std::string(what) == "foveated-acuity";
@@ -371,6 +378,7 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
     auto enc = H264Encoder::create(ec).value();
     foveation::QpMap map = foveation::qp_map(w, h, {{480, 140, 1440, 940}}, {});
     std::vector<double> ms, pre_ms;
+    std::vector<std::vector<std::uint8_t>> stream;
     double bits = 0;
     auto t0 = std::chrono::steady_clock::now();
     for (int i = 0; i < frames; ++i) {
@@ -379,14 +387,27 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
       ms.push_back(f.encode_ms);
       pre_ms.push_back(f.prefilter_ms);
       bits += static_cast<double>(f.bits());
+      stream.push_back(std::move(f.data));
     }
     double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     Distribution d = summarize(ms);
+    // The same stream decoded afterwards, as a wall node does (one thread, no QP export): the
+    // entropy coding moves the decoder's cost as well as the encoder's.
+    auto dec = H264Decoder::create(DecoderOptions{.export_qp = false}).value();
+    std::vector<double> dec_ms;
+    for (const auto& au : stream) {
+      auto d0 = std::chrono::steady_clock::now();
+      auto got = dec.decode(au.data(), au.size()).value();
+      dec_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d0).count());
+      if (got.size() != 1) throw ErrorException(Error{"speed: decoder returned " + std::to_string(got.size()) + " pictures for one frame"});
+    }
     out.push_back({{"mode", what}, {"width", w}, {"height", h}, {"frames", frames}, {"preset", cfg.preset},
                    {"threads", cfg.speed_threads}, {"fps", frames / total_s}, {"encode_ms", to_json(d)},
                    {"avg_mbps_at_fps", bits / frames * cfg.fps / 1e6}, {"prefilter_ms", to_json(summarize(pre_ms))},
+                   {"cabac", cfg.cabac == "on"}, {"decode_ms", to_json(summarize(dec_ms))},
                    {"note", "RGBA->YUV conversion included; frames pre-rendered (rendering not timed)"}});
-    log::info("speed 1920x1080 ", what, ": ", frames / total_s, " fps, median ", d.median, " ms/frame");
+    log::info("speed 1920x1080 ", what, ": ", frames / total_s, " fps, median ", d.median, " ms/frame, decode median ",
+              summarize(dec_ms).median, " ms");
   }
   return out;
 }
@@ -469,6 +490,7 @@ scenario_ok:
     s.budget.cap_mbps = cap;
     s.fovea = cfg.fovea;
     s.encoder.preset = cfg.preset;
+    s.encoder.entropy = entropy_of(cfg);
     s.encoder.threads = cfg.threads;
     s.encoder.slice_max_size = cfg.slice_max_size;
     r.encoder.emplace(WallEncoder::create(layout, s).value());
@@ -552,7 +574,9 @@ scenario_ok:
         r.node_encode_ms.push_back(f.encode_ms);
         r.node_prefilter_ms.push_back(f.prefilter_ms);
         if (!r.dumps.empty()) r.dumps[k].write(f.data).value();
+        const auto d0 = std::chrono::steady_clock::now();
         auto pics = r.decoders[k].decode(f.data.data(), f.data.size()).value();
+        r.node_decode_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d0).count());
         if (pics.size() != 1) throw ErrorException(Error{"decoder returned " + std::to_string(pics.size()) + " pictures for one frame"});
         if (!measure && !measure_wall) continue;
         const quality::LumaPlane shown = quality::luma_plane(yuv420_to_rgba(pics[0].picture.view()).value()).value();
@@ -621,6 +645,7 @@ scenario_ok:
                         {"bits_per_frame", to_json(summarize(r.frame_bits))},
                         {"encode_ms_per_node", to_json(ems)},
                         {"encode_ms_median", ems.median},
+                        {"decode_ms_per_node", to_json(summarize(r.node_decode_ms))},
                         {"foveal_psnr_db", num(r.fovea.psnr_db())},
                         {"foveal_ssim", num(r.fovea.ssim())},
                         {"viewer_foveal_psnr_db", num(mean(r.viewer_psnr))},
@@ -828,7 +853,7 @@ scenario_ok:
                  {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
                  {"mean_region_area_fraction_of_wall", area_mean}}},
       {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
-                  {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
+                  {"cabac", cfg.cabac == "on"}, {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
                   {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
                   {"quality_metric", "gazecast::quality: luma 0.299 R + 0.587 G + 0.114 B of the rendered frame and of the decoded "
                                      "picture converted back to RGB; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
@@ -895,6 +920,8 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--cap-mbps", cfg->cap_mbps, "budgeted mode's cap, Mb/s (0: 30 per wall megapixel)")->capture_default_str();
   cmd->add_option("--preset", cfg->preset, "x264 preset")->capture_default_str();
+  cmd->add_option("--cabac", cfg->cabac, "entropy coding of every encoder: on (CABAC) | off (CAVLC), whatever the preset says")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   cmd->add_option("--threads", cfg->threads, "x264 threads per node (0: auto)")->capture_default_str();
   cmd->add_option("--slice-max-size", cfg->slice_max_size, "bytes per slice (0: one slice per frame)")->capture_default_str();
   cmd->add_option("--quality-every", cfg->quality_every, "measure quality on every k-th frame")->check(CLI::PositiveNumber)->capture_default_str();

@@ -19,6 +19,21 @@ extern "C" {
 
 namespace gazecast::encoder {
 
+const char* to_string(Entropy e) {
+  switch (e) {
+    case Entropy::preset: return "preset";
+    case Entropy::cavlc: return "cavlc";
+    case Entropy::cabac: return "cabac";
+  }
+  return "?";
+}
+
+// x264's presets: only ultrafast turns CABAC off (x264_param_default_preset); tunes leave it.
+bool uses_cabac(const EncoderConfig& c) {
+  if (c.entropy == Entropy::preset) return c.preset != "ultrafast";
+  return c.entropy == Entropy::cabac;
+}
+
 Status validate(const EncoderConfig& c) {
   if (c.width <= 0 || c.height <= 0 || c.width % 2 || c.height % 2) {
     return Error{"encoder: width and height must be positive and even, got " + std::to_string(c.width) + "x" +
@@ -38,6 +53,9 @@ Status validate(const EncoderConfig& c) {
   }
   if (!known) return Error{"encoder: unknown x264 preset '" + c.preset + "' (one of " + names + ")"};
   if (c.threads < 0) return Error{"encoder: threads must be >= 0"};
+  if (c.entropy != Entropy::preset && c.entropy != Entropy::cavlc && c.entropy != Entropy::cabac) {
+    return Error{"encoder: entropy must be preset, cavlc or cabac, got " + std::to_string(static_cast<int>(c.entropy))};
+  }
   return ok_status();
 }
 
@@ -145,6 +163,8 @@ Result<H264Encoder> H264Encoder::create(const EncoderConfig& c) {
                        ":min-keyint=" + std::to_string(std::min(c.keyframe_interval, 1 + c.keyframe_interval / 2));
   if (c.intra_refresh) params += ":intra-refresh=1";
   if (c.slice_max_size > 0) params += ":slice-max-size=" + std::to_string(c.slice_max_size);
+  // x264-params apply after the preset, so this overrides ultrafast's CAVLC (docs/ENCODER.md).
+  if (c.entropy != Entropy::preset) params += c.entropy == Entropy::cabac ? ":cabac=1" : ":cabac=0";
   av_opt_set(ctx->priv_data, "x264-params", params.c_str(), 0);
   int rc = avcodec_open2(ctx, codec, nullptr);
   if (rc < 0) return Error{"encoder: opening libx264 failed (" + detail::av_error(rc) + "); x264 params " + params};

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <sstream>
 #include <string>
@@ -88,6 +89,41 @@ TEST(BenchStream, SyntheticContentIsTheDefault) {
   expect_contract(j, dump, {"medium"});
   EXPECT_EQ(j["content"]["kind"], "synthetic");
   fs::remove_all(d);
+}
+
+// The PPS's entropy_coding_mode_flag of a dumped stream. x264 writes one PPS with
+// pic_parameter_set_id = seq_parameter_set_id = 0: ue(v) "1", "1", then the flag (H.264 7.3.2.2).
+int dumped_entropy_flag(const fs::path& stream) {
+  std::ifstream in(stream, std::ios::binary);
+  const std::string b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = b.find(std::string("\0\0\1\x68", 4));
+  if (at == std::string::npos || at + 4 >= b.size()) return -1;
+  const auto first = static_cast<unsigned char>(b[at + 4]);
+  if ((first & 0xC0) != 0xC0) return -2;  // ids other than 0: not the layout read here
+  return (first >> 5) & 1;
+}
+
+TEST(BenchStream, CabacSwitchReachesEveryStream) {
+  for (const char* cabac : {"on", "off"}) {
+    fs::path d = temp_dir(std::string("cabac-") + cabac);
+    fs::path json = d / "stream.json", dump = d / "dump";
+    CommandResult r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes low,foveated-acuity --cabac " + cabac +
+                          " --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    nlohmann::json j = read_json(json);
+    expect_contract(j, dump, {"low", "foveated-acuity"});
+    EXPECT_EQ(j["config"]["cabac"], std::string(cabac) == "on");
+    for (const char* mode : {"low", "foveated-acuity"}) {
+      EXPECT_TRUE(j["modes"][mode == std::string("low") ? 0 : 1]["decode_ms_per_node"]["median"].is_number()) << mode;
+      for (int k = 0; k < 2; ++k)
+        EXPECT_EQ(dumped_entropy_flag(dump / mode / ("node" + std::to_string(k) + ".264")), std::string(cabac) == "on" ? 1 : 0)
+            << cabac << " " << mode << " node " << k;
+    }
+    fs::remove_all(d);
+  }
+  CommandResult bad = run("--wall thesis --cabac maybe --frames 1 --speed-frames 0 --json /dev/null");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("--cabac"), std::string::npos) << bad.output;
 }
 
 TEST(BenchStream, StillScenarioWithAcuityMapsAndRefinement) {

@@ -63,6 +63,35 @@ DecodedFrame encode_decode_first(const EncoderConfig& c, const ImageRGBA8& img, 
   return std::move(all.at(0));
 }
 
+// entropy_coding_mode_flag of the first PPS (nal_unit_type 8) in `f`, read by hand from H.264
+// 7.3.2.2: pic_parameter_set_id ue(v), seq_parameter_set_id ue(v), then the flag. -1: no PPS.
+int pps_entropy_coding_mode_flag(const EncodedFrame& f) {
+  for (const NalUnit& u : f.nals) {
+    if (u.type != 8) continue;
+    std::vector<std::uint8_t> rbsp;  // without emulation prevention bytes (00 00 03)
+    for (std::size_t i = u.offset + 1; i < u.offset + u.size; ++i) {
+      const std::size_t n = rbsp.size();
+      if (f.data[i] == 3 && n >= 2 && rbsp[n - 1] == 0 && rbsp[n - 2] == 0) continue;
+      rbsp.push_back(f.data[i]);
+    }
+    std::size_t bit = 0;
+    auto next = [&] {
+      const int b = (rbsp.at(bit / 8) >> (7 - bit % 8)) & 1;
+      ++bit;
+      return b;
+    };
+    auto skip_ue = [&] {
+      int zeros = 0;
+      while (next() == 0) ++zeros;
+      for (int k = 0; k < zeros; ++k) next();
+    };
+    skip_ue();
+    skip_ue();
+    return next();
+  }
+  return -1;
+}
+
 }  // namespace
 
 TEST(Layout, GridCoversTheWallWithEvenRegions) {
@@ -219,6 +248,61 @@ TEST(Encoder, QpMapAlsoHoldsWithMultipleThreadsAndOnLaterFrames) {
   ASSERT_EQ(pics.size(), 5u);
   ASSERT_EQ(pics[4].picture_type, 'I');  // keyint 4: frame 4 is the next IDR
   for (std::size_t i = 0; i < map.qp.size(); ++i) EXPECT_LE(std::abs(pics[4].mb_qp[i] - map.qp[i]), 1) << i;
+}
+
+// x264's ultrafast preset turns CABAC off; every other preset keeps it. EncoderConfig::entropy
+// overrides either way, and the PPS says what the slices use.
+TEST(Encoder, EntropySettingReachesThePps) {
+  struct Case {
+    const char* preset;
+    Entropy entropy;
+    int cabac;
+  };
+  for (const Case& k : {Case{"ultrafast", Entropy::preset, 0}, Case{"ultrafast", Entropy::cavlc, 0}, Case{"ultrafast", Entropy::cabac, 1},
+                        Case{"veryfast", Entropy::preset, 1}, Case{"veryfast", Entropy::cavlc, 0}}) {
+    EncoderConfig c = small_config(31);
+    c.preset = k.preset;
+    c.entropy = k.entropy;
+    EXPECT_EQ(uses_cabac(c), k.cabac == 1) << k.preset << " " << to_string(k.entropy);
+    auto enc = H264Encoder::create(c);
+    ASSERT_TRUE(enc.ok()) << enc.error().message;
+    auto f = enc->encode(RgbaView::of(frame(c.width, c.height, 0)));
+    ASSERT_TRUE(f.ok());
+    EXPECT_EQ(pps_entropy_coding_mode_flag(*f), k.cabac) << k.preset << " " << to_string(k.entropy);
+    EXPECT_EQ(decode_whole(f->data).size(), 1u);
+  }
+}
+
+// The point of CABAC for a foveated map (docs/ENCODER.md "Entropy coding"): the coarse periphery's
+// P_Skip and flat intra macroblocks cost a fraction of a bit instead of CAVLC's whole-bit codes.
+// The same ultrafast analysis codes the same pictures, so the decoded frames and QPs are equal.
+TEST(Encoder, CabacCodesTheSameFoveatedPicturesInFewerBits) {
+  foveation::QpMap map = foveation::qp_map(320, 240, {{100, 60, 220, 180}}, foveation::QpMapParams{});
+  std::vector<DecodedFrame> pics[2];
+  double bits[2][4] = {};
+  for (int e = 0; e < 2; ++e) {
+    EncoderConfig c = small_config(51);
+    c.entropy = e ? Entropy::cabac : Entropy::cavlc;
+    c.slice_max_size = 0;  // one slice each: datagram-sized slices would end at other macroblocks
+    auto enc = H264Encoder::create(c);
+    ASSERT_TRUE(enc.ok());
+    auto dec = H264Decoder::create();
+    for (int i = 0; i < 4; ++i) {
+      auto f = enc->encode(RgbaView::of(frame(c.width, c.height, i)), &map);
+      ASSERT_TRUE(f.ok());
+      bits[e][i] = static_cast<double>(f->bits());
+      auto got = dec->decode(f->data.data(), f->data.size()).value();
+      ASSERT_EQ(got.size(), 1u);
+      pics[e].push_back(std::move(got[0]));
+    }
+  }
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_LT(bits[1][i], bits[0][i]) << "frame " << i;
+    EXPECT_EQ(pics[1][i].mb_qp, pics[0][i].mb_qp) << "frame " << i;
+    const auto& a = pics[0][i].picture;
+    const auto& b = pics[1][i].picture;
+    EXPECT_TRUE(a.y == b.y && a.u == b.u && a.v == b.v) << "frame " << i << ": the decoded pictures differ";
+  }
 }
 
 TEST(Encoder, FixedModesGiveUniformQp) {

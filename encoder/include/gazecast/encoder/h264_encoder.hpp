@@ -15,6 +15,11 @@
 
 namespace gazecast::encoder {
 
+// Entropy coding of the slices (docs/ENCODER.md "Entropy coding"). preset: what the x264 preset
+// chooses (ultrafast: CAVLC; every other preset: CABAC); cavlc / cabac override the preset.
+enum class Entropy { preset, cavlc, cabac };
+const char* to_string(Entropy e);
+
 struct EncoderConfig {
   int width = 1920;   // even
   int height = 1080;  // even
@@ -31,9 +36,14 @@ struct EncoderConfig {
   int keyframe_interval = 60;
   std::string preset = "ultrafast";  // x264 preset; aq-mode is restored to 1 whatever it says
   int threads = 0;                   // 0: libx264 decides; 1: deterministic single thread
+  Entropy entropy = Entropy::preset;  // given to x264 after the preset (cabac=0|1)
 };
 
-// Checks ranges (even sizes, QP, fps, slice size, preset name non-empty); the message names the field.
+// Whether `config`'s slices are CABAC-coded (the PPS's entropy_coding_mode_flag): its entropy
+// setting, or for Entropy::preset the preset's choice.
+bool uses_cabac(const EncoderConfig& config);
+
+// Checks ranges (even sizes, QP, fps, slice size, known preset, entropy); the message names the field.
 Status validate(const EncoderConfig& config);
 
 struct NalUnit {
