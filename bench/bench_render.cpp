@@ -70,6 +70,7 @@ struct RenderBenchConfig {
   double mar_samples = gr::kDefaultMarSamples;     // density cap (foveation::AcuityParams::mar_samples)
   double density_floor = gr::kDefaultDensityFloor; // the mask's least density
   double step_start_deg = gr::kDefaultStepStartDeg; // where steps start to coarsen (< 0: fovea edge)
+  double step_periphery_start_deg = gr::kDefaultStepPeripheryStartDeg;  // the floor beyond the fovea (< 0: none)
   bool coarse_periphery = true;
   int coarse_step = gr::kDefaultCoarseStep;  // pixels per coarse grid point (4 or 8)
   bool temporal = true;
@@ -360,6 +361,7 @@ int run(const RenderBenchConfig& cfg) {
       fo.coarse_periphery = cfg.coarse_periphery;
       fo.coarse_step = cfg.coarse_step;
       fo.step_start_deg = cfg.step_start_deg;
+      fo.step_periphery_start_deg = cfg.step_periphery_start_deg;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
       // Cameras and gazes for this data set and resolution.
@@ -478,7 +480,8 @@ int run(const RenderBenchConfig& cfg) {
             for (std::size_t i = 0; i < mask.ray_count(); i += 7) {
               double x = mask.ray_x[i] + k.gaze_x - w, y = mask.ray_y[i] + k.gaze_y - h;
               if (x <= 0 || y <= 0 || x >= w || y >= h) continue;
-              sum += foveation::step_factor(mask.acuity, mask.view.eccentricity_deg(x, y, k.gaze_x, k.gaze_y));
+              sum += gr::foveated_step_factor(mask.acuity, mask.view.eccentricity_deg(x, y, k.gaze_x, k.gaze_y),
+                                              fo.step_start_deg, fo.step_periphery_start_deg);
               ++n;
             }
             k.mean_step = n ? sum / n : 1.0;
@@ -652,6 +655,7 @@ int run(const RenderBenchConfig& cfg) {
       {"mar_samples", mar_samples_used},
       {"density_floor", cfg.density_floor},
       {"step_start_deg", step_start_used},
+      {"step_periphery_start_deg", cfg.step_periphery_start_deg},
       {"early_termination", true},
       {"empty_space_skipping", true},
       {"shading", true},
@@ -735,6 +739,10 @@ Body add_render(CLI::App& app) {
       ->check(CLI::Range(1e-4, 1.0));
   cmd->add_option("--step-start-deg", cfg->step_start_deg,
                   "eccentricity where the step factor starts to grow (-1: the fovea's edge)")
+      ->capture_default_str();
+  cmd->add_option("--step-periphery-start-deg", cfg->step_periphery_start_deg,
+                  "beyond the fovea's edge, steps at least as coarse as a start at this eccentricity gives (-1: no "
+                  "such floor)")
       ->capture_default_str();
   cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
                 "reconstruct every pixel exactly (no coarse grid in the far periphery)");

@@ -160,8 +160,8 @@ bench_render() {
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 --gaze-on uniform \
     --json "$OUT/render-1024-uniform.json" --out-dir "$SCRATCH/render-1024-uniform"
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
-    --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --no-coarse-periphery \
-    --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
+    --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --step-periphery-start-deg -1 \
+    --no-coarse-periphery --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
   "$BIN/gazecast-bench" render --resolution 2048x2048 --volume synthetic:mandelbulb:256 --cameras 2 --gazes 2 \
     --frames 2 --json "$OUT/render-2048.json" --out-dir "$SCRATCH/render-2048"
 }

@@ -161,6 +161,7 @@ struct FoveatedRenderer::Impl {
   foveation::AcuityParams acuity;
   float table_per_deg = 1;
   double table_start_deg = -1;  // step_start_deg the step table holds
+  double table_periphery_deg = -1;  // and its step_periphery_start_deg
 
   Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
@@ -257,13 +258,13 @@ struct FoveatedRenderer::Impl {
                       const std::array<int, 4>& interior, VkPipeline full, VkPipeline near) const;
   Status submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms);
 
-  // Step factor against eccentricity, the steps starting to grow at `start_deg`.
-  std::vector<float> step_table_for(double start_deg) const {
-    foveation::AcuityParams a = acuity;
-    a.step_start_deg = start_deg;
+  // Step factor against eccentricity, the steps starting to grow at `start_deg`; beyond the
+  // fovea's edge at least what a start at `periphery_deg` gives (negative: no floor).
+  std::vector<float> step_table_for(double start_deg, double periphery_deg) const {
     std::vector<float> t(kStepTableSize);
     for (int i = 0; i < kStepTableSize; ++i)
-      t[static_cast<std::size_t>(i)] = static_cast<float>(foveation::step_factor(a, i / static_cast<double>(table_per_deg)));
+      t[static_cast<std::size_t>(i)] = static_cast<float>(
+          foveated_step_factor(acuity, i / static_cast<double>(table_per_deg), start_deg, periphery_deg));
     return t;
   }
   // The exact region for the gaze: every pixel within coarse_from_deg of it, as whole 8x8 tiles
@@ -416,7 +417,8 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   double max_ecc = view.eccentricity_deg(0, 0, width, height) + 1.0;
   table_per_deg = static_cast<float>((kStepTableSize - 1) / max_ecc);
   table_start_deg = acuity.step_start_deg;
-  std::vector<float> table = step_table_for(table_start_deg);
+  table_periphery_deg = -1;
+  std::vector<float> table = step_table_for(table_start_deg, table_periphery_deg);
   if (auto s = up(step_table, std::as_bytes(std::span<const float>(table))); !s) return s;
 
   std::uint32_t blocks = (rays + kScanBlock - 1) / kScanBlock;
@@ -800,10 +802,11 @@ Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& came
   Impl& m = *this;
   (void)plan;
   VkQueryPool q = m.queries.get();
-  if (options.step_start_deg != m.table_start_deg) {
+  if (options.step_start_deg != m.table_start_deg || options.step_periphery_start_deg != m.table_periphery_deg) {
     // 4 KiB, within vkCmdUpdateBuffer's 64 KiB; the previous frame's compaction read it.
     m.table_start_deg = options.step_start_deg;
-    std::vector<float> table = m.step_table_for(m.table_start_deg);
+    m.table_periphery_deg = options.step_periphery_start_deg;
+    std::vector<float> table = m.step_table_for(m.table_start_deg, m.table_periphery_deg);
     vkCmdUpdateBuffer(c, m.step_table.get(), 0, table.size() * sizeof(float), table.data());
     VkMemoryBarrier tb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
     tb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
@@ -1238,6 +1241,18 @@ Result<FoveatedFrame> FoveatedRenderer::reconstruct_samples(const ReceivedSample
     frame.image.pixels.assign(src, src + static_cast<std::size_t>(m.width) * m.height * 4);
   }
   return frame;
+}
+
+double foveated_step_factor(const foveation::AcuityParams& acuity, double e, double step_start_deg,
+                            double step_periphery_start_deg) {
+  foveation::AcuityParams a = acuity;
+  a.step_start_deg = step_start_deg;
+  double f = foveation::step_factor(a, e);
+  if (step_periphery_start_deg >= 0 && e > acuity.fovea_radius_deg) {
+    a.step_start_deg = step_periphery_start_deg;
+    f = std::max(f, foveation::step_factor(a, e));
+  }
+  return f;
 }
 
 std::vector<std::uint32_t> mask_order_samples(const stippling::SamplingMask& mask, int gaze_x, int gaze_y,

@@ -315,6 +315,66 @@ TEST(foveated_gpu, StepFactorsKeepOpacity) {
   EXPECT_LT(sum / n, 3.0);
 }
 
+// FoveatedOptions::step_periphery_start_deg: beyond the fovea's edge the steps are at least a
+// 1-deg start's (1.85x), inside it they are the step start's alone (here the edge: the base
+// step), so the fovea's pixels are bit for bit those without the floor and the rays beyond it
+// take fewer samples.
+TEST(foveated_gpu, PeripheryStepFloorCoarsensOnlyBeyondTheFovea) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::one_ray_per_pixel_mask(128, 128);
+  mask.acuity = {};
+  // This mask's pixels are large (about 6 per degree): a fovea of 8 deg puts both sides of its
+  // edge on the 128^2 screen.
+  mask.acuity.fovea_radius_deg = 8.0;
+  const double edge = mask.acuity.fovea_radius_deg;
+  // Detail a few voxels across, so a coarser step changes the colour.
+  auto v = gr::make_synthetic(gr::SyntheticKind::high_frequency, 32);
+  auto r = gr::Renderer::create(*ctx, v, gr::preset("bone").value());
+  ASSERT_TRUE(r) << r.error().message;
+  gr::Camera cam;
+  cam.distance = 2.5f;
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  gr::FoveatedOptions o;
+  o.render = unshaded();
+  o.render.early_termination = false;
+  o.render.count_samples = true;
+  o.readback = true;
+  o.temporal = false;
+  o.step_start_deg = -1;
+  o.step_periphery_start_deg = -1;
+  auto plain = f->render(cam, {64, 64, false}, o);
+  o.step_periphery_start_deg = 1.0;
+  auto floored = f->render(cam, {64, 64, false}, o);
+  ASSERT_TRUE(plain && floored);
+  int inside = 0, beyond = 0, differ_inside = 0, differ_beyond = 0;
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x) {
+      double e = mask.view.eccentricity_deg(x + 0.5, y + 0.5, 64, 64);
+      if (e < edge - 0.05) {
+        ++inside;
+        differ_inside += std::memcmp(plain->image.at(x, y), floored->image.at(x, y), 4) != 0;
+      } else if (e > edge + 0.05) {
+        ++beyond;
+        differ_beyond += std::memcmp(plain->image.at(x, y), floored->image.at(x, y), 4) != 0;
+      }
+    }
+  ASSERT_GT(inside, 1000);
+  ASSERT_GT(beyond, 1000);
+  EXPECT_EQ(differ_inside, 0);
+  EXPECT_GT(differ_beyond, beyond / 4);
+  EXPECT_LT(floored->stats.samples_per_ray, 0.95 * plain->stats.samples_per_ray);
+  // A floor from no earlier than the start changes nothing: 1 deg both.
+  o.step_start_deg = 1.0;
+  o.step_periphery_start_deg = -1;
+  auto one = f->render(cam, {64, 64, false}, o);
+  o.step_periphery_start_deg = 1.0;
+  auto one_floored = f->render(cam, {64, 64, false}, o);
+  ASSERT_TRUE(one && one_floored);
+  EXPECT_EQ(one->stats.samples_per_ray, one_floored->stats.samples_per_ray);
+  EXPECT_TRUE(one->image.pixels == one_floored->image.pixels);
+}
+
 // Temporal smoothing: the history grows to 8 frames while camera and transfer function stay;
 // it is off (one frame, the image equal to an unsmoothed reconstruction) while the camera
 // moves, and restarts on a saccade or a transfer-function change.

@@ -31,6 +31,29 @@ TEST(foveated_unit, OneRayPerPixelMaskIsValid) {
   EXPECT_EQ(ft::on_screen_rays(m, 32, 16).size(), 32u * 16u);
 }
 
+// The renderer's step table: inside the fovea the factor of step_start_deg alone; beyond the
+// edge at least what a start at step_periphery_start_deg gives there (values by hand from the
+// linear MAR, 1/48 + 0.0275 e).
+TEST(foveated_unit, StepFactorsTakeThePeripheryFloorOnlyBeyondTheFoveasEdge) {
+  gazecast::foveation::AcuityParams a;  // fovea 2.5 deg
+  // Steps from the fovea's edge (-1), periphery floor from 1 deg.
+  EXPECT_DOUBLE_EQ(gr::foveated_step_factor(a, 1.5, -1, 1.0), 1.0);
+  EXPECT_DOUBLE_EQ(gr::foveated_step_factor(a, 2.5, -1, 1.0), 1.0);
+  // Just past the edge: MAR(2.5) / MAR(1) = 0.0895833 / 0.0483333 = 1.853448, not the usual
+  // MAR(2.6) / MAR(2.5) = 0.0923333 / 0.0895833 = 1.030698.
+  EXPECT_NEAR(gr::foveated_step_factor(a, 2.6, -1, 1.0), 1.853448, 1e-6);
+  EXPECT_NEAR(gr::foveated_step_factor(a, 2.6, -1, -1), 1.030698, 1e-6);
+  // At 10 deg the usual curve (0.295833 / 0.0895833 = 3.302326) is above the floor.
+  EXPECT_NEAR(gr::foveated_step_factor(a, 10, -1, 1.0), 3.302326, 1e-6);
+  // Steps from 2 deg inside the fovea: 1 at 2, MAR(2.4) / MAR(2) = 0.0868333 / 0.0758333 =
+  // 1.145055 at 2.4, the periphery floor from 1 deg beyond the edge.
+  EXPECT_DOUBLE_EQ(gr::foveated_step_factor(a, 2.0, 2.0, 1.0), 1.0);
+  EXPECT_NEAR(gr::foveated_step_factor(a, 2.4, 2.0, 1.0), 1.145055, 1e-6);
+  EXPECT_NEAR(gr::foveated_step_factor(a, 3.0, 2.0, 1.0), 1.853448, 1e-6);
+  // A floor from later than the start changes nothing (1 deg start, 2 deg floor).
+  EXPECT_NEAR(gr::foveated_step_factor(a, 3.0, 1.0, 2.0), 1.853448, 1e-6);
+}
+
 // For gazes all over the screen (corners included) the rays within the fovea are (almost) one
 // per pixel and the density falls away from the gaze: the mask's dense centre follows the gaze.
 TEST(foveated_unit, DensestRaysSitUnderTheGazeAnywhere) {

@@ -47,7 +47,8 @@ inline constexpr int kReconstructionSlots = 4;
 // The foveated renderer's tuned defaults (docs/FOVEATED.md, "What was tried"): steps coarsen
 // from 1 deg, and the masks it builds cap their density at 2.5 samples per minimum angle of
 // resolution (exact within about 1.6 deg) with a far-periphery floor of one ray per 128 pixels.
-inline constexpr double kDefaultStepStartDeg = 1.0;
+inline constexpr double kDefaultStepStartDeg = -1.0;
+inline constexpr double kDefaultStepPeripheryStartDeg = 1.0;
 inline constexpr double kDefaultMarSamples = 2.5;
 inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
 // Pixels per coarse grid point in each axis (FoveatedOptions::coarse_step): 4 or 8. The coarse
@@ -74,9 +75,15 @@ struct FoveatedOptions {
   // restarts the grid's history.
   int coarse_step = kDefaultCoarseStep;
   // Where the step factors start to grow (foveation::AcuityParams::step_start_deg; negative: the
-  // fovea's edge, as the mask's acuity model says). 1 deg: steps coarsen inside the fovea's
-  // outer ring already, where the eye resolves 2-4x less than at its centre (docs/FOVEATED.md).
+  // fovea's edge, as the mask's acuity model says). Default: the edge, so every ray within the
+  // fovea takes the base step (a start at 1 deg missed issue 18's 35 dB guard within 2.5 deg on
+  // the Mandelbulb; docs/FOVEATED.md).
   double step_start_deg = kDefaultStepStartDeg;
+  // Beyond the fovea's edge the steps are at least what a start at this eccentricity gives
+  // there (negative: no such floor; only step_start_deg's). Default 1 deg: just outside the
+  // fovea 1.85x the base step, as a 1-deg start had, so the rays there cost what they did while
+  // the fovea's are exact.
+  double step_periphery_start_deg = kDefaultStepPeripheryStartDeg;
 };
 
 // What one frame needs besides the camera: the gaze (screen pixels, top-left origin; clamped
@@ -190,6 +197,12 @@ class FoveatedRenderer {
   explicit FoveatedRenderer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// The step factor the renderer gives a ray at eccentricity e: foveation::step_factor with the
+// options' step_start_deg, beyond the fovea's edge at least its value with
+// step_periphery_start_deg (when that is not negative). What the step table holds.
+double foveated_step_factor(const foveation::AcuityParams& acuity, double eccentricity_deg, double step_start_deg,
+                            double step_periphery_start_deg);
 
 // The integer gaze the mask is centred on: rounded and clamped onto the screen. The compaction
 // casts, in mask order, the rays whose origin pixel (mx, my) lands on screen pixel
