@@ -93,7 +93,10 @@ struct AdaptiveRenderer::Impl {
           double x = m.ray_x[i] + ox, y = m.ray_y[i] + oy;
           float f = 1.0f;
           if (options.foveated.step_factors) {
-            f = static_cast<float>(foveation::step_factor(m.acuity, m.view.eccentricity_deg(x, y, g[0], g[1])));
+            // The renderer's own rule (its step table): the options' start and periphery floor.
+            f = static_cast<float>(foveated_step_factor(m.acuity, m.view.eccentricity_deg(x, y, g[0], g[1]),
+                                                        options.foveated.step_start_deg,
+                                                        options.foveated.step_periphery_start_deg));
           }
           lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f});
         }

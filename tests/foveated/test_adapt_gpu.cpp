@@ -243,6 +243,40 @@ TEST(AdaptGpu, CostModelSamplesMatchWhatTheRendererTakes) {
   }
 }
 
+// Foveated frames: the probes walk a stride of the rays the mask casts with the step factors
+// the renderer gives them (its step table: FoveatedOptions' start and periphery floor), so the
+// estimated samples per ray follow the renderer's count on every mask level.
+TEST(AdaptGpu, FoveatedCostModelSamplesMatchWhatTheRendererTakes) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec("default").value()).value();
+  auto cfg = gazecast::foveated_testing::small_config(kSize, kSize);
+  auto mask1 = gazecast::foveated_testing::build_mask(cfg);
+  auto fov1 = gr::FoveatedRenderer::create(*ctx, renderer, mask1).value();
+  std::vector<gr::FoveationLevel> levels{{&fov1, &mask1, 1.0}};
+  gr::AdaptiveOptions o;
+  o.mode = gr::AdaptMode::none;
+  o.config.target_ms = 1000;
+  o.count_samples = true;
+  auto a = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 0, o).value();
+  for (double az : {0.0, 70.0}) {
+    for (float dist : {2.5f, 1.6f}) {
+      gr::Camera cam;
+      cam.azimuth_deg = static_cast<float>(az);
+      cam.elevation_deg = 20;
+      cam.distance = dist;
+      auto f = a.render(cam, {kSize / 2.0, kSize / 2.0, true}, false).value();
+      std::printf("foveated az %3.0f d %.1f: renderer %.2f samples/ray, model %.2f\n", az, dist,
+                  f.measured_samples_per_ray, f.estimated_samples_per_ray);
+      ASSERT_GT(f.measured_samples_per_ray, 0.0);
+      // Within 2% here; without the periphery floor in the probes (foveation::step_factor alone)
+      // the model counted 21-22% more than the renderer took.
+      EXPECT_NEAR(f.estimated_samples_per_ray / f.measured_samples_per_ray, 1.0, 0.08) << "az " << az << " d " << dist;
+    }
+  }
+}
+
 TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
