@@ -18,6 +18,8 @@
 // pixel, edges clamped), which pass through the grid points like the bilinear filter but follow
 // the natural-neighbour interpolant between them more closely: bilinear from 8 px cost peripheral
 // SSIM that the 4-pixel grid did not (docs/FOVEATED.md).
+// Where all 16 grid points around a block are one colour (the background) the block is stored
+// as that colour without the interpolation (see below).
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "fov_common.glsl"
 
@@ -58,7 +60,27 @@ void blocks() {
     // The same fractions in both axes: one set of weights for the whole block.
     vec4 w[8];  // kBlockStep == 8 here (a spec-constant size would be 0 in the per-pixel pipeline)
     for (int i = 0; i < kBlockStep; ++i) w[i] = cubic_weights((float(i) + 0.5) * inv);
-    for (int j = 0; j < kBlockStep; ++j) {
+    // All 16 grid points one colour (the background, where every ray around missed the data):
+    // the cubic is that colour (its weights sum to 1), so the block is stored without the
+    // interpolation. The choice is a loop's trip count, not an if: llvmpipe runs both sides of
+    // an if for every lane but leaves a loop once no lane is left in it, so a SIMD row of flat
+    // blocks (the background is large and contiguous) skips the interpolation's loop.
+    bool one_colour = true;
+    for (int r = 0; r < 4; ++r)
+      for (int k = 0; k < 4; ++k) one_colour = one_colour && g[r][k] == g[1][1];
+    const int cubic_rows = one_colour ? 0 : kBlockStep;
+    const int flat_rows = one_colour ? kBlockStep : 0;
+    vec4 flat_colour = clamp(g[1][1], 0.0, 1.0);
+    for (int j = 0; j < flat_rows; ++j) {
+      int y = p0.y + j;
+      ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
+      for (int i = 0; i < kBlockStep; ++i) {
+        int x = p0.x + i;
+        if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
+        imageStore(out_image, ivec2(x, y), flat_colour);
+      }
+    }
+    for (int j = 0; j < cubic_rows; ++j) {
       vec4 wy = w[j];
       vec4 col[4];
       for (int k = 0; k < 4; ++k) col[k] = wy.x * g[0][k] + wy.y * g[1][k] + wy.z * g[2][k] + wy.w * g[3][k];

@@ -525,6 +525,9 @@ TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
       };
       int worst_exact = 0, worst_blit = 0;
       std::size_t near_outside = 0;
+      // Upsampled pixels whose 4 x 4 grid points are one colour (the background all round:
+      // upsample.comp's flat path) and others (the cubic's): the comparison below covers both.
+      std::size_t flat_pixels = 0, cubic_pixels = 0;
       for (int y = 0; y < h; ++y) {
         for (int x = 0; x < w; ++x) {
           const auto& row = rows[std::size_t(y / 8)];
@@ -547,6 +550,13 @@ TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
                                                0.5 * (-3 * s3 + 4 * s2 + s), 0.5 * (s3 - s2)};
                 };
                 auto wx = weights(fu), wy = weights(ft_);
+                if (c == 0) {
+                  bool flat = true;
+                  for (int row_k = 0; row_k < 4; ++row_k)
+                    for (int k = 0; k < 4; ++k)
+                      for (int cc = 0; cc < 4; ++cc) flat = flat && grid(i0 + k - 1, j0 + row_k - 1, cc) == grid(i0, j0, cc);
+                  ++(flat ? flat_pixels : cubic_pixels);
+                }
                 for (int row_k = 0; row_k < 4; ++row_k)
                   for (int k = 0; k < 4; ++k)
                     want += wy[std::size_t(row_k)] * wx[std::size_t(k)] * grid(i0 + k - 1, j0 + row_k - 1, c);
@@ -561,6 +571,10 @@ TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
         }
       }
       EXPECT_EQ(near_outside, 0u) << "pixels within " << f->coarse_from_deg() << " deg left out of the exact region";
+      if (step == 8) {
+        EXPECT_GT(flat_pixels, 500u);
+        EXPECT_GT(cubic_pixels, 500u);
+      }
       EXPECT_EQ(worst_exact, 0) << "gaze " << gx << "," << gy;
       // The blit filters in its own precision: within one level of the exact bilinear mean.
       EXPECT_LE(worst_blit, 1) << "gaze " << gx << "," << gy << ", step " << step;
