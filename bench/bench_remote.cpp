@@ -445,13 +445,17 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   std::optional<std::uint16_t> next_seq;  // H.264: the sequence number after the newest datagram
   gr::FoveatedOptions show = sh.fo;
   show.readback = true;
+  // samples: pictures whose storage the next read-backs reuse (the one before `previous`, and
+  // the warm-up's), so no frame pays for fresh pages.
+  std::vector<ImageRGBA8> free_pictures;
   if (mode == "samples") {
     // The client's set-up: its stream decoder, and its reconstruction passes warmed on blank
     // frames (what a client would do while it connects).
     if (cfg.samples_coder == "x264-levels") levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
     const std::vector<std::uint32_t> blank(sh.mask->ray_count(), gr::kSampleNotCast);
     for (int i = 0; i < cfg.warm_up; ++i)
-      (void)recon.reconstruct_samples({sh.mask->screen_width / 2, sh.mask->screen_height / 2, true, blank}, show).value();
+      free_pictures.push_back(
+          recon.reconstruct_samples({sh.mask->screen_width / 2, sh.mask->screen_height / 2, true, blank}, show).value().image);
   }
   server_ready.get_future().wait();
   try {
@@ -492,7 +496,13 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
                                              previous.width > 0 ? &previous : nullptr);
           }
           const auto t1 = std::chrono::steady_clock::now();
-          auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours}, show).value();
+          ImageRGBA8 storage;
+          if (!free_pictures.empty()) {
+            storage = std::move(free_pictures.back());
+            free_pictures.pop_back();
+          }
+          auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours, &storage}, show)
+                         .value();
           const auto t2 = std::chrono::steady_clock::now();
           const double recon_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();
           rec.wire_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0;
@@ -519,6 +529,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
           rec.gaze_y = tg[1];
           result.nacked += fr->nacked;
           result.repaired += fr->repaired;
+          if (previous.width > 0) free_pictures.push_back(std::move(previous));
           previous = std::move(img.image);
         }
       } else {

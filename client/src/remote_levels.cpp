@@ -315,6 +315,13 @@ LevelSamplesCoder::LevelSamplesCoder(LevelLayout layout, const stippling::Sampli
                                      LevelCoderOptions o, encoder::H264Encoder enc, encoder::H264Decoder dec)
     : layout_(std::move(layout)), mask_(&mask), ramp_(ramp), o_(std::move(o)), enc_(std::move(enc)), dec_(std::move(dec)) {
   pic_ = ImageRGBA8(layout_.picture_width(), layout_.picture_height());
+  // The packing's and the fill's storage written once now, at set-up: the first frame's pages
+  // would otherwise fault in on its gaze-to-photon path (about 20 ms of the first frame's
+  // packing and fill on this machine's VM). encode() assigns every value again.
+  const std::size_t cells = static_cast<std::size_t>(layout_.picture_width()) * layout_.picture_height();
+  rgb_.assign(cells * 3, 0.0f);
+  weight_.assign(cells, 0.0f);
+  pull_push_fill(layout_, rgb_, weight_, fill_scratch_);
 }
 
 Result<LevelSamplesCoder> LevelSamplesCoder::create(const stippling::SamplingMask& mask, const foveation::QpMapParams& ramp_shape,

@@ -208,7 +208,7 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
   gr::SaccadeDetector saccades(mask.view.display.pixels_per_degree());
   gr::FoveatedOptions show;
   show.readback = true;
-  ImageRGBA8 previous;
+  ImageRGBA8 previous, spare;
   std::optional<LevelSamplesCoder> levels;  // x264-levels frames: the stream's decoder
   int shown = 0, complete = 0, attempts = 0, damaged = 0;
   std::vector<double> latency, bytes;
@@ -273,8 +273,10 @@ Status run_remote_viewer(const RemoteViewerConfig& cfg) {
                                        f.complete ? std::span<const std::uint8_t>() : std::span<const std::uint8_t>(f.received),
                                        previous.width > 0 ? &previous : nullptr);
     }
-    auto img = recon->reconstruct_samples({f.info.gaze_x, f.info.gaze_y, f.info.restart_history, colours}, show);
+    // The picture before `previous` lends its storage to the read-back (no fresh pages per frame).
+    auto img = recon->reconstruct_samples({f.info.gaze_x, f.info.gaze_y, f.info.restart_history, colours, &spare}, show);
     if (!img) return img.error();
+    spare = std::move(previous);
     previous = std::move(img->image);
     if (window) {
       window->draw(previous);

@@ -1236,6 +1236,7 @@ Result<FoveatedFrame> FoveatedRenderer::reconstruct_samples(const ReceivedSample
     // gaze-to-photon path).
     m.image_readback.invalidate();
     const auto* src = static_cast<const std::uint8_t*>(m.image_readback.mapped());
+    if (in.reuse) frame.image = std::move(*in.reuse);
     frame.image.width = m.width;
     frame.image.height = m.height;
     frame.image.pixels.assign(src, src + static_cast<std::size_t>(m.width) * m.height * 4);

@@ -65,6 +65,7 @@ TEST(foveated_remote_gpu, ClientReconstructionIsTheLocalFoveatedRender) {
                                    {30, 100, true, 0}, {31, 101, false, 0}, {0, 0, false, 0},  {120, 20, false, 3},
                                    {118, 22, false, 3}, {117, 22, false, 0}};
   int restarts = 0;
+  ImageRGBA8 previous, spare;
   for (std::size_t i = 0; i < steps.size(); ++i) {
     const Step& s = steps[i];
     cam.azimuth_deg += s.azimuth_step;
@@ -89,10 +90,18 @@ TEST(foveated_remote_gpu, ClientReconstructionIsTheLocalFoveatedRender) {
       EXPECT_GE(cast->stats.frame_gpu_ms, cast->stats.compact_gpu_ms + cast->stats.raycast_gpu_ms) << "frame " << i;
     }
     auto colours = gr::mask_order_samples(mask, cast->gaze_x, cast->gaze_y, cast->colours, {}, nullptr);
-    auto got = client->reconstruct_samples({cast->gaze_x, cast->gaze_y, cast->restart_history, colours}, o);
+    // From the third frame on, the read-back writes into the storage of the picture before
+    // last (ReceivedSamples::reuse), and the picture is the same.
+    const std::uint8_t* lent = spare.pixels.empty() ? nullptr : spare.pixels.data();
+    auto got = client->reconstruct_samples({cast->gaze_x, cast->gaze_y, cast->restart_history, colours, &spare}, o);
     ASSERT_TRUE(got) << got.error().message;
     EXPECT_EQ(got->stats.frames_averaged, want->stats.frames_averaged) << "frame " << i;
     EXPECT_EQ(max_channel_difference(got->image, want->image), 0) << "frame " << i;
+    if (i >= 2) {
+      EXPECT_EQ(got->image.pixels.data(), lent) << "frame " << i << ": the spare picture's storage was not reused";
+    }
+    spare = std::move(previous);
+    previous = std::move(got->image);
   }
   EXPECT_EQ(restarts, 4) << "the first frame, the saccade and both frames with a new camera";
   auto no_volume = client->render(cam, {80, 64, false}, o);

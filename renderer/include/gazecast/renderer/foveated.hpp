@@ -134,6 +134,10 @@ struct ReceivedSamples {
   int gaze_x = 0, gaze_y = 0;
   bool restart_history = false;
   std::span<const std::uint32_t> mask_colours;  // mask_rays() colours, kSampleNotCast where none
+  // With readback: a picture whose storage the read-back reuses (moved into the frame's image
+  // when its size fits), e.g. the frame before last. A fresh 4 MiB picture per frame costs a
+  // page fault per 4 KiB page the first time it is written, on the client's gaze-to-photon path.
+  ImageRGBA8* reuse = nullptr;
 };
 
 class FoveatedRenderer {
