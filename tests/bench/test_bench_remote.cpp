@@ -139,11 +139,17 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // x264 at QP 0 in both layouts: the client reconstructs what the lossless coder gives, within
   // the Y/Cb/Cr rounding (a ray unpacked from another ray's slot would cost far more than 1 dB).
   const double exact = zstd["foveal_psnr_content_db"].get<double>();
+  // Since 970c5a5 the fovea's rays step as the dense render does, so the lossless coder's foveal
+  // pictures can equal the reference (99 dB, the metric's cap for identical pixels): then the
+  // Y/Cb/Cr rounding alone sets the QP-0 rows' PSNR (about 55 dB for the 4:4:4 planes, 45 for
+  // the 4:2:0 level picture), and 40 dB still fails a ray unpacked from another ray's slot.
+  constexpr double kPsnrCapDb = 99.0;  // gazecast::quality::kPsnrCapDb
+  const double bound = exact >= kPsnrCapDb ? 40.0 : exact - 1.0;
   // The level packing too (its foveal rays are in 1x1 cells; PSNR is luma's, which 4:2:0 keeps).
   for (int i : {3, 4, 7}) {
     const json& c = doc["coders"][i];
     EXPECT_EQ(c["best_qp"], 0) << c.dump();
-    EXPECT_GE(c["foveal_psnr_content_db"].get<double>(), exact - 1.0) << c["coder"];
+    EXPECT_GE(c["foveal_psnr_content_db"].get<double>(), bound) << c["coder"];
     EXPECT_EQ(c["idr_frames"], 1) << c["coder"] << ": P-frames after the first";
   }
   EXPECT_EQ(doc["coders"][3]["coder"].get<std::string>().rfind("x264-slots", 0), 0u);
