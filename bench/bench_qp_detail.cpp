@@ -42,6 +42,7 @@ struct QpDetailConfig {
   double zoom = 2.0;
   std::string vk_device = "auto";
   std::string json_path = "qp_detail.json";
+  std::string cabac = uses_cabac(EncoderConfig{}) ? "on" : "off";  // as gazecast-bench stream --cabac
 };
 
 constexpr double kThresholdRms = 255.0 / 64.0;
@@ -118,6 +119,7 @@ int run_qp_detail(const QpDetailConfig& c) {
       ec.fps = c.fps;
       ec.base_qp = qp;
       ec.threads = 1;
+      ec.entropy = c.cabac == "on" ? Entropy::cabac : Entropy::cavlc;
       auto enc = H264Encoder::create(ec).value();
       auto dec = H264Decoder::create().value();
       std::vector<BlockError> errors(kScales.size());
@@ -160,7 +162,9 @@ int run_qp_detail(const QpDetailConfig& c) {
       {"load_average", {{"start", load_start}, {"end", load_average()}}},
       {"config", {{"width", c.width}, {"height", c.height}, {"frames", c.frames}, {"fps", c.fps},
                   {"contents", c.contents}, {"volume", c.volume}, {"transfer_function", c.tf}, {"zoom", c.zoom},
-                  {"encoder", "fixed QP, preset ultrafast, zerolatency, intra refresh, slice-max-size 1200, 1 thread"},
+                  {"encoder", std::string("fixed QP, preset ultrafast, zerolatency, intra refresh, slice-max-size 1200, 1 thread, ") +
+                                  (c.cabac == "on" ? "CABAC" : "CAVLC")},
+                  {"cabac", c.cabac == "on"},
                   {"scales_px", kScales}, {"threshold_rms", kThresholdRms},
                   {"threshold_psnr_db", 20 * std::log10(64.0)},
                   {"definition", "detail_px = smallest block size s whose s x s block means of decoded luma match the "
@@ -188,6 +192,8 @@ Body add_qp_detail(CLI::App& app) {
   cmd->add_option("--content-volume", cfg->volume, "volume content: file or synthetic:<kind>[:<size>]")->capture_default_str();
   cmd->add_option("--content-tf", cfg->tf, "volume content: transfer function")->capture_default_str();
   cmd->add_option("--device", cfg->vk_device, "Vulkan device")->capture_default_str();
+  cmd->add_option("--cabac", cfg->cabac, "entropy coding: on (CABAC, EncoderConfig's default) | off (CAVLC)")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   cmd->add_option("--json", cfg->json_path, "report file")->capture_default_str();
   return [cfg] {
     if (cfg->qp_min > cfg->qp_max) throw ErrorException(Error{"qp-detail: --qp-min must be <= --qp-max"});

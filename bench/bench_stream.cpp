@@ -920,7 +920,7 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--cap-mbps", cfg->cap_mbps, "budgeted mode's cap, Mb/s (0: 30 per wall megapixel)")->capture_default_str();
   cmd->add_option("--preset", cfg->preset, "x264 preset")->capture_default_str();
-  cmd->add_option("--cabac", cfg->cabac, "entropy coding of every encoder: on (CABAC) | off (CAVLC), whatever the preset says")
+  cmd->add_option("--cabac", cfg->cabac, "entropy coding of every encoder: on (CABAC, EncoderConfig's default) | off (CAVLC), whatever the preset says")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   cmd->add_option("--threads", cfg->threads, "x264 threads per node (0: auto)")->capture_default_str();
   cmd->add_option("--slice-max-size", cfg->slice_max_size, "bytes per slice (0: one slice per frame)")->capture_default_str();

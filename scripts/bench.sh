@@ -170,6 +170,8 @@ bench_render() {
 # About 8 minutes at high priority (438 s on 2026-12-18 at 97492b7, load 1.2-2.8; 490 s on 2026-12-17 at 8c3c51b, the scheduler group at
 # nice -19; 550 s at c187353 with builds waiting): synthetic 60 frames (all six modes) ~20 s, rendered Mandelbulb
 # and MRI ~1 min each, 1080p speed ~10 s, thesis wall ~6 min. About 30 minutes at load 10 without it (thesis wall ~12 min).
+# Entropy coding: CABAC, EncoderConfig's default since session 8 (issue 14; runs before then were CAVLC,
+# ultrafast's choice; `--cabac off` gives those streams again). The 1080p rows also time a one-thread decode.
 bench_stream() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level info stream --frames 60 --speed-frames 0 \
@@ -191,6 +193,8 @@ bench_stream() {
 # with the foveation prefilter (issue 14, session 6), foveated-acuity-unfiltered the same maps without it.
 # Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 9 minutes at high priority
 # (464 s on 2026-12-18 at 97492b7, nice -15, load 2.8-3.5; 535 s at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
+# CABAC (EncoderConfig's default since session 8; the 97492b7 and earlier runs were CAVLC): every stream
+# is 9-69% smaller, the start-up IDR 4.4x; the same lines with `--cabac off` are in docs/benchmarks/stream.md, "Session 8".
 bench_stream_acuity() {
   need gazecast-bench
   "$BIN/gazecast-bench" --log-level warn qp-detail --json "$OUT/qp_detail.json"

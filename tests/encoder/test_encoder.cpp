@@ -251,8 +251,16 @@ TEST(Encoder, QpMapAlsoHoldsWithMultipleThreadsAndOnLaterFrames) {
 }
 
 // x264's ultrafast preset turns CABAC off; every other preset keeps it. EncoderConfig::entropy
-// overrides either way, and the PPS says what the slices use.
+// overrides either way (CABAC unless told otherwise), and the PPS says what the slices use.
 TEST(Encoder, EntropySettingReachesThePps) {
+  {
+    EncoderConfig c = small_config(31);  // the default entropy with the default (ultrafast) preset
+    ASSERT_EQ(c.preset, "ultrafast");
+    EXPECT_TRUE(uses_cabac(c));
+    auto f = H264Encoder::create(c).value().encode(RgbaView::of(frame(c.width, c.height, 0)));
+    ASSERT_TRUE(f.ok());
+    EXPECT_EQ(pps_entropy_coding_mode_flag(*f), 1) << "the default is CABAC, whatever ultrafast says";
+  }
   struct Case {
     const char* preset;
     Entropy entropy;

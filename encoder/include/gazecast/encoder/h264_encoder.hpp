@@ -36,7 +36,10 @@ struct EncoderConfig {
   int keyframe_interval = 60;
   std::string preset = "ultrafast";  // x264 preset; aq-mode is restored to 1 whatever it says
   int threads = 0;                   // 0: libx264 decides; 1: deterministic single thread
-  Entropy entropy = Entropy::preset;  // given to x264 after the preset (cabac=0|1)
+  // Given to x264 after the preset (cabac=0|1). CABAC by default, ultrafast included: it codes
+  // the foveated periphery's empty macroblocks in a fraction of a bit where CAVLC spends whole
+  // bits on each (docs/ENCODER.md "Entropy coding"); costs decoder time, not encoder time.
+  Entropy entropy = Entropy::cabac;
 };
 
 // Whether `config`'s slices are CABAC-coded (the PPS's entropy_coding_mode_flag): its entropy
