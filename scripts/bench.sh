@@ -273,8 +273,8 @@ bench_faults() {
 # priority on a quiet machine (2026-12-17, 2ffc766, the gradient-texture raycaster: T, chosen from
 # the run's own frames, falls with the renderer and the run time with it); 384 s at nice -15
 # under load 7-10 with the renderer before it (ca4e47f), 15-25 minutes a run at normal priority.
-# The noise-floor runs at the end add about 5 minutes, the busy-loop pair about 80 s more: 547 s
-# for the block in all at high priority (0f16645, 2026-12-18, load 2.2-5.2; 505 s on db95da0). Since session 8
+# The noise-floor runs at the end add about 5 minutes, the busy-loop pair about 80 s more: 457 s
+# for the block in all at high priority (0f16645, 2026-12-18, load 2.1-4.5; 505 s on db95da0). Since session 8
 # each mode starts warm (gazecast-bench adapt primes the predictor at the first view, 3-5 untimed
 # renders, `primed` in the JSON; `--no-prime` is the earlier cold start) and the combined predictor
 # weighs KRLS and linear by their recent errors (`--predictor geometric` is the earlier plain mean);
