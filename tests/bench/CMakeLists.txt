@@ -9,7 +9,7 @@ add_dependencies(test_bench_invariants gazecast-bench gazecast-server gazecast-w
 # gazecast-bench remote at 128x128 (issue 16): the issue's JSON contract and sane numbers.
 gazecast_add_test(test_bench_remote
   SOURCES test_bench_remote.cpp
-  LIBS nlohmann_json::nlohmann_json
+  LIBS gazecast::common nlohmann_json::nlohmann_json
   LABELS integration
   TIMEOUT 300)
 add_dependencies(test_bench_remote gazecast-bench)

@@ -13,6 +13,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "gazecast/common/image_quality.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -143,8 +145,7 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // pictures can equal the reference (99 dB, the metric's cap for identical pixels): then the
   // Y/Cb/Cr rounding alone sets the QP-0 rows' PSNR (about 55 dB for the 4:4:4 planes, 45 for
   // the 4:2:0 level picture), and 40 dB still fails a ray unpacked from another ray's slot.
-  constexpr double kPsnrCapDb = 99.0;  // gazecast::quality::kPsnrCapDb
-  const double bound = exact >= kPsnrCapDb ? 40.0 : exact - 1.0;
+  const double bound = exact >= gazecast::quality::kPsnrCapDb ? 40.0 : exact - 1.0;
   // The level packing too (its foveal rays are in 1x1 cells; PSNR is luma's, which 4:2:0 keeps).
   for (int i : {3, 4, 7}) {
     const json& c = doc["coders"][i];
