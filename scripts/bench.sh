@@ -197,12 +197,11 @@ bench_stream() {
 # is 9-69% smaller, the start-up IDR 4.4x; the same lines with `--cabac off` are in docs/benchmarks/stream.md, "Session 8".
 bench_stream_acuity() {
   need gazecast-bench
-  # --cabac off: the RMS table compiled into foveation (QpDetailRelation::measured_default, checked
-  # against this file by FoveationAcuityQp.DefaultRelationIsTheMeasuredOne) was measured with
-  # CAVLC. With CABAC (the encoder's default since 0f16645) the relation is the same, but the
-  # block PSNRs move by up to ~5% RMS (dev/acuity/S8-qp_detail-cabac-on.json); recompiling the
-  # table from a CABAC measurement moves acuity QPs and needs this block rerun (not done yet).
-  "$BIN/gazecast-bench" --log-level warn qp-detail --cabac off --json "$OUT/qp_detail.json"
+  # qp-detail with CABAC, the encoder's default: the RMS table compiled into foveation
+  # (QpDetailRelation::measured_default, checked against this file by
+  # FoveationAcuityQp.DefaultRelationIsTheMeasuredOne) is this measurement since session 9 (the
+  # CAVLC one before, dev/acuity/S8-qp_detail-cabac-off.json). Deterministic: ~11 s.
+  "$BIN/gazecast-bench" --log-level warn qp-detail --cabac on --json "$OUT/qp_detail.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk --fps 10 --frames 10 --quality-every 3 \
     --modes low,medium,foveated,foveated-acuity,foveated-acuity-unfiltered --speed-frames 0 --thesis-region gaze --json "$OUT/stream-acuity-walk.json"
   "$BIN/gazecast-bench" --log-level warn stream --wall thesis --scenario walk-away --fps 10 --frames 21 --quality-every 10 \
