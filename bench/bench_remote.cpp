@@ -81,6 +81,14 @@ struct RemoteConfig {
   // the devices to warm). Their cameras are none of the session's, so frame 0 restarts the
   // history as before; x264 is not warmed (its stream would start with another picture).
   int warm_up = 2;
+  // The clean runs' fairness (the latency's distribution): every mode's clean session runs
+  // `rounds` times, round r in the mode order rotated by r (so with rounds a multiple of the
+  // modes each mode leads as many rounds, and none always pays for what the process does first),
+  // each timed session right after an untimed session of the same mode of `lead_in` frames
+  // (set-up, warm-up and the lockstep on the real path, as the timed one; its frames are not
+  // counted). Latency, bits, times and quality pool the rounds' frames. 0 rounds: one per mode.
+  int rounds = 0;
+  int lead_in = 3;
   std::string samples_coder = "x264-levels";  // the samples mode's wire coder (or zstd-delta)
   // x264 rows of the coder table (parse_slot_variant): the cast-order and mask-slot layouts with
   // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
@@ -103,7 +111,7 @@ struct RemoteConfig {
 constexpr int kContentAlpha = 26;
 
 struct RunResult;
-nlohmann::json timeline_json(const RunResult& r);
+nlohmann::json timeline_json(const std::vector<RunResult>& rounds);
 
 // The foveal QP ramp the wall streams with today (encoder::SessionConfig's defaults).
 foveation::QpMapParams wall_fovea() { return encoder::SessionConfig{}.fovea; }  // as bench render: 10% opacity is content
@@ -284,8 +292,8 @@ bool quality_frame(const RemoteConfig& cfg, int k) { return cfg.quality_every > 
 // The server's half of one run: serves every gaze until the client's last frame.
 // `ready` is set once the server is set up and warmed (or has failed): the client's first gaze
 // waits for it, so no mode's frame 0 carries the other side's set-up.
-void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, RunResult& result, std::string& error,
-           std::promise<void>& ready) {
+void serve(const Shared& sh, const std::string& mode, int frames, gc::RemoteServer& server, RunResult& result,
+           std::string& error, std::promise<void>& ready) {
   bool announced = false;
   try {
     const RemoteConfig& cfg = sh.cfg;
@@ -331,7 +339,7 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
       if (!g) throw ErrorException(Error{"server: no gaze for 20 s"});
       last_seq = g->seq;
       const int k = static_cast<int>(g->seq);
-      if (k >= cfg.frames) break;  // the client's goodbye
+      if (k >= frames) break;  // the client's goodbye
       const auto t0 = std::chrono::steady_clock::now();
       const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
       gr::GazeInput gi{g->x_px, g->y_px, g->saccade};
@@ -401,7 +409,10 @@ void serve(const Shared& sh, const std::string& mode, gc::RemoteServer& server, 
   if (!announced) ready.set_value();
 }
 
-RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
+// One session of `frames` frames (the gaze and camera sequence's first ones); `keep_images`:
+// the quality frames' pictures kept (not for a lead-in).
+RunResult run_mode(const Shared& sh, const std::string& mode, double loss, int frames,
+                   bool keep_images = true) {
   const RemoteConfig& cfg = sh.cfg;
   RunResult result;
   // Server first (any free port), then the client that sends to it, then the relay that
@@ -432,7 +443,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   }
   std::string server_error;
   std::promise<void> server_ready;
-  std::thread server_thread([&] { serve(sh, mode, *server, result, server_error, server_ready); });
+  std::thread server_thread([&] { serve(sh, mode, frames, *server, result, server_error, server_ready); });
 
   auto recon = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
   auto decoder = encoder::H264Decoder::create().value();
@@ -459,7 +470,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
   }
   server_ready.get_future().wait();
   try {
-    for (int k = 0; k < cfg.frames; ++k) {
+    for (int k = 0; k < frames; ++k) {
       const Gaze& g = sh.gazes[static_cast<std::size_t>(k)];
       gc::GazeSampleMsg m;
       m.capture_us = static_cast<std::uint64_t>(gc::now_us());
@@ -589,7 +600,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
         rec.gaze_x = gz[0];
         rec.gaze_y = gz[1];
       }
-      if (rec.shown && quality_frame(cfg, k)) rec.image = previous;
+      if (keep_images && rec.shown && quality_frame(cfg, k)) rec.image = previous;
       result.frames.push_back(std::move(rec));
     }
   } catch (...) {
@@ -628,29 +639,35 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss) {
 // gaze's way to the server, its wait there for the frame to start, render, encode, send (the
 // last datagram handed to the socket), the wire (to the client's last datagram of the frame),
 // the client's payload decode, reconstruction (samples) and the rest to the shown picture. The
-// segments add up to the frame's latency; per frame, and their median and p95 over the frames.
-nlohmann::json timeline_json(const RunResult& r) {
+// segments add up to the frame's latency; per frame (with its round), and their median and p95
+// over the frames of every round.
+nlohmann::json timeline_json(const std::vector<RunResult>& rounds) {
   static const char* kSegments[] = {"gaze_to_server_ms", "server_wait_ms", "render_ms", "encode_ms", "send_ms",
                                     "wire_ms",           "client_decode_ms", "reconstruct_ms", "show_ms"};
   constexpr std::size_t kN = std::size(kSegments);
-  std::map<int, const ServerStamps*> by_frame;
-  for (const auto& st : r.stamps) by_frame[st.frame] = &st;
   nlohmann::json frames = nlohmann::json::array();
   std::vector<std::vector<double>> per(kN);
-  for (int k = 0; k < static_cast<int>(r.frames.size()); ++k) {
-    const auto& f = r.frames[static_cast<std::size_t>(k)];
-    auto it = by_frame.find(k);
-    if (!f.shown || it == by_frame.end()) continue;
-    const ServerStamps& st = *it->second;
-    const std::int64_t at[kN + 1] = {f.capture_us, st.arrival_us, st.start_us, st.render_us, st.encode_us,
-                                     st.sent_us,   f.last_us,     f.decoded_us, f.reconstructed_us, f.shown_us};
-    nlohmann::json row{{"frame", k}, {"latency_ms", std::round(f.latency_ms * 100) / 100}};
-    for (std::size_t i = 0; i < kN; ++i) {
-      const double ms = static_cast<double>(at[i + 1] - at[i]) / 1000.0;
-      per[i].push_back(ms);
-      row[kSegments[i]] = ms;
+  for (std::size_t round = 0; round < rounds.size(); ++round) {
+    const RunResult& r = rounds[round];
+    std::map<int, const ServerStamps*> by_frame;
+    for (const auto& st : r.stamps) by_frame[st.frame] = &st;
+    for (int k = 0; k < static_cast<int>(r.frames.size()); ++k) {
+      const auto& f = r.frames[static_cast<std::size_t>(k)];
+      auto it = by_frame.find(k);
+      if (!f.shown || it == by_frame.end()) continue;
+      const ServerStamps& st = *it->second;
+      const std::int64_t at[kN + 1] = {f.capture_us,       st.arrival_us, st.start_us, st.render_us,
+                                       st.encode_us,       st.sent_us,    f.last_us,   f.decoded_us,
+                                       f.reconstructed_us, f.shown_us};
+      nlohmann::json row{
+          {"frame", k}, {"round", round}, {"latency_ms", std::round(f.latency_ms * 100) / 100}};
+      for (std::size_t i = 0; i < kN; ++i) {
+        const double ms = static_cast<double>(at[i + 1] - at[i]) / 1000.0;
+        per[i].push_back(ms);
+        row[kSegments[i]] = ms;
+      }
+      frames.push_back(row);
     }
-    frames.push_back(row);
   }
   nlohmann::json median = nlohmann::json::object(), p95 = nlohmann::json::object();
   for (std::size_t i = 0; i < kN; ++i) {
@@ -1197,24 +1214,100 @@ int run(const RemoteConfig& cfg_in) {
   }
   log::info("remote bench: ", dense.size(), " dense reference frames");
 
+  // The clean rounds, every mode once per round, round r in the mode order rotated by r, each
+  // timed session after its mode's untimed lead-in session (RemoteConfig::rounds).
+  const int n_rounds = cfg.rounds > 0 ? cfg.rounds : static_cast<int>(cfg.modes.size());
+  std::map<std::string, std::vector<RunResult>> rounds_of;
+  std::map<std::string, std::vector<int>> position_of;  // each round's place of the mode in its order
+  nlohmann::json orders = nlohmann::json::array();
+  for (int r = 0; r < n_rounds; ++r) {
+    nlohmann::json order = nlohmann::json::array();
+    for (std::size_t i = 0; i < cfg.modes.size(); ++i) {
+      const std::string& mode = cfg.modes[(i + static_cast<std::size_t>(r)) % cfg.modes.size()];
+      order.push_back(mode);
+      if (cfg.lead_in > 0) {
+        log::info("remote bench: round ", r + 1, "/", n_rounds, ": ", mode, ", untimed lead-in of ",
+                  cfg.lead_in, " frames");
+        (void)run_mode(sh, mode, 0.0, std::min(cfg.lead_in, cfg.frames), false);
+      }
+      log::info("remote bench: round ", r + 1, "/", n_rounds, ": ", mode, ", no loss");
+      rounds_of[mode].push_back(run_mode(sh, mode, 0.0, cfg.frames));
+      position_of[mode].push_back(static_cast<int>(i));
+    }
+    orders.push_back(order);
+  }
+
   nlohmann::json modes = nlohmann::json::array();
   std::map<std::string, nlohmann::json> by_mode;
   for (const auto& mode : cfg.modes) {
-    log::info("remote bench: ", mode, ", no loss");
-    RunResult clean = run_mode(sh, mode, 0.0);
+    std::vector<RunResult>& runs = rounds_of[mode];
+    // The rounds' frames and the server's per-frame figures pooled; per round its latency and
+    // bits (rounds are the same frames, so their bits should agree).
+    RunResult clean;
+    nlohmann::json per_round = nlohmann::json::array();
+    auto append = [](std::vector<double>& to, const std::vector<double>& from) {
+      to.insert(to.end(), from.begin(), from.end());
+    };
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      RunResult& run = runs[r];
+      append(clean.bytes, run.bytes);
+      append(clean.server_ms, run.server_ms);
+      append(clean.server_render_ms, run.server_render_ms);
+      append(clean.server_encode_ms, run.server_encode_ms);
+      append(clean.server_send_ms, run.server_send_ms);
+      append(clean.level_assign_ms, run.level_assign_ms);
+      append(clean.level_pack_ms, run.level_pack_ms);
+      append(clean.level_fill_ms, run.level_fill_ms);
+      append(clean.level_convert_ms, run.level_convert_ms);
+      append(clean.level_x264_ms, run.level_x264_ms);
+      append(clean.gpu_raycast_ms, run.gpu_raycast_ms);
+      append(clean.gpu_reconstruct_ms, run.gpu_reconstruct_ms);
+      append(clean.gpu_temporal_ms, run.gpu_temporal_ms);
+      append(clean.gpu_upsample_ms, run.gpu_upsample_ms);
+      append(clean.gpu_frame_ms, run.gpu_frame_ms);
+      append(clean.fence_ms, run.fence_ms);
+      clean.damaged += run.damaged;
+      clean.server.datagrams_sent += run.server.datagrams_sent;
+      clean.server.retransmitted += run.server.retransmitted;
+      clean.server.not_in_history += run.server.not_in_history;
+      clean.server.keyframe_requests += run.server.keyframe_requests;
+      if (r == 0) clean.client_counters = run.client_counters;
+      std::vector<double> lat_r;
+      for (const auto& f : run.frames)
+        if (std::isfinite(f.latency_ms)) lat_r.push_back(f.latency_ms);
+      double bytes_r = 0;
+      for (double b : run.bytes) bytes_r += b;
+      const Distribution d = summarize(lat_r);
+      per_round.push_back({{"round", r},
+                           {"position", position_of[mode][r]},
+                           {"p50", d.median},
+                           {"p95", d.p95},
+                           {"max", d.max},
+                           {"count", d.count},
+                           {"avg_mbps", bytes_r * 8 * cfg.fps / 1e6 /
+                                            static_cast<double>(std::max<std::size_t>(1, run.bytes.size()))},
+                           {"shown_fraction", run.shown_fraction()}});
+      for (auto& f : run.frames) clean.frames.push_back(std::move(f));
+      run.frames.clear();
+    }
     std::vector<double> latency, client_ms;
     gr::QualitySum fovea;
     gr::QualitySum periphery;
-    for (int k = 0; k < static_cast<int>(clean.frames.size()); ++k) {
-      const auto& f = clean.frames[static_cast<std::size_t>(k)];
+    for (std::size_t j = 0; j < clean.frames.size(); ++j) {
+      auto& f = clean.frames[j];
       if (std::isfinite(f.latency_ms)) latency.push_back(f.latency_ms);
       if (std::isfinite(f.client_ms)) client_ms.push_back(f.client_ms);
-      auto it = dense.find(k);
+      auto it = dense.find(static_cast<int>(j % static_cast<std::size_t>(cfg.frames)));
       if (it == dense.end() || f.image.width == 0) continue;
       // Content pixels from the reference: decoded H.264 pictures carry no opacity.
       fovea.add(foveal_content(f.image, it->second, mask.view, f.gaze_x, f.gaze_y, false));
       periphery.add(gr::compare_foveated(f.image, it->second, mask.view, mask.acuity, f.gaze_x, f.gaze_y).periphery);
+      f.image = ImageRGBA8();
     }
+    // Each round's frames back with their stamps for the timeline (the pictures dropped above).
+    for (std::size_t r = 0, j = 0; r < runs.size(); ++r)
+      for (int k = 0; k < cfg.frames && j < clean.frames.size(); ++k, ++j)
+        runs[r].frames.push_back(clean.frames[j]);
     double mean_bytes = 0, max_bytes = 0;
     for (double b : clean.bytes) {
       mean_bytes += b;
@@ -1264,29 +1357,34 @@ int run(const RemoteConfig& cfg_in) {
       server_breakdown["levels_convert_ms"] = to_json(summarize(clean.level_convert_ms));
       server_breakdown["levels_x264_ms"] = to_json(summarize(clean.level_x264_ms));
     }
-    nlohmann::json row{{"mode", mode},
-                       {"avg_mbps", mean_bytes * 8 * cfg.fps / 1e6},
-                       {"max_mbps", max_bytes * 8 * cfg.fps / 1e6},
-                       {"latency_ms", {{"p50", lat.median}, {"p95", lat.p95}, {"min", lat.min}, {"max", lat.max}, {"count", lat.count}}},
-                       {"server_ms_median", percentile(clean.server_ms, 50)},
-                       {"client_ms_median", percentile(client_ms, 50)},
-                       {"foveal_psnr_content_db", num(fovea.psnr_db())},
-                       {"peripheral_ssim", num(periphery.ssim())},
-                       {"bytes_per_frame", to_json(summarize(clean.bytes))},
-                       {"server_ms", to_json(summarize(clean.server_ms))},
-                       {"client_ms", to_json(summarize(client_ms))},
-                       {"client_breakdown", breakdown},
-                       {"server_breakdown", server_breakdown},
-                       {"shown_fraction_loss_0", clean.shown_fraction()},
-                       {"client_counters_loss_0", clean.client_counters},
-                       {"server_counters_loss_0", {{"datagrams_sent", clean.server.datagrams_sent},
-                                                   {"retransmitted", clean.server.retransmitted},
-                                                   {"not_in_history", clean.server.not_in_history}}},
-                       {"frames", clean.frames.size()},
-                       {"timeline", timeline_json(clean)}};
+    nlohmann::json row{
+        {"mode", mode},
+        {"avg_mbps", mean_bytes * 8 * cfg.fps / 1e6},
+        {"max_mbps", max_bytes * 8 * cfg.fps / 1e6},
+        {"latency_ms",
+         {{"p50", lat.median}, {"p95", lat.p95}, {"min", lat.min}, {"max", lat.max}, {"count", lat.count}}},
+        {"rounds", per_round},
+        {"server_ms_median", percentile(clean.server_ms, 50)},
+        {"client_ms_median", percentile(client_ms, 50)},
+        {"foveal_psnr_content_db", num(fovea.psnr_db())},
+        {"peripheral_ssim", num(periphery.ssim())},
+        {"bytes_per_frame", to_json(summarize(clean.bytes))},
+        {"server_ms", to_json(summarize(clean.server_ms))},
+        {"client_ms", to_json(summarize(client_ms))},
+        {"client_breakdown", breakdown},
+        {"server_breakdown", server_breakdown},
+        {"shown_fraction_loss_0", clean.shown_fraction()},
+        {"client_counters_loss_0", clean.client_counters},
+        {"server_counters_loss_0",
+         {{"datagrams_sent", clean.server.datagrams_sent},
+          {"retransmitted", clean.server.retransmitted},
+          {"not_in_history", clean.server.not_in_history}}},
+        {"frames", cfg.frames},
+        {"frames_timed", clean.frames.size()},
+        {"timeline", timeline_json(runs)}};
     for (double loss : cfg.losses) {
       log::info("remote bench: ", mode, ", ", loss * 100, "% loss");
-      RunResult lossy = run_mode(sh, mode, loss);
+      RunResult lossy = run_mode(sh, mode, loss, cfg.frames, false);
       const std::string tag = std::to_string(static_cast<int>(std::lround(loss * 100)));
       double rays = 0;
       for (const auto& f : lossy.frames) rays += f.shown ? f.rays_fraction : 0.0;
@@ -1312,6 +1410,23 @@ int run(const RemoteConfig& cfg_in) {
     const double s = by_mode["samples"]["avg_mbps"].get<double>();
     for (const char* other : {"foveated-h264", "medium-h264"})
       if (by_mode.count(other)) ratios[std::string("samples_bits_over_") + other] = s / by_mode[other]["avg_mbps"].get<double>();
+    // Latency, both sides pooled over the same rounds of this run: the p95s' and p50s' ratios,
+    // and the p95s' difference round by round.
+    const auto& sl = by_mode["samples"]["latency_ms"];
+    const auto& sr = by_mode["samples"]["rounds"];
+    for (const char* other : {"foveated-h264", "medium-h264"}) {
+      if (!by_mode.count(other)) continue;
+      const auto& ol = by_mode[other]["latency_ms"];
+      const auto& orr = by_mode[other]["rounds"];
+      ratios[std::string("samples_latency_p95_over_") + other] =
+          sl["p95"].get<double>() / ol["p95"].get<double>();
+      ratios[std::string("samples_latency_p50_over_") + other] =
+          sl["p50"].get<double>() / ol["p50"].get<double>();
+      nlohmann::json diffs = nlohmann::json::array();
+      for (std::size_t r = 0; r < std::min(sr.size(), orr.size()); ++r)
+        diffs.push_back(sr[r]["p95"].get<double>() - orr[r]["p95"].get<double>());
+      ratios[std::string("samples_minus_") + other + "_latency_p95_ms_by_round"] = diffs;
+    }
   }
   nlohmann::json coders = nlohmann::json::array();
   if (!cfg.no_coders) {
@@ -1319,26 +1434,44 @@ int run(const RemoteConfig& cfg_in) {
     coders = coder_table(sh, dense);
   }
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  nlohmann::json doc{
-      {"benchmark", "remote"},
-      {"machine", to_json(describe_machine())},
-      {"load_average_before", load_before},
-      {"load_average_after", load_average()},
-      {"device", server_ctx.info().name},
-      {"wall_seconds", wall_s},
-      {"config",
-       {{"volume", volume_spec}, {"tf", cfg.tf}, {"gaze", cfg.gaze_file.empty() ? "simulator" : cfg.gaze_file},
-        {"width", cfg.width}, {"height", cfg.height}, {"frames", cfg.frames}, {"quality_every", cfg.quality_every},
-        {"fps_for_bitrate", cfg.fps}, {"orbit_deg_per_frame", cfg.orbit_deg_per_frame}, {"medium_qp", cfg.medium_qp},
-        {"foveal_qp", {{"best_qp", wall_fovea().best_qp}, {"worst_qp", wall_fovea().worst_qp},
-                       {"region_half_size_deg", cfg.region_deg}}},
-        {"diagonal_in", cfg.diagonal_in}, {"display_px_per_deg", mask.view.display.pixels_per_degree()},
-        {"deadline_ms", cfg.deadline_ms}, {"rate_mbps", cfg.rate_mbps}, {"losses", cfg.losses},
-        {"mask", mask_file.filename().string()}, {"mask_rays", mask.ray_count()}, {"mask_hash", gc::hash_hex(mask_hash)},
-        {"samples_coder", cfg.samples_coder}, {"warm_up", cfg.warm_up}, {"seed", cfg.seed}}},
-      {"modes", modes},
-      {"ratios", ratios},
-      {"coders", coders}};
+  nlohmann::json doc{{"benchmark", "remote"},
+                     {"machine", to_json(describe_machine())},
+                     {"load_average_before", load_before},
+                     {"load_average_after", load_average()},
+                     {"device", server_ctx.info().name},
+                     {"wall_seconds", wall_s},
+                     {"config",
+                      {{"volume", volume_spec},
+                       {"tf", cfg.tf},
+                       {"gaze", cfg.gaze_file.empty() ? "simulator" : cfg.gaze_file},
+                       {"width", cfg.width},
+                       {"height", cfg.height},
+                       {"frames", cfg.frames},
+                       {"quality_every", cfg.quality_every},
+                       {"fps_for_bitrate", cfg.fps},
+                       {"orbit_deg_per_frame", cfg.orbit_deg_per_frame},
+                       {"medium_qp", cfg.medium_qp},
+                       {"foveal_qp",
+                        {{"best_qp", wall_fovea().best_qp},
+                         {"worst_qp", wall_fovea().worst_qp},
+                         {"region_half_size_deg", cfg.region_deg}}},
+                       {"diagonal_in", cfg.diagonal_in},
+                       {"display_px_per_deg", mask.view.display.pixels_per_degree()},
+                       {"deadline_ms", cfg.deadline_ms},
+                       {"rate_mbps", cfg.rate_mbps},
+                       {"losses", cfg.losses},
+                       {"mask", mask_file.filename().string()},
+                       {"mask_rays", mask.ray_count()},
+                       {"mask_hash", gc::hash_hex(mask_hash)},
+                       {"samples_coder", cfg.samples_coder},
+                       {"warm_up", cfg.warm_up},
+                       {"rounds", n_rounds},
+                       {"lead_in", cfg.lead_in},
+                       {"mode_order_by_round", orders},
+                       {"seed", cfg.seed}}},
+                     {"modes", modes},
+                     {"ratios", ratios},
+                     {"coders", coders}};
   if (auto s = write_json_atomic(cfg.json_path, doc); !s) throw ErrorException(s.error());
   for (const auto& row : modes) {
     std::printf("%-14s %7.2f Mb/s (max %7.2f)  latency p50 %6.1f p95 %6.1f ms  server %6.1f client %6.1f ms  fovea %5.2f dB  "
@@ -1364,8 +1497,11 @@ Body add_remote(CLI::App& app) {
   cmd->add_option("--volume", cfg->volume, "volume file or synthetic:<kind>[:<size>] (default synthetic:mandelbulb:256)");
   cmd->add_option("--tf", cfg->tf, "transfer function preset or file")->capture_default_str();
   cmd->add_option("--gaze", cfg->gaze_file, "gaze recording (default: the viewing simulator)");
-  cmd->add_option("--frames", cfg->frames, "frames per run (each mode runs 3 times: no loss, 1%, 5%)")
-      ->capture_default_str()->check(CLI::Range(2, 100000));
+  cmd->add_option("--frames", cfg->frames,
+                  "frames per run (each mode: --rounds clean runs, each after its --lead-in, then one per "
+                  "--losses rate)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 100000));
   cmd->add_option("--width", cfg->width, "viewport width")->capture_default_str()->check(CLI::Range(32, 4096));
   cmd->add_option("--height", cfg->height, "viewport height")->capture_default_str()->check(CLI::Range(32, 4096));
   cmd->add_option("--quality-every", cfg->quality_every, "dense reference and quality on every k-th frame (0: none)")
@@ -1387,6 +1523,16 @@ Body add_remote(CLI::App& app) {
   cmd->add_option("--warm-up", cfg->warm_up,
                   "frames each end's GPU work runs before the first gaze, in every mode (pipelines compile on first dispatch; 0: none)")
       ->capture_default_str()->check(CLI::Range(0, 100));
+  cmd->add_option(
+         "--rounds", cfg->rounds,
+         "clean runs per mode, round r in the mode order rotated by r; latency, bits and quality pool them "
+         "(0: one round per mode, so each leads one)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
+  cmd->add_option("--lead-in", cfg->lead_in,
+                  "frames of an untimed session of the same mode right before each timed clean run (0: none)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100000));
   cmd->add_option("--slots", cfg->slots,
                   "coder table: x264 rows, ';'-separated, each 'hold=DEG,qp=Q,worst=Q,region=DEG,chroma=DQ,preset=P,"
                   "order=slots|cast|levels,mbs=z|raster,fill=0|1,bias=B,lq=DQ,maxlevel=L' (any subset; defaults 0, 29, 51, 10, 6, "

@@ -392,13 +392,17 @@ bench_wall_volume_pairs() {
 # at load 1.3 (2026-12-18, ed50d20); 76 s with five x264 rows at load 7 (5966b12). The whole block
 # with the 120-frame run: 137 s at high priority on a quiet machine (db95da0, 2026-12-18, load 3.3 -> 2.3);
 # 156 s with --warm-up 2 and the timeline (0f16645, 2026-12-18, load 6.1 -> 5.7).
+# Since session 9 the clean runs are rounds (--rounds: round r runs the modes in the order
+# rotated by r, so each mode leads as many rounds; --lead-in: an untimed session of the same mode
+# right before each timed one) and the latency pools the rounds: 3 x 30 frames per mode here
+# (p95 about the 5th largest of 90), 4 x 120 in the second command (the 24th largest of 480).
 bench_remote() {
   need gazecast-bench
-  "$BIN/gazecast-bench" remote --frames 30 --json "$OUT/remote-1024.json"
-  # Gaze-to-photon over 120 frames, samples vs foveated-h264 only (a 30-frame p95 is the
-  # second-largest of 30 and swings 15-30 ms between runs): no coder table, no quality frames,
-  # one loss run. About 40 s at nice -15, load 2 (6968adf).
-  "$BIN/gazecast-bench" remote --frames 120 --modes samples foveated-h264 --no-coders --quality-every 0 \
+  "$BIN/gazecast-bench" remote --frames 30 --rounds 3 --lead-in 5 --json "$OUT/remote-1024.json"
+  # Gaze-to-photon over 4 rounds of 120 frames, samples vs foveated-h264 only (each mode leads
+  # two rounds): no coder table, no quality frames, one loss run. About 40 s at nice -15, load 2
+  # with one round (6968adf).
+  "$BIN/gazecast-bench" remote --frames 120 --rounds 4 --lead-in 5 --modes samples foveated-h264 --no-coders --quality-every 0 \
     --losses 0.01 --json "$OUT/remote-latency-120.json"
 }
 

@@ -204,3 +204,54 @@ TEST(BenchRemote, ABadSlotsRowIsRefusedAtOnceNamingTheKey) {
   EXPECT_NE(out.find("unknown key 'blur'"), std::string::npos) << out;
   EXPECT_EQ(out.find("dense reference"), std::string::npos) << "refused only after the slow part: " << out;
 }
+
+// The clean runs' rounds (bench_remote.cpp RemoteConfig::rounds): round r runs the modes in the
+// order rotated by r, each timed session after an untimed lead-in of its mode; latency, the
+// timeline and bits pool the rounds' frames, and each round's own figures are listed.
+TEST(BenchRemote, RoundsRotateTheModeOrderAndPoolTheirFrames) {
+  const fs::path dir = fs::temp_directory_path() / ("gazecast-bench-remote-rounds-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string out;
+  const int code = run("remote --width 128 --height 128 --diagonal-in 14 --frames 6 --quality-every 0 --modes samples,foveated-h264 "
+                       "--rounds 2 --lead-in 2 --losses 0.05 --no-coders --mask-cache " + (dir / "masks").string() +
+                           " --json " + (dir / "remote.json").string(),
+                       out);
+  ASSERT_EQ(code, 0) << out;
+  std::ifstream in(dir / "remote.json");
+  ASSERT_TRUE(in) << out;
+  const json doc = json::parse(in);
+  EXPECT_EQ(doc["config"]["rounds"], 2);
+  EXPECT_EQ(doc["config"]["lead_in"], 2);
+  EXPECT_EQ(doc["config"]["mode_order_by_round"], json::parse(R"([["samples","foveated-h264"],["foveated-h264","samples"]])"));
+  ASSERT_EQ(doc["modes"].size(), 2u);
+  for (const auto& m : doc["modes"]) {
+    const std::string name = m["mode"].get<std::string>();
+    // The lead-in's frames are not counted: two rounds of six.
+    EXPECT_EQ(m["latency_ms"]["count"].get<int>(), 12) << name;
+    EXPECT_EQ(m["frames_timed"].get<int>(), 12) << name;
+    expect_timeline(m);
+    ASSERT_EQ(m["rounds"].size(), 2u) << name;
+    const int first = name == "samples" ? 0 : 1;
+    double mbps = 0;
+    for (int r = 0; r < 2; ++r) {
+      const json& rr = m["rounds"][r];
+      EXPECT_EQ(rr["position"].get<int>(), r == 0 ? first : 1 - first) << name << " round " << r;
+      EXPECT_EQ(rr["count"].get<int>(), 6) << name << " round " << r;
+      EXPECT_LE(rr["p95"].get<double>(), m["latency_ms"]["max"].get<double>()) << name;
+      mbps += rr["avg_mbps"].get<double>() / 2;
+      int in_round = 0;
+      for (const auto& f : m["timeline"]["frames"]) in_round += f["round"].get<int>() == r ? 1 : 0;
+      EXPECT_EQ(in_round, 6) << name << " round " << r;
+    }
+    // Same frames, same coders, no loss: both rounds send the same bytes, and the pooled mean is theirs.
+    EXPECT_EQ(m["rounds"][0]["avg_mbps"], m["rounds"][1]["avg_mbps"]) << name;
+    EXPECT_NEAR(m["avg_mbps"].get<double>(), mbps, 1e-9 * mbps) << name;
+  }
+  const json& by_round = doc["ratios"]["samples_minus_foveated-h264_latency_p95_ms_by_round"];
+  ASSERT_EQ(by_round.size(), 2u);
+  for (int r = 0; r < 2; ++r)
+    EXPECT_NEAR(by_round[r].get<double>(),
+                doc["modes"][0]["rounds"][r]["p95"].get<double>() - doc["modes"][1]["rounds"][r]["p95"].get<double>(), 1e-9);
+  fs::remove_all(dir);
+}
