@@ -107,9 +107,44 @@ struct Config {
   std::uint32_t rays = 0;
   double mean_step = 1;
   double samples_regular = 0, samples_foveated = 0;  // mean volume samples per ray cast (untimed frames)
+  double lanes_regular = 0, lanes_foveated = 0;  // lane efficiency of the raycast (lane_efficiency_*)
   double fovea_psnr = 0, periphery_psnr = 0, fovea_ssim = 0, periphery_ssim = 0, fwqi = 0;
   double fovea_content_psnr = 0, central_content_psnr = 0;  // NaN when no content pixel lies there
 };
+
+// llvmpipe runs eight consecutive invocations as one SIMD vector (256-bit lanes) in lockstep, so
+// an 8-lane group costs its longest ray: the volume samples taken over 8 x the group's most,
+// from the per-ray sample counts (deterministic, unlike the pass times on a loaded machine).
+constexpr std::size_t kLanes = 8;
+double lane_efficiency_list(const std::vector<std::uint32_t>& s) {
+  double sum = 0, lanes = 0;
+  for (std::size_t i = 0; i < s.size(); i += kLanes) {
+    std::uint32_t most = 0;
+    for (std::size_t j = i; j < std::min(s.size(), i + kLanes); ++j) {
+      sum += s[j];
+      most = std::max(most, s[j]);
+    }
+    lanes += static_cast<double>(kLanes) * most;
+  }
+  return lanes > 0 ? sum / lanes : 1.0;
+}
+// The dense frame's lanes: 4x2 pixel blocks (raycast.comp's kDense mapping), counts row-major.
+double lane_efficiency_dense(const std::vector<std::uint32_t>& s, int w, int h) {
+  double sum = 0, lanes = 0;
+  for (int by = 0; by < h; by += 2) {
+    for (int bx = 0; bx < w; bx += 4) {
+      std::uint32_t most = 0;
+      for (int y = by; y < std::min(h, by + 2); ++y)
+        for (int x = bx; x < std::min(w, bx + 4); ++x) {
+          const std::uint32_t v = s[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)];
+          sum += v;
+          most = std::max(most, v);
+        }
+      lanes += static_cast<double>(kLanes) * most;
+    }
+  }
+  return lanes > 0 ? sum / lanes : 1.0;
+}
 
 // A pixel shows content when the regular frame's opacity there is at least this (of 255): the
 // volume, not the background. Gazes "on content" are drawn from such pixels.
@@ -396,6 +431,8 @@ int run(const RenderBenchConfig& cfg) {
         auto reference_frame = renderer.render(cam, w, h, rb).value();
         ImageRGBA8 reference = std::move(reference_frame.image);
         const double samples_regular = reference_frame.stats.samples_per_ray;
+        const double lanes_regular =
+            lane_efficiency_dense(renderer.sample_counts(static_cast<std::size_t>(w) * static_cast<std::size_t>(h)), w, h);
         const std::vector<std::size_t> content = content_pixels(reference);
         if (content.empty() && cfg.gaze_on == "content" && file_gazes.empty()) {
           log::warn("render bench: ", label, " camera ", c, " shows no content; its gazes fall back to uniform");
@@ -458,6 +495,8 @@ int run(const RenderBenchConfig& cfg) {
           auto shown = fov.render(cam, gaze, fo_shown).value();
           k.samples_regular = samples_regular;
           k.samples_foveated = shown.stats.samples_per_ray;
+          k.lanes_regular = lanes_regular;
+          k.lanes_foveated = lane_efficiency_list(renderer.sample_counts(shown.stats.rays_cast));
           auto q = gr::compare_foveated(shown.image, reference, mask.view, mask.acuity, k.gaze_x, k.gaze_y);
           quality.add(q);
           k.fovea_psnr = q.fovea.psnr_db();
@@ -581,6 +620,8 @@ int run(const RenderBenchConfig& cfg) {
           {"sample_fraction", num(median_of(collect([&](const Config& k) {
              return k.samples_regular > 0 ? k.samples_foveated * k.rays / (k.samples_regular * double(w) * h) : std::nan("");
            })))},
+          {"lane_efficiency", num(median_of(collect([](const Config& k) { return k.lanes_foveated; })))},
+          {"lane_efficiency_regular", num(median_of(collect([](const Config& k) { return k.lanes_regular; })))},
           {"mean_step_factor", median_of(collect([](const Config& k) { return k.mean_step; }))},
           {"compact_ms_median", median_of(collect([](const Config& k) { return k.compact_ms; }))},
           {"raycast_ms_median", median_of(collect([](const Config& k) { return k.raycast_ms; }))},

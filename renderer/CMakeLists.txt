@@ -40,7 +40,7 @@ target_link_libraries(gazecast_foveated
   PUBLIC gazecast::renderer gazecast::stippling gazecast::gaze_sim gazecast::common
   PRIVATE glfw gazecast::warnings)
 gazecast_embed_shaders(gazecast_foveated SOURCES
-  shaders/compact_count.comp shaders/compact.comp shaders/scatter.comp shaders/coarse.comp shaders/reconstruct.comp
+  shaders/compact_count.comp shaders/compact.comp shaders/coarse.comp shaders/reconstruct.comp
   shaders/temporal.comp shaders/upsample.comp)
 
 add_executable(gazecast-view app/gazecast-view.cpp)

@@ -2,10 +2,11 @@
 #extension GL_GOOGLE_include_directive : require
 // Foveated compaction, pass 2: an exclusive scan that keeps the mask's Morton order. Block b
 // (kBlock consecutive mask rays, one invocation) starts at the sum of the counts of blocks
-// 0..b-1 (pass 1) and gives its on-screen rays consecutive places in order. Every mask ray
-// learns its place in the cast list (remap; invalid when off screen) so the reconstruction can
-// find the colours of its natural neighbours. The last block writes the indirect dispatch for
-// the raycaster (groups of 64 rays) and the ray count.
+// 0..b-1 (pass 1) and gives its on-screen rays consecutive places in order. Each place learns
+// its mask ray (cast_index), so the raycaster writes every colour straight to its mask ray's
+// slot of full_colour, where the reconstruction reads its natural neighbours; a mask ray off
+// screen gets the not-cast colour here. The last block writes the indirect dispatch for the
+// raycaster (groups of 64 rays) and the ray count.
 layout(local_size_x = 64) in;
 #include "fov_common.glsl"
 
@@ -13,9 +14,10 @@ layout(std430, binding = 0) readonly buffer MaskPos { vec2 mask_pos[]; };
 layout(std430, binding = 1) readonly buffer BlockCounts { uint block_count[]; };
 layout(std430, binding = 2) writeonly buffer OutPos { vec2 out_pos[]; };
 layout(std430, binding = 3) writeonly buffer OutStep { float out_step[]; };
-layout(std430, binding = 4) writeonly buffer Remap { uint remap[]; };
+layout(std430, binding = 4) writeonly buffer CastIndex { uint cast_index[]; };
 layout(std430, binding = 5) writeonly buffer Count { uint dispatch_x; uint dispatch_y; uint dispatch_z; uint ray_count; };
 layout(std430, binding = 6) readonly buffer StepTable { float step_table[]; };
+layout(std430, binding = 13) writeonly buffer FullColours { uint full_colour[]; };
 
 const uint kBlock = 256u;
 
@@ -40,12 +42,12 @@ void main() {
   for (uint i = first; i < last; ++i) {
     vec2 p = mask_pos[i] + shift;
     if (p.x > 0.0 && p.y > 0.0 && p.x < size.x && p.y < size.y) {
-      remap[i] = place;
+      cast_index[place] = i;
       out_pos[place] = p;
       out_step[place] = steps ? step_factor_at(eccentricity_deg(p, gaze)) : 1.0;
       ++place;
     } else {
-      remap[i] = kInvalid;
+      full_colour[i] = kNotCast;
     }
   }
   if (last == n) {

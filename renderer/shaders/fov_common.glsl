@@ -1,4 +1,4 @@
-// Shared by the foveated passes (compact_count, compact, scatter, coarse, reconstruct, temporal):
+// Shared by the foveated passes (compact_count, compact, coarse, reconstruct, temporal, upsample):
 // the push constants and the display geometry. Keep in step with FoveatedPush in
 // src/foveated.cpp.
 layout(push_constant) uniform Push {
@@ -15,7 +15,6 @@ layout(push_constant) uniform Push {
 const uint kStepFactors = 1u;  // compaction: per-ray step factor from the acuity table
 const uint kSparse = 2u;       // reconstruction: show only the cast samples
 const uint kTemporal = 8u;     // coarse pass: average over the history too
-const uint kInvalid = 0xffffffffu;
 const uint kNotCast = 0x00ff00ffu;  // full_colour of a ray that was not cast (magenta, alpha 0)
 const uint kFrames = 8u;            // temporal ring length (kTemporalFrames)
 

@@ -18,6 +18,8 @@ const uint kCountBuffer = 32u;   // ray count from the indirect buffer
 const uint kWriteImage = 64u;    // ray list: also write each ray's pixel of out_image
 const uint kWriteColours = 128u; // ray list: write colours[ray]
 const uint kCountSamples = 256u; // write samples[ray] (dense: ray = pixel index)
+const uint kColourIndex = 512u;  // ray list: write colours[colour_index[ray]] (the foveated mask order)
+const uint kNotCast = 0x00ff00ffu;  // the foveated renderer's colour of a mask ray not cast (fov_common.glsl)
 
 layout(std140, binding = 0) uniform Params {
   vec4 eye;          // xyz
@@ -46,6 +48,8 @@ layout(rgba8, binding = 7) uniform writeonly image2D out_image;
 layout(std430, binding = 8) readonly buffer RayCount { uint dispatch_x; uint dispatch_y; uint dispatch_z; uint ray_count; };
 // Volume samples (transfer-function lookups) each ray took; empty-space jumps take none.
 layout(std430, binding = 9) writeonly buffer RaySamples { uint ray_samples[]; };
+// kColourIndex: where each ray's colour goes (the foveated renderer's mask ray index).
+layout(std430, binding = 10) readonly buffer ColourIndex { uint colour_index[]; };
 
 float scalar(vec4 v) {
   return clamp(v.r * P.value_map.x + P.value_map.y, 0.0, 1.0);
@@ -159,6 +163,16 @@ void main() {
   if ((flags & kDense) != 0u || (flags & kWriteImage) != 0u) {
     if (pixel.x >= 0 && pixel.y >= 0 && pixel.x < width && pixel.y < height) imageStore(out_image, pixel, outc);
   }
-  if ((flags & kWriteColours) != 0u) ray_colour[ray] = packUnorm4x8(outc);
+  if ((flags & kWriteColours) != 0u) {
+    uint packed = packUnorm4x8(outc);
+    uint dst = ray;
+    if ((flags & kColourIndex) != 0u) {
+      // Straight into the mask order the reconstruction reads (no scatter pass); a cast colour
+      // equal to the not-cast sentinel moves by one step in red, as the scatter pass did.
+      dst = colour_index[ray];
+      if (packed == kNotCast) packed ^= 1u;
+    }
+    ray_colour[dst] = packed;
+  }
   if ((flags & kCountSamples) != 0u) ray_samples[ray] = samples;
 }

@@ -1,6 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Foveated reconstruction, step 3 (after scatter and coarse): every pixel of the exact region
+// Foveated reconstruction, after the coarse grid: every pixel of the exact region
 // (pc.box: the whole screen without the coarse periphery, else the tiles around the gaze) from
 // its natural neighbours' colours with the mask's Sibson weights (fov_reconstruct.glsl), written to
 // the output image. With temporal smoothing temporal.comp does this itself (one fused pass).

@@ -16,7 +16,6 @@
 #include "gazecast_shaders/coarse.spv.h"
 #include "gazecast_shaders/compact_count.spv.h"
 #include "gazecast_shaders/reconstruct.spv.h"
-#include "gazecast_shaders/scatter.spv.h"
 #include "gazecast_shaders/temporal.spv.h"
 #include "gazecast_shaders/upsample.spv.h"
 
@@ -52,7 +51,7 @@ enum Binding : std::uint32_t {
   kGroupCounts = 1,
   kOutPos = 2,
   kOutStep = 3,
-  kRemap = 4,
+  kCastIndex = 4,  // per cast ray its mask ray (compact.comp; the raycaster's colour_index)
   kCount = 5,
   kStepTable = 6,
   kNeighbours = 7,
@@ -163,7 +162,7 @@ struct FoveatedRenderer::Impl {
   double table_start_deg = -1;  // step_start_deg the step table holds
   double table_periphery_deg = -1;  // and its step_periphery_start_deg
 
-  Buffer mask_pos, group_counts, out_pos, out_step, remap, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
+  Buffer mask_pos, group_counts, out_pos, out_step, cast_index, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
   Buffer exact_rows;    // per row of 8x8 tiles, the exact region's pixels [x0, x1) (exact_rows_for)
   Buffer image_readback, count_readback;
@@ -191,7 +190,7 @@ struct FoveatedRenderer::Impl {
   UniqueDescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   UniquePipelineLayout layout;
-  UniquePipeline p_count, p_compact, p_scatter, p_coarse, p_reconstruct, p_temporal, p_upsample;
+  UniquePipeline p_count, p_compact, p_coarse, p_reconstruct, p_temporal, p_upsample;
   UniquePipeline p_upsample4, p_upsample8;  // kBlockStep 4, 8 (p_upsample: per pixel)
   UniquePipeline p_coarse_near, p_reconstruct_near, p_temporal_near;  // kFarWords = false
   UniqueQueryPool queries;
@@ -246,8 +245,11 @@ struct FoveatedRenderer::Impl {
   FramePlan plan_frame(bool restart, const FoveatedOptions& options);
   // The earlier-readers barrier, the first timestamp and our descriptor set and pushes bound.
   void record_begin(VkCommandBuffer c, const FramePlan& plan);
-  // Compaction and the raycast of the compacted list.
-  Status record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan, const FoveatedOptions& options);
+  // Compaction and the raycast of the compacted list. mask_order: the raycaster writes each colour
+  // to its mask ray's slot of full_colours (what the reconstruction reads; no scatter pass),
+  // else in cast order to `colours` (cast_samples reads them back as the remote path's payload).
+  Status record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan, const FoveatedOptions& options,
+                     bool mask_order);
   // From full_colours (mask order) to the output image: coarse grid and its upsampling, the exact
   // region's reconstruction and temporal smoothing (one pass), readback copies.
   void record_reconstruction(VkCommandBuffer c, const FramePlan& plan, const FoveatedOptions& options);
@@ -432,7 +434,7 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(group_counts, blocks * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(out_pos, rays * 8ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(out_step, rays * 4ull, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(remap, rays * 4ull, storage, MemoryUse::device); !s) return s;
+  if (auto s = make(cast_index, rays * 4ull, storage, MemoryUse::device); !s) return s;
   if (auto s = make(count, 16, storage | VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                     MemoryUse::device); !s) return s;
   if (auto s = make(colours, rays * 4ull, storage, MemoryUse::device); !s) return s;
@@ -548,7 +550,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   r = vkAllocateDescriptorSets(dev, &ai, &set);
   if (r != VK_SUCCESS) return vk_error("foveated: vkAllocateDescriptorSets", r);
 
-  const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &remap, &count,
+  const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &cast_index, &count,
                                    &step_table, &neighbours, &colours, nullptr, &ring, &sums, nullptr, &full_colours,
                                    &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
@@ -630,7 +632,6 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   };
   if (auto s = pipeline({compact_count_spv, std::size(compact_count_spv)}, "compact_count", p_count); !s) return s;
   if (auto s = pipeline({compact_spv, std::size(compact_spv)}, "compact", p_compact); !s) return s;
-  if (auto s = pipeline({scatter_spv, std::size(scatter_spv)}, "scatter", p_scatter); !s) return s;
   if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct); !s) return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal); !s) return s;
@@ -798,7 +799,7 @@ void FoveatedRenderer::Impl::record_begin(VkCommandBuffer c, const FramePlan& pl
 }
 
 Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& camera, const FramePlan& plan,
-                                           const FoveatedOptions& options) {
+                                           const FoveatedOptions& options, bool mask_order) {
   Impl& m = *this;
   (void)plan;
   VkQueryPool q = m.queries.get();
@@ -831,7 +832,8 @@ Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& came
   GpuRays gr;
   gr.positions = m.out_pos.get();
   gr.step_factors = options.step_factors ? m.out_step.get() : VK_NULL_HANDLE;
-  gr.colours = m.colours.get();
+  gr.colours = mask_order ? m.full_colours.get() : m.colours.get();
+  gr.colour_index = mask_order ? m.cast_index.get() : VK_NULL_HANDLE;
   gr.count = m.rays;
   gr.count_buffer = m.count.get();
   RenderOptions ro = options.render;
@@ -862,21 +864,18 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   const Impl::FramePlan plan = m.plan_frame(changed || gaze.saccade, options);
 
   m.record_begin(c, plan);
-  if (auto s = m.record_cast(c, camera, plan, options); !s) return s;
+  // The colours land in mask order (compaction marks the rays not cast, the raycaster writes
+  // the others): no scatter pass (it cost about 1.1 ms per 1024^2 frame on lavapipe).
+  if (auto s = m.record_cast(c, camera, plan, options, true); !s) return s;
   compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
-  // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): colours
-  // to mask order; the coarse grid of the far periphery (with its own history), upsampled onto
-  // the pixels outside the exact region; then every pixel of the exact region from its natural
-  // neighbours (and its temporal mean).
+  // 3. Reconstruction (the renderer bound its own pipeline and set: bind ours again): the coarse
+  // grid of the far periphery (with its own history), upsampled onto the pixels outside the
+  // exact region; then every pixel of the exact region from its natural neighbours (and its
+  // temporal mean).
   VkPipelineLayout pl = m.layout.get();
   vkCmdBindDescriptorSets(c, VK_PIPELINE_BIND_POINT_COMPUTE, pl, 0, 1, &m.set, 0, nullptr);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc_coarse), &plan.pc_coarse);
-  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, m.p_scatter.get());
-  std::uint32_t sgroups = (m.rays + 63) / 64;
-  std::uint32_t sx = std::min<std::uint32_t>(sgroups, 65535u);
-  vkCmdDispatch(c, sx, (sgroups + sx - 1) / sx, 1);
-  compute_barrier(c, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   m.record_reconstruction(c, plan, options);
   return ok_status();
 }
@@ -1132,7 +1131,8 @@ Result<CastSamples> FoveatedRenderer::cast_samples(const Camera& camera, const G
   auto s = m.submit_and_wait(
       [&](VkCommandBuffer c) -> Status {
         m.record_begin(c, plan);
-        if (auto st = m.record_cast(c, camera, plan, options); !st) return st;
+        // Cast order (the payload's order), not mask order: behaviour as before.
+        if (auto st = m.record_cast(c, camera, plan, options, false); !st) return st;
         if (m.last_timed) {
           // No reconstruction passes: their timestamps close at the raycast's end, so the
           // frame's span (kQStart..kQTemporal) is compaction plus raycast. Unwritten, the
@@ -1276,7 +1276,7 @@ std::vector<std::uint32_t> mask_order_samples(const stippling::SamplingMask& mas
     } else {
       continue;  // nothing to show there yet: the reconstruction leaves the ray out
     }
-    if (col == kSampleNotCast) col ^= 1u;  // as the scatter pass does (shaders/scatter.comp)
+    if (col == kSampleNotCast) col ^= 1u;  // as the raycaster does in mask order (raycast.comp, kColourIndex)
     out[i] = col;
   }
   return out;

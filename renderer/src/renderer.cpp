@@ -20,7 +20,7 @@ namespace {
 // Must match shaders/raycast.comp.
 constexpr std::uint32_t kDense = 1u, kStepFactors = 2u, kEarlyTerm = 4u, kSkip = 8u, kShading = 16u,
                         kCountBuffer = 32u, kWriteImage = 64u, kWriteColours = 128u,
-                        kCountSamples = 256u;
+                        kCountSamples = 256u, kColourIndex = 512u;
 
 struct alignas(16) Params {
   float eye[4];
@@ -41,7 +41,7 @@ static_assert(std::has_single_bit(static_cast<unsigned>(kSkipBlockSize)), "the s
 
 enum Binding : std::uint32_t {
   kParams = 0, kVolume = 1, kTable = 2, kOccupancy = 3, kPositions = 4, kSteps = 5, kColours = 6, kImage = 7, kCount = 8,
-  kSamples = 9
+  kSamples = 9, kColourIndexBinding = 10
 };
 
 constexpr float kPiF = 3.14159265358979323846f;
@@ -203,7 +203,8 @@ struct Renderer::Impl {
   Status ensure_buffer(Buffer& b, VkDeviceSize size, VkBufferUsageFlags usage, MemoryUse use);
   void write_params(const Camera& camera, int w, int h, std::uint32_t ray_count, std::uint32_t flags,
                     const RenderOptions& o);
-  void bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples);
+  void bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples,
+            VkBuffer colour_index = VK_NULL_HANDLE);
   Status ensure_samples(std::size_t rays);
   void record_dispatch(VkCommandBuffer c, const RenderOptions& o, std::uint32_t gx, std::uint32_t gy,
                        VkBuffer indirect);
@@ -224,6 +225,7 @@ Status Renderer::Impl::create_pipeline() {
       {kImage, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
       {kCount, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
       {kSamples, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
+      {kColourIndexBinding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr},
   };
   VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
   li.bindingCount = static_cast<std::uint32_t>(bindings.size());
@@ -235,7 +237,7 @@ Status Renderer::Impl::create_pipeline() {
 
   std::vector<VkDescriptorPoolSize> sizes = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
                                              {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
-                                             {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 7},
+                                             {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 8},
                                              {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 1}};
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   pi.maxSets = kSlots;
@@ -511,7 +513,8 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   params.write(&p, sizeof(p), static_cast<std::size_t>(param_stride * slot));
 }
 
-void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples) {
+void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, VkBuffer count, bool count_samples,
+                          VkBuffer colour_index) {
   VkDescriptorBufferInfo ubo{params.get(), param_stride * slot, sizeof(Params)};
   VkDescriptorImageInfo vol{sampler.get(), volume_tex.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   VkDescriptorBufferInfo tab{table.get(), 0, VK_WHOLE_SIZE};
@@ -522,7 +525,8 @@ void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, 
   VkDescriptorImageInfo img{VK_NULL_HANDLE, output.view(), VK_IMAGE_LAYOUT_GENERAL};
   VkDescriptorBufferInfo cnt{count ? count : dummy.get(), 0, VK_WHOLE_SIZE};
   VkDescriptorBufferInfo smp{count_samples ? samples.get() : dummy.get(), 0, VK_WHOLE_SIZE};
-  std::vector<VkWriteDescriptorSet> w(10, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
+  VkDescriptorBufferInfo idx{colour_index ? colour_index : dummy.get(), 0, VK_WHOLE_SIZE};
+  std::vector<VkWriteDescriptorSet> w(11, VkWriteDescriptorSet{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET});
   auto fill = [&](std::size_t i, std::uint32_t binding, VkDescriptorType type, const VkDescriptorBufferInfo* b,
                   const VkDescriptorImageInfo* im) {
     w[i].dstSet = sets[slot];
@@ -542,6 +546,7 @@ void Renderer::Impl::bind(VkBuffer positions, VkBuffer steps, VkBuffer colours, 
   fill(7, kImage, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, nullptr, &img);
   fill(8, kCount, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &cnt, nullptr);
   fill(9, kSamples, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &smp, nullptr);
+  fill(10, kColourIndexBinding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, &idx, nullptr);
   vkUpdateDescriptorSets(ctx->device(), static_cast<std::uint32_t>(w.size()), w.data(), 0, nullptr);
 }
 
@@ -710,12 +715,13 @@ Status Renderer::record_rays(VkCommandBuffer cmd, const Camera& camera, int widt
   if (rays.count_buffer) flags |= kCountBuffer;
   if (rays.write_image) flags |= kWriteImage;
   if (rays.colours) flags |= kWriteColours;
+  if (rays.colours && rays.colour_index) flags |= kColourIndex;
   if (options.count_samples) {
     if (auto s = m.ensure_samples(rays.count); !s) return s;
     flags |= kCountSamples;
   }
   m.write_params(camera, width, height, rays.count, flags, options);
-  m.bind(rays.positions, rays.step_factors, rays.colours, rays.count_buffer, options.count_samples);
+  m.bind(rays.positions, rays.step_factors, rays.colours, rays.count_buffer, options.count_samples, rays.colour_index);
   std::uint32_t groups = (rays.count + kRaysPerGroup - 1) / kRaysPerGroup;
   std::uint32_t gx = std::min<std::uint32_t>(groups, 65535u);
   std::uint32_t gy = gx > 0 ? (groups + gx - 1) / gx : 0;

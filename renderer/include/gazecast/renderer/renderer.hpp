@@ -100,6 +100,10 @@ struct GpuRays {
   std::uint32_t count = 0;
   VkBuffer count_buffer = VK_NULL_HANDLE;
   bool write_image = false;  // also store each ray's colour at its pixel of output_image()
+  // Optional: ray i's colour goes to colours[colour_index[i]] instead of colours[i] (the foveated
+  // renderer's mask order, so no pass moves the colours there), and a colour equal to the
+  // foveated not-cast sentinel 0x00ff00ff is stored with its red channel's lowest bit flipped.
+  VkBuffer colour_index = VK_NULL_HANDLE;
 };
 inline constexpr std::uint32_t kRaysPerGroup = 64;
 inline constexpr std::uint32_t kRecordSlots = 4;
