@@ -96,6 +96,7 @@ struct FrameRecord {
   // waited for a CPU while a CPU sat idle was placed badly by the guest's scheduler; one whose
   // thread waited while other work ran lost the CPU to that work.
   double sys_idle_ms = -1, sys_other_ms = -1;
+  long minor_faults = -1, minor_faults_host = -1;  // AdaptiveFrame's (timed passes; the rest before the readback)
 };
 
 struct ModeRun {
@@ -513,6 +514,8 @@ int run(const AdaptBenchConfig& cfg) {
       r.measured_samples = f.measured_samples_per_ray;
       r.gpu_ms = f.gpu_ms;
       r.by = f.predicted_by;
+      r.minor_faults = f.minor_faults;
+      r.minor_faults_host = f.minor_faults_host;
       if (mode == gr::AdaptMode::none) {
         reference.push_back(std::move(f.image));
         r.psnr = quality::kPsnrCapDb;
@@ -545,7 +548,7 @@ int run(const AdaptBenchConfig& cfg) {
   csv << "mode,frame,t_s,frame_ms,predicted_ms,alternative_ms,step_factor,resolution_scale,foveation_scale,passes,"
          "estimated_samples_per_ray,predictor_ms,psnr_db,ssim,tf_change,estimated_shaded_per_ray,estimated_jumps_per_ray,"
          "measured_samples_per_ray,timestamp_ms,krls_ms,linear_ms,combined_ms,cpu_run_ms,cpu_wait_ms,geometric_ms,"
-         "sys_idle_ms,sys_other_ms\n";
+         "sys_idle_ms,sys_other_ms,minor_faults,minor_faults_host\n";
   std::printf("\n%-11s %8s %8s %8s %8s %8s | %7s %8s %6s | %6s %6s %6s | %7s %6s %8s\n", "mode", "min", "p5", "median",
               "p95", "max", "rmse", "max_over", "over", "step", "res", "fov", "err_med", "p95", "pred_ms");
   for (auto& run : runs) {
@@ -574,7 +577,8 @@ int run(const AdaptBenchConfig& cfg) {
           << r.passes << ',' << r.est_samples << ',' << r.predictor_ms << ',' << r.psnr << ',' << r.ssim << ','
           << r.tf_change << ',' << r.est_shaded << ',' << r.est_jumps << ',' << r.measured_samples << ',' << r.gpu_ms
           << ',' << r.by[0] << ',' << r.by[1] << ',' << r.by[2] << ',' << r.cpu_run_ms << ',' << r.cpu_wait_ms << ','
-          << r.by[3] << ',' << r.sys_idle_ms << ',' << r.sys_other_ms << '\n';
+          << r.by[3] << ',' << r.sys_idle_ms << ',' << r.sys_other_ms << ',' << r.minor_faults << ','
+          << r.minor_faults_host << '\n';
     }
     const double n = static_cast<double>(run.frames.size());
     auto med = [](std::vector<double> v) { return v.empty() ? -1.0 : percentile(std::move(v), 50); };
@@ -602,6 +606,25 @@ int run(const AdaptBenchConfig& cfg) {
         {"predictor_ms_distribution", dist_json(pred_ms)},
     };
     if (cfg.foveated) j["mean_foveation_scale"] = fovs / n;
+    {
+      // Host work that varies per frame: page faults inside the timed passes are time the frame
+      // pays and no feature predicts; the steady state (after the first 3 frames, not at a
+      // transfer-function switch, whose new tables are fresh memory) should have none.
+      std::vector<double> timed, host;
+      long steady_timed = 0, steady_host = 0;
+      int steady = 0;
+      for (std::size_t i = 0; i < run.frames.size(); ++i) {
+        const auto& r = run.frames[i];
+        timed.push_back(static_cast<double>(r.minor_faults));
+        host.push_back(static_cast<double>(r.minor_faults_host));
+        if (i >= 3 && !r.tf_change) steady_timed += r.minor_faults, steady_host += r.minor_faults_host, ++steady;
+      }
+      j["minor_faults"] = {{"timed", dist_json(timed)},
+                           {"host", dist_json(host)},
+                           {"steady_state_frames", steady},
+                           {"steady_state_timed_total", steady_timed},
+                           {"steady_state_host_total", steady_host}};
+    }
     // Every predictor's error on the same frames (only the active one chose the knobs), with the
     // sd of its log error: the quantity the margin and so the RMSE follow (docs/benchmarks/adapt.md).
     nlohmann::json by = nlohmann::json::object();

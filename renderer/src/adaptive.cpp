@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <sys/resource.h>
+
 #include "gazecast/foveation/acuity.hpp"
 #include "gazecast/renderer/gpu_resources.hpp"
 
@@ -13,6 +15,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// The process's minor page faults so far (all threads, lavapipe's workers included).
+long minor_faults_now() {
+  rusage u{};
+  return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_minflt : 0;
+}
 
 }  // namespace
 
@@ -124,6 +132,7 @@ struct AdaptiveRenderer::Impl {
   struct PassResult {
     double ms = 0;
     double gpu_ms = -1;
+    long minor_faults = 0;  // while the pass was recorded, submitted and waited for
     std::uint32_t rays = 0;
     double samples_per_ray = -1;  // count_samples only
   };
@@ -133,12 +142,13 @@ struct AdaptiveRenderer::Impl {
     ro.step_scale = static_cast<float>(k.step_factor);
     ro.readback = false;
     ro.count_samples = options.count_samples;
+    const long faults0 = minor_faults_now();
     if (!foveated()) {
       auto sz = cast_size(k);
       auto f = renderer->render(camera, sz[0], sz[1], ro);
       if (!f) return f.error();
-      return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, static_cast<std::uint32_t>(sz[0] * sz[1]),
-                        f->stats.samples_per_ray};
+      return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, minor_faults_now() - faults0,
+                        static_cast<std::uint32_t>(sz[0] * sz[1]), f->stats.samples_per_ray};
     }
     FoveatedOptions fo = options.foveated;
     fo.render = ro;
@@ -147,7 +157,7 @@ struct AdaptiveRenderer::Impl {
     const FoveationLevel& lv = levels[static_cast<std::size_t>(std::clamp(k.foveation_level, 0, static_cast<int>(levels.size()) - 1))];
     auto f = lv.renderer->render(camera, gaze, fo);
     if (!f) return f.error();
-    return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, 0u, f->stats.samples_per_ray};
+    return PassResult{f->stats.cpu_ms, f->stats.frame_gpu_ms, minor_faults_now() - faults0, 0u, f->stats.samples_per_ray};
   }
 
   // Untimed: copies the shown image (GENERAL layout) to the host.
@@ -287,6 +297,7 @@ void AdaptiveRenderer::observe(const AdaptivePlan& plan, const Knobs& shown, dou
 }
 
 Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeInput& gaze, bool readback) {
+  const long faults0 = minor_faults_now();
   AdaptivePlan p = plan(camera, gaze);
   AdaptiveFrame f;
   f.situation = p.situation;
@@ -300,6 +311,7 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
   f.gpu_ms = first->gpu_ms;
   f.rays = first->rays;
   f.measured_samples_per_ray = first->samples_per_ray;
+  f.minor_faults = first->minor_faults;
   double extra_ms = 0;
   auto t_train = Clock::now();
   if (impl_->options.mode == AdaptMode::two_pass) {
@@ -313,6 +325,7 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
       if (!second) return second.error();
       t_train = Clock::now();
       f.frame_ms += second->ms;
+      f.minor_faults += second->minor_faults;
       f.gpu_ms = f.gpu_ms > 0 && second->gpu_ms > 0 ? f.gpu_ms + second->gpu_ms : -1;
       for (std::size_t i = 0; i < f.predicted_by.size(); ++i) {
         f.predicted_by[i] = f.predicted_by[i] > 0 && by2[i] > 0 ? f.predicted_by[i] + by2[i] : -1;
@@ -337,6 +350,7 @@ Result<AdaptiveFrame> AdaptiveRenderer::render(const Camera& camera, const GazeI
   f.estimated_shaded_per_ray = std::max(0.0, lv.shaded_per_ray) / std::max(f.knobs.step_factor, 1e-3);
   f.estimated_jumps_per_ray = lv.jumps_per_ray;
   if (impl_->foveated()) f.rays = static_cast<std::uint32_t>(lv.rays);
+  f.minor_faults_host = minor_faults_now() - faults0 - f.minor_faults;
   if (readback) {
     auto img = impl_->read_back(f.knobs);
     if (!img) return img.error();

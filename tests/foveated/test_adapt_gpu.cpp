@@ -314,6 +314,42 @@ TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
   EXPECT_LT(r.work[sw], 0.6 * base.work[sw]) << "the frame of the switch";
 }
 
+// The frame's own variance: host work in the timed part that differs from frame to frame. A
+// minor page fault there (a first touch of fresh memory: a buffer or image allocated for the
+// frame, a vector grown) is time the frame pays and no feature of the cost model sees. After the
+// first frames, at frames without a transfer-function switch (its tables are fresh buffers), the
+// passes must fault nothing; a frame cast at a new size (a new output image) shows the counter
+// sees such memory.
+TEST(AdaptGpu, TheTimedPassTouchesNoFreshMemoryInTheSteadyState) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  const auto path = short_sequence(tmp.path);
+  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
+  gr::AdaptiveOptions o;
+  o.mode = gr::AdaptMode::none;
+  o.config.target_ms = 1000;
+  auto none = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, {}, 0, o).value();
+  Replay r = replay(renderer, none, path, 12);
+  ASSERT_GT(r.frames.size(), 40u);
+  long steady = 0;
+  int counted = 0;
+  for (std::size_t i = 3; i < r.frames.size(); ++i) {
+    ASSERT_GE(r.frames[i].minor_faults, 0) << "frame " << i << ": not counted";
+    if (path.transfer_function_key_at(r.t[i]) != path.transfer_function_key_at(r.t[i - 1])) continue;
+    EXPECT_EQ(r.frames[i].minor_faults, 0) << "frame " << i << " at t " << r.t[i];
+    steady += r.frames[i].minor_faults;
+    ++counted;
+  }
+  std::printf("steady state: %ld minor faults in the timed passes of %d frames\n", steady, counted);
+  // The same renderer at another size: the first frame draws into a new output image.
+  auto other = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize + 64, kSize + 64, {}, 0, o).value();
+  auto f = other.render(path.camera_at(r.t.back()), {kSize / 2.0, kSize / 2.0, false}, false).value();
+  EXPECT_GT(f.minor_faults, 0) << "a frame into a fresh image";
+}
+
 // The warm start: prime() renders the first view at prime_knobs() and trains the predictor, so
 // the first frame shown is predicted and planned from the model and that measurement; without
 // it the first frame has no prediction and is drawn at start_step.

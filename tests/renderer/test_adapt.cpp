@@ -144,14 +144,28 @@ struct RunResult {
   std::vector<double> ms, step;
 };
 
+// The machine's noise: normal around 1 of sd `sd`, and with probability `preempt_p` a frame that lost
+// a core for part of its time (x 1 to 1.6, uniform), as the logged runs' tail (docs/benchmarks/adapt.md).
+struct SimNoise {
+  double sd = 0.02;
+  double preempt_p = 0;
+  unsigned seed = 11;
+};
+
 RunResult simulate(gr::AdaptMode mode, double target, int frames, int jump_at, int slow_at,
-                   gr::PredictorKind kind = gr::PredictorKind::krls) {
-  gr::AdaptConfig cfg;
+                   gr::PredictorKind kind = gr::PredictorKind::krls, SimNoise sn = {},
+                   gr::AdaptConfig cfg = gr::AdaptConfig{}) {
   cfg.target_ms = target;
   gr::AdaptController ctl(cfg);
   gr::CostPredictor pred(kind);
-  std::mt19937 rng(11);
-  std::normal_distribution<double> noise(1.0, 0.02);
+  std::mt19937 rng(sn.seed);
+  std::normal_distribution<double> base_noise(1.0, sn.sd);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto noise = [&](std::mt19937& g) {
+    double f = std::max(0.3, base_noise(g));
+    if (sn.preempt_p > 0 && u(g) < sn.preempt_p) f *= 1.0 + 0.6 * u(g);
+    return f;
+  };
   RunResult out;
   for (int i = 0; i < frames; ++i) {
     gr::FrameSituation s;
@@ -229,6 +243,47 @@ TEST_P(AdaptControllerByPredictor, PredictiveHoldsTheTargetThroughAVisibleJump) 
 INSTANTIATE_TEST_SUITE_P(Kinds, AdaptControllerByPredictor,
                          ::testing::Values(gr::PredictorKind::krls, gr::PredictorKind::combined, gr::PredictorKind::geometric),
                          [](const auto& param_info) { return std::string(gr::to_string(param_info.param)); });
+
+// The margin on a noisy machine (predictive mode, the combined predictor, a 4x jump in work at
+// frame 100, six seeds pooled, the first 20 frames left out): frames over T, RMSE, median frame.
+struct NoisyHold {
+  double over = 0, rmse = 0, median = 0;
+};
+NoisyHold hold_on_noise(const gr::AdaptConfig& cfg, SimNoise sn = {0.06, 0.05, 0}) {
+  const double target = 100.0;
+  std::vector<double> frames;
+  int over = 0;
+  double se = 0;
+  for (unsigned seed : {3u, 5u, 7u, 13u, 17u, 19u}) {
+    auto r = simulate(gr::AdaptMode::predictive, target, 200, 100, 1 << 30, gr::PredictorKind::combined, {sn.sd, sn.preempt_p, seed}, cfg);
+    for (std::size_t i = 20; i < r.ms.size(); ++i) {
+      frames.push_back(r.ms[i] / target);
+      over += r.ms[i] > target;
+      se += (r.ms[i] - target) * (r.ms[i] - target);
+    }
+  }
+  const double n = static_cast<double>(frames.size());
+  std::sort(frames.begin(), frames.end());
+  return {over / n, std::sqrt(se / n) / target, frames[frames.size() / 2]};
+}
+
+TEST(AdaptController, TheMarginHoldsFivePercentOverOnANoisyMachineWithoutWastingTheBudget) {
+  // 5% jitter and 2% of frames preempted: the default margin keeps <= 5% of frames over T with
+  // the median frame at 0.89 T or above. Too narrow a margin (z 1.5) leaves 6-7% over; too wide
+  // (z 2) puts the median frame at 0.88 T; the earlier 1.75 over 24 frames left 5.6% over.
+  const NoisyHold h = hold_on_noise(gr::AdaptConfig{}, {0.05, 0.02, 0});
+  std::printf("default margin: %.1f%% over, RMSE %.1f%% of T, median frame %.3f T\n", 100 * h.over, 100 * h.rmse, h.median);
+  EXPECT_LE(h.over, 0.05);
+  EXPECT_GE(h.median, 0.89);
+  // Heavier noise (6% jitter, 5% preempted) widens the margin with it: still near T's tail, not at
+  // the floor of 0.6 T.
+  const NoisyHold heavy = hold_on_noise(gr::AdaptConfig{}, {0.06, 0.05, 0});
+  std::printf("heavier noise: %.1f%% over, RMSE %.1f%% of T, median frame %.3f T\n", 100 * heavy.over, 100 * heavy.rmse,
+              heavy.median);
+  EXPECT_LT(heavy.median, h.median);
+  EXPECT_GT(heavy.median, 0.8);
+  EXPECT_LE(heavy.over, 0.10);
+}
 
 TEST(AdaptPredictor, GeometricIsTheMeanAndCombinedWeighsEachByItsRecentErrors) {
   gr::CostPredictor p(gr::PredictorKind::combined);
@@ -391,10 +446,11 @@ TEST(AdaptController, ASeededFrameIsTheFrameBeforeButNotInTheMargin) {
   EXPECT_NEAR(last.plan(gr::AdaptMode::last_frame, s, pred).step_factor,
               std::max(cfg.finer_limit, 25.0 / (cfg.last_frame_aim * cfg.target_ms)), 1e-9);
   // The margin's learning frames start with the first shown frame: after seeding, the first
-  // margin_learning_frames observed ratios are still left out, so five more make five ratios, too
-  // few for a margin (six), and the aim stays at the start aim (with six: T / 1.2).
+  // margin_learning_frames observed ratios are still left out, so margin_window / 4 - 1 more are
+  // too few for a margin (it needs margin_window / 4), and the aim stays at the start aim (with
+  // one more: T / 1.2).
   for (int i = 0; i < cfg.margin_learning_frames; ++i) warm.observe(start, 100.0, 100.0, gr::CostPredictor::work(s, start));
-  for (int i = 0; i < 5; ++i) warm.observe(start, 120.0, 100.0, gr::CostPredictor::work(s, start));
+  for (int i = 0; i < cfg.margin_window / 4 - 1; ++i) warm.observe(start, 120.0, 100.0, gr::CostPredictor::work(s, start));
   EXPECT_EQ(warm.aim_ms(), cfg.start_aim * cfg.target_ms);
   warm.observe(start, 120.0, 100.0, gr::CostPredictor::work(s, start));
   EXPECT_NEAR(warm.aim_ms(), cfg.target_ms / 1.2, 1e-9);

@@ -146,13 +146,18 @@ struct AdaptConfig {
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
   // m is the median and s the robust deviation (1.4826 x the median absolute deviation) of the
-  // log of the last margin_window measured / predicted ratios (at most T, at least 0.6 T). z =
-  // 1.645 would leave 5% of frames over T for log-normal errors; the errors have heavier tails
-  // (1.645 left 7% of the unit test's frames over T, 1.7-2 left under 5%). Median and MAD let one
-  // preempted frame widen the margin by little instead of for the whole window (a quantile near
-  // the top of 24 ratios is their maximum).
-  double margin_z = 1.75;
-  int margin_window = 24;
+  // log of the last margin_window measured / predicted ratios (at most T, at least 0.6 T). Median
+  // and MAD let one preempted frame widen the margin by little instead of for the whole window (a
+  // quantile near the top of the window is its largest ratios: replayed, q95 over 40 frames had a
+  // higher RMSE at more frames over T than this rule). z = 1.7 over 40 frames (session 9; before:
+  // 1.75 over 24) was chosen offline, before any timed run, by replaying the logged predictions
+  // and frame times of 82 recorded predictive runs (scripts/adapt_margin_replay.py): RMSE 19.9 ->
+  // 19.7% of T and frames over T 4.7 -> 4.3% pooled, both lower on each sequence. The longer
+  // window is what helps (the median of 12 frames follows the last frames' noise: 6% over); no
+  // rule tried lowers the RMSE by more than a point at <= 5% over: the logged log error (sd 0.10,
+  // p95 0.14) is what the RMSE pays for (docs/benchmarks/adapt.md, "Session 9").
+  double margin_z = 1.7;
+  int margin_window = 40;
   int margin_learning_frames = 4;  // the first frames' errors are the regressor learning: not counted
   double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
   double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T

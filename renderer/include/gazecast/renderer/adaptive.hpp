@@ -69,6 +69,12 @@ struct AdaptiveFrame {
   double estimated_jumps_per_ray = 0;
   double measured_samples_per_ray = -1; // count_samples: what the shown pass took (-1: not counted)
   std::uint32_t rays = 0;               // rays cast by the shown pass
+  // Minor page faults of the whole process (getrusage: lavapipe's threads included) while the
+  // frame's passes ran (submit -> fence, the timed part: a first touch of fresh memory there is
+  // time the frame pays and its prediction does not see) and over the rest of render() before
+  // the readback (cost estimate, plan, training). -1: not counted.
+  long minor_faults = -1;
+  long minor_faults_host = -1;
   ImageRGBA8 image;                     // readback only: viewport size (scaled up if cast smaller)
 };
 
