@@ -283,7 +283,11 @@ bench_faults() {
 # renders, `primed` in the JSON; `--no-prime` is the earlier cold start) and the combined predictor
 # weighs KRLS and linear by their recent errors (`--predictor geometric` is the earlier plain mean);
 # the CSVs gain geometric_ms, sys_idle_ms and sys_other_ms (the machine's idle and other CPU time
-# during each frame). The block's commands are unchanged.
+# during each frame). The block's commands are unchanged. Since session 9 (2ed163e) the predictive
+# margin is median + 1.7 robust deviations of the last 40 log ratios (was 1.75 of 24; chosen by
+# scripts/adapt_margin_replay.py on the logged runs, no timing) and the CSVs gain minor_faults and
+# minor_faults_host (page faults in the frame's timed passes / the rest of its host work); commands
+# and run time unchanged.
 bench_adapt() {
   need gazecast-bench
   local s t
