@@ -22,6 +22,8 @@
 #include <random>
 #include <thread>
 
+#include <sys/resource.h>
+
 #include <nlohmann/json.hpp>
 
 #include "benches.hpp"
@@ -109,6 +111,15 @@ struct RemoteConfig {
 };
 
 constexpr int kContentAlpha = 26;
+
+// Minor page faults of the calling thread so far: a fresh page costs 10-30 us on this VM, and
+// a frame that faults in a picture's pages pays for it on its gaze-to-photon path; unlike a
+// time, the count does not depend on the load.
+double thread_minor_faults() {
+  rusage u{};
+  if (getrusage(RUSAGE_THREAD, &u) != 0) return NAN;
+  return static_cast<double>(u.ru_minflt);
+}
 
 struct RunResult;
 nlohmann::json timeline_json(const std::vector<RunResult>& rounds);
@@ -215,6 +226,9 @@ struct FrameRecord {
   double gpu_reconstruct_ms = NAN, gpu_temporal_ms = NAN, gpu_upsample_ms = NAN;
   // H.264 modes: the client's decode and YUV-to-RGBA conversion of the shown picture (ms).
   double decode_ms = NAN, convert_ms = NAN;
+  // The client's minor page faults from the frame's payload to its picture (samples: decode,
+  // mask order, reconstruct_samples with its read-back; H.264: decode and YUV-to-RGBA).
+  double faults = NAN;
   // samples over x264-levels: the decode's stages (LevelSamplesCoder::Stages; NaN on a frame
   // not decoded).
   double level_x264_ms = NAN, level_convert_ms = NAN, level_assign_ms = NAN, level_pack_ms = NAN;
@@ -250,6 +264,7 @@ struct RunResult {
   // modes; the samples server runs none), first to last.
   std::vector<double> gpu_raycast_ms, gpu_reconstruct_ms, gpu_temporal_ms, gpu_upsample_ms, gpu_frame_ms;
   std::vector<double> fence_ms;  // the render's submit to fence
+  std::vector<double> server_faults;  // minor page faults of the server's render and encode
   std::vector<ServerStamps> stamps;  // per frame served
   std::vector<FrameRecord> frames;
   gc::RemoteServerCounters server;
@@ -341,6 +356,7 @@ void serve(const Shared& sh, const std::string& mode, int frames, gc::RemoteServ
       const int k = static_cast<int>(g->seq);
       if (k >= frames) break;  // the client's goodbye
       const auto t0 = std::chrono::steady_clock::now();
+      const double faults0 = thread_minor_faults();
       const gr::Camera cam = camera_at(sh.base_camera, cfg, k);
       gr::GazeInput gi{g->x_px, g->y_px, g->saccade};
       gc::SentFrame sent;
@@ -394,6 +410,7 @@ void serve(const Shared& sh, const std::string& mode, int frames, gc::RemoteServ
         t_encode = std::chrono::steady_clock::now();
         sent = server.send_datagrams(dgs).value();
       }
+      result.server_faults.push_back(thread_minor_faults() - faults0);
       result.bytes.push_back(static_cast<double>(sent.bytes));
       const auto t_sent = std::chrono::steady_clock::now();
       auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
@@ -485,6 +502,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss, int f
         auto fr = client.receive_frame(kFrameTimeoutUs).value();
         if (fr) {
           const auto t0 = std::chrono::steady_clock::now();
+          const double faults0 = thread_minor_faults();
           std::vector<std::uint32_t> colours;
           if (fr->info.coder == gc::SamplesCoder::x264_levels) {
             if (!levels) levels.emplace(gc::LevelSamplesCoder::create(*sh.mask, wall_fovea(), gc::LevelCoderOptions{}).value());
@@ -515,6 +533,7 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss, int f
           auto img = recon.reconstruct_samples({fr->info.gaze_x, fr->info.gaze_y, fr->info.restart_history, colours, &storage}, show)
                          .value();
           const auto t2 = std::chrono::steady_clock::now();
+          rec.faults = thread_minor_faults() - faults0;
           const double recon_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();
           rec.wire_ms = static_cast<double>(fr->done_us - fr->first_us) / 1000.0;
           rec.order_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -577,11 +596,13 @@ RunResult run_mode(const Shared& sh, const std::string& mode, double loss, int f
             if (f.frame_index != static_cast<std::uint32_t>(k)) continue;
             done = true;
             const auto d0 = std::chrono::steady_clock::now();
+            const double faults0 = thread_minor_faults();
             auto pics = decoder.decode(f.data.annex_b.data(), f.data.annex_b.size());
             if (!pics || pics->empty()) break;
             const auto d1 = std::chrono::steady_clock::now();
             auto rgba = encoder::yuv420_to_rgba(pics->back().picture.view());
             if (!rgba) break;
+            rec.faults = thread_minor_faults() - faults0;
             rec.decode_ms = std::chrono::duration<double, std::milli>(d1 - d0).count();
             rec.convert_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - d1).count();
             rec.shown = true;
@@ -1266,6 +1287,7 @@ int run(const RemoteConfig& cfg_in) {
       append(clean.gpu_upsample_ms, run.gpu_upsample_ms);
       append(clean.gpu_frame_ms, run.gpu_frame_ms);
       append(clean.fence_ms, run.fence_ms);
+      append(clean.server_faults, run.server_faults);
       clean.damaged += run.damaged;
       clean.server.datagrams_sent += run.server.datagrams_sent;
       clean.server.retransmitted += run.server.retransmitted;
@@ -1339,12 +1361,14 @@ int run(const RemoteConfig& cfg_in) {
         breakdown["levels_decode_unpack_ms"] = dist(&FrameRecord::level_pack_ms);
       }
     }
+    breakdown["minor_faults"] = dist(&FrameRecord::faults);
     nlohmann::json server_breakdown{{"render_ms", to_json(summarize(clean.server_render_ms))},
                                     {"encode_ms", to_json(summarize(clean.server_encode_ms))},
                                     {"send_ms", to_json(summarize(clean.server_send_ms))}};
     server_breakdown["gpu_raycast_ms"] = to_json(summarize(clean.gpu_raycast_ms));
     server_breakdown["gpu_frame_ms"] = to_json(summarize(clean.gpu_frame_ms));
     server_breakdown["submit_to_fence_ms"] = to_json(summarize(clean.fence_ms));
+    server_breakdown["minor_faults"] = to_json(summarize(clean.server_faults));
     if (!clean.gpu_temporal_ms.empty()) {
       server_breakdown["gpu_reconstruct_ms"] = to_json(summarize(clean.gpu_reconstruct_ms));
       server_breakdown["gpu_temporal_ms"] = to_json(summarize(clean.gpu_temporal_ms));

@@ -302,6 +302,206 @@ void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const st
       for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = 128.0f;
 }
 
+namespace {
+
+// A written cell's mean in 8.8 fixed point (n rays, their sum of one channel), rounded half up;
+// 0 for an empty cell. Most cells hold one ray or none: no division for them.
+std::uint32_t mean_8_8(std::uint32_t sum, std::uint32_t n) {
+  if (n > 1) [[unlikely]]
+    return static_cast<std::uint32_t>((static_cast<std::uint64_t>(sum) * 256 + n / 2) / n);
+  return sum << 8;
+}
+
+// floor(x / w) for w in 0..4 without a division (0 for w = 0): x * 0xAAAAAAAB >> 33 is x / 3
+// for every 32-bit x.
+std::uint32_t div_upto4(std::uint32_t x, std::uint32_t w) {
+  static constexpr std::uint64_t kMul[5] = {0, 1, 1, 0xAAAAAAABull, 1};
+  static constexpr int kShift[5] = {0, 0, 1, 33, 2};
+  return static_cast<std::uint32_t>((x * kMul[w]) >> kShift[w]);
+}
+
+// floor(x / w) for x < 2^40, 0 < w < 2^20, as a double division: the quotient's rounding
+// cannot cross an integer (the exact quotient is an integer or at least 1/w from one, and
+// its ulp is far below that), so it is exact, and cheaper than a 64-bit integer division.
+std::uint32_t div_exact(std::uint64_t x, std::uint64_t w) {
+  return static_cast<std::uint32_t>(static_cast<double>(x) / static_cast<double>(w));
+}
+
+// The push's source for fine column (or row) x of a level from a coarser one of `coarse` cells:
+// the bilinear position (x + 0.5) / 2 - 0.5 in quarters, clamped into the coarser level, as
+// {first cell, weight of the next one in quarters (0, 1 or 3), the next cell}.
+std::array<int, 3> push_source(int x, int coarse) {
+  const int f = std::clamp(2 * x - 1, 0, 4 * (coarse - 1));
+  const int x0 = f >> 2;
+  return {x0, f & 3, std::min(x0 + 1, coarse - 1)};
+}
+
+// One window's tile of fill_level_picture (tiles are disjoint). Written and empty cells are
+// mixed at random in a stippled mask, so the loops select rather than branch on them.
+void fill_window_fixed(const LevelLayout& layout, const LevelWindow& win, std::span<const std::uint32_t> sum,
+                       std::span<const std::uint16_t> count, ImageRGBA8& pic, LevelFillScratch& s) {
+  const int PW = layout.picture_width();
+  const int tw = round16(win.cells_w), th = round16(win.cells_h);
+  std::size_t n_levels = 0;
+  auto level = [&](int w, int h) -> LevelFillScratch::Level& {
+    if (s.levels.size() <= n_levels) s.levels.emplace_back();
+    auto& lv = s.levels[n_levels++];
+    lv.w = w;
+    lv.h = h;
+    lv.c.resize(static_cast<std::size_t>(w) * h * 3);
+    lv.wt.resize(static_cast<std::size_t>(w) * h);
+    return lv;
+  };
+  // Pull, first halving: from the picture's cells (the tile is a multiple of 16, so every
+  // coarser cell has four), each written cell counting once with its mean.
+  {
+    auto& up = level(tw / 2, th / 2);
+    for (int uy = 0; uy < up.h; ++uy) {
+      const std::size_t row0 = static_cast<std::size_t>(win.pic_y + 2 * uy) * PW + win.pic_x;
+      for (int ux = 0; ux < up.w; ++ux) {
+        std::uint32_t w = 0, c0 = 0, c1 = 0, c2 = 0;
+        const std::size_t first = row0 + 2 * static_cast<std::size_t>(ux);
+        const std::size_t cells[4] = {first, first + 1, first + PW, first + PW + 1};
+        for (const std::size_t p : cells) {
+          const std::uint32_t n = count[p];
+          w += n != 0 ? 1u : 0u;
+          if (n > 1) [[unlikely]] {
+            c0 += mean_8_8(sum[p * 3 + 0], n);
+            c1 += mean_8_8(sum[p * 3 + 1], n);
+            c2 += mean_8_8(sum[p * 3 + 2], n);
+          } else {  // one ray's colour, or 0 for none
+            c0 += sum[p * 3 + 0] << 8;
+            c1 += sum[p * 3 + 1] << 8;
+            c2 += sum[p * 3 + 2] << 8;
+          }
+        }
+        const std::size_t u = static_cast<std::size_t>(uy) * up.w + ux;
+        up.wt[u] = w;
+        up.c[u * 3 + 0] = static_cast<std::uint16_t>(div_upto4(c0 + w / 2, w));
+        up.c[u * 3 + 1] = static_cast<std::uint16_t>(div_upto4(c1 + w / 2, w));
+        up.c[u * 3 + 2] = static_cast<std::uint16_t>(div_upto4(c2 + w / 2, w));
+      }
+    }
+  }
+  // Further halvings: each coarser cell the mean of its finer cells weighted by their written cells.
+  while (s.levels[n_levels - 1].w > 1 || s.levels[n_levels - 1].h > 1) {
+    const int lw = s.levels[n_levels - 1].w, lh = s.levels[n_levels - 1].h;
+    auto& up = level((lw + 1) / 2, (lh + 1) / 2);
+    const auto& lo = s.levels[n_levels - 2];  // after level(): emplace_back may move the levels
+    for (int uy = 0; uy < up.h; ++uy)
+      for (int ux = 0; ux < up.w; ++ux) {
+        std::uint64_t w = 0, c0 = 0, c1 = 0, c2 = 0;
+        for (int y = 2 * uy; y < std::min(2 * uy + 2, lh); ++y)
+          for (int x = 2 * ux; x < std::min(2 * ux + 2, lw); ++x) {
+            const std::size_t q = static_cast<std::size_t>(y) * lw + x;
+            const std::uint64_t lwt = lo.wt[q];
+            w += lwt;
+            c0 += lwt * lo.c[q * 3 + 0];
+            c1 += lwt * lo.c[q * 3 + 1];
+            c2 += lwt * lo.c[q * 3 + 2];
+          }
+        const std::size_t u = static_cast<std::size_t>(uy) * up.w + ux;
+        up.wt[u] = static_cast<std::uint32_t>(w);
+        if (w == 0) continue;
+        up.c[u * 3 + 0] = static_cast<std::uint16_t>(div_exact(c0 + w / 2, w));
+        up.c[u * 3 + 1] = static_cast<std::uint16_t>(div_exact(c1 + w / 2, w));
+        up.c[u * 3 + 2] = static_cast<std::uint16_t>(div_exact(c2 + w / 2, w));
+      }
+  }
+  auto& top = s.levels[n_levels - 1];
+  if (top.wt[0] == 0) std::fill(top.c.begin(), top.c.end(), std::uint16_t{128 << 8});
+  // Push: each empty cell of a level from the coarser one, rows blended first (s.row), then
+  // columns; quarters in both, so the 16ths round once per level.
+  auto push_cols = [&](int fine_w, int coarse_w) {
+    s.cols.resize(static_cast<std::size_t>(fine_w));
+    for (int x = 0; x < fine_w; ++x) {
+      const auto [x0, wx1, x1] = push_source(x, coarse_w);
+      s.cols[static_cast<std::size_t>(x)] = {static_cast<std::uint32_t>(x0) * 3, static_cast<std::uint32_t>(wx1),
+                                             static_cast<std::uint32_t>(x1) * 3};
+    }
+  };
+  auto push_row = [&](const LevelFillScratch::Level& up, int y) {
+    const auto [y0, wy1, y1] = push_source(y, up.h);
+    const std::uint32_t wy0 = 4u - static_cast<std::uint32_t>(wy1);
+    const std::uint16_t* r0 = up.c.data() + static_cast<std::size_t>(y0) * up.w * 3;
+    const std::uint16_t* r1 = up.c.data() + static_cast<std::size_t>(y1) * up.w * 3;
+    s.row.resize(static_cast<std::size_t>(up.w) * 3);
+    for (std::size_t i = 0; i < s.row.size(); ++i) s.row[i] = wy0 * r0[i] + static_cast<std::uint32_t>(wy1) * r1[i];
+  };
+  auto blend = [&](int x, int c) {
+    const auto& col = s.cols[static_cast<std::size_t>(x)];
+    return ((4u - col[1]) * s.row[col[0] + static_cast<std::uint32_t>(c)] + col[1] * s.row[col[2] + static_cast<std::uint32_t>(c)] + 8u) >> 4;
+  };
+  for (int n = static_cast<int>(n_levels) - 2; n >= 0; --n) {
+    auto& lo = s.levels[static_cast<std::size_t>(n)];
+    const auto& up = s.levels[static_cast<std::size_t>(n) + 1];
+    push_cols(lo.w, up.w);
+    for (int y = 0; y < lo.h; ++y) {
+      push_row(up, y);
+      for (int x = 0; x < lo.w; ++x) {
+        const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
+        const bool written = lo.wt[q] > 0;
+        for (int c = 0; c < 3; ++c) {
+          const std::uint32_t b = blend(x, c);
+          lo.c[q * 3 + c] = written ? lo.c[q * 3 + c] : static_cast<std::uint16_t>(b);
+        }
+      }
+    }
+  }
+  // The tile's cells: written ones their mean rounded half up, empty ones the push from the
+  // first halving.
+  const auto& up = s.levels.front();
+  const int cw = up.w;  // tw / 2: fine column 2i blends coarse i - 1 and i (1:3), 2i + 1 coarse i and i + 1 (3:1)
+  s.fine.resize(static_cast<std::size_t>(tw) * 3);
+  for (int y = 0; y < th; ++y) {
+    push_row(up, y);
+    const std::uint32_t* t = s.row.data();
+    std::uint8_t* f = s.fine.data();
+    auto out = [](std::uint32_t sixteenths) { return static_cast<std::uint8_t>((((sixteenths + 8u) >> 4) + 128u) >> 8); };
+    for (int i = 0; i < cw; ++i) {
+      const std::size_t l = static_cast<std::size_t>(i > 0 ? i - 1 : 0) * 3, m = static_cast<std::size_t>(i) * 3,
+                        r = static_cast<std::size_t>(i + 1 < cw ? i + 1 : i) * 3;
+      for (int c = 0; c < 3; ++c) {
+        f[(2 * static_cast<std::size_t>(i)) * 3 + c] = out(t[l + c] + 3 * t[m + c]);
+        f[(2 * static_cast<std::size_t>(i) + 1) * 3 + c] = out(3 * t[m + c] + t[r + c]);
+      }
+    }
+    const std::size_t row = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x;
+    std::uint8_t* px = pic.pixels.data() + row * 4;
+    const std::uint32_t* sm = sum.data() + row * 3;
+    const std::uint16_t* cn = count.data() + row;
+    for (int x = 0; x < tw; ++x) {
+      const std::uint32_t n = cn[x];
+      for (int c = 0; c < 3; ++c) px[x * 4 + c] = n != 0 ? static_cast<std::uint8_t>(sm[x * 3 + c]) : f[x * 3 + c];
+      px[x * 4 + 3] = 255;
+      if (n > 1) [[unlikely]]
+        for (int c = 0; c < 3; ++c) px[x * 4 + c] = static_cast<std::uint8_t>((2 * sm[x * 3 + c] + n) / (2 * n));
+    }
+  }
+}
+
+}  // namespace
+
+void fill_level_picture(const LevelLayout& layout, std::span<const std::uint32_t> sum, std::span<const std::uint16_t> count,
+                        ImageRGBA8& pic, LevelFillScratch& s, bool outside_too) {
+  const int PW = layout.picture_width(), PH = layout.picture_height();
+  if (pic.width != PW || pic.height != PH) pic = ImageRGBA8(PW, PH);
+  if (outside_too) {
+    std::vector<std::uint8_t> inside(static_cast<std::size_t>(PW) * PH, 0);
+    for (const auto& win : layout.windows())
+      for (int y = 0; y < round16(win.cells_h); ++y)
+        std::fill_n(inside.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x),
+                    round16(win.cells_w), std::uint8_t{1});
+    for (std::size_t p = 0; p < inside.size(); ++p)
+      if (!inside[p]) {
+        std::uint8_t* px = pic.pixels.data() + p * 4;
+        px[0] = px[1] = px[2] = 128;
+        px[3] = 255;
+      }
+  }
+  for (const auto& win : layout.windows()) fill_window_fixed(layout, win, sum, count, pic, s);
+}
+
 std::array<double, 2> MaskHold::apply(double gx, double gy, bool saccade) {
   if (!have_ || saccade || std::hypot(gx - x_, gy - y_) > hold_px_) {
     x_ = gx;
@@ -317,11 +517,12 @@ LevelSamplesCoder::LevelSamplesCoder(LevelLayout layout, const stippling::Sampli
   pic_ = ImageRGBA8(layout_.picture_width(), layout_.picture_height());
   // The packing's and the fill's storage written once now, at set-up: the first frame's pages
   // would otherwise fault in on its gaze-to-photon path (about 20 ms of the first frame's
-  // packing and fill on this machine's VM). encode() assigns every value again.
+  // packing and fill on this machine's VM). The picture's pixels outside every tile are painted
+  // here once (nothing writes them again); encode() writes every pixel of the tiles.
   const std::size_t cells = static_cast<std::size_t>(layout_.picture_width()) * layout_.picture_height();
-  rgb_.assign(cells * 3, 0.0f);
-  weight_.assign(cells, 0.0f);
-  pull_push_fill(layout_, rgb_, weight_, fill_scratch_);
+  sum_.assign(cells * 3, 0);
+  count_.assign(cells, 0);
+  fill_level_picture(layout_, sum_, count_, pic_, fill_scratch_, true);
 }
 
 Result<LevelSamplesCoder> LevelSamplesCoder::create(const stippling::SamplingMask& mask, const foveation::QpMapParams& ramp_shape,
@@ -366,31 +567,21 @@ Result<encoder::EncodedFrame> LevelSamplesCoder::encode(std::span<const std::uin
                  " rays on screen at mask offset (" + std::to_string(gaze_x) + ", " + std::to_string(gaze_y) + ")"};
   last_shared_ = a.shared;
   const int PW = layout_.picture_width(), PH = layout_.picture_height();
-  rgb_.assign(static_cast<std::size_t>(PW) * PH * 3, 0.0f);
-  weight_.assign(static_cast<std::size_t>(PW) * PH, 0.0f);
+  // sum_ and count_ are zero here (set-up, and each encode clears the cells it wrote).
   for (std::size_t k = 0; k < cast.size(); ++k) {
     const std::uint32_t p = a.pixel[k], c = cast[k];
-    rgb_[p * 3 + 0] += static_cast<float>(c & 0xff);
-    rgb_[p * 3 + 1] += static_cast<float>((c >> 8) & 0xff);
-    rgb_[p * 3 + 2] += static_cast<float>((c >> 16) & 0xff);
-    weight_[p] += 1.0f;
+    sum_[p * 3 + 0] += c & 0xff;
+    sum_[p * 3 + 1] += (c >> 8) & 0xff;
+    sum_[p * 3 + 2] += (c >> 16) & 0xff;
+    ++count_[p];
   }
-  for (std::size_t p = 0; p < weight_.size(); ++p)
-    if (weight_[p] > 1)
-      for (int c = 0; c < 3; ++c) rgb_[p * 3 + c] /= weight_[p];
   stages_.pack_ms = lap(t);
-  pull_push_fill(layout_, rgb_, weight_, fill_scratch_);
-  stages_.fill_ms = lap(t);
-  for (std::size_t p = 0; p < weight_.size(); ++p) {
-    std::uint8_t* px = pic_.pixels.data() + p * 4;
-    // std::lround and the clamp, without the library call per channel: for v >= 0, v + 0.5 in
-    // double is exact and its truncation is the half-away-from-zero rounding lround does.
-    for (int c = 0; c < 3; ++c) {
-      const float v = rgb_[p * 3 + c];
-      px[c] = v <= 0 ? std::uint8_t{0} : static_cast<std::uint8_t>(std::min(255.0, static_cast<double>(v) + 0.5));
-    }
-    px[3] = 255;
+  fill_level_picture(layout_, sum_, count_, pic_, fill_scratch_, false);
+  for (const std::uint32_t p : a.pixel) {
+    sum_[p * 3 + 0] = sum_[p * 3 + 1] = sum_[p * 3 + 2] = 0;
+    count_[p] = 0;
   }
+  stages_.fill_ms = lap(t);
   // QP per macroblock: the ramp at the macroblock's screen point nearest the true gaze, lowered
   // per level; macroblocks outside every window are flat grey at the worst QP.
   foveation::QpMap qp;

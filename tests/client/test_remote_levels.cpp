@@ -302,6 +302,166 @@ TEST(RemoteLevels, TheFillWithAReusedScratchIsTheDefinitionsFillBitForBit) {
   }
 }
 
+namespace {
+
+// fill_level_picture as its comment defines it, worked out per cell on a fresh pyramid (no
+// row blends, no division tricks): the coder's fill must give these pixels bit for bit.
+ImageRGBA8 reference_fixed_fill(const LevelLayout& layout, const std::vector<std::uint32_t>& sum, const std::vector<std::uint16_t>& count) {
+  const int PW = layout.picture_width(), PH = layout.picture_height();
+  ImageRGBA8 pic(PW, PH);
+  for (std::size_t p = 0; p < pic.pixels.size() / 4; ++p) pic.pixels[p * 4] = pic.pixels[p * 4 + 1] = pic.pixels[p * 4 + 2] = 128, pic.pixels[p * 4 + 3] = 255;
+  for (const auto& win : layout.windows()) {
+    const int tw = (win.cells_w + 15) / 16 * 16, th = (win.cells_h + 15) / 16 * 16;
+    struct Level {
+      int w, h;
+      std::vector<std::uint64_t> c, wt;  // c: the mean in 1/256 (3 per cell)
+    };
+    std::vector<Level> pyr;
+    Level base{tw, th, std::vector<std::uint64_t>(static_cast<std::size_t>(tw) * th * 3), std::vector<std::uint64_t>(static_cast<std::size_t>(tw) * th)};
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        const std::uint64_t n = count[p];
+        base.wt[q] = n > 0 ? 1 : 0;
+        for (int c = 0; c < 3; ++c) base.c[q * 3 + c] = n > 0 ? (sum[p * 3 + c] * 256 + n / 2) / n : 0;
+      }
+    pyr.push_back(std::move(base));
+    while (pyr.back().w > 1 || pyr.back().h > 1) {
+      const Level& lo = pyr.back();
+      Level up{(lo.w + 1) / 2, (lo.h + 1) / 2, {}, {}};
+      up.c.assign(static_cast<std::size_t>(up.w) * up.h * 3, 0);
+      up.wt.assign(static_cast<std::size_t>(up.w) * up.h, 0);
+      std::vector<std::uint64_t> acc(up.c.size(), 0);
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x, u = static_cast<std::size_t>(y / 2) * up.w + x / 2;
+          up.wt[u] += lo.wt[q];
+          for (int c = 0; c < 3; ++c) acc[u * 3 + c] += lo.wt[q] * lo.c[q * 3 + c];
+        }
+      for (std::size_t u = 0; u < up.wt.size(); ++u)
+        if (up.wt[u] > 0)
+          for (int c = 0; c < 3; ++c) up.c[u * 3 + c] = (acc[u * 3 + c] + up.wt[u] / 2) / up.wt[u];
+      pyr.push_back(std::move(up));
+    }
+    if (pyr.back().wt[0] == 0) std::fill(pyr.back().c.begin(), pyr.back().c.end(), 128u << 8);
+    // The bilinear position (x + 0.5) / 2 - 0.5 on the coarser level, clamped: quarters exactly.
+    auto source = [](int x, int coarse) {
+      const double f = std::clamp((x + 0.5) / 2.0 - 0.5, 0.0, coarse - 1.0);
+      const int x0 = static_cast<int>(f);
+      return std::array<int, 3>{x0, static_cast<int>(std::lround(4 * (f - x0))), std::min(x0 + 1, coarse - 1)};
+    };
+    for (int n = static_cast<int>(pyr.size()) - 2; n >= 0; --n) {
+      Level& lo = pyr[static_cast<std::size_t>(n)];
+      const Level& up = pyr[static_cast<std::size_t>(n) + 1];
+      for (int y = 0; y < lo.h; ++y)
+        for (int x = 0; x < lo.w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * lo.w + x;
+          if (lo.wt[q] > 0) continue;
+          const auto [x0, ax, x1] = source(x, up.w);
+          const auto [y0, ay, y1] = source(y, up.h);
+          for (int c = 0; c < 3; ++c) {
+            auto at = [&](int xx, int yy) { return up.c[(static_cast<std::size_t>(yy) * up.w + xx) * 3 + c]; };
+            const std::uint64_t v = (4 - ax) * ((4 - ay) * at(x0, y0) + ay * at(x0, y1)) + ax * ((4 - ay) * at(x1, y0) + ay * at(x1, y1));
+            lo.c[q * 3 + c] = (v + 8) / 16;
+          }
+        }
+    }
+    const Level& out = pyr.front();
+    for (int y = 0; y < th; ++y)
+      for (int x = 0; x < tw; ++x) {
+        const std::size_t p = static_cast<std::size_t>(win.pic_y + y) * PW + win.pic_x + x, q = static_cast<std::size_t>(y) * tw + x;
+        const std::uint64_t n = count[p];
+        for (int c = 0; c < 3; ++c)
+          pic.pixels[p * 4 + c] = static_cast<std::uint8_t>(n > 0 ? (2 * sum[p * 3 + c] + n) / (2 * n) : (out.c[q * 3 + c] + 128) / 256);
+      }
+  }
+  return pic;
+}
+
+// Cells written at random (1-3 rays: shared cells too), integer colours as the cast gives them.
+void random_cells(std::size_t n, std::uint32_t per_mille, std::uint32_t& state, std::vector<std::uint32_t>& sum,
+                  std::vector<std::uint16_t>& count) {
+  auto next = [&] {
+    state = state * 1664525u + 1013904223u;
+    return state >> 8;
+  };
+  sum.assign(n * 3, 0);
+  count.assign(n, 0);
+  for (std::size_t p = 0; p < n; ++p) {
+    if (next() % 1000 >= per_mille) continue;
+    count[p] = static_cast<std::uint16_t>(next() % 8 == 0 ? 2 + next() % 2 : 1);
+    for (int r = 0; r < count[p]; ++r)
+      for (int c = 0; c < 3; ++c) sum[p * 3 + c] += next() % 256;
+  }
+}
+
+}  // namespace
+
+TEST(RemoteLevels, TheFixedPointFillIsItsDefinitionBitForBit) {
+  const auto wide = wide_dense_mask();
+  const auto small = two_density_mask();
+  const auto lw = LevelLayout::create(wide, block_density()).value();
+  const auto ls = LevelLayout::create(small, block_density()).value();
+  LevelFillScratch scratch;
+  std::uint32_t state = 777;
+  int case_no = 0;
+  // One scratch and one picture through layouts of other sizes and other fractions written
+  // (none: mid grey; sparse; dense), as a server's frames would use them.
+  ImageRGBA8 pic;
+  for (const LevelLayout* l : {&lw, &ls, &lw, &lw, &ls}) {
+    const std::uint32_t per_mille = case_no == 0 ? 0u : case_no == 1 ? 30u : case_no == 2 ? 450u : case_no == 3 ? 900u : 200u;
+    const std::size_t n = static_cast<std::size_t>(l->picture_width()) * l->picture_height();
+    std::vector<std::uint32_t> sum;
+    std::vector<std::uint16_t> count;
+    random_cells(n, per_mille, state, sum, count);
+    const ImageRGBA8 want = reference_fixed_fill(*l, sum, count);
+    fill_level_picture(*l, sum, count, pic, scratch, true);
+    ASSERT_EQ(pic.width, want.width);
+    ASSERT_EQ(pic.height, want.height);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < pic.pixels.size(); ++i) differ += pic.pixels[i] != want.pixels[i] ? 1 : 0;
+    EXPECT_EQ(differ, 0u) << "case " << case_no << ": " << differ << " of " << pic.pixels.size() << " bytes differ";
+    if (case_no == 0) {
+      EXPECT_EQ(pic.pixels[0], 128) << "a window with no ray written is mid grey";
+    }
+    ++case_no;
+  }
+}
+
+// Against the float fill (pull_push_fill, rounded as the coder rounded it before): written cells
+// the same, every other pixel within 1 (the fixed point's 1/256 per level).
+TEST(RemoteLevels, TheFixedPointFillIsWithinOneOfTheFloatFill) {
+  const auto wide = wide_dense_mask();
+  const auto l = LevelLayout::create(wide, block_density()).value();
+  const std::size_t n = static_cast<std::size_t>(l.picture_width()) * l.picture_height();
+  std::uint32_t state = 4242;
+  for (std::uint32_t per_mille : {20u, 300u, 700u}) {
+    std::vector<std::uint32_t> sum;
+    std::vector<std::uint16_t> count;
+    random_cells(n, per_mille, state, sum, count);
+    std::vector<float> rgb(n * 3), weight(n);
+    for (std::size_t p = 0; p < n; ++p) {
+      weight[p] = count[p];
+      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = count[p] > 0 ? static_cast<float>(sum[p * 3 + c]) / count[p] : 0.0f;
+    }
+    pull_push_fill(l, rgb, weight);
+    ImageRGBA8 pic;
+    LevelFillScratch scratch;
+    fill_level_picture(l, sum, count, pic, scratch, true);
+    int worst = 0;
+    for (std::size_t p = 0; p < n; ++p)
+      for (int c = 0; c < 3; ++c) {
+        const int f = static_cast<int>(std::min(255.0, static_cast<double>(rgb[p * 3 + c]) + 0.5));
+        const int d = std::abs(f - pic.pixels[p * 4 + c]);
+        if (count[p] > 0) {
+          ASSERT_EQ(d, 0) << "written pixel " << p << " at " << per_mille << " per mille";
+        }
+        worst = std::max(worst, d);
+      }
+    EXPECT_LE(worst, 1) << per_mille << " per mille";
+  }
+}
+
 TEST(RemoteLevels, RoundTripThroughX264) {
   const auto m = two_density_mask();
   auto server = near_lossless_coder(m);

@@ -98,6 +98,30 @@ struct PullPushScratch {
 };
 void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& scratch);
 
+// The encoder's fill (LevelSamplesCoder::encode since session 9): the same pull-push in 8.8
+// fixed point, from the cells' integer colour sums straight into the RGBA8 picture. A written
+// cell becomes its rays' mean rounded half up ((2 sum + n) / 2n: what the float packing's
+// rounding gave); the pyramid's levels hold the mean of the written cells below them, rounded
+// to 1/256; an empty cell is the bilinear blend (weights in quarters) of the coarser level around
+// its centre, rounded to 1/256, and in the picture rounded half up to an integer. Within 1 of
+// the float fill wherever that fill is exact to 1/256 (the float one's doubles are closer to the
+// exact mean but cost 2-5x the time). sum: 3 per picture pixel (RGB), count: the rays per pixel.
+// With outside_too the pixels outside every tile become (128, 128, 128, 255); without, they are
+// left as they are (they never change, so a caller paints them once). Written pixels' opacity 255.
+struct LevelFillScratch {
+  struct Level {
+    int w = 0, h = 0;
+    std::vector<std::uint16_t> c;   // 3 per cell: the mean, 8.8 fixed point
+    std::vector<std::uint32_t> wt;  // written cells of the base below
+  };
+  std::vector<Level> levels;
+  std::vector<std::uint32_t> row;  // push: one coarser row blended vertically (3 per cell)
+  std::vector<std::array<std::uint32_t, 3>> cols;  // push: per finer column {3 x0, weight of x1, 3 x1}
+  std::vector<std::uint8_t> fine;                   // the picture's row of pushed colours (3 per cell)
+};
+void fill_level_picture(const LevelLayout& layout, std::span<const std::uint32_t> sum, std::span<const std::uint16_t> count,
+                        ImageRGBA8& picture, LevelFillScratch& scratch, bool outside_too = true);
+
 // The mask offset the server casts with: the gaze itself (hold_px 0), or held until the gaze
 // leaves a circle of hold_px around it or a saccade starts, so during a fixation's drift and
 // tremor every frame casts the same rays at the same screen pixels (P-frames predict them).
@@ -166,8 +190,8 @@ class LevelSamplesCoder {
   struct Stages {
     double assign_ms = 0;   // the mask offset's cells (0 when the offset is the last one's)
     double pack_ms = 0;     // encode: colours into their cells; decode: cells into mask order
-    double fill_ms = 0;     // encode: pull-push fill
-    double convert_ms = 0;  // encode: float to RGBA8 and the QP map; decode: YUV 4:2:0 to RGBA
+    double fill_ms = 0;     // encode: pull-push fill, written into the RGBA8 picture (fill_level_picture)
+    double convert_ms = 0;  // encode: the QP map; decode: YUV 4:2:0 to RGBA
     double x264_ms = 0;     // libx264 / libavcodec
   };
   const Stages& last_stages() const { return stages_; }
@@ -186,8 +210,9 @@ class LevelSamplesCoder {
   // and both halves need it every frame.
   const LevelAssignment& assignment(int gaze_x, int gaze_y);
   ImageRGBA8 pic_;
-  std::vector<float> rgb_, weight_;
-  PullPushScratch fill_scratch_;
+  std::vector<std::uint32_t> sum_;    // 3 per picture pixel: the cast colours' sums (RGB)
+  std::vector<std::uint16_t> count_;  // the rays per picture pixel
+  LevelFillScratch fill_scratch_;
   std::optional<LevelAssignment> assigned_;
   Stages stages_;
   std::size_t last_shared_ = 0;
