@@ -65,6 +65,10 @@ struct AdaptBenchConfig {
   int probes = 24;
   bool count_samples = false;
   bool prime = true;  // the warm start (AdaptiveRenderer::prime) before each mode's replay
+  // The predictive margin (AdaptConfig::margin_z / margin_window): for paired A/B runs of a rule
+  // without a scratch build.
+  double margin_z = gr::AdaptConfig{}.margin_z;
+  int margin_window = gr::AdaptConfig{}.margin_window;
   std::string device = "auto";
   std::string json_path = "adapt.json";
   std::string mask_cache;
@@ -464,6 +468,8 @@ int run(const AdaptBenchConfig& cfg) {
     ao.mode = mode;
     ao.config.target_ms = target > 0 ? target : 1000.0;  // none ignores it
     ao.config.max_step = cfg.max_step;
+    ao.config.margin_z = cfg.margin_z;
+    ao.config.margin_window = cfg.margin_window;
     ao.predictor = predictor;
     ao.probes = cfg.probes;
     ao.count_samples = cfg.count_samples;
@@ -674,6 +680,7 @@ int run(const AdaptBenchConfig& cfg) {
       {"mask_density_floor", gr::kDefaultDensityFloor},
       {"predictor", gr::to_string(predictor)},
       {"primed", cfg.prime},
+      {"margin", {{"z", cfg.margin_z}, {"window", cfg.margin_window}}},
       {"prime_frames", prime_frames},
       {"fps", cfg.fps},
       {"frames_per_mode", frames},
@@ -717,6 +724,11 @@ Body add_adapt(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("!--no-prime", cfg->prime,
                 "no warm start: each mode's predictor starts untrained at the first frame (the earlier behaviour)");
+  cmd->add_option("--margin-z", cfg->margin_z,
+                  "predictive: aim at T / exp(median + z x robust deviation) of the recent log errors")
+      ->capture_default_str()->check(CLI::Range(0.0, 10.0));
+  cmd->add_option("--margin-window", cfg->margin_window, "predictive: the margin's recent log errors (frames)")
+      ->capture_default_str()->check(CLI::Range(4, 1000));
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));

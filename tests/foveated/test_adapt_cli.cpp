@@ -131,8 +131,9 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
       return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
     };
     const std::size_t run_c = col("cpu_run_ms"), wait_c = col("cpu_wait_ms"), idle_c = col("sys_idle_ms"),
-                      frame_c = col("frame"), pred_c = col("predicted_ms"), geo_c = col("geometric_ms");
-    ASSERT_LT(std::max({run_c, wait_c, idle_c, frame_c, pred_c, geo_c}), header.size());
+                      frame_c = col("frame"), pred_c = col("predicted_ms"), geo_c = col("geometric_ms"),
+                      faults_c = col("minor_faults"), host_faults_c = col("minor_faults_host");
+    ASSERT_LT(std::max({run_c, wait_c, idle_c, frame_c, pred_c, geo_c, faults_c, host_faults_c}), header.size());
     int rows = 0;
     while (std::getline(csv, line)) {
       const auto f = fields(line);
@@ -141,6 +142,8 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
       EXPECT_GE(std::stod(f[wait_c]), 0.0) << line;
       EXPECT_GE(std::stod(f[idle_c]), 0.0) << line;
       EXPECT_GT(std::stod(f[geo_c]), 0.0) << line;
+      EXPECT_GE(std::stol(f[faults_c]), 0) << "page faults counted: " << line;
+      EXPECT_GE(std::stol(f[host_faults_c]), 0) << line;
       if (f[frame_c] == "0") {
         EXPECT_GT(std::stod(f[pred_c]), 0.0) << "primed: the first frame is predicted: " << line;
       }
@@ -151,6 +154,7 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
   EXPECT_TRUE(doc["primed"].get<bool>());
   EXPECT_EQ(doc["prime_frames"].get<int>(), 3);
   EXPECT_EQ(doc["predictor"].get<std::string>(), "combined");
+  EXPECT_TRUE(doc["modes"][1]["minor_faults"]["steady_state_timed_total"].is_number());
   for (const char* k : {"krls", "linear", "combined", "geometric"}) {
     EXPECT_TRUE(doc["modes"][1]["prediction_error_by_predictor"][k]["median"].is_number()) << k;
   }
@@ -158,12 +162,14 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
   {
     fs::path cold = dir / "cold.json";
     auto c = run("gazecast-bench", "adapt --resolution 64x64 --sequence " + (dir / "s.seq").string() +
-                                       " --fps 4 --no-plots --no-prime --target-ms " +
+                                       " --fps 4 --no-plots --no-prime --margin-z 2.5 --margin-window 12 --target-ms " +
                                        std::to_string(doc["target_ms"].get<double>()) + " --json " + cold.string());
     ASSERT_EQ(c.code, 0) << c.output;
     std::ifstream cin(cold);
     auto cd = nlohmann::json::parse(cin);
     EXPECT_FALSE(cd["primed"].get<bool>());
+    EXPECT_EQ(cd["margin"]["z"].get<double>(), 2.5) << "--margin-z is recorded";
+    EXPECT_EQ(cd["margin"]["window"].get<int>(), 12);
     EXPECT_EQ(cd["prime_frames"].get<int>(), 0);
     std::ifstream csv(dir / "cold-plots" / "frames.csv");
     std::string line;
