@@ -96,13 +96,15 @@ struct RemoteConfig {
   // the mask following the gaze and held for 1 deg, at the wall's ramp, and the held cast-order
   // stream at the ramp that meets foveated-h264's foveal PSNR; then the screen-aligned level
   // packing following the gaze and held, with ultrafast and veryfast, at QP 29-45 (and with 1 QP
-  // less per level: the periphery's coarse cells), and at QP 29-40 (the live session's).
+  // less per level: the periphery's coarse cells), at QP 29-40 (the live session's until session
+  // 9) and at QP 31-42 (the live session's since).
   std::vector<std::string> slots = {"order=cast,hold=0", "order=cast,hold=1", "hold=0", "hold=1",
                                     "order=cast,hold=1,qp=31,worst=45,preset=veryfast",
                                     "order=levels,hold=0", "order=levels,hold=1", "order=levels,hold=1,preset=veryfast",
                                     "order=levels,hold=1,preset=veryfast,worst=45",
                                     "order=levels,hold=1,preset=veryfast,worst=45,lq=1",
-                                    "order=levels,hold=1,preset=veryfast,worst=40"};
+                                    "order=levels,hold=1,preset=veryfast,worst=40",
+                                    "order=levels,hold=1,preset=veryfast,qp=31,worst=42"};
   std::uint32_t seed = 1;
   std::string device = "auto";
   std::string mask_cache;

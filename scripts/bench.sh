@@ -390,9 +390,9 @@ bench_wall_volume_pairs() {
 # engineer. The remote eye-tracked session against sending pixels: samples / foveated-h264 /
 # medium-h264 on the same simulated gaze and camera, 1024^2 synthetic Mandelbulb, real UDP on
 # loopback, each mode clean and at 1% / 5% loss, dense references every 5th frame, the coder
-# table (raw, zstd-delta, x264-packed and the eleven default x264 --slots rows, six of them the
+# table (raw, zstd-delta, x264-packed and the twelve default x264 --slots rows, seven of them the
 # screen-aligned level packing, each with its own cast and reconstruction); the samples mode
-# codes with x264-levels (the live session's coder since 7fc262d). About 112 s at high priority
+# codes with x264-levels (the live session's coder since 7fc262d; QP 31-42 since session 9). About 112 s at high priority
 # at load 1.3 (2026-12-18, ed50d20); 76 s with five x264 rows at load 7 (5966b12). The whole block
 # with the 120-frame run: 137 s at high priority on a quiet machine (db95da0, 2026-12-18, load 3.3 -> 2.3);
 # 156 s with --warm-up 2 and the timeline (0f16645, 2026-12-18, load 6.1 -> 5.7).

@@ -137,13 +137,15 @@ class MaskHold {
 };
 
 // The live session's x264-levels defaults (docs/benchmarks/remote.md, "Coders"): the wall's ramp
-// shape from QP 29 to 40 over 10 deg, veryfast, the mask held for 1 deg. (QP 29-45 with one QP
-// less per level takes a quarter fewer bits at 1 dB less foveal PSNR, but its peripheral SSIM
-// fell to 0.46 with the 8x8 coarse grid, against 0.71 here.)
+// shape from QP 31 to 42 over 10 deg, veryfast, the mask held for 1 deg. (Session 9: QP 29-40
+// before; over 120 frames it sent 1.09-1.12x foveated-h264's bits, while 31-42 sends 0.71x of
+// 29-40's at 1.1 dB less foveal PSNR, still 2.6 dB above foveated-h264's, and a higher
+// peripheral SSIM. QP 29-45 with one QP less per level took a quarter fewer bits at 1 dB less
+// foveal PSNR, but its peripheral SSIM fell to 0.46 with the 8x8 coarse grid.)
 struct LevelCoderOptions {
   LevelLayoutOptions layout;
-  int best_qp = 29;          // foveal ramp (the wall's ramp shape, encoder::SessionConfig)
-  int worst_qp = 40;
+  int best_qp = 31;          // foveal ramp (the wall's ramp shape, encoder::SessionConfig)
+  int worst_qp = 42;
   double region_deg = 10;
   double level_qp_step = 0;  // QP lowered by this much per level (a coarse cell stands for more pixels)
   std::string preset = "veryfast";
