@@ -69,6 +69,7 @@ struct StreamConfig {
   int refine_step = 4;
   bool no_prefilter = false;           // foveated-acuity without the foveation prefilter
   double prefilter_offset = PrefilterParams{}.level_offset;  // PrefilterParams::level_offset
+  int prefilter_max_level = PrefilterParams{}.max_level;     // PrefilterParams::max_level
   double still_at_s = 0.5;             // still: the camera stops here ...
   double still_for_s = 5.0;            // ... for this long
   int content_scale = 1;               // volume: rendered at 1/k of the wall's size, upsampled
@@ -77,6 +78,8 @@ struct StreamConfig {
   // on | off: CABAC or CAVLC slices (EncoderConfig::entropy); the default is what the encoder's
   // default config does, so the bench streams what the server streams.
   std::string cabac = uses_cabac(EncoderConfig{}) ? "on" : "off";
+  std::string x264_params;         // EncoderConfig::x264_params of every encoder
+  std::string acuity_x264_params;  // and after them, of the foveated-acuity rows' encoders only
   int threads = 1;               // per node encoder
   int slice_max_size = 1200;
   int quality_every = 1;         // decode + compare every k-th frame
@@ -361,6 +364,7 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
   aq.floor_qp = cfg.acuity_floor_qp;
   PrefilterParams pp;
   pp.level_offset = cfg.prefilter_offset;
+  pp.max_level = cfg.prefilter_max_level;
   const BlurMap blur = blur_map(foveation::acuity_detail_map(part, 0, 0, w, h, viewer, aq.acuity, pp.fovea_deg), pp);
   const foveation::QpMap acuity_map = foveation::acuity_qp_map(part, 0, 0, w, h, viewer, aq);
   for (const char* what : {"foveated", "medium", "foveated-acuity"}) {
@@ -370,6 +374,9 @@ nlohmann::json speed_test(const StreamConfig& cfg) {
     ec.fps = cfg.fps;
     ec.preset = cfg.preset;
     ec.entropy = entropy_of(cfg);
+    ec.x264_params = cfg.x264_params;
+    if (std::string(what) == "foveated-acuity" && !cfg.acuity_x264_params.empty())
+      ec.x264_params += (ec.x264_params.empty() ? "" : ":") + cfg.acuity_x264_params;
     ec.threads = cfg.speed_threads;
     ec.slice_max_size = cfg.slice_max_size;
     const bool acuity = std::string(what) == "foveated-acuity";
@@ -485,12 +492,16 @@ scenario_ok:
     s.acuity.floor_qp = cfg.acuity_floor_qp;
     s.prefilter.enabled = !unfiltered && !cfg.no_prefilter;
     s.prefilter.level_offset = cfg.prefilter_offset;
+    s.prefilter.max_level = cfg.prefilter_max_level;
     s.refine = {.enabled = cfg.refine && r.mode == Mode::foveated, .target_qp = cfg.refine_qp, .step = cfg.refine_step};
     s.fps = cfg.fps;
     s.budget.cap_mbps = cap;
     s.fovea = cfg.fovea;
     s.encoder.preset = cfg.preset;
     s.encoder.entropy = entropy_of(cfg);
+    s.encoder.x264_params = cfg.x264_params;
+    if (s.regions == Regions::acuity && !cfg.acuity_x264_params.empty())
+      s.encoder.x264_params += (s.encoder.x264_params.empty() ? "" : ":") + cfg.acuity_x264_params;
     s.encoder.threads = cfg.threads;
     s.encoder.slice_max_size = cfg.slice_max_size;
     r.encoder.emplace(WallEncoder::create(layout, s).value());
@@ -853,7 +864,7 @@ scenario_ok:
                  {"distance_m", "1 to 4"}, {"foveal_region_deg", "50 x 50"},
                  {"mean_region_area_fraction_of_wall", area_mean}}},
       {"config", {{"frames", cfg.frames}, {"fps", cfg.fps}, {"seed", cfg.seed}, {"preset", cfg.preset},
-                  {"cabac", cfg.cabac == "on"}, {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
+                  {"cabac", cfg.cabac == "on"}, {"x264_params", cfg.x264_params}, {"acuity_x264_params", cfg.acuity_x264_params}, {"threads_per_node", cfg.threads}, {"slice_max_size", cfg.slice_max_size}, {"cap_mbps", cap},
                   {"quality_every", cfg.quality_every}, {"intra_refresh", true}, {"keyframe_interval", 60},
                   {"quality_metric", "gazecast::quality: luma 0.299 R + 0.587 G + 0.114 B of the rendered frame and of the decoded "
                                      "picture converted back to RGB; PSNR from the MSE pooled over all measured frames and nodes; SSIM: mean "
@@ -907,6 +918,8 @@ Body add_stream(CLI::App& app) {
       ->check(CLI::Range(0.0, 90.0))->capture_default_str();
   cmd->add_option("--acuity-floor-qp", cfg->acuity_floor_qp, "foveated-acuity: the floor's QP")->check(CLI::Range(0, 51))->capture_default_str();
   cmd->add_flag("--refine", cfg->refine, "progressive refinement of still pictures in the foveated rows");
+  cmd->add_option("--prefilter-max-level", cfg->prefilter_max_level, "foveation prefilter: coarsest pyramid level (PrefilterParams::max_level)")
+      ->check(CLI::Range(0, 12))->capture_default_str();
   cmd->add_option("--prefilter-offset", cfg->prefilter_offset,
                   "foveated-acuity: prefilter level = log2(detail px) - this (larger: less blur; 0.5 halves a grating at the resolvable detail)")
       ->check(CLI::Range(-2.0, 4.0))->capture_default_str();
@@ -922,6 +935,9 @@ Body add_stream(CLI::App& app) {
   cmd->add_option("--preset", cfg->preset, "x264 preset")->capture_default_str();
   cmd->add_option("--cabac", cfg->cabac, "entropy coding of every encoder: on (CABAC, EncoderConfig's default) | off (CAVLC), whatever the preset says")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  cmd->add_option("--x264-params", cfg->x264_params, "extra x264 options of every encoder (key=value:...; after gazecast's own)");
+  cmd->add_option("--acuity-x264-params", cfg->acuity_x264_params,
+                  "extra x264 options of the foveated-acuity rows only (after --x264-params)");
   cmd->add_option("--threads", cfg->threads, "x264 threads per node (0: auto)")->capture_default_str();
   cmd->add_option("--slice-max-size", cfg->slice_max_size, "bytes per slice (0: one slice per frame)")->capture_default_str();
   cmd->add_option("--quality-every", cfg->quality_every, "measure quality on every k-th frame")->check(CLI::PositiveNumber)->capture_default_str();

@@ -56,6 +56,20 @@ Status validate(const EncoderConfig& c) {
   if (c.entropy != Entropy::preset && c.entropy != Entropy::cavlc && c.entropy != Entropy::cabac) {
     return Error{"encoder: entropy must be preset, cavlc or cabac, got " + std::to_string(static_cast<int>(c.entropy))};
   }
+  // libavcodec only logs an x264 option it cannot parse; checked here so a typo fails loudly.
+  x264_param_t probe;
+  x264_param_default(&probe);
+  std::size_t from = 0;
+  while (from < c.x264_params.size()) {
+    std::size_t end = c.x264_params.find(':', from);
+    if (end == std::string::npos) end = c.x264_params.size();
+    const std::string item = c.x264_params.substr(from, end - from);
+    const std::size_t eq = item.find('=');
+    const std::string key = item.substr(0, eq), value = eq == std::string::npos ? "1" : item.substr(eq + 1);
+    if (key.empty() || x264_param_parse(&probe, key.c_str(), value.c_str()) != 0)
+      return Error{"encoder: x264_params: x264 rejects '" + item + "' (in '" + c.x264_params + "')"};
+    from = end + 1;
+  }
   return ok_status();
 }
 
@@ -165,6 +179,7 @@ Result<H264Encoder> H264Encoder::create(const EncoderConfig& c) {
   if (c.slice_max_size > 0) params += ":slice-max-size=" + std::to_string(c.slice_max_size);
   // x264-params apply after the preset, so this overrides ultrafast's CAVLC (docs/ENCODER.md).
   if (c.entropy != Entropy::preset) params += c.entropy == Entropy::cabac ? ":cabac=1" : ":cabac=0";
+  if (!c.x264_params.empty()) params += ":" + c.x264_params;
   av_opt_set(ctx->priv_data, "x264-params", params.c_str(), 0);
   int rc = avcodec_open2(ctx, codec, nullptr);
   if (rc < 0) return Error{"encoder: opening libx264 failed (" + detail::av_error(rc) + "); x264 params " + params};

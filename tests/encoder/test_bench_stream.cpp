@@ -126,6 +126,33 @@ TEST(BenchStream, CabacSwitchReachesEveryStream) {
   EXPECT_NE(bad.output.find("--cabac"), std::string::npos) << bad.output;
 }
 
+// --x264-params reaches every encoder, --acuity-x264-params only the foveated-acuity rows' (seen in
+// the dumped streams' PPS: cabac=0 given last overrides the default CABAC); a bad option fails.
+TEST(BenchStream, X264ParamsReachTheirRows) {
+  fs::path d = temp_dir("x264-params");
+  fs::path json = d / "stream.json", dump = d / "dump";
+  CommandResult r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes low,foveated-acuity --acuity-x264-params cabac=0" +
+                        " --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  nlohmann::json j = read_json(json);
+  EXPECT_EQ(j["config"]["acuity_x264_params"], "cabac=0");
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(dumped_entropy_flag(dump / "low" / ("node" + std::to_string(k) + ".264")), 1) << k;
+    EXPECT_EQ(dumped_entropy_flag(dump / "foveated-acuity" / ("node" + std::to_string(k) + ".264")), 0) << k;
+  }
+  fs::remove_all(dump);
+  r = run("--wall " + tiny_layout(d).string() + " --frames 2 --modes low,foveated-acuity --x264-params cabac=0" +
+          " --speed-frames 0 --json " + json.string() + " --dump " + dump.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  for (const char* mode : {"low", "foveated-acuity"})
+    EXPECT_EQ(dumped_entropy_flag(dump / mode / "node0.264"), 0) << mode;
+  CommandResult bad = run("--wall " + tiny_layout(d).string() + " --frames 1 --modes low --x264-params no-such-knob=1 --speed-frames 0 --json " +
+                          json.string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("no-such-knob"), std::string::npos) << bad.output;
+  fs::remove_all(d);
+}
+
 TEST(BenchStream, StillScenarioWithAcuityMapsAndRefinement) {
   fs::path d = temp_dir("still");
   fs::path json = d / "stream.json", csv = d / "stream.csv", dump = d / "dump";

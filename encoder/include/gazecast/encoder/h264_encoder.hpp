@@ -40,6 +40,10 @@ struct EncoderConfig {
   // the foveated periphery's empty macroblocks in a fraction of a bit where CAVLC spends whole
   // bits on each (docs/ENCODER.md "Entropy coding"); costs decoder time, not encoder time.
   Entropy entropy = Entropy::cabac;
+  // Extra x264 options (key=value:key=value, x264's own names), given after everything above, so
+  // they override it; for experiments with the encoder's analysis (gazecast-bench stream
+  // --x264-params). Empty by default.
+  std::string x264_params;
 };
 
 // Whether `config`'s slices are CABAC-coded (the PPS's entropy_coding_mode_flag): its entropy
