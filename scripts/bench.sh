@@ -116,8 +116,9 @@ bench_foveation() {
 }
 
 # --- render-full-headline: the dense raycaster's headline only (docs/BENCHMARKS.md): both
-# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 25 s at high priority on
-# a quiet machine (2ffc766, 2026-12-17; 1024^2 without either acceleration: 2.4 s a frame).
+# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 20 s at high priority
+# (34a2669, 2026-12-18, load 1.6-2.1; 25 s on a quiet machine at 2ffc766; 1024^2 without either
+# acceleration: 2.0-2.4 s a frame).
 bench_render_full_headline() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 3 --bench-sizes 256,512,1024 \
@@ -127,8 +128,8 @@ bench_render_full_headline() {
 }
 
 # --- render-full: docs/benchmarks/render-full.md (dense raycaster, gazecast-render --bench).
-# 73 s at high priority on a quiet machine (2ffc766, 2026-12-17; 1024^2 with neither
-# acceleration: 2.5 s a frame).
+# 57 s at high priority (34a2669, 2026-12-18, load 2.1-4.0; 73 s on a quiet machine at 2ffc766;
+# 1024^2 with neither acceleration: 1.9-2.5 s a frame).
 bench_render_full() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 10 --bench-all --bench-sizes 256,512 \
@@ -149,8 +150,8 @@ bench_render_full() {
 # from the fovea's edge) for the before/after comparison. Each 1024^2 run covers the three data
 # sets (16 regular frames and 48 foveated frames per data set). Then issue 18's scaling target,
 # short: 2048^2, Mandelbulb only, 4 configurations (building its mask, 4096^2 mask pixels and 186k
-# rays, adds about 50 s when it is not cached). The whole block: 217 s at high priority (0f16645,
-# 2026-12-18, the benchmark's scheduler group at nice -19, load 2.2-2.5; 230 s on db95da0); on the slower
+# rays, adds about 50 s when it is not cached). The whole block: 201 s at high priority (34a2669,
+# 2026-12-18, the benchmark's scheduler group at nice -19, load 3.2-4.0; 217 s on 0f16645, 230 s on db95da0); on the slower
 # c187353 renderer the three 1024^2 runs alone took 410-413 s at load 10-14, 25-35 minutes at load
 # 15 without high priority.
 bench_render() {
