@@ -690,7 +690,8 @@ int run(const RenderBenchConfig& cfg) {
       {"coarse_periphery", cfg.coarse_periphery},
       {"coarse_step", cfg.coarse_step},
       {"passes",
-       "reconstruct = scatter + coarse grid (+ the exact region when temporal smoothing is off); temporal = the exact "
+       "reconstruct = the coarse grid (+ the exact region when temporal smoothing is off; the raycaster writes the colours "
+       "in mask order, so there is no scatter pass since session 9); temporal = the exact "
        "region's reconstruction and temporal mean in one pass; upsample = the coarse grid interpolated onto the pixels "
        "outside the exact region (a compute pass since session 5, before it a blit over every pixel)"},
       {"mar_samples", mar_samples_used},
