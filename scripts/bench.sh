@@ -288,7 +288,7 @@ bench_faults() {
 # margin is median + 1.7 robust deviations of the last 40 log ratios (was 1.75 of 24; chosen by
 # scripts/adapt_margin_replay.py on the logged runs, no timing) and the CSVs gain minor_faults and
 # minor_faults_host (page faults in the frame's timed passes / the rest of its host work); commands
-# and run time unchanged.
+# unchanged: 492 s for the block at high priority (34a2669, 2026-12-18, load 2.3-5.1).
 bench_adapt() {
   need gazecast-bench
   local s t
@@ -401,6 +401,7 @@ bench_wall_volume_pairs() {
 # rotated by r, so each mode leads as many rounds; --lead-in: an untimed session of the same mode
 # right before each timed one) and the latency pools the rounds: 3 x 30 frames per mode here
 # (p95 about the 5th largest of 90), 4 x 120 in the second command (the 24th largest of 480).
+# The block with both: 242 s at high priority (34a2669, 2026-12-18, load 3.2 -> 3.1).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --rounds 3 --lead-in 5 --json "$OUT/remote-1024.json"
