@@ -168,7 +168,7 @@ bench_render() {
 }
 
 # --- stream: docs/benchmarks/stream.md (gazecast-bench stream). Owner: the stream engineer.
-# About 8-11 minutes at high priority (638 s on 2026-12-18 at 0f16645, CABAC, load 1.3-5.7; 438 s at 97492b7, load 1.2-2.8; 490 s on 2026-12-17 at 8c3c51b, the scheduler group at
+# About 8-11 minutes at high priority (653 s on 2026-12-18 at 34a2669, CABAC, load 1.4-1.8; 638 s at 0f16645, load 1.3-5.7; 438 s at 97492b7, load 1.2-2.8; 490 s on 2026-12-17 at 8c3c51b, the scheduler group at
 # nice -19; 550 s at c187353 with builds waiting): synthetic 60 frames (all six modes) ~20 s, rendered Mandelbulb
 # and MRI ~1 min each, 1080p speed ~10 s, thesis wall ~6 min. About 30 minutes at load 10 without it (thesis wall ~12 min).
 # Entropy coding: CABAC, EncoderConfig's default since session 8 (issue 14; runs before then were CAVLC,
@@ -193,7 +193,7 @@ bench_stream() {
 # acuity rows the bench's defaults (eccentric threshold, QP 29 floor within 2.5 deg); foveated-acuity
 # with the foveation prefilter (issue 14, session 6), foveated-acuity-unfiltered the same maps without it.
 # Thesis wall (10800x4096, 9 nodes) at 10 fps so a run stays short on 2 cores: about 9 minutes at high priority
-# (471 s on 2026-12-18 at 0f16645, CABAC, nice -15, load 1.2-1.4; 464 s at 97492b7, load 2.8-3.5; 535 s at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
+# (472 s on 2026-12-18 at 34a2669, CABAC, nice -15, load 1.2-3.6; 471 s at 0f16645, load 1.2-1.4; 464 s at 97492b7, load 2.8-3.5; 535 s at 048d8c0 with the unfiltered rows, nice -15, load 4.5-7.5; 443 s on 2026-12-17 without them, quiet).
 # CABAC (EncoderConfig's default since session 8; the 97492b7 and earlier runs were CAVLC): every stream
 # is 9-69% smaller, the start-up IDR 4.4x; the same lines with `--cabac off` are in docs/benchmarks/stream.md, "Session 8".
 bench_stream_acuity() {
