@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <vector>
 
 #include "../renderer/gpu_fixture.hpp"
@@ -62,6 +63,21 @@ gr::CameraPath short_sequence(const fs::path& dir) {
                      "key 4   2.2 0.5 0.4   0 0 0  0 1 0  35\n";
   return gr::parse_camera_path(text, "short.seq", dir).value();
 }
+
+// The replay tests' scene: the 96^3 Mandelbulb, the short sequence and a renderer with the
+// sequence's first transfer function. Held by pointer and never moved or copied: the renderer keeps
+// references into the volume (members are built in this order, the renderer last).
+struct SequenceScene {
+  explicit SequenceScene(const gr::VulkanContext& ctx)
+      : renderer(gr::Renderer::create(ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value())
+                     .value()) {}
+  SequenceScene(const SequenceScene&) = delete;
+  SequenceScene& operator=(const SequenceScene&) = delete;
+  gr::Volume vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
+  TempDir tmp;
+  const gr::CameraPath path = short_sequence(tmp.path);
+  gr::Renderer renderer;
+};
 
 struct Replay {
   std::vector<double> ms, step, t, work, aim;
@@ -280,10 +296,8 @@ TEST(AdaptGpu, FoveatedCostModelSamplesMatchWhatTheRendererTakes) {
 TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
-  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
-  TempDir tmp;
-  const auto path = short_sequence(tmp.path);
-  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  auto scene = std::make_unique<SequenceScene>(*ctx);
+  auto& [vol, tmp, path, renderer] = *scene;
   (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
 
   gr::AdaptiveOptions o;
@@ -323,10 +337,8 @@ TEST(AdaptGpu, PredictiveHoldsTheTargetThroughATransferFunctionSwitch) {
 TEST(AdaptGpu, TheTimedPassTouchesNoFreshMemoryInTheSteadyState) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
-  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
-  TempDir tmp;
-  const auto path = short_sequence(tmp.path);
-  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  auto scene = std::make_unique<SequenceScene>(*ctx);
+  auto& [vol, tmp, path, renderer] = *scene;
   (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
   gr::AdaptiveOptions o;
   o.mode = gr::AdaptMode::none;
@@ -356,10 +368,8 @@ TEST(AdaptGpu, TheTimedPassTouchesNoFreshMemoryInTheSteadyState) {
 TEST(AdaptGpu, PrimeTrainsThePredictorBeforeTheFirstFrame) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
-  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
-  TempDir tmp;
-  const auto path = short_sequence(tmp.path);
-  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  auto scene = std::make_unique<SequenceScene>(*ctx);
+  auto& [vol, tmp, path, renderer] = *scene;
   (void)renderer.render(path.camera_at(0), kSize, kSize, {}).value();  // pipeline warm-up
   const gr::GazeInput gaze{kSize / 2.0, kSize / 2.0, true};
   gr::AdaptiveOptions o;
@@ -388,10 +398,8 @@ TEST(AdaptGpu, PrimeTrainsThePredictorBeforeTheFirstFrame) {
 TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
-  auto vol = gr::make_synthetic(gr::SyntheticKind::mandelbulb, 96);
-  TempDir tmp;
-  const auto path = short_sequence(tmp.path);
-  auto renderer = gr::Renderer::create(*ctx, vol, gr::transfer_function_from_spec(path.keys[0].transfer_function).value()).value();
+  auto scene = std::make_unique<SequenceScene>(*ctx);
+  auto& [vol, tmp, path, renderer] = *scene;
   auto cfg = gazecast::foveated_testing::small_config(kSize, kSize);
   auto mask1 = gazecast::foveated_testing::build_mask(cfg);
   cfg.acuity.user_scale = 0.6;
