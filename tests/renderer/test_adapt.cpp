@@ -276,7 +276,9 @@ TEST(AdaptController, TheMarginHoldsFivePercentOverOnANoisyMachineWithoutWasting
   EXPECT_LE(h.over, 0.05);
   EXPECT_GE(h.median, 0.89);
   // Heavier noise (6% jitter, 5% preempted) widens the margin with it: still near T's tail, not at
-  // the floor of 0.6 T.
+  // the floor of 0.6 T. 5% over is not asked there: with 5% of frames preempted by up to 1.6x no
+  // margin that keeps the median near T can hold it (the six seeds give 7.9% over), so the bound
+  // is 10%, twice the target, and the test asks that the median frame moved down, not up.
   const NoisyHold heavy = hold_on_noise(gr::AdaptConfig{}, {0.06, 0.05, 0});
   std::printf("heavier noise: %.1f%% over, RMSE %.1f%% of T, median frame %.3f T\n", 100 * heavy.over, 100 * heavy.rmse,
               heavy.median);
