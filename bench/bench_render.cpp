@@ -43,6 +43,7 @@
 #include "gazecast/renderer/transfer_function.hpp"
 #include "gazecast/renderer/volume.hpp"
 #include "gazecast/renderer/vulkan_context.hpp"
+#include "gazecast/stippling/mask.hpp"
 #include "gazecast/stippling/stipple.hpp"
 
 namespace gazecast::bench {
@@ -110,7 +111,21 @@ struct Config {
   double lanes_regular = 0, lanes_foveated = 0;  // lane efficiency of the raycast (lane_efficiency_*)
   double fovea_psnr = 0, periphery_psnr = 0, fovea_ssim = 0, periphery_ssim = 0, fwqi = 0;
   double fovea_content_psnr = 0, central_content_psnr = 0;  // NaN when no content pixel lies there
+  struct Band {
+    double rays = 0, samples = 0, lanes = 0;  // foveated: cast rays, their samples, 8 x each row's most
+    double pixels = 0, regular_samples = 0;   // the dense frame's pixels and samples in the band
+  };
+  std::vector<Band> bands;  // kEccentricityBands
 };
+
+// Eccentricity bands of the sample census (samples_by_eccentricity): the central degree, the
+// rest of the fovea (the PSNR guards' two regions), then the periphery in widening rings.
+constexpr std::array<double, 6> kEccentricityBands = {0.0, 1.0, 2.5, 5.0, 10.0, 1e9};
+std::size_t eccentricity_band(double e) {
+  std::size_t b = 0;
+  while (b + 2 < kEccentricityBands.size() && e >= kEccentricityBands[b + 1]) ++b;
+  return b;
+}
 
 // llvmpipe runs eight consecutive invocations as one SIMD vector (256-bit lanes) in lockstep, so
 // an 8-lane group costs its longest ray: the volume samples taken over 8 x the group's most,
@@ -144,6 +159,35 @@ double lane_efficiency_dense(const std::vector<std::uint32_t>& s, int w, int h) 
     }
   }
   return lanes > 0 ? sum / lanes : 1.0;
+}
+
+// Where a frame's samples go: the scored foveated frame's per-ray counts (cast order = the mask
+// rays on screen in Morton order, stippling::rays_on_screen) and the dense frame's per-pixel
+// counts, both by eccentricity from the gaze. A row of 8 lanes is charged to the band of each
+// of its rays (its most, per ray), so `lanes` adds up to the lane time of the whole cast list.
+std::vector<Config::Band> sample_census(const stippling::SamplingMask& mask, int gx, int gy, int w, int h,
+                                        const std::vector<std::uint32_t>& cast, const std::vector<std::uint32_t>& dense) {
+  std::vector<Config::Band> bands(kEccentricityBands.size() - 1);
+  const auto on = stippling::rays_on_screen(mask, gx, gy);
+  const std::size_t n = std::min(on.size(), cast.size());
+  for (std::size_t i = 0; i < n; i += kLanes) {
+    std::uint32_t most = 0;
+    for (std::size_t j = i; j < std::min(n, i + kLanes); ++j) most = std::max(most, cast[j]);
+    for (std::size_t j = i; j < std::min(n, i + kLanes); ++j) {
+      const double x = std::floor(mask.ray_x[on[j]]) + gx - w + 0.5, y = std::floor(mask.ray_y[on[j]]) + gy - h + 0.5;
+      auto& b = bands[eccentricity_band(mask.view.eccentricity_deg(x, y, gx, gy))];
+      b.rays += 1;
+      b.samples += cast[j];
+      b.lanes += most;
+    }
+  }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      auto& b = bands[eccentricity_band(mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy))];
+      b.pixels += 1;
+      b.regular_samples += dense[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)];
+    }
+  return bands;
 }
 
 // A pixel shows content when the regular frame's opacity there is at least this (of 255): the
@@ -431,8 +475,9 @@ int run(const RenderBenchConfig& cfg) {
         auto reference_frame = renderer.render(cam, w, h, rb).value();
         ImageRGBA8 reference = std::move(reference_frame.image);
         const double samples_regular = reference_frame.stats.samples_per_ray;
-        const double lanes_regular =
-            lane_efficiency_dense(renderer.sample_counts(static_cast<std::size_t>(w) * static_cast<std::size_t>(h)), w, h);
+        const std::vector<std::uint32_t> counts_regular =
+            renderer.sample_counts(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+        const double lanes_regular = lane_efficiency_dense(counts_regular, w, h);
         const std::vector<std::size_t> content = content_pixels(reference);
         if (content.empty() && cfg.gaze_on == "content" && file_gazes.empty()) {
           log::warn("render bench: ", label, " camera ", c, " shows no content; its gazes fall back to uniform");
@@ -496,7 +541,11 @@ int run(const RenderBenchConfig& cfg) {
           k.samples_regular = samples_regular;
           k.samples_foveated = shown.stats.samples_per_ray;
           k.lanes_regular = lanes_regular;
-          k.lanes_foveated = lane_efficiency_list(renderer.sample_counts(shown.stats.rays_cast));
+          {
+            const std::vector<std::uint32_t> counts = renderer.sample_counts(shown.stats.rays_cast);
+            k.lanes_foveated = lane_efficiency_list(counts);
+            k.bands = sample_census(mask, k.gaze_x, k.gaze_y, w, h, counts, counts_regular);
+          }
           auto q = gr::compare_foveated(shown.image, reference, mask.view, mask.acuity, k.gaze_x, k.gaze_y);
           quality.add(q);
           k.fovea_psnr = q.fovea.psnr_db();
@@ -597,6 +646,39 @@ int run(const RenderBenchConfig& cfg) {
       csv_sets << series.size() << ",\"" << name << "\\n" << res << "\"," << sp.min << ',' << sp.p5 << ',' << sp.median
                << ',' << sp.p95 << ',' << sp.max << '\n';
       series.push_back(label);
+      // Mean per frame over the configurations, per eccentricity band.
+      nlohmann::json census = nlohmann::json::array();
+      {
+        double total = 0, total_regular = 0;
+        for (const auto& k : configs)
+          for (const auto& b : k.bands) {
+            total += b.samples;
+            total_regular += b.regular_samples;
+          }
+        for (std::size_t i = 0; i + 1 < kEccentricityBands.size(); ++i) {
+          Config::Band sum;
+          for (const auto& k : configs) {
+            if (i >= k.bands.size()) continue;
+            sum.rays += k.bands[i].rays;
+            sum.samples += k.bands[i].samples;
+            sum.lanes += k.bands[i].lanes;
+            sum.pixels += k.bands[i].pixels;
+            sum.regular_samples += k.bands[i].regular_samples;
+          }
+          const double nc = configs.empty() ? 1.0 : static_cast<double>(configs.size());
+          const bool last = i + 2 == kEccentricityBands.size();
+          census.push_back({{"ecc_from_deg", kEccentricityBands[i]},
+                            {"ecc_to_deg", last ? nlohmann::json(nullptr) : nlohmann::json(kEccentricityBands[i + 1])},
+                            {"rays", sum.rays / nc},
+                            {"samples", sum.samples / nc},
+                            {"samples_per_ray", num(sum.rays > 0 ? sum.samples / sum.rays : std::nan(""))},
+                            {"sample_share", num(total > 0 ? sum.samples / total : std::nan(""))},
+                            {"lane_efficiency", num(sum.lanes > 0 ? sum.samples / sum.lanes : std::nan(""))},
+                            {"pixels", sum.pixels / nc},
+                            {"regular_samples", sum.regular_samples / nc},
+                            {"regular_sample_share", num(total_regular > 0 ? sum.regular_samples / total_regular : std::nan(""))}});
+        }
+      }
       nlohmann::json entry = {
           {"dataset", name},
           {"source", spec},
@@ -648,6 +730,7 @@ int run(const RenderBenchConfig& cfg) {
           {"exact_fraction_median", num(median_of(collect([](const Config& k) { return k.exact_fraction; })))},
           {"fixed_share_median", num(fixed_share)},  // (reconstruction + temporal) / foveated frame time
           {"quality_by_eccentricity", rings},
+          {"samples_by_eccentricity", census},
           {"images", {{"regular", (out_dir / (slug(name) + "-" + res + "-regular.png")).string()},
                       {"foveated", (out_dir / (slug(name) + "-" + res + "-foveated.png")).string()},
                       {"sparse", (out_dir / (slug(name) + "-" + res + "-sparse.png")).string()},

@@ -130,6 +130,41 @@ TEST(BenchInvariants, RenderSpeedupIsRegularOverFoveatedOfTheSameConfiguration) 
   EXPECT_LE(d["ray_fraction_range"][1].get<double>(), 1);
   EXPECT_LE(d["foveal_psnr_db"].get<double>(), 99.0);
   EXPECT_LE(d["fwqi"].get<double>(), 1.0 + 1e-9);
+
+  // The sample census (mean per frame by eccentricity band, rays placed on the host from the mask)
+  // adds up to what the renderer counted: its rays cast and samples per ray, per configuration.
+  double rays = 0, samples = 0, regular = 0;
+  for (const auto& row : rows) {
+    rays += num(row, "rays_cast") / rows.size();
+    samples += num(row, "rays_cast") * num(row, "samples_per_ray") / rows.size();
+    regular += num(row, "samples_per_ray_regular") * w * h / rows.size();
+  }
+  ASSERT_TRUE(d.contains("samples_by_eccentricity"));
+  const json& bands = d["samples_by_eccentricity"];
+  ASSERT_EQ(bands.size(), 5u);
+  double band_rays = 0, band_samples = 0, band_pixels = 0, band_regular = 0, share = 0;
+  for (std::size_t i = 0; i < bands.size(); ++i) {
+    const json& b = bands[i];
+    if (i > 0) {
+      EXPECT_EQ(b["ecc_from_deg"].get<double>(), bands[i - 1]["ecc_to_deg"].get<double>());
+    }
+    EXPECT_LE(b["rays"].get<double>(), b["pixels"].get<double>() + 1e-9);
+    band_rays += b["rays"].get<double>();
+    band_samples += b["samples"].get<double>();
+    band_pixels += b["pixels"].get<double>();
+    band_regular += b["regular_samples"].get<double>();
+    share += b["sample_share"].get<double>();
+    if (b["samples"].get<double>() > 0) {  // else no lane did any work: null
+      EXPECT_GT(b["lane_efficiency"].get<double>(), 0);
+      EXPECT_LE(b["lane_efficiency"].get<double>(), 1.0 + 1e-9);
+    }
+  }
+  EXPECT_TRUE(bands.back()["ecc_to_deg"].is_null());
+  EXPECT_TRUE(close_rel(band_rays, rays, 1e-6)) << band_rays << " vs " << rays;
+  EXPECT_TRUE(close_rel(band_samples, samples, 1e-4)) << band_samples << " vs " << samples;
+  EXPECT_TRUE(close_rel(band_pixels, double(w) * h, 1e-9));
+  EXPECT_TRUE(close_rel(band_regular, regular, 1e-4)) << band_regular << " vs " << regular;
+  EXPECT_TRUE(close_rel(share, 1.0, 1e-9));
 }
 
 TEST(BenchInvariants, StreamRatesRatiosAndBytesMatchTheDumpedStreams) {
