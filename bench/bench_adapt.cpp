@@ -35,6 +35,7 @@
 #include "gazecast/renderer/camera_path.hpp"
 #include "gazecast/renderer/foveated.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
+#include "gazecast/renderer/realtime.hpp"
 #include "gazecast/renderer/renderer.hpp"
 #include "gazecast/renderer/transfer_function.hpp"
 #include "gazecast/renderer/volume.hpp"
@@ -69,7 +70,13 @@ struct AdaptBenchConfig {
   // without a scratch build.
   double margin_z = gr::AdaptConfig{}.margin_z;
   int margin_window = gr::AdaptConfig{}.margin_window;
+  std::string evidence = "work";  // AdaptConfig::work_evidence: "work" or "step" (the rule before session 10)
   std::string device = "auto";
+  // --realtime: every mode (and the noise floor) under SCHED_FIFO at this priority, set before the
+  // Vulkan device so that lavapipe's worker threads inherit it (renderer/realtime.hpp).
+  bool realtime = false;
+  int realtime_priority = 1;
+  double realtime_breather = 0.10;  // sleep this fraction of the time since the last frame (RealtimeBreather)
   std::string json_path = "adapt.json";
   std::string mask_cache;
   std::string out_dir;     // plot and per-frame CSV; default: <json stem>-plots beside the JSON
@@ -163,6 +170,21 @@ Status write_plot(const fs::path& dir, const fs::path& csv, double target, const
   return ok_status();
 }
 
+// The scheduling the run was measured under (read when the report is written: the main thread's,
+// which lavapipe's workers inherited at device creation).
+nlohmann::json scheduling_json(const AdaptBenchConfig& cfg, const gr::RealtimeBreather& breather) {
+  const gr::SchedulingInfo s = gr::current_scheduling();
+  return {{"realtime", cfg.realtime},
+          {"policy", s.policy},
+          {"priority", s.priority},
+          // Under a real-time policy: the untimed sleep between frames that keeps the process
+          // below the kernel's RT share (RealtimeBreather), as a fraction of the time since the last.
+          {"breather_fraction", breather.active() ? cfg.realtime_breather : 0.0},
+          {"breather_slept_ms", breather.slept_ms()},
+          {"sched_rt_runtime_us", s.rt_runtime_us},
+          {"sched_rt_period_us", s.rt_period_us}};
+}
+
 // What the noise-floor measurement renders with (run()'s set-up).
 struct NoiseSetup {
   const gr::VulkanContext& ctx;
@@ -172,6 +194,7 @@ struct NoiseSetup {
   std::function<const gr::TransferFunction&(const std::string&)> tf_of;
   std::string first_tf;
   int w, h, frames;
+  gr::RealtimeBreather& breather;
 };
 
 nlohmann::json log_dist_json(const std::vector<double>& ms) {
@@ -241,6 +264,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   std::vector<double> fixed_host, fixed_gpu, fixed_run, fixed_wait, fixed_steal;
   for (int i = 0; i < cfg.noise_frames; ++i) {
     if (cfg.noise_gap_ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(cfg.noise_gap_ms));
+    ns.breather.pause();
     const SchedSample before = sched_sample();
     auto f = ns.renderer.render(cam, ns.w, ns.h, ro).value();
     const SchedSample after = sched_sample();
@@ -275,6 +299,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
         if (auto s = ns.renderer.set_transfer_function(tf); !s) throw ErrorException(s.error());
         adaptive.set_transfer_function(tf);
       }
+      ns.breather.pause();
       const SchedSample before = sched_sample();
       auto f = adaptive.render(ns.path.camera_at(t), gr::GazeInput{ns.w / 2.0, ns.h / 2.0, i == 0}, false).value();
       const SchedSample after = sched_sample();
@@ -320,6 +345,7 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
       {"volume", volume_spec},
       {"resolution", std::to_string(ns.w) + "x" + std::to_string(ns.h)},
       {"lp_num_threads", lp_threads ? lp_threads : "unset"},
+      {"scheduling", scheduling_json(cfg, ns.breather)},
       {"fps", cfg.fps},
       {"machine", to_json(describe_machine())},
       {"device", ns.ctx.info().name},
@@ -401,6 +427,13 @@ int run(const AdaptBenchConfig& cfg) {
   fs::path base_dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
   fs::path out_dir = cfg.out_dir.empty() ? base_dir / (json_path.stem().string() + "-plots") : fs::path(cfg.out_dir);
 
+  if (cfg.realtime) {
+    if (auto s = gr::request_realtime_scheduling(cfg.realtime_priority); !s) throw ErrorException(s.error());
+  }
+  gr::RealtimeBreather breather(cfg.realtime_breather);  // a no-op unless under a real-time policy
+  const gr::SchedulingInfo sched = gr::current_scheduling();
+  log::info("adapt bench: scheduling ", sched.policy, " priority ", sched.priority, " (kernel.sched_rt_runtime_us ",
+            sched.rt_runtime_us, " of ", sched.rt_period_us, ")");
   gr::ContextOptions co;
   co.device = cfg.device;
   auto ctx = gr::VulkanContext::create(co).value();
@@ -446,7 +479,7 @@ int run(const AdaptBenchConfig& cfg) {
   const gr::GazeInput centre{w / 2.0, h / 2.0, false};
   gr::RenderOptions ro;  // early termination, empty-space skipping, shading: the defaults
   if (cfg.noise_floor) {
-    NoiseSetup ns{ctx, vol, renderer, path, tf_of, first_tf, w, h, frames};
+    NoiseSetup ns{ctx, vol, renderer, path, tf_of, first_tf, w, h, frames, breather};
     return noise_floor(cfg, ns, seq_path, volume_spec, load_at_start, json_path);
   }
   // Warm-up (pipelines, first-touch allocations), untimed.
@@ -470,6 +503,7 @@ int run(const AdaptBenchConfig& cfg) {
     ao.config.max_step = cfg.max_step;
     ao.config.margin_z = cfg.margin_z;
     ao.config.margin_window = cfg.margin_window;
+    ao.config.work_evidence = cfg.evidence == "work";
     ao.predictor = predictor;
     ao.probes = cfg.probes;
     ao.count_samples = cfg.count_samples;
@@ -501,6 +535,7 @@ int run(const AdaptBenchConfig& cfg) {
       }
       gr::GazeInput gaze = centre;
       gaze.saccade = i == 0;
+      breather.pause();
       const SchedSample before = sched_sample();
       auto f = adaptive.render(path.camera_at(r.t_s), gaze, true).value();
       const SchedSample after = sched_sample();
@@ -681,7 +716,9 @@ int run(const AdaptBenchConfig& cfg) {
       {"predictor", gr::to_string(predictor)},
       {"primed", cfg.prime},
       {"margin", {{"z", cfg.margin_z}, {"window", cfg.margin_window}}},
+      {"evidence", cfg.evidence},
       {"prime_frames", prime_frames},
+      {"scheduling", scheduling_json(cfg, breather)},
       {"fps", cfg.fps},
       {"frames_per_mode", frames},
       {"max_step_factor", cfg.max_step},
@@ -729,6 +766,10 @@ Body add_adapt(CLI::App& app) {
       ->capture_default_str()->check(CLI::Range(0.0, 10.0));
   cmd->add_option("--margin-window", cfg->margin_window, "predictive: the margin's recent log errors (frames)")
       ->capture_default_str()->check(CLI::Range(4, 1000));
+  cmd->add_option("--evidence", cfg->evidence,
+                  "predictive: beyond the damping, the last frame's time extrapolated along the cost model's work "
+                  "(work) or as 1 / step (step, the rule before session 10)")
+      ->capture_default_str()->check(CLI::IsMember({"work", "step"}));
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
@@ -736,6 +777,15 @@ Body add_adapt(CLI::App& app) {
   cmd->add_flag("--count-samples", cfg->count_samples,
                 "diagnostic: the renderer counts its samples (CSV measured_samples_per_ray; a store per ray)");
   cmd->add_option("--device", cfg->device, "Vulkan device: auto | gpu | cpu | index | name")->capture_default_str();
+  cmd->add_flag("--realtime", cfg->realtime,
+                "run every mode under SCHED_FIFO (set before the Vulkan device, so lavapipe's threads inherit it; "
+                "needs root or CAP_SYS_NICE; recorded in the JSON's scheduling)");
+  cmd->add_option("--realtime-priority", cfg->realtime_priority, "--realtime: SCHED_FIFO priority")
+      ->capture_default_str()->check(CLI::Range(1, 99));
+  cmd->add_option("--realtime-breather", cfg->realtime_breather,
+                  "--realtime: untimed sleep before each frame, as a fraction of the time since the last one (keeps "
+                  "the process below kernel.sched_rt_runtime_us, which otherwise stops it ~50 ms a second)")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--json", cfg->json_path, "JSON report (plot and per-frame CSV in <stem>-plots/ beside it)")
       ->capture_default_str();
   cmd->add_option("--mask-cache", cfg->mask_cache, "sampling mask cache folder (default: $XDG_CACHE_HOME/gazecast/masks)");

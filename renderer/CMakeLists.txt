@@ -13,6 +13,7 @@ add_library(gazecast_renderer
   src/cost_model.cpp
   src/krls.cpp
   src/adapt.cpp
+  src/realtime.cpp
   src/renderer.cpp
   src/viewer.cpp
   src/window_swapchain.cpp)

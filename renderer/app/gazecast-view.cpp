@@ -13,6 +13,7 @@
 #include "gazecast/renderer/adapt.hpp"
 #include "gazecast/renderer/foveated_mask.hpp"
 #include "gazecast/renderer/foveated_session.hpp"
+#include "gazecast/renderer/realtime.hpp"
 #include "gazecast/stippling/mask.hpp"
 #include "gazecast/stippling/stipple.hpp"
 
@@ -46,6 +47,7 @@ struct Config {
   double target_ms = 0;
   std::string adapt = "predictive";
   std::string record_sequence;
+  bool realtime = false;
 };
 
 }  // namespace
@@ -89,6 +91,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--record-sequence", c.record_sequence,
                  "write the camera and transfer-function changes as a camera path (docs/FORMATS.md) at the end");
+  app.add_flag("--realtime", c.realtime,
+               "render under SCHED_FIFO priority 1 (set before the Vulkan device, so lavapipe's threads inherit it; "
+               "needs root or CAP_SYS_NICE): another process cannot take a core from a frame");
 
   return gazecast::run_app(app, argc, argv, [&] {
     if (!c.gaze_file.empty() + c.simulate + c.mouse > 1) {
@@ -165,6 +170,10 @@ int main(int argc, char** argv) {
                  .value();
     }
     auto cam = gr::frame_box(volume.half_extent(), static_cast<float>(c.width) / static_cast<float>(c.height));
+    // After the mask build (its threads stay normal), before run_session creates the device.
+    if (c.realtime) {
+      if (auto s = gr::request_realtime_scheduling(1); !s) throw ErrorException(s.error());
+    }
     auto report = gr::run_session(o, volume, tf, cam, mask, source.get()).value();
     std::printf("%d frames, mean %.1f ms/frame, %d saccades\n", report.frames, report.mean_frame_ms, report.saccades);
     if (c.headless && !c.record_dir.empty()) std::printf("recorded to %s (frames.csv)\n", c.record_dir.c_str());

@@ -318,9 +318,16 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   }
   auto predicted = [&](const Knobs& q) { return predictor.predict_ms(s, q).value_or(aim); };
   // The last frame as evidence: when this frame's work at the last knobs is about the last
-  // frame's (nothing visible changed), the finest step its measured time says fits the aim, with
-  // time proportional to 1 / step - an overestimate for a finer step, since the jumps and the
-  // rays' setup do not grow with it.
+  // frame's (nothing visible changed), the finest step its measured time says fits the aim.
+  // Two extrapolations of it. evidence_step takes time proportional to 1 / step: an
+  // overestimate for a finer step, since the jumps and the rays' setup do not grow with it
+  // (on 2063 logged pairs of frames 15% or more finer, the measured time was 0.83x what it said
+  // on the geometric mean and over it in 2%; docs/benchmarks/adapt.md "Session 10"); kept for the
+  // escape from a pessimistic model below (apply_evidence), where only a safe bound will do.
+  // work_evidence_step (since session 10) scales the last frame's time along the cost model's
+  // own work, rays x (samples per ray / step + jumps + setup): within 0.2% on the geometric mean
+  // of the 136 pairs 1.35x or more finer (1/step: 0.75x), so after a switch to cheaper work the damping
+  // no longer takes four or five frames well below T to come back; the model must agree too.
   double evidence_step = -1;
   bool was_late = false;  // the last frame, at about this work, went over T: sample no finer
   if (last_work_ > 0 && last_ms_ > 0) {
@@ -330,6 +337,15 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       was_late = last_ms_ * ratio > target;
     }
   }
+  auto work_evidence_step = [&](const Knobs& q) {
+    if (evidence_step <= 0) return -1.0;
+    const CoverageLevel& l = level_of(s, q);
+    const double rays = rays_cast(s, q);
+    if (!(rays > 0) || !(l.samples_per_ray > 0)) return -1.0;
+    // rays x (spr / step + jumps + setup) = aim x last_work / last_ms, solved for the step.
+    const double per_ray = aim * last_work_ / last_ms_ / rays - l.jumps_per_ray - CostPredictor::kRaySetupUnits;
+    return per_ray > 0 ? l.samples_per_ray / per_ray : -1.0;  // <= 0: not even the coarsest step fits
+  };
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;
     const bool same = q.resolution_scale == last_.resolution_scale && q.foveation_level == last_.foveation_level;
@@ -341,7 +357,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       // frame's measurement at the same work supports (the step is then the coarser of what the
       // model and the measurement say, so both must agree it fits).
       double damped = c.finer_limit * last_.step_factor;
-      if (evidence_step > 0) damped = std::min(damped, evidence_step);
+      if (const double ev = c.work_evidence ? work_evidence_step(q) : evidence_step; ev > 0) damped = std::min(damped, ev);
       if (was_late) damped = last_.step_factor;
       floor = std::max(floor, damped);
     } else if (!denser) {

@@ -256,3 +256,34 @@ TEST(adapt_cli, BenchMeasuresTheNoiseFloor) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.output.find("--noise-floor measures dense frames"), std::string::npos) << r.output;
 }
+
+// --realtime (session 10): the run under SCHED_FIFO with its breather, recorded in the JSON; where
+// the policy is not permitted (a container without CAP_SYS_NICE), one clear error and no JSON.
+TEST(adapt_cli, BenchRunsUnderRealtimeSchedulingAndRecordsIt) {
+  auto dir = scratch("realtime");
+  {
+    std::ofstream(dir / "s.seq") << "gazecast-sequence 1\nvolume synthetic:mandelbulb:32\n"
+                                    "key 0 0 0.5 2.8 0 0 0 0 1 0 35 default\n"
+                                    "key 1 2 0.5 1.5 0 0 0 0 1 0 35 constant\n";
+  }
+  fs::path json = dir / "n.json";
+  auto r = run("gazecast-bench", "adapt --noise-floor --realtime --resolution 48x48 --sequence " + (dir / "s.seq").string() +
+                                     " --fps 2 --noise-frames 4 --noise-passes 2 --json " + json.string());
+  if (r.code != 0) {
+    EXPECT_NE(r.output.find("--realtime: cannot run under SCHED_FIFO"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("CAP_SYS_NICE"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(json));
+    fs::remove_all(dir);
+    GTEST_SKIP() << "real-time scheduling not permitted here";
+  }
+  std::ifstream in(json);
+  auto doc = nlohmann::json::parse(in);
+  const auto& sched = doc["scheduling"];
+  EXPECT_TRUE(sched["realtime"].get<bool>());
+  EXPECT_EQ(sched["policy"].get<std::string>(), "SCHED_FIFO");
+  EXPECT_EQ(sched["priority"].get<int>(), 1);
+  EXPECT_EQ(sched["breather_fraction"].get<double>(), 0.10);
+  // 4 fixed renders and 2 passes of 3 frames, each after a breather of at least 2 ms.
+  EXPECT_GE(sched["breather_slept_ms"].get<double>(), 10 * 2.0);
+  fs::remove_all(dir);
+}

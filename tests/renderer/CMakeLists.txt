@@ -45,6 +45,13 @@ gazecast_add_test(test_adapt
   LABELS unit)
 add_dependencies(test_renderer test_adapt)
 
+# --realtime (issue 15): the SCHED_FIFO request, its inheritance by later threads, its errors.
+gazecast_add_test(test_adapt_realtime
+  SOURCES test_adapt_realtime.cpp
+  LIBS gazecast::renderer Threads::Threads
+  LABELS unit)
+add_dependencies(test_renderer test_adapt_realtime)
+
 # gazecast-bench peer (issue 19): VTK beside gazecast at 128x128 on two boxes; needs python3-vtk9 and Xvfb.
 gazecast_add_test(test_bench_peer
   SOURCES test_bench_peer.cpp

@@ -495,11 +495,62 @@ TEST(AdaptController, GoesFinerThanTheDampingOnlyAsFarAsTheLastMeasuredFrameSupp
   // next test.)
   gr::AdaptController ctl(cfg);
   ctl.observe(k, 20.0, std::nullopt, gr::CostPredictor::work(s, k));
-  const double supported = 4.0 * 20.0 / ctl.aim_ms();
+  // Since session 10 the measured time is extrapolated along the cost model's work: rays x (40 /
+  // step + 0 jumps + 2 setup) = aim / 20 ms x the work at step 4.
+  const double per_ray = ctl.aim_ms() / 20.0 * (40.0 / 4.0 + gr::CostPredictor::kRaySetupUnits) - gr::CostPredictor::kRaySetupUnits;
+  const double supported = 40.0 / per_ray;
   gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
   EXPECT_LT(next.step_factor, 0.8 * 4.0) << "beyond the damping, on the measurement";
   EXPECT_GE(next.step_factor, supported - 1e-9) << "never finer than the measurement supports";
   EXPECT_LE(pred.predict_ms(s, next).value(), ctl.aim_ms() * 1.0001) << "and never finer than the model says fits";
+}
+
+// Session 10: beyond the damping, the last frame's measured time is extrapolated along the cost
+// model's work (rays x (samples / step + jumps + setup)), not as 1 / step. On a machine whose time
+// is work-proportional - what the logged lavapipe frames show for steps 1.35x finer or more
+// (docs/benchmarks/adapt.md "Session 10") - a switch from an expensive section to a cheap one
+// with many empty-space jumps (whose cost does not shrink with the step) comes back to the aim
+// within two frames; 1 / step, which takes the jumps and the rays' setup for samples, crawls
+// back over many frames well below T (frames 50-55 of the 34a2669 Mandelbulb and MRI runs).
+TEST(AdaptController, AfterASwitchToCheapWorkTheMeasuredWorkBringsTheStepBackQuickly) {
+  auto run = [](bool work_evidence) {
+    gr::AdaptConfig cfg;
+    cfg.target_ms = 100;
+    cfg.work_evidence = work_evidence;
+    gr::AdaptController ctl(cfg);
+    gr::CostPredictor pred(gr::PredictorKind::linear);
+    std::vector<double> ms, aim;
+    for (int i = 0; i < 40; ++i) {
+      gr::FrameSituation s;
+      // Frames 0-19: 300 samples per ray at step 1, nothing empty; from 20: 20 samples and 30 jumps.
+      s.levels = {i < 20 ? gr::CoverageLevel{1.0, 65536.0, 300.0, -1, 0.0} : gr::CoverageLevel{1.0, 65536.0, 20.0, -1, 30.0}};
+      s.dense = true;
+      s.box_depth = 1.2;
+      s.hit_fraction = 0.8;
+      const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
+      const auto predicted = pred.predict_ms(s, k);
+      const double t = 30e-6 * gr::CostPredictor::work(s, k);  // 30 ns per unit of work, no noise
+      pred.train(s, k, t);
+      ctl.observe(k, t, predicted, gr::CostPredictor::work(s, k));
+      ms.push_back(t);
+      aim.push_back(ctl.aim_ms());
+    }
+    return std::make_pair(ms, aim);
+  };
+  const auto [work_ms, work_aim] = run(true);
+  const auto [step_ms, step_aim] = run(false);
+  auto frames_below = [](const std::vector<double>& ms, const std::vector<double>& aim) {
+    int n = 0;
+    for (int i = 21; i < 40; ++i) n += ms[static_cast<std::size_t>(i)] < 0.9 * aim[static_cast<std::size_t>(i)];
+    return n;
+  };
+  if (std::getenv("ADAPT_DEBUG")) {
+    for (int i = 0; i < 40; ++i) std::printf("%d work %.1f (aim %.1f)  step-rule %.1f (aim %.1f)\n", i, work_ms[i], work_aim[i], step_ms[i], step_aim[i]);
+  }
+  // From the fifth frame (the first, untrained, is cast at the start step into 300 samples).
+  for (int i = 4; i < 40; ++i) EXPECT_LE(work_ms[static_cast<std::size_t>(i)], 100.0) << "frame " << i << " over T";
+  EXPECT_LE(frames_below(work_ms, work_aim), 1) << "the measured work brings the step back within a frame or two";
+  EXPECT_GE(frames_below(step_ms, step_aim), 3) << "1 / step (the rule before) takes several frames";
 }
 
 TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {

@@ -142,6 +142,9 @@ struct AdaptConfig {
   double min_step = 0.25, max_step = 8.0;
   double denser_mask_step = 0.5;
   double finer_limit = 0.8;    // thesis 4.4.1: the next step is at least 0.8x the last (see plan())
+  // Beyond finer_limit, as far as the last frame's time scaled along the cost model's work
+  // supports (true, since session 10) or scaled as 1 / step (false: the rule before).
+  bool work_evidence = true;
   bool resolution_knob = true; // dense frames: below max_step, lower the resolution
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
