@@ -13,6 +13,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(std430, binding = 10) buffer Ring { uint ring[]; };
 layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
+// Read back through texel buffers (vector gathers on llvmpipe; see temporal.comp).
+layout(binding = 19) uniform usamplerBuffer ring_in;
+layout(binding = 20) uniform usamplerBuffer sums_in;
 layout(rgba8, binding = 16) uniform writeonly image2D coarse_image;
 
 void main() {
@@ -29,14 +32,14 @@ void main() {
     uint at = kFrames * npix + pc.bits.w * ncoarse + ci;
     uvec4 sum = c;
     if (history > 0u) {
-      uvec2 s = sums[npix + ci];
+      uvec2 s = texelFetch(sums_in, int(npix + ci)).xy;
       sum += uvec4(s.x & 0xffffu, s.x >> 16, s.y & 0xffffu, s.y >> 16);
-      if (history >= kFrames) sum -= unpack_rgba8(ring[at]);
+      if (history >= kFrames) sum -= unpack_rgba8(texelFetch(ring_in, int(at)).r);
     }
     ring[at] = pack_rgba8(c);
     sums[npix + ci] = uvec2(sum.r | (sum.g << 16), sum.b | (sum.a << 16));
     uint n = min(history + 1u, kFrames);
-    c = (sum + uvec4(n / 2u)) / uvec4(n);
+    c = mean_of(sum, n);
   }
   imageStore(coarse_image, cg, vec4(c) / 255.0);
 }

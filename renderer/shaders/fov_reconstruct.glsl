@@ -25,6 +25,15 @@ void add_neighbour(uint word, uint col, uint ibits, inout uvec4 acc, inout uint 
 
 uint colour_of(uint word, uint imask) { return texelFetch(full_colour, int(word & imask)).r; }
 
+// The rounded mean (sum + n / 2) / n of n <= 8 frames' colours (sum <= 8 x 255), exactly as the
+// integer division, in floats: llvmpipe has no SIMD integer division and ran it lane by lane and
+// channel by channel (32 scalar divisions per SIMD row). Exact: the quotient's fraction is a
+// multiple of 1/n, and the 0.5 / n added keeps it at least 1/(2n) >= 1/16 from the next integer
+// below and above, far more than the float error (a few 2^-24 relative at values < 2^11).
+uvec4 mean_of(uvec4 sum, uint n) {
+  return uvec4((vec4(sum + uvec4(n >> 1)) + 0.5) * (1.0 / float(n)));
+}
+
 // RGBA8 of screen pixel px; kSparse shows only the pixels that hold a cast ray (their own weight
 // is the full weight), the background elsewhere. The sparse view reuses the first slot's word and
 // colour rather than fetching them in a branch of its own: llvmpipe ran that branch's two gathers

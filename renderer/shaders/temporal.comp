@@ -20,6 +20,11 @@ layout(rgba8, binding = 9) uniform writeonly image2D out_image;
 layout(std430, binding = 10) buffer Ring { uint ring[]; };
 layout(std430, binding = 11) buffer Sums { uvec2 sums[]; };
 layout(std430, binding = 17) buffer TileHistory { uvec2 tile_history[]; };
+// The same three buffers read back through texel buffers: llvmpipe loads a storage buffer lane by
+// lane (a bounds branch per lane and component), a texel buffer with one vector gather.
+layout(binding = 19) uniform usamplerBuffer ring_in;
+layout(binding = 20) uniform usamplerBuffer sums_in;
+layout(binding = 21) uniform usamplerBuffer tile_history_in;
 
 void main() {
   ivec2 px = pc.box.xy + ivec2(gl_GlobalInvocationID.xy);
@@ -30,7 +35,7 @@ void main() {
   uint tiles = tiles_x * ((uint(pc.screen.y) + 7u) / 8u);
   uint tile = uint(px.y / 8) * tiles_x + uint(px.x / 8);
   uint frame = pc.frame.x;
-  uvec2 last = tile_history[((frame + 1u) & 1u) * tiles + tile];
+  uvec2 last = texelFetch(tile_history_in, int(((frame + 1u) & 1u) * tiles + tile)).xy;
   uint history = last.x == frame - 1u ? min(last.y, pc.bits.z) : 0u;
   if (gl_LocalInvocationIndex == 0u) tile_history[(frame & 1u) * tiles + tile] = uvec2(frame, min(history + 1u, kFrames));
 
@@ -41,9 +46,9 @@ void main() {
   uint slot = pc.bits.w;
   uvec4 sum = c;
   if (history > 0u) {
-    uvec2 s = sums[pixel];
+    uvec2 s = texelFetch(sums_in, int(pixel)).xy;
     sum += uvec4(s.x & 0xffffu, s.x >> 16, s.y & 0xffffu, s.y >> 16);
-    if (history >= kFrames) sum -= unpack_rgba8(ring[slot * npix + pixel]);
+    if (history >= kFrames) sum -= unpack_rgba8(texelFetch(ring_in, int(slot * npix + pixel)).r);
   }
   ring[slot * npix + pixel] = packed;
   sums[pixel] = uvec2(sum.r | (sum.g << 16), sum.b | (sum.a << 16));
@@ -51,6 +56,6 @@ void main() {
   vec4 cur = vec4(c) / 255.0;
   float t = 0.0;
   if (n > 1u) t = clamp(eccentricity_deg(vec2(px) + 0.5, vec2(pc.screen.zw)) - pc.geom2.y, 0.0, 1.0);
-  vec4 mean = vec4((sum + uvec4(n / 2u)) / uvec4(n)) / 255.0;
+  vec4 mean = vec4(mean_of(sum, n)) / 255.0;
   imageStore(out_image, px, t > 0.0 ? mix(cur, mean, t) : cur);
 }

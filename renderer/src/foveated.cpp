@@ -68,7 +68,12 @@ enum Binding : std::uint32_t {
   kCoarseImage = 16,
   kTileHistory = 17,
   kExactRows = 18,
-  kBindings = 19,
+  // The temporal history read back through texel buffers (views of kRing, kSums, kTileHistory):
+  // llvmpipe loads a storage buffer lane by lane, a texel buffer with a vector gather.
+  kRingTexels = 19,
+  kSumsTexels = 20,
+  kTileHistoryTexels = 21,
+  kBindings = 22,
 };
 
 // The reconstruction reads its per-pixel words and the ray colours through texel buffers, not
@@ -81,7 +86,10 @@ VkDescriptorType descriptor_type(std::uint32_t binding) {
     case kNeighbours:
     case kNeighboursFar:
     case kFullColourTexels:
-    case kExactRows: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    case kExactRows:
+    case kRingTexels:
+    case kSumsTexels:
+    case kTileHistoryTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   }
 }
@@ -167,6 +175,7 @@ struct FoveatedRenderer::Impl {
   Buffer exact_rows;    // per row of 8x8 tiles, the exact region's pixels [x0, x1) (exact_rows_for)
   Buffer image_readback, count_readback;
   UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view, exact_rows_view;
+  UniqueBufferView ring_view, sums_view, tile_history_view;
   Image out;
   // The far periphery's reconstruction, upsampled onto `out`: coarse_w x coarse_h for the finest
   // step; a coarser step uses its top-left grid_size(step).
@@ -445,9 +454,13 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   const std::size_t coarse_points = static_cast<std::size_t>(coarse_w) * coarse_h;
   coarse_from_deg = coarse_eccentricity(mask);
   const std::size_t tiles = static_cast<std::size_t>((width + 7) / 8) * static_cast<std::size_t>((height + 7) / 8);
-  if (auto s = make(ring, (pixels + coarse_points) * 4ull * kTemporalFrames, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(sums, (pixels + coarse_points) * 8ull, storage, MemoryUse::device); !s) return s;
-  if (auto s = make(tile_history, tiles * 2 * 8ull, storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device); !s)
+  const VkBufferUsageFlags history_usage = storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
+  if (auto s = make(ring, (pixels + coarse_points) * 4ull * kTemporalFrames, history_usage, MemoryUse::device); !s)
+    return s;
+  if (auto s = make(sums, (pixels + coarse_points) * 8ull, history_usage, MemoryUse::device); !s) return s;
+  if (auto s = make(tile_history, tiles * 2 * 8ull, history_usage | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                    MemoryUse::device);
+      !s)
     return s;
   if (auto s = make(exact_rows, static_cast<std::size_t>((height + 7) / 8) * 8ull,
                     VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device);
@@ -552,7 +565,8 @@ Status FoveatedRenderer::Impl::create_pipelines() {
 
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &cast_index, &count,
                                    &step_table, &neighbours, &colours, nullptr, &ring, &sums, nullptr, &full_colours,
-                                   &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows};
+                                   &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows,
+                                   &ring, &sums, &tile_history};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
     VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     vi.buffer = buf.get();
@@ -568,11 +582,24 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = make_view(neighbours_far, VK_FORMAT_R32G32B32A32_UINT, neighbour_far_view); !s) return s;
   if (auto s = make_view(full_colours, VK_FORMAT_R32_UINT, full_colour_view); !s) return s;
   if (auto s = make_view(exact_rows, VK_FORMAT_R32G32_SINT, exact_rows_view); !s) return s;
+  VkPhysicalDeviceProperties props{};
+  vkGetPhysicalDeviceProperties(ctx->physical_device(), &props);
+  const VkDeviceSize ring_texels = ring.size() / 4;
+  if (ring_texels > props.limits.maxTexelBufferElements)
+    return Error{"foveated: the temporal ring of a " + std::to_string(width) + "x" + std::to_string(height) +
+                 " screen has " + std::to_string(ring_texels) + " texels, more than the device's maxTexelBufferElements (" +
+                 std::to_string(props.limits.maxTexelBufferElements) + ")"};
+  if (auto s = make_view(ring, VK_FORMAT_R32_UINT, ring_view); !s) return s;
+  if (auto s = make_view(sums, VK_FORMAT_R32G32_UINT, sums_view); !s) return s;
+  if (auto s = make_view(tile_history, VK_FORMAT_R32G32_UINT, tile_history_view); !s) return s;
   std::vector<VkBufferView> texel_views(kBindings, VK_NULL_HANDLE);
   texel_views[kNeighbours] = neighbour_view.get();
   texel_views[kNeighboursFar] = neighbour_far_view.get();
   texel_views[kFullColourTexels] = full_colour_view.get();
   texel_views[kExactRows] = exact_rows_view.get();
+  texel_views[kRingTexels] = ring_view.get();
+  texel_views[kSumsTexels] = sums_view.get();
+  texel_views[kTileHistoryTexels] = tile_history_view.get();
   std::vector<VkDescriptorBufferInfo> infos(kBindings);
   VkDescriptorImageInfo image_info{VK_NULL_HANDLE, out.view(), VK_IMAGE_LAYOUT_GENERAL};
   VkDescriptorImageInfo coarse_info{VK_NULL_HANDLE, coarse.view(), VK_IMAGE_LAYOUT_GENERAL};

@@ -588,6 +588,69 @@ TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
   }
 }
 
+// The exact region's temporal mean, against a host computation: each pixel whose tile stayed in
+// the region shows the rounded integer mean (sum + n / 2) / n of its last n <= 8 reconstructions
+// (n = 1..8 and the ring wrapping, so divisions by 3, 5, 6 and 7 too), the current one within the
+// fovea, blended over the degree beyond its edge (mix with weight clamp(e - fovea radius, 0, 1)).
+// The reconstructions come from a second renderer on the same mask with temporal smoothing off.
+TEST(foveated_gpu, TemporalMeanIsTheRoundedMeanOfTheLastFramesBlendedBeyondTheFovea) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  const int w = 128, h = 128;
+  auto scene = mandelbulb_scene(*ctx, w, h);
+  ASSERT_TRUE(scene);
+  auto& f = scene->fov;
+  auto plain_fov = gr::FoveatedRenderer::create(*ctx, *scene->renderer, scene->mask);
+  ASSERT_TRUE(plain_fov) << plain_fov.error().message;
+  const auto& cam = scene->camera;
+  const double fovea = scene->mask.acuity.fovea_radius_deg;
+  gr::FoveatedOptions o;
+  o.readback = true;
+  auto plain = o;
+  plain.temporal = false;
+  std::vector<ImageRGBA8> recon;
+  std::vector<std::vector<std::array<int, 2>>> rows;
+  int inside = 0, band = 0, beyond = 0;
+  for (int i = 0; i < 11; ++i) {
+    // A pixel of jitter, so the frames differ.
+    const int gx = 60 + (i % 2), gy = 64 + (i % 3 == 0 ? 1 : 0);
+    auto fr = f->render(cam, {double(gx), double(gy), false}, o);
+    auto now = plain_fov->render(cam, {double(gx), double(gy), false}, plain);
+    ASSERT_TRUE(fr && now);
+    recon.push_back(now->image);
+    rows.push_back(f->exact_rows(gx, gy));
+    const int n = std::min(i + 1, gr::kTemporalFrames);
+    ASSERT_EQ(fr->stats.frames_averaged, n);
+    int wrong = 0;
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        bool stayed = true;
+        for (int k = i + 1 - n; k <= i; ++k) {
+          const auto& r = rows[std::size_t(k)][std::size_t(y / 8)];
+          stayed = stayed && x >= r[0] && x < r[1];
+        }
+        if (!stayed) continue;
+        const double e = scene->mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy);
+        const double t = std::clamp(e - fovea, 0.0, 1.0);
+        (t == 0.0 ? inside : t == 1.0 ? beyond : band) += n > 1;
+        for (int c = 0; c < 4; ++c) {
+          int sum = 0;
+          for (int k = i + 1 - n; k <= i; ++k) sum += recon[std::size_t(k)].at(x, y)[c];
+          const int mean = (sum + n / 2) / n, cur = recon.back().at(x, y)[c];
+          const int got = fr->image.at(x, y)[c];
+          // In the band the GPU blends in floats and rounds on the store: within half a level.
+          const double want = n == 1 ? cur : cur + (mean - cur) * t;
+          const bool ok = (t == 0.0 || t == 1.0 || n == 1) ? got == static_cast<int>(want) : std::abs(got - want) <= 0.5 + 1e-3;
+          wrong += !ok;
+        }
+      }
+    }
+    EXPECT_EQ(wrong, 0) << "frame " << i << ": channels off the host's mean of " << n << " frames";
+  }
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(band, 100);
+  EXPECT_GT(beyond, 100);
+}
+
 // A change of the coarse grid's step restarts the grid's history (its ring holds points of the
 // other step): the first frame at the new step shows, outside the exact region, exactly what a
 // frame without temporal smoothing shows, while the exact region keeps averaging.
