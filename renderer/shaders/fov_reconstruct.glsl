@@ -52,7 +52,10 @@ uvec4 reconstruct_pixel(ivec2 px) {
   add_neighbour(near.z, colour_of(near.z, imask), ibits, acc, wsum);
   add_neighbour(near.w, colour_of(near.w, imask), ibits, acc, wsum);
   const bool sparse = (pc.bits.y & kSparse) != 0u;
-  if (kFarWords && !sparse && (pc.mask.w > 4 || wsum == 0u)) {
+  // A loop of 0 or 1 trips, not an if: llvmpipe runs an if's body for every SIMD row, but skips
+  // a loop that no lane of the row enters, so away from the screen's edges the far words are not
+  // fetched (the coarse grid runs this pipeline over all its points in one dispatch).
+  for (uint once = (kFarWords && !sparse && (pc.mask.w > 4 || wsum == 0u)) ? 0u : 1u; once < 1u; ++once) {
     uvec4 far = texelFetch(words_far, int(pixel));
     add_neighbour(far.x, colour_of(far.x, imask), ibits, acc, wsum);
     add_neighbour(far.y, colour_of(far.y, imask), ibits, acc, wsum);

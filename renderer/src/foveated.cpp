@@ -201,7 +201,7 @@ struct FoveatedRenderer::Impl {
   UniquePipelineLayout layout;
   UniquePipeline p_count, p_compact, p_coarse, p_reconstruct, p_temporal, p_upsample;
   UniquePipeline p_upsample4, p_upsample8;  // kBlockStep 4, 8 (p_upsample: per pixel)
-  UniquePipeline p_coarse_near, p_reconstruct_near, p_temporal_near;  // kFarWords = false
+  UniquePipeline p_reconstruct_near, p_temporal_near;  // kFarWords = false
   UniqueQueryPool queries;
   bool timestamps_ok = false;
   UniqueFence fence;
@@ -668,7 +668,6 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample, 0); !s) return s;
   if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample4, 4); !s) return s;
   if (auto s = pipeline({upsample_spv, std::size(upsample_spv)}, "upsample", p_upsample8, 8); !s) return s;
-  if (auto s = pipeline({coarse_spv, std::size(coarse_spv)}, "coarse", p_coarse_near, 0); !s) return s;
   if (auto s = pipeline({reconstruct_spv, std::size(reconstruct_spv)}, "reconstruct", p_reconstruct_near, 0); !s)
     return s;
   if (auto s = pipeline({temporal_spv, std::size(temporal_spv)}, "temporal", p_temporal_near, 0); !s) return s;
@@ -951,21 +950,14 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   const int margin = std::min(m.edge_margin, std::max(m.width, m.height));
   const std::array<int, 4> interior{up8(margin), up8(margin), down8(m.width - margin), down8(m.height - margin)};
   if (coarse) {
-    // Grid points whose sampled pixel lies in [margin, size - 1 - margin] in both axes.
-    auto grid_range = [&](int grid, int size) {
-      int first = grid, last = -1;
-      for (int i = 0; i < grid; ++i) {
-        const int px = std::min(static_cast<int>((i + 0.5) * size / grid), size - 1);
-        if (px >= margin && px <= size - 1 - margin) {
-          first = std::min(first, i);
-          last = i;
-        }
-      }
-      return std::array<int, 2>{up8(first), down8(last + 1)};
-    };
-    const auto gx = grid_range(plan.grid[0], m.width), gy = grid_range(plan.grid[1], m.height);
-    m.dispatch_split(c, plan.pc_coarse, {0, 0, plan.grid[0], plan.grid[1]}, {gx[0], gy[0], gx[1], gy[1]},
-                     m.p_coarse.get(), m.p_coarse_near.get());
+    // The whole grid in one dispatch of the pipeline with the far-word fallback, whose loop skips
+    // the far words in the SIMD rows that do not need them: on lavapipe each dispatch has a fixed
+    // cost (about 35 us: the thread pool woken and joined) and a strip of few work groups leaves a
+    // thread idle, so the edge strips' four extra dispatches cost the grid more than the fallback's
+    // test does (docs/FOVEATED.md, session 10). The exact region's passes keep the split: there the
+    // test costs more than the strips, which are rare (gazes near an edge).
+    m.dispatch_split(c, plan.pc_coarse, {0, 0, plan.grid[0], plan.grid[1]}, {0, 0, 0, 0}, m.p_coarse.get(),
+                     m.p_coarse.get());
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
