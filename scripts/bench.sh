@@ -154,6 +154,9 @@ bench_render_full() {
 # 2026-12-18, the benchmark's scheduler group at nice -19, load 3.2-4.0; 217 s on 0f16645, 230 s on db95da0); on the slower
 # c187353 renderer the three 1024^2 runs alone took 410-413 s at load 10-14, 25-35 minutes at load
 # 15 without high priority.
+# Each data set row's samples_by_eccentricity (session 10) is deterministic: the census in
+# docs/FOVEATED.md "Session 10: the rays" is the first line below with --frames 1 (the same cameras
+# and gazes; about 5 minutes at load 3-6, dev/foveated/s10-census-*.json).
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
