@@ -71,6 +71,7 @@ struct AdaptBenchConfig {
   double margin_z = gr::AdaptConfig{}.margin_z;
   int margin_window = gr::AdaptConfig{}.margin_window;
   std::string evidence = "work";  // AdaptConfig::work_evidence: "work" or "step" (the rule before session 10)
+  double drop_margin = gr::AdaptConfig{}.drop_margin;  // AdaptConfig::drop_margin (1, the default: the damping holds)
   std::string device = "auto";
   // --realtime: every mode (and the noise floor) under SCHED_FIFO at this priority, set before the
   // Vulkan device so that lavapipe's worker threads inherit it (renderer/realtime.hpp).
@@ -504,6 +505,7 @@ int run(const AdaptBenchConfig& cfg) {
     ao.config.margin_z = cfg.margin_z;
     ao.config.margin_window = cfg.margin_window;
     ao.config.work_evidence = cfg.evidence == "work";
+    ao.config.drop_margin = cfg.drop_margin;
     ao.predictor = predictor;
     ao.probes = cfg.probes;
     ao.count_samples = cfg.count_samples;
@@ -717,6 +719,7 @@ int run(const AdaptBenchConfig& cfg) {
       {"primed", cfg.prime},
       {"margin", {{"z", cfg.margin_z}, {"window", cfg.margin_window}}},
       {"evidence", cfg.evidence},
+      {"drop_margin", cfg.drop_margin},
       {"prime_frames", prime_frames},
       {"scheduling", scheduling_json(cfg, breather)},
       {"fps", cfg.fps},
@@ -770,6 +773,10 @@ Body add_adapt(CLI::App& app) {
                   "predictive: beyond the damping, the last frame's time extrapolated along the cost model's work "
                   "(work) or as 1 / step (step, the rule before session 10)")
       ->capture_default_str()->check(CLI::IsMember({"work", "step"}));
+  cmd->add_option("--drop-margin", cfg->drop_margin,
+                  "predictive: when the work falls by > 1.5x, follow the model past the damping at aim / this (1: the "
+                  "damping holds, the default)")
+      ->capture_default_str()->check(CLI::Range(1.0, 4.0));
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));

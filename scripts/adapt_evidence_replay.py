@@ -201,7 +201,10 @@ def main():
         if not R or not os.path.exists(j):
             continue
         try:
-            T = float(json.load(open(j))["target_ms"])
+            doc = json.load(open(j))
+            if doc.get("evidence", "step") != "step":
+                continue  # planned with the work rule already: not a log of the 1 / step rule
+            T = float(doc["target_ms"])
             base, _, _ = replay_run(T, R, "one_over_step")
             new, steps, changed = replay_run(T, R, "work")
         except (KeyError, ValueError, ZeroDivisionError, json.JSONDecodeError) as e:

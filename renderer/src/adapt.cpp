@@ -309,11 +309,21 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   // same frame was predicted within 4%, and the wide margin only cost a frame at 0.57 T.)
   double aim = aim_ms();
   planned_jump_ = false;
+  bool dropped = false;  // the work at the last knobs fell by more than 1.5x (a switch to something cheap)
   if (last_work_ > 0) {
     double r = CostPredictor::work(s, last_) / last_work_;
     if (r > 1.5) {
       aim /= std::min(1.25, std::pow(r, 0.25));
       planned_jump_ = true;
+    } else if (c.drop_margin > 1.0 && r < 1.0 / 1.5) {
+      // The mirror image (opt-in since session 10): the damping's 20% per frame left the switch
+      // frame at 0.25-0.45 T (the sequences' switch from haze back to default). Here the model
+      // decides, below the aim by drop_margin: on the 27 logged frames whose work fell this way
+      // the model was optimistic, measured / predicted 1.11 at the median and 1.41 at p90, so
+      // the margin eats most of the gain (docs/benchmarks/adapt.md "Session 10").
+      aim /= c.drop_margin;
+      planned_jump_ = true;
+      dropped = true;
     }
   }
   auto predicted = [&](const Knobs& q) { return predictor.predict_ms(s, q).value_or(aim); };
@@ -321,12 +331,12 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   // frame's (nothing visible changed), the finest step its measured time says fits the aim.
   // Two extrapolations of it. evidence_step takes time proportional to 1 / step: an
   // overestimate for a finer step, since the jumps and the rays' setup do not grow with it
-  // (on 2063 logged pairs of frames 15% or more finer, the measured time was 0.83x what it said
+  // (on 3193 logged pairs of frames 15% or more finer, the measured time was 0.83x what it said
   // on the geometric mean and over it in 2%; docs/benchmarks/adapt.md "Session 10"); kept for the
   // escape from a pessimistic model below (apply_evidence), where only a safe bound will do.
   // work_evidence_step (since session 10) scales the last frame's time along the cost model's
-  // own work, rays x (samples per ray / step + jumps + setup): within 0.2% on the geometric mean
-  // of the 136 pairs 1.35x or more finer (1/step: 0.75x), so after a switch to cheaper work the damping
+  // own work, rays x (samples per ray / step + jumps + setup): within 1.3% on the geometric mean
+  // of the 198 pairs 1.35x or more finer (1/step: 0.70x), so after a switch to cheaper work the damping
   // no longer takes four or five frames well below T to come back; the model must agree too.
   double evidence_step = -1;
   bool was_late = false;  // the last frame, at about this work, went over T: sample no finer
@@ -348,6 +358,7 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
   };
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;
+    if (dropped) return floor;  // the model's word, with the drop margin on the aim
     const bool same = q.resolution_scale == last_.resolution_scale && q.foveation_level == last_.foveation_level;
     const bool denser = q.resolution_scale > last_.resolution_scale || q.foveation_level > last_.foveation_level;
     if (same) {

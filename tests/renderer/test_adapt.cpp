@@ -505,52 +505,74 @@ TEST(AdaptController, GoesFinerThanTheDampingOnlyAsFarAsTheLastMeasuredFrameSupp
   EXPECT_LE(pred.predict_ms(s, next).value(), ctl.aim_ms() * 1.0001) << "and never finer than the model says fits";
 }
 
-// Session 10: beyond the damping, the last frame's measured time is extrapolated along the cost
-// model's work (rays x (samples / step + jumps + setup)), not as 1 / step. On a machine whose time
-// is work-proportional - what the logged lavapipe frames show for steps 1.35x finer or more
-// (docs/benchmarks/adapt.md "Session 10") - a switch from an expensive section to a cheap one
-// with many empty-space jumps (whose cost does not shrink with the step) comes back to the aim
-// within two frames; 1 / step, which takes the jumps and the rays' setup for samples, crawls
-// back over many frames well below T (frames 50-55 of the 34a2669 Mandelbulb and MRI runs).
-TEST(AdaptController, AfterASwitchToCheapWorkTheMeasuredWorkBringsTheStepBackQuickly) {
-  auto run = [](bool work_evidence) {
-    gr::AdaptConfig cfg;
-    cfg.target_ms = 100;
-    cfg.work_evidence = work_evidence;
-    gr::AdaptController ctl(cfg);
-    gr::CostPredictor pred(gr::PredictorKind::linear);
-    std::vector<double> ms, aim;
-    for (int i = 0; i < 40; ++i) {
-      gr::FrameSituation s;
-      // Frames 0-19: 300 samples per ray at step 1, nothing empty; from 20: 20 samples and 30 jumps.
-      s.levels = {i < 20 ? gr::CoverageLevel{1.0, 65536.0, 300.0, -1, 0.0} : gr::CoverageLevel{1.0, 65536.0, 20.0, -1, 30.0}};
-      s.dense = true;
-      s.box_depth = 1.2;
-      s.hit_fraction = 0.8;
-      const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
-      const auto predicted = pred.predict_ms(s, k);
-      const double t = 30e-6 * gr::CostPredictor::work(s, k);  // 30 ns per unit of work, no noise
-      pred.train(s, k, t);
-      ctl.observe(k, t, predicted, gr::CostPredictor::work(s, k));
-      ms.push_back(t);
-      aim.push_back(ctl.aim_ms());
-    }
-    return std::make_pair(ms, aim);
-  };
-  const auto [work_ms, work_aim] = run(true);
-  const auto [step_ms, step_aim] = run(false);
-  auto frames_below = [](const std::vector<double>& ms, const std::vector<double>& aim) {
-    int n = 0;
-    for (int i = 21; i < 40; ++i) n += ms[static_cast<std::size_t>(i)] < 0.9 * aim[static_cast<std::size_t>(i)];
-    return n;
-  };
-  if (std::getenv("ADAPT_DEBUG")) {
-    for (int i = 0; i < 40; ++i) std::printf("%d work %.1f (aim %.1f)  step-rule %.1f (aim %.1f)\n", i, work_ms[i], work_aim[i], step_ms[i], step_aim[i]);
+// A switch from an expensive section (frames 0-19: 300 samples per ray at step 1, nothing empty)
+// to a cheap one with empty-space jumps, whose cost does not shrink with the step (from 20: 20
+// samples and `jumps`), on a machine whose time is work-proportional (30 ns a unit), no noise.
+namespace {
+struct SwitchToCheap {
+  std::vector<double> ms, aim;
+};
+SwitchToCheap switch_to_cheap(bool work_evidence, double drop_margin, double jumps) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  cfg.work_evidence = work_evidence;
+  cfg.drop_margin = drop_margin;
+  gr::AdaptController ctl(cfg);
+  gr::CostPredictor pred(gr::PredictorKind::linear);
+  SwitchToCheap out;
+  for (int i = 0; i < 40; ++i) {
+    gr::FrameSituation s;
+    s.levels = {i < 20 ? gr::CoverageLevel{1.0, 65536.0, 300.0, -1, 0.0} : gr::CoverageLevel{1.0, 65536.0, 20.0, -1, jumps}};
+    s.dense = true;
+    s.box_depth = 1.2;
+    s.hit_fraction = 0.8;
+    const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
+    const auto predicted = pred.predict_ms(s, k);
+    const double t = 30e-6 * gr::CostPredictor::work(s, k);
+    pred.train(s, k, t);
+    ctl.observe(k, t, predicted, gr::CostPredictor::work(s, k));
+    out.ms.push_back(t);
+    out.aim.push_back(ctl.aim_ms());
+    if (std::getenv("ADAPT_DEBUG")) std::printf("%d %.1f ms step %.3f aim %.1f\n", i, t, k.step_factor, ctl.aim_ms());
   }
+  return out;
+}
+
+int frames_below_after_switch(const SwitchToCheap& r) {
+  int n = 0;
+  for (std::size_t i = 21; i < 40; ++i) n += r.ms[i] < 0.9 * r.aim[i];
+  return n;
+}
+}  // namespace
+
+// Session 10: beyond the damping, the last frame's measured time is extrapolated along the cost
+// model's work (rays x (samples / step + jumps + setup)), not as 1 / step. On a work-proportional
+// machine - what the logged lavapipe frames show for steps 1.35x finer or more
+// (docs/benchmarks/adapt.md "Session 10") - the frames after a switch to cheap work with many
+// jumps come back to the aim within a frame or two; 1 / step, which takes the jumps and the
+// rays' setup for samples, crawls back over several frames well below T (frames 50-55 of the
+// 34a2669 Mandelbulb and MRI runs). (The switch frame itself is the drop margin's: off here.)
+TEST(AdaptController, AfterASwitchToCheapWorkTheMeasuredWorkBringsTheStepBackQuickly) {
+  // 30 jumps: the work at the last knobs falls to 0.7x, not below 1 / 1.5 (the drop margin's).
+  const SwitchToCheap work = switch_to_cheap(true, 1.0, 30.0), step = switch_to_cheap(false, 1.0, 30.0);
   // From the fifth frame (the first, untrained, is cast at the start step into 300 samples).
-  for (int i = 4; i < 40; ++i) EXPECT_LE(work_ms[static_cast<std::size_t>(i)], 100.0) << "frame " << i << " over T";
-  EXPECT_LE(frames_below(work_ms, work_aim), 1) << "the measured work brings the step back within a frame or two";
-  EXPECT_GE(frames_below(step_ms, step_aim), 3) << "1 / step (the rule before) takes several frames";
+  for (std::size_t i = 4; i < 40; ++i) EXPECT_LE(work.ms[i], 100.0) << "frame " << i << " over T";
+  EXPECT_LE(frames_below_after_switch(work), 1) << "the measured work brings the step back within a frame or two";
+  EXPECT_GE(frames_below_after_switch(step), 3) << "1 / step (the rule before) takes several frames";
+}
+
+// Session 10, opt-in (AdaptConfig::drop_margin > 1): the frame of a switch to cheaper work
+// follows the model past the damping, at the aim / drop_margin; with the damping alone (drop
+// margin 1, the default) it is cast at 0.8x the last step into a frame far below T.
+TEST(AdaptController, TheFrameOfASwitchToCheapWorkFollowsTheModelBelowTheAim) {
+  // 10 jumps: the work at the last knobs falls to 0.3x.
+  const SwitchToCheap follow = switch_to_cheap(true, 1.4, 10.0), damped = switch_to_cheap(true, 1.0, 10.0);
+  const double aim = follow.aim[19];
+  EXPECT_GE(follow.ms[20], 0.9 * aim / 1.4) << "near the aim less the drop margin";
+  EXPECT_LE(follow.ms[20], 1.05 * aim / 1.4) << "and not above it";
+  EXPECT_LT(damped.ms[20], 0.75 * aim) << "the damping alone: 0.8x the last step, far below the aim";
+  for (std::size_t i = 4; i < 40; ++i) EXPECT_LE(follow.ms[i], 100.0) << "frame " << i << " over T";
+  EXPECT_LE(frames_below_after_switch(follow), 1);
 }
 
 TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {

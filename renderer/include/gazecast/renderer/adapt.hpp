@@ -145,6 +145,11 @@ struct AdaptConfig {
   // Beyond finer_limit, as far as the last frame's time scaled along the cost model's work
   // supports (true, since session 10) or scaled as 1 / step (false: the rule before).
   bool work_evidence = true;
+  // When the work at the last knobs falls by more than 1.5x, the step may follow the model past
+  // the damping, aiming this much lower; <= 1 (the default): the damping holds. Opt-in
+  // (gazecast-bench adapt --drop-margin): with 1.4, paired on lavapipe, the switch frame rose
+  // from 0.55 to 0.60 T and no run's RMSE clearly moved (docs/benchmarks/adapt.md "Session 10").
+  double drop_margin = 1.0;
   bool resolution_knob = true; // dense frames: below max_step, lower the resolution
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
