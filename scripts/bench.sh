@@ -292,20 +292,23 @@ bench_faults() {
 # scripts/adapt_margin_replay.py on the logged runs, no timing) and the CSVs gain minor_faults and
 # minor_faults_host (page faults in the frame's timed passes / the rest of its host work); commands
 # unchanged: 492 s for the block at high priority (34a2669, 2026-12-18, load 2.3-5.1).
-# Session 10: ADAPT_FLAGS (default empty) goes to the four adapt runs and the three sequences' noise
-# floors, e.g. ADAPT_FLAGS=--realtime for SCHED_FIFO with the breather (adapt.md "Session 10":
-# whether the published block uses it is the lead's call; the JSON's `scheduling` records it).
+# Session 10: the four adapt runs and the three sequences' noise floors run under real-time
+# scheduling (--realtime: SCHED_FIFO priority 1 with the 10% breather, every mode alike; the JSON's
+# `scheduling` records it), chosen by the lead from adapt.md "Session 10"'s pairs: the noise floor
+# of identical frames halves and the frames that lost a core to other processes disappear. ADAPT_FLAGS
+# replaces the flag (ADAPT_FLAGS= runs them under normal scheduling); the LP_NUM_THREADS=1 and
+# busy-loop noise floors stay under normal scheduling, the block's own comparison.
 bench_adapt() {
   need gazecast-bench
   local s t
   for s in mandelbulb highfreq mri; do
-    "$BIN/gazecast-bench" adapt --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" ${ADAPT_FLAGS:-} \
+    "$BIN/gazecast-bench" adapt --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" ${ADAPT_FLAGS---realtime} \
       --json "$OUT/adapt-$s.json" --out-dir "$SCRATCH/adapt-$s"
     publish_plot "$SCRATCH/adapt-$s/frame_times.png" "adapt-$s.png"
     cp "$SCRATCH/adapt-$s/frames.csv" "$OUT/adapt-$s-frames.csv"
   done
   t=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['target_ms'])" "$OUT/adapt-mandelbulb.json")
-  "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" ${ADAPT_FLAGS:-} \
+  "$BIN/gazecast-bench" adapt --resolution 512x512 --foveated --target-ms "$t" ${ADAPT_FLAGS---realtime} \
     --json "$OUT/adapt-mandelbulb-foveated.json" --out-dir "$SCRATCH/adapt-mandelbulb-foveated"
   publish_plot "$SCRATCH/adapt-mandelbulb-foveated/frame_times.png" "adapt-mandelbulb-foveated.png"
   cp "$SCRATCH/adapt-mandelbulb-foveated/frames.csv" "$OUT/adapt-mandelbulb-foveated-frames.csv"
@@ -314,7 +317,7 @@ bench_adapt() {
   # Mandelbulb's again with LP_NUM_THREADS=1. About 5 minutes of the block's time at load 5-8
   # (2026-12-18); the one-thread run is the longest (90 s).
   for s in mandelbulb highfreq mri; do
-    "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" ${ADAPT_FLAGS:-} \
+    "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 --sequence "$ROOT/renderer/sequences/$s.seq" ${ADAPT_FLAGS---realtime} \
       --json "$OUT/adapt-noise-$s.json"
   done
   LP_NUM_THREADS=1 "$BIN/gazecast-bench" adapt --noise-floor --resolution 512x512 \
