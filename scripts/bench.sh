@@ -297,7 +297,8 @@ bench_faults() {
 # `scheduling` records it), chosen by the lead from adapt.md "Session 10"'s pairs: the noise floor
 # of identical frames halves and the frames that lost a core to other processes disappear. ADAPT_FLAGS
 # replaces the flag (ADAPT_FLAGS= runs them under normal scheduling); the LP_NUM_THREADS=1 and
-# busy-loop noise floors stay under normal scheduling, the block's own comparison.
+# busy-loop noise floors stay under normal scheduling, the block's own comparison. 492 s for the
+# block so (0e46be4, 2026-12-18 13:14-13:22 UTC, load 2.4-6.0).
 bench_adapt() {
   need gazecast-bench
   local s t
