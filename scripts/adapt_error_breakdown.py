@@ -26,19 +26,10 @@ closed to what a log error of the noise floor's size needs.
 Default: the published adapt-{mandelbulb,highfreq,mri,mandelbulb-foveated}-frames.csv.
 """
 import argparse, csv, json, math, os, sys
+from adapt_common import pct
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "benchmarks", "data")
 KINDS = ["first", "machine", "switch", "knob", "tail", "typical"]
-
-
-def pct(v, q):
-    v = sorted(v)
-    if not v:
-        return 0.0
-    k = (len(v) - 1) * q / 100.0
-    f = math.floor(k)
-    c = min(f + 1, len(v) - 1)
-    return v[f] + (v[c] - v[f]) * (k - f)
 
 
 def fnum(r, k, default=-1.0):

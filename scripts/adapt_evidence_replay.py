@@ -24,18 +24,9 @@ No GPU, no timing: the numbers do not depend on the machine's load.
   scripts/adapt_evidence_replay.py [--data DIR] [--json OUT]
 """
 import argparse, csv, glob, json, math, os, sys
+from adapt_common import pct
 
 MIN_STEP, MAX_STEP, FINER, SETUP = 0.25, 8.0, 0.8, 2.0
-
-
-def pct(v, q):
-    v = sorted(v)
-    if not v:
-        return 0.0
-    k = (len(v) - 1) * q / 100.0
-    f = math.floor(k)
-    c = min(f + 1, len(v) - 1)
-    return v[f] + (v[c] - v[f]) * (k - f)
 
 
 def files(root):

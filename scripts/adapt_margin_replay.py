@@ -14,16 +14,7 @@ AdaptController::observe. No GPU, no timing: the numbers do not depend on the ma
   scripts/adapt_margin_replay.py [--data DIR] [--json OUT]
 """
 import argparse, csv, glob, json, math, os, sys
-
-
-def pct(v, q):
-    v = sorted(v)
-    if not v:
-        return 0.0
-    k = (len(v) - 1) * q / 100.0
-    f = math.floor(k)
-    c = min(f + 1, len(v) - 1)
-    return v[f] + (v[c] - v[f]) * (k - f)
+from adapt_common import pct
 
 
 def load_runs(root):
