@@ -150,49 +150,14 @@ TEST(RemoteLevels, RaysOfACellShareIt) {
   EXPECT_EQ(a.shared, 192u + 44u);
 }
 
-TEST(RemoteLevels, PullPushFillsEachWindowSmoothlyFromItsOwnCells) {
-  const auto m = two_density_mask();
-  auto l = LevelLayout::create(m, block_density()).value();
-  const int W = l.picture_width(), H = l.picture_height();
-  std::vector<float> rgb(static_cast<std::size_t>(W) * H * 3, -1.0f), weight(static_cast<std::size_t>(W) * H, 0.0f);
-  auto set = [&](int x, int y, float r, float g, float b) {
-    const std::size_t p = static_cast<std::size_t>(y) * W + x;
-    rgb[p * 3] = r, rgb[p * 3 + 1] = g, rgb[p * 3 + 2] = b;
-    weight[p] = 1;
-  };
-  set(3, 3, 200, 100, 50);                 // level 0's only cell
-  set(0, 32, 10, 20, 30);                  // level 3: two cells
-  set(7, 39, 50, 60, 70);
-  pull_push_fill(l, rgb, weight);
-  auto px = [&](int x, int y, int c) { return rgb[(static_cast<std::size_t>(y) * W + x) * 3 + c]; };
-  // One cell: its window's tile (32x32) takes its colour everywhere; the other window's cells
-  // do not leak in.
-  for (int y = 0; y < 32; ++y)
-    for (int x = 0; x < 32; ++x) {
-      EXPECT_FLOAT_EQ(px(x, y, 0), 200.0f);
-      EXPECT_FLOAT_EQ(px(x, y, 2), 50.0f);
-    }
-  // Two cells: the written ones unchanged, the rest between them, nearer each near it.
-  EXPECT_FLOAT_EQ(px(0, 32, 0), 10.0f);
-  EXPECT_FLOAT_EQ(px(7, 39, 0), 50.0f);
-  for (int y = 32; y < 40; ++y)
-    for (int x = 0; x < 8; ++x) {
-      EXPECT_GE(px(x, y, 0), 10.0f);
-      EXPECT_LE(px(x, y, 0), 50.0f);
-    }
-  EXPECT_LT(px(1, 33, 0), px(6, 38, 0));
-  // Level 3's tile is 16x16 and fills beyond its 8x8 cells; right of it (16..31) no tile: grey.
-  EXPECT_GE(px(12, 44, 0), 10.0f);
-  EXPECT_LE(px(12, 44, 0), 50.0f);
-  EXPECT_FLOAT_EQ(px(20, 40, 1), 128.0f);
-  EXPECT_FLOAT_EQ(px(31, 47, 1), 128.0f);
-}
-
 namespace {
 
-// The fill as first written (a fresh pyramid per window, every level normalised after the pull,
-// the push's interpolation worked out per pixel): pull_push_fill must give these floats bit for
-// bit (the x264 bits of a frame depend on them).
+// The float pull-push fill, as first written and as the coder used it until session 9 (a fresh
+// pyramid per window, every level normalised after the pull, the push's interpolation worked out
+// per pixel): the pixels of an RGB float picture whose weight is 0 get averages of the written
+// pixels over a pyramid, pushed back down with bilinear interpolation, within each window's tile
+// (the window rounded up to 16 x 16) separately; pixels outside every tile become mid grey. The
+// fixed-point fill the coder uses now (fill_level_picture) is checked against it.
 void reference_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight) {
   const int PW = layout.picture_width(), PH = layout.picture_height();
   std::vector<std::uint8_t> inside(static_cast<std::size_t>(PW) * PH, 0);
@@ -268,39 +233,44 @@ stippling::SamplingMask wide_dense_mask() { return square_dense_mask(44, 84); }
 
 }  // namespace
 
-TEST(RemoteLevels, TheFillWithAReusedScratchIsTheDefinitionsFillBitForBit) {
-  const auto wide = wide_dense_mask();
-  const auto small = two_density_mask();
-  const auto lw = LevelLayout::create(wide, block_density()).value();
-  const auto ls = LevelLayout::create(small, block_density()).value();
-  ASSERT_EQ(lw.windows().front().level, 0);
-  EXPECT_EQ((lw.windows().front().cells_w + 15) / 16 * 16, 48) << "the odd-sized pyramid this test is for";
-  PullPushScratch scratch;
-  std::uint32_t state = 12345;
-  auto next = [&] {
-    state = state * 1664525u + 1013904223u;
-    return state >> 8;
+TEST(RemoteLevels, TheFloatPullPushFillsEachWindowSmoothlyFromItsOwnCells) {
+  const auto m = two_density_mask();
+  auto l = LevelLayout::create(m, block_density()).value();
+  const int W = l.picture_width(), H = l.picture_height();
+  std::vector<float> rgb(static_cast<std::size_t>(W) * H * 3, -1.0f), weight(static_cast<std::size_t>(W) * H, 0.0f);
+  auto set = [&](int x, int y, float r, float g, float b) {
+    const std::size_t p = static_cast<std::size_t>(y) * W + x;
+    rgb[p * 3] = r, rgb[p * 3 + 1] = g, rgb[p * 3 + 2] = b;
+    weight[p] = 1;
   };
-  // One scratch through layouts of other sizes and other fractions written (none, sparse,
-  // dense), as a server's frames would use it.
-  int case_no = 0;
-  for (const LevelLayout* l : {&lw, &ls, &lw, &lw}) {
-    const std::uint32_t per_mille = case_no == 0 ? 0u : case_no == 1 ? 30u : case_no == 2 ? 450u : 900u;
-    const std::size_t n = static_cast<std::size_t>(l->picture_width()) * l->picture_height();
-    std::vector<float> rgb(n * 3), weight(n, 0.0f);
-    for (std::size_t p = 0; p < n; ++p) {
-      if (next() % 1000 < per_mille) weight[p] = static_cast<float>(1 + next() % 3);
-      for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = static_cast<float>(next() % 25600) / 100.0f;
+  set(3, 3, 200, 100, 50);                 // level 0's only cell
+  set(0, 32, 10, 20, 30);                  // level 3: two cells
+  set(7, 39, 50, 60, 70);
+  reference_fill(l, rgb, weight);
+  auto px = [&](int x, int y, int c) { return rgb[(static_cast<std::size_t>(y) * W + x) * 3 + c]; };
+  // One cell: its window's tile (32x32) takes its colour everywhere; the other window's cells
+  // do not leak in.
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      EXPECT_FLOAT_EQ(px(x, y, 0), 200.0f);
+      EXPECT_FLOAT_EQ(px(x, y, 2), 50.0f);
     }
-    auto want = rgb;
-    reference_fill(*l, want, weight);
-    pull_push_fill(*l, rgb, weight, scratch);
-    std::size_t differ = 0;
-    for (std::size_t i = 0; i < rgb.size(); ++i) differ += std::memcmp(&rgb[i], &want[i], sizeof(float)) != 0 ? 1 : 0;
-    EXPECT_EQ(differ, 0u) << "case " << case_no << ": " << differ << " of " << rgb.size() << " floats differ";
-    ++case_no;
-  }
+  // Two cells: the written ones unchanged, the rest between them, nearer each near it.
+  EXPECT_FLOAT_EQ(px(0, 32, 0), 10.0f);
+  EXPECT_FLOAT_EQ(px(7, 39, 0), 50.0f);
+  for (int y = 32; y < 40; ++y)
+    for (int x = 0; x < 8; ++x) {
+      EXPECT_GE(px(x, y, 0), 10.0f);
+      EXPECT_LE(px(x, y, 0), 50.0f);
+    }
+  EXPECT_LT(px(1, 33, 0), px(6, 38, 0));
+  // Level 3's tile is 16x16 and fills beyond its 8x8 cells; right of it (16..31) no tile: grey.
+  EXPECT_GE(px(12, 44, 0), 10.0f);
+  EXPECT_LE(px(12, 44, 0), 50.0f);
+  EXPECT_FLOAT_EQ(px(20, 40, 1), 128.0f);
+  EXPECT_FLOAT_EQ(px(31, 47, 1), 128.0f);
 }
+
 
 namespace {
 
@@ -428,7 +398,7 @@ TEST(RemoteLevels, TheFixedPointFillIsItsDefinitionBitForBit) {
   }
 }
 
-// Against the float fill (pull_push_fill, rounded as the coder rounded it before): written cells
+// Against the float fill (reference_fill, rounded as the coder rounded it before): written cells
 // the same, every other pixel within 1 (the fixed point's 1/256 per level).
 TEST(RemoteLevels, TheFixedPointFillIsWithinOneOfTheFloatFill) {
   const auto wide = wide_dense_mask();
@@ -444,7 +414,7 @@ TEST(RemoteLevels, TheFixedPointFillIsWithinOneOfTheFloatFill) {
       weight[p] = count[p];
       for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = count[p] > 0 ? static_cast<float>(sum[p * 3 + c]) / count[p] : 0.0f;
     }
-    pull_push_fill(l, rgb, weight);
+    reference_fill(l, rgb, weight);
     ImageRGBA8 pic;
     LevelFillScratch scratch;
     fill_level_picture(l, sum, count, pic, scratch, true);

@@ -76,36 +76,15 @@ class LevelLayout {
   int pic_w_ = 0, pic_h_ = 0;
 };
 
-// Fills the pixels of an RGB float picture whose weight is 0 by pull-push (averages of the
-// written pixels over a pyramid, pushed back down with bilinear interpolation), within each
-// window's tile (the window rounded up to 16 x 16) separately; pixels outside every tile become
-// mid grey. weight: one per pixel, > 0 where a ray wrote.
-void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight);
-
-// The pyramid's storage, kept from frame to frame by a caller that fills every frame (the fill
-// is on the server's gaze-to-photon path; allocating and zeroing its levels per frame is not
-// free). The result is the same with a fresh or a reused scratch.
-struct PullPushScratch {
-  struct Level {
-    int w = 0, h = 0;
-    std::vector<float> c, wt;
-  };
-  std::vector<Level> levels;
-  std::vector<int> x0, x1;  // push: per column of the finer level, the coarser level's columns
-  std::vector<double> ax;   // and the weight of the second
-  std::vector<std::uint8_t> inside;
-  std::unique_ptr<PullPushScratch> other;  // the second thread's levels
-};
-void pull_push_fill(const LevelLayout& layout, std::vector<float>& rgb, const std::vector<float>& weight, PullPushScratch& scratch);
-
-// The encoder's fill (LevelSamplesCoder::encode since session 9): the same pull-push in 8.8
-// fixed point, from the cells' integer colour sums straight into the RGBA8 picture. A written
+// The encoder's fill (LevelSamplesCoder::encode since session 9): a pull-push (averages of the
+// written pixels over a pyramid, pushed back down with bilinear interpolation, within each
+// window's tile, the window rounded up to 16 x 16, separately) in 8.8 fixed point, from the cells' integer colour sums straight into the RGBA8 picture. A written
 // cell becomes its rays' mean rounded half up ((2 sum + n) / 2n: what the float packing's
 // rounding gave); the pyramid's levels hold the mean of the written cells below them, rounded
 // to 1/256; an empty cell is the bilinear blend (weights in quarters) of the coarser level around
 // its centre, rounded to 1/256, and in the picture rounded half up to an integer. Within 1 of
-// the float fill wherever that fill is exact to 1/256 (the float one's doubles are closer to the
-// exact mean but cost 2-5x the time). sum: 3 per picture pixel (RGB), count: the rays per pixel.
+// the float fill it replaced (kept as the tests' reference) wherever that fill is exact to 1/256
+// (the float one's doubles are closer to the exact mean but cost 2-5x the time). sum: 3 per picture pixel (RGB), count: the rays per pixel.
 // With outside_too the pixels outside every tile become (128, 128, 128, 255); without, they are
 // left as they are (they never change, so a caller paints them once). Written pixels' opacity 255.
 struct LevelFillScratch {
