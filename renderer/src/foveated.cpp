@@ -262,6 +262,9 @@ struct FoveatedRenderer::Impl {
   // From full_colours (mask order) to the output image: coarse grid and its upsampling, the exact
   // region's reconstruction and temporal smoothing (one pass), readback copies.
   void record_reconstruction(VkCommandBuffer c, const FramePlan& plan, const FoveatedOptions& options);
+  // Dispatches `pipe` in 8x8 work groups over rect {x0, y0, x1, y1} (nothing when it is empty),
+  // with pc's box.xy = the rect's origin.
+  void dispatch_rect(VkCommandBuffer c, FoveatedPush pc, VkPipeline pipe, const std::array<int, 4>& rect) const;
   // Dispatches 8x8 work groups over rect {x0, y0, x1, y1} (x0, y0 and every inner edge multiples
   // of 8, so no pixel runs twice): the part inside `interior` with `near`, the strips around it
   // with `full`; each dispatch gets pc with box.xy = its origin.
@@ -906,16 +909,20 @@ Status FoveatedRenderer::record(VkCommandBuffer c, const Camera& camera, const G
   return ok_status();
 }
 
+void FoveatedRenderer::Impl::dispatch_rect(VkCommandBuffer c, FoveatedPush pc, VkPipeline pipe,
+                                           const std::array<int, 4>& rect) const {
+  const auto [x0, y0, x1, y1] = rect;
+  if (x1 <= x0 || y1 <= y0) return;
+  vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
+  pc.box[0] = x0;
+  pc.box[1] = y0;
+  vkCmdPushConstants(c, layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
+  vkCmdDispatch(c, static_cast<std::uint32_t>(x1 - x0 + 7) / 8, static_cast<std::uint32_t>(y1 - y0 + 7) / 8, 1);
+}
+
 void FoveatedRenderer::Impl::dispatch_split(VkCommandBuffer c, FoveatedPush pc, const std::array<int, 4>& rect,
                                             const std::array<int, 4>& interior, VkPipeline full, VkPipeline near) const {
-  auto run = [&](VkPipeline pipe, int x0, int y0, int x1, int y1) {
-    if (x1 <= x0 || y1 <= y0) return;
-    vkCmdBindPipeline(c, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
-    pc.box[0] = x0;
-    pc.box[1] = y0;
-    vkCmdPushConstants(c, layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(pc), &pc);
-    vkCmdDispatch(c, static_cast<std::uint32_t>(x1 - x0 + 7) / 8, static_cast<std::uint32_t>(y1 - y0 + 7) / 8, 1);
-  };
+  auto run = [&](VkPipeline pipe, int x0, int y0, int x1, int y1) { dispatch_rect(c, pc, pipe, {x0, y0, x1, y1}); };
   const int ix0 = std::max(rect[0], interior[0]), iy0 = std::max(rect[1], interior[1]);
   const int ix1 = std::min(rect[2], interior[2]), iy1 = std::min(rect[3], interior[3]);
   if (ix1 <= ix0 || iy1 <= iy0) {
@@ -956,8 +963,7 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
     // thread idle, so the edge strips' four extra dispatches cost the grid more than the fallback's
     // test does (docs/FOVEATED.md, session 10). The exact region's passes keep the split: there the
     // test costs more than the strips, which are rare (gazes near an edge).
-    m.dispatch_split(c, plan.pc_coarse, {0, 0, plan.grid[0], plan.grid[1]}, {0, 0, 0, 0}, m.p_coarse.get(),
-                     m.p_coarse.get());
+    m.dispatch_rect(c, plan.pc_coarse, m.p_coarse.get(), {0, 0, plan.grid[0], plan.grid[1]});
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
