@@ -398,6 +398,49 @@ TEST(RemoteLevels, TheFixedPointFillIsItsDefinitionBitForBit) {
   }
 }
 
+// The coder's fill (fixed point, since session 9) on the same cells as the float fill's test
+// above, with the same expectations on its RGBA8 picture: one cell fills its window's tile, the
+// written cells keep their colour, the rest lies between them, nearer each near it, and pixels
+// outside every tile are mid grey.
+TEST(RemoteLevels, TheFixedPointFillFillsEachWindowSmoothlyFromItsOwnCells) {
+  const auto m = two_density_mask();
+  auto l = LevelLayout::create(m, block_density()).value();
+  const int W = l.picture_width(), H = l.picture_height();
+  std::vector<std::uint32_t> sum(static_cast<std::size_t>(W) * H * 3, 0);
+  std::vector<std::uint16_t> count(static_cast<std::size_t>(W) * H, 0);
+  auto set = [&](int x, int y, std::uint32_t r, std::uint32_t g, std::uint32_t b) {
+    const std::size_t p = static_cast<std::size_t>(y) * W + x;
+    sum[p * 3] = r, sum[p * 3 + 1] = g, sum[p * 3 + 2] = b;
+    count[p] = 1;
+  };
+  set(3, 3, 200, 100, 50);  // level 0's only cell
+  set(0, 32, 10, 20, 30);   // level 3: two cells
+  set(7, 39, 50, 60, 70);
+  ImageRGBA8 pic;
+  LevelFillScratch scratch;
+  fill_level_picture(l, sum, count, pic, scratch, true);
+  ASSERT_EQ(pic.width, W);
+  ASSERT_EQ(pic.height, H);
+  auto px = [&](int x, int y, int c) { return static_cast<int>(pic.pixels[(static_cast<std::size_t>(y) * W + x) * 4 + c]); };
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      EXPECT_EQ(px(x, y, 0), 200);
+      EXPECT_EQ(px(x, y, 2), 50);
+    }
+  EXPECT_EQ(px(0, 32, 0), 10);
+  EXPECT_EQ(px(7, 39, 0), 50);
+  for (int y = 32; y < 40; ++y)
+    for (int x = 0; x < 8; ++x) {
+      EXPECT_GE(px(x, y, 0), 10);
+      EXPECT_LE(px(x, y, 0), 50);
+    }
+  EXPECT_LT(px(1, 33, 0), px(6, 38, 0));
+  EXPECT_GE(px(12, 44, 0), 10);
+  EXPECT_LE(px(12, 44, 0), 50);
+  EXPECT_EQ(px(20, 40, 1), 128);
+  EXPECT_EQ(px(31, 47, 1), 128);
+}
+
 // Against the float fill (reference_fill, rounded as the coder rounded it before): written cells
 // the same, every other pixel within 1 (the fixed point's 1/256 per level).
 TEST(RemoteLevels, TheFixedPointFillIsWithinOneOfTheFloatFill) {
