@@ -457,12 +457,12 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   const std::size_t coarse_points = static_cast<std::size_t>(coarse_w) * coarse_h;
   coarse_from_deg = coarse_eccentricity(mask);
   const std::size_t tiles = static_cast<std::size_t>((width + 7) / 8) * static_cast<std::size_t>((height + 7) / 8);
-  const VkBufferUsageFlags history_usage = storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
+  const VkBufferUsageFlags history_usage =
+      storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
   if (auto s = make(ring, (pixels + coarse_points) * 4ull * kTemporalFrames, history_usage, MemoryUse::device); !s)
     return s;
   if (auto s = make(sums, (pixels + coarse_points) * 8ull, history_usage, MemoryUse::device); !s) return s;
-  if (auto s = make(tile_history, tiles * 2 * 8ull, history_usage | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
-                    MemoryUse::device);
+  if (auto s = make(tile_history, tiles * 2 * 8ull, history_usage, MemoryUse::device);
       !s)
     return s;
   if (auto s = make(exact_rows, static_cast<std::size_t>((height + 7) / 8) * 8ull,
@@ -491,8 +491,16 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (!cimg) return cimg.error().wrap("foveated: coarse periphery image");
   coarse = std::move(cimg).value();
   VkImage raw = out.get(), raw_coarse = coarse.get();
-  VkBuffer history_buffer = tile_history.get();
+  VkBuffer history_buffer = tile_history.get(), ring_buffer = ring.get(), sums_buffer = sums.get();
   if (auto s = ctx->submit_and_wait([&](VkCommandBuffer c) {
+        // The history written once here, so that its memory is resident before the first frame:
+        // lavapipe's device memory is host memory that the kernel maps on first touch, and the
+        // exact region writes a ring slot and the sums where it has never been before at every
+        // frame of a new gaze (at 2048^2 a page fault per 1024 pixels of ring and 512 of sums,
+        // half the fused pass's time; docs/FOVEATED.md, session 11). The values do not matter:
+        // a pixel's history is read only after it was written (the tile entries say how much).
+        vkCmdFillBuffer(c, ring_buffer, 0, VK_WHOLE_SIZE, 0u);
+        vkCmdFillBuffer(c, sums_buffer, 0, VK_WHOLE_SIZE, 0u);
         transition_image(c, raw, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_GENERAL, 0,
                          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
         transition_image(c, raw_coarse, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_GENERAL, 0,
