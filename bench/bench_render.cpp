@@ -72,6 +72,8 @@ struct RenderBenchConfig {
   double density_floor = gr::kDefaultDensityFloor; // the mask's least density
   double step_start_deg = gr::kDefaultStepStartDeg; // where steps start to coarsen (< 0: fovea edge)
   double step_periphery_start_deg = gr::kDefaultStepPeripheryStartDeg;  // the floor beyond the fovea (< 0: none)
+  // Early termination of the foveated rays beyond the fovea's edge (< 0: at 0.99 like the rest)
+  float coarse_termination_alpha = gr::kDefaultCoarseTerminationAlpha;
   bool coarse_periphery = true;
   int coarse_step = gr::kDefaultCoarseStep;  // pixels per coarse grid point (4 or 8)
   bool temporal = true;
@@ -441,6 +443,7 @@ int run(const RenderBenchConfig& cfg) {
       fo.coarse_step = cfg.coarse_step;
       fo.step_start_deg = cfg.step_start_deg;
       fo.step_periphery_start_deg = cfg.step_periphery_start_deg;
+      fo.coarse_termination_alpha = cfg.coarse_termination_alpha;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
       // Cameras and gazes for this data set and resolution.
@@ -782,6 +785,11 @@ int run(const RenderBenchConfig& cfg) {
       {"step_start_deg", step_start_used},
       {"step_periphery_start_deg", cfg.step_periphery_start_deg},
       {"early_termination", true},
+      {"termination_alpha", std::round(double(gr::RenderOptions{}.termination_alpha) * 1e6) / 1e6},
+      // null: off; rounded to the float's 6 digits (0.95, not 0.949999988)
+      {"coarse_termination_alpha", cfg.coarse_termination_alpha >= 0
+                                       ? nlohmann::json(std::round(double(cfg.coarse_termination_alpha) * 1e6) / 1e6)
+                                       : nlohmann::json(nullptr)},
       {"empty_space_skipping", true},
       {"shading", true},
       {"timing", "host wall time from submit to fence per frame (both modes), median of the frames of a configuration; "
@@ -869,6 +877,11 @@ Body add_render(CLI::App& app) {
                   "beyond the fovea's edge, steps at least as coarse as a start at this eccentricity gives (-1: no "
                   "such floor)")
       ->capture_default_str();
+  cmd->add_option("--coarse-termination-alpha", cfg->coarse_termination_alpha,
+                  "foveated rays with a step factor above 1 (beyond the fovea's edge) stop at this accumulated "
+                  "alpha instead of 0.99 (-1: off, every ray at 0.99)")
+      ->capture_default_str()
+      ->check(CLI::Range(-1.0f, 1.0f));
   cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
                 "reconstruct every pixel exactly (no coarse grid in the far periphery)");
   cmd->add_option("--coarse-step", cfg->coarse_step, "pixels per coarse grid point in each axis (4 or 8)")

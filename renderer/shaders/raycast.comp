@@ -29,7 +29,7 @@ layout(std140, binding = 0) uniform Params {
   vec4 half_extent;  // xyz: box half size (world); w: base step (half the smallest voxel side)
   vec4 texel;        // xyz: 1 / dims (one voxel in texture coordinates); w: global step scale
   vec4 value_map;    // x: scale, y: bias (texture R -> [0, 1]); z: termination alpha; w: zero of GBA
-  vec4 background;   // rgb
+  vec4 background;   // rgb; w: termination alpha of rays with a step factor above 1
   vec4 phong;        // ambient, diffuse, specular, shininess
   ivec4 viewport;    // width, height, ray count, flags
   ivec4 dims;        // voxels per axis; w: skipping block size (voxels, a power of two)
@@ -85,6 +85,9 @@ void main() {
     pixel = ivec2(floor(ppos));
   }
   float factor = (flags & kStepFactors) != 0u ? max(ray_step[ray], 1e-3) : 1.0;
+  // Coarse rays (the foveated periphery's) may stop earlier: the eye cannot see the last few
+  // percent of their opacity; factor-1 rays (every dense ray) keep value_map.z exactly.
+  float stop_alpha = factor > 1.0 ? P.background.w : P.value_map.z;
 
   vec2 ndc = vec2(2.0 * ppos.x / float(width) - 1.0, 1.0 - 2.0 * ppos.y / float(height));
   vec3 dir = normalize(P.forward.xyz + ndc.x * P.right.xyz + ndc.y * P.up.xyz);
@@ -153,7 +156,7 @@ void main() {
         }
         acc.rgb += (1.0 - acc.a) * a * rgb;
         acc.a += (1.0 - acc.a) * a;
-        if ((flags & kEarlyTerm) != 0u && acc.a > P.value_map.z) break;
+        if ((flags & kEarlyTerm) != 0u && acc.a > stop_alpha) break;
       }
       k += 1;
       t = t_near + float(k) * step_len;

@@ -876,6 +876,7 @@ Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& came
   RenderOptions ro = options.render;
   ro.readback = false;
   ro.timestamps = options.timestamps;
+  ro.coarse_termination_alpha = options.coarse_termination_alpha;
   if (auto s = m.renderer->record_rays(c, camera, m.width, m.height, gr, ro); !s) return s;
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
   return ok_status();

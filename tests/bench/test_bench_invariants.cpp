@@ -93,6 +93,9 @@ TEST(BenchInvariants, RenderSpeedupIsRegularOverFoveatedOfTheSameConfiguration) 
   json j = load(dir / "render.json");
   ASSERT_TRUE(j.contains("datasets")) << j.dump().substr(0, 400);
   ASSERT_EQ(j["datasets"].size(), 1u);
+  // The early-termination settings the foveated rays ran with (the default: 0.95 beyond the fovea).
+  EXPECT_EQ(j["config"]["termination_alpha"].get<double>(), 0.99);
+  EXPECT_EQ(j["config"]["coarse_termination_alpha"].get<double>(), 0.95);
   const json& d = j["datasets"][0];
   auto rows = read_csv(j["csv"].get<std::string>());
   ASSERT_EQ(rows.size(), static_cast<std::size_t>(cameras * gazes));

@@ -375,6 +375,69 @@ TEST(foveated_gpu, PeripheryStepFloorCoarsensOnlyBeyondTheFovea) {
   EXPECT_TRUE(one->image.pixels == one_floored->image.pixels);
 }
 
+// FoveatedOptions::coarse_termination_alpha (default 0.95): the rays beyond the fovea's edge
+// (step factor above 1) stop once their alpha passes it, the fovea's rays at the render options'
+// 0.99, bit for bit as with it off; cast_samples (the remote path) casts by the same rule. A
+// uniform box of 0.08 alpha per base step that every ray crosses for long enough to pass 0.99.
+TEST(foveated_gpu, RaysBeyondTheFoveaStopAtTheCoarseTerminationAlpha) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::one_ray_per_pixel_mask(128, 128);
+  mask.acuity = {};
+  mask.acuity.fovea_radius_deg = 8.0;  // both sides of the edge on this 128^2 screen (see above)
+  const double edge = mask.acuity.fovea_radius_deg;
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({0.9f, 0.6f, 0.3f, 0.08f}));
+  ASSERT_TRUE(r) << r.error().message;
+  const auto cam = close_camera();
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  gr::FoveatedOptions o;
+  ASSERT_EQ(o.coarse_termination_alpha, gr::kDefaultCoarseTerminationAlpha);
+  ASSERT_EQ(gr::kDefaultCoarseTerminationAlpha, 0.95f);
+  o.render = unshaded();
+  o.render.count_samples = true;
+  o.readback = true;
+  o.temporal = false;
+  o.coarse_periphery = false;  // every pixel is its own ray's colour
+  const gr::GazeInput gaze{64, 64, false};
+  auto on = f->render(cam, gaze, o);
+  auto cast = f->cast_samples(cam, gaze, o);
+  auto o_off = o;
+  o_off.coarse_termination_alpha = -1;
+  auto off = f->render(cam, gaze, o_off);
+  ASSERT_TRUE(on && off && cast);
+  int inside = 0, beyond = 0, changed_inside = 0, stopped_beyond = 0;
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x) {
+      const double e = mask.view.eccentricity_deg(x + 0.5, y + 0.5, 64, 64);
+      const int a_on = on->image.at(x, y)[3], a_off = off->image.at(x, y)[3];
+      if (e < edge - 0.05) {
+        ++inside;
+        changed_inside += std::memcmp(on->image.at(x, y), off->image.at(x, y), 4) != 0;
+      } else if (e > edge + 0.05) {
+        ++beyond;
+        stopped_beyond += a_on >= 242 && a_on <= 248 && a_off >= 252;
+      }
+    }
+  ASSERT_GT(inside, 1000);
+  ASSERT_GT(beyond, 1000);
+  EXPECT_EQ(changed_inside, 0);
+  EXPECT_EQ(stopped_beyond, beyond);
+  EXPECT_LT(on->stats.samples_per_ray, 0.95 * off->stats.samples_per_ray);
+  // The remote path's samples (cast order: the host's on-screen list) are the frame's rays.
+  const auto order = ft::on_screen_rays(mask, 64, 64);
+  ASSERT_EQ(cast->colours.size(), order.size());
+  int cast_wrong = 0;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const int sx = static_cast<int>(mask.ray_x[order[k]]) + 64 - 128;
+    const int sy = static_cast<int>(mask.ray_y[order[k]]) + 64 - 128;
+    std::uint32_t px;
+    std::memcpy(&px, on->image.at(sx, sy), 4);
+    cast_wrong += cast->colours[k] != px;
+  }
+  EXPECT_EQ(cast_wrong, 0);
+}
+
 // Temporal smoothing: the history grows to 8 frames while camera and transfer function stay;
 // it is off (one frame, the image equal to an unsmoothed reconstruction) while the camera
 // moves, and restarts on a saccade or a transfer-function change.

@@ -214,6 +214,8 @@ std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf,
     D3 e = eye_of(cam);
     double base = 0.5 * v.min_voxel_world();
     double step = base * o.step_scale * step_factor;
+    const double stop_alpha = step_factor > 1 && o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha
+                                                                                  : o.termination_alpha;
     for (int k = 0;; ++k) {
       double t = tn + k * step;
       if (t >= tfar) break;
@@ -241,6 +243,7 @@ std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf,
       }
       for (int ch = 0; ch < 3; ++ch) acc[ch] += (1 - acc[3]) * a * rgb[ch];
       acc[3] += (1 - acc[3]) * a;
+      if (o.early_termination && acc[3] > stop_alpha) break;
     }
   }
   std::array<double, 4> out{};

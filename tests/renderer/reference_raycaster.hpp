@@ -4,7 +4,9 @@
 // intersection, sample positions, trilinear filtering with clamp-to-edge, transfer-function
 // table interpolation, opacity correction, Phong from per-voxel gradients (central differences,
 // quantized to unit vectors as the volume texture stores them, blended trilinearly), compositing). It
-// skips no space and terminates no ray early: it is the ground truth the GPU image is held to.
+// skips no space: it is the ground truth the GPU image is held to. It terminates a ray early only
+// when o.early_termination says so, by the shader's rule: once the accumulated alpha exceeds
+// o.termination_alpha, or o.coarse_termination_alpha (when not negative) for a step factor above 1.
 #include <array>
 
 #include "gazecast/common/image.hpp"

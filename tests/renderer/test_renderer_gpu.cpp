@@ -210,6 +210,73 @@ TEST(renderer_gpu, AccelerationsChangeTimeNotImage) {
   EXPECT_LE(max_channel_difference(img_on, img_off), 4);
 }
 
+// RenderOptions::coarse_termination_alpha: in a ray list, rays with a step factor above 1 stop
+// once their alpha exceeds it, rays with factor 1 at termination_alpha, bit for bit as without
+// it; the dense frame (factor 1) is unchanged. A uniform box of 0.08 alpha per base step whose
+// central rays cross 64 base steps: a factor-2 ray passes 0.95 after 18 of its 32 samples and
+// would pass 0.99 after 28, so the two thresholds give opacities 10 levels apart. Held to the
+// CPU reference's rule and to the threshold itself.
+TEST(renderer_gpu, CoarseRaysStopAtTheCoarseTerminationAlpha) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto tf = gr::constant_transfer_function({0.9f, 0.6f, 0.3f, 0.08f});
+  auto r = gr::Renderer::create(*ctx, v, tf);
+  ASSERT_TRUE(r) << r.error().message;
+  const auto cam = front_camera();
+  const int w = 128, h = 128;
+  auto rays = gr::RayList::dense(w, h);
+  rays.step_factor.resize(rays.size());
+  // Stripes 16 pixels wide: factor 1 and 2 side by side in the box.
+  for (std::size_t i = 0; i < rays.size(); ++i) rays.step_factor[i] = (i % w) / 16 % 2 == 0 ? 1.0f : 2.0f;
+  auto o = plain();
+  o.count_samples = true;
+  ASSERT_TRUE(o.early_termination);
+  ASSERT_LT(o.coarse_termination_alpha, 0.0f) << "the raycaster's own default is off";
+  auto off = r->render_rays(cam, w, h, rays, o);
+  ASSERT_TRUE(off) << off.error().message;
+  auto off_samples = r->sample_counts(rays.size());
+  o.coarse_termination_alpha = 0.95f;
+  auto on = r->render_rays(cam, w, h, rays, o);
+  ASSERT_TRUE(on) << on.error().message;
+  auto on_samples = r->sample_counts(rays.size());
+  ASSERT_EQ(on->ray_colours.size(), rays.size());
+
+  int fine_changed = 0, coarse_stopped = 0, coarse_rays = 0, worst_reference = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * w + static_cast<std::size_t>(x);
+      const float f = rays.step_factor[i];
+      const std::uint32_t c = on->ray_colours[i];
+      if (f == 1.0f) {
+        fine_changed += c != off->ray_colours[i] || on_samples[i] != off_samples[i];
+        continue;
+      }
+      auto want = reference_ray(v, tf, cam, x + 0.5, y + 0.5, w, h, o, f);
+      for (int ch = 0; ch < 4; ++ch)
+        worst_reference = std::max(worst_reference, std::abs(int((c >> (8 * ch)) & 255u) - int(std::lround(want[std::size_t(ch)] * 255.0))));
+      // Long paths (the box's middle): stopped past 0.95, well before 0.99, with fewer samples.
+      if (path_length_in_box(v, cam, x + 0.5, y + 0.5, w, h) > 0.95) {
+        ++coarse_rays;
+        const double a = (c >> 24) / 255.0;
+        coarse_stopped += a >= 0.95 - 0.5 / 255 && a <= 0.97 && on_samples[i] < off_samples[i] &&
+                          (off->ray_colours[i] >> 24) >= 252;
+      }
+    }
+  EXPECT_EQ(fine_changed, 0) << "factor-1 rays must not change";
+  EXPECT_GT(coarse_rays, 1000);
+  EXPECT_EQ(coarse_stopped, coarse_rays);
+  // Float against double at the stopping sample: one sample's colour at most.
+  EXPECT_LE(worst_reference, 3);
+
+  // The dense frame has factor 1 everywhere: the option changes nothing, bit for bit.
+  auto d = plain();
+  auto dense_off = r->render(cam, w, h, d);
+  d.coarse_termination_alpha = 0.5f;
+  auto dense_on = r->render(cam, w, h, d);
+  ASSERT_TRUE(dense_off && dense_on);
+  EXPECT_TRUE(dense_off->image.pixels == dense_on->image.pixels);
+}
+
 TEST(renderer_gpu, AgreesWithCpuReference) {
   GAZECAST_REQUIRE_GPU(ctx);
   struct Case {

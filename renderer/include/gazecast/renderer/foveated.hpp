@@ -58,8 +58,21 @@ inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
 // about 0.003 more peripheral SSIM and FWQI on the Mandelbulb (docs/FOVEATED.md, session 7).
 inline constexpr int kDefaultCoarseStep = 8;
 
+// Early termination of the rays beyond the fovea's edge (step factor above 1): they stop at this
+// accumulated alpha instead of render.termination_alpha (0.99). Session 10 measured it on the 16
+// configurations of the render block: 2.8-10.8% fewer samples per frame, the fovea's rays
+// unchanged, every quality guard of issue 18 kept (docs/FOVEATED.md, "Session 11: the rays").
+inline constexpr float kDefaultCoarseTerminationAlpha = 0.95f;
+
 struct FoveatedOptions {
-  RenderOptions render;       // the raycaster's options (render.readback is ignored)
+  // The raycaster's options (render.readback is ignored; render.coarse_termination_alpha is
+  // replaced by coarse_termination_alpha below).
+  RenderOptions render;
+  // RenderOptions::coarse_termination_alpha for this frame's rays (negative: every ray stops at
+  // render.termination_alpha). Only rays with a step factor above 1 follow it, so with
+  // step_factors off, or within the fovea, nothing changes. cast_samples() (the remote path)
+  // casts with it too.
+  float coarse_termination_alpha = kDefaultCoarseTerminationAlpha;
   bool step_factors = true;   // coarser steps with eccentricity (false: the base step everywhere)
   bool temporal = true;       // average the periphery over the last kTemporalFrames frames
   bool sparse_only = false;   // show the cast samples without reconstruction (thesis fig. 6.2h)

@@ -46,6 +46,12 @@ struct PhongParams {
 struct RenderOptions {
   bool early_termination = true;
   float termination_alpha = 0.99f;  // a ray stops once its accumulated alpha exceeds this
+  // Rays of a list with step factors above 1 (coarser than the base step: the foveated frame's
+  // rays beyond the fovea's edge) stop once their alpha exceeds this instead; negative: every
+  // ray uses termination_alpha. Rays with factor 1, and so every dense frame, are untouched.
+  // Off here; FoveatedOptions::coarse_termination_alpha sets it for foveated frames
+  // (docs/FOVEATED.md, "Session 11: the rays").
+  float coarse_termination_alpha = -1.0f;
   bool empty_space_skipping = true; // skip 16^3 blocks the transfer function makes transparent
   bool shading = true;              // Phong from the per-voxel gradients of the volume texture (headlight)
   PhongParams phong;
