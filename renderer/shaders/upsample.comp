@@ -29,6 +29,11 @@ layout(rgba8, binding = 16) uniform readonly image2D coarse_image;
 // branch in lockstep, so the per-pixel path's grid loads ran beside the blocks' for every
 // invocation; a constant block size also lets the loops below unroll.
 layout(constant_id = 0) const int kBlockStep = 4;
+// Per block of the 8-pixel path, (packed colour, 1) when at the end of the last frame that ran this
+// pipeline all the block's pixels held that one colour (and none was the exact region's), else
+// (_, 0). The host clears it whenever a frame wrote the image otherwise (FoveatedRenderer,
+// block_colours_valid).
+layout(std430, binding = 22) buffer BlockColours { uvec2 block_colour[]; };
 
 
 vec4 grid(ivec2 g) { return imageLoad(coarse_image, clamp(g, ivec2(0), pc.box.zw - 1)); }
@@ -41,6 +46,9 @@ vec4 cubic_weights(float t) {
 
 bool cubic() { return pc.frame.y == 8u; }
 
+// Whether pixel (x, y) is on the screen: a test only the blocks along the screen's edges make.
+bool on_screen(int x, int y) { return uint(x) < uint(pc.screen.x) && uint(y) < uint(pc.screen.y); }
+
 void blocks() {
   ivec2 a = ivec2(gl_GlobalInvocationID.xy);
   ivec2 grid_size = pc.box.zw;
@@ -50,7 +58,11 @@ void blocks() {
   // The block (at most 8 x 8) spans at most 2 x 2 tiles and the region is whole tiles: two rows decide.
   ivec2 lo = max(p0, ivec2(0)), hi = min(p0 + kBlockStep - 1, pc.screen.xy - 1);
   ivec2 row_lo = texelFetch(exact_rows, lo.y >> 3).xy, row_hi = texelFetch(exact_rows, hi.y >> 3).xy;
-  if (lo.x >= row_lo.x && hi.x < row_lo.y && lo.x >= row_hi.x && hi.x < row_hi.y) return;
+  const uint block = uint(a.y) * uint(grid_size.x + 1) + uint(a.x);
+  if (lo.x >= row_lo.x && hi.x < row_lo.y && lo.x >= row_hi.x && hi.x < row_hi.y) {
+    if (kBlockStep == 8) block_colour[block] = uvec2(0u);  // the exact region's pass writes it
+    return;
+  }
   const float inv = 1.0 / float(kBlockStep);
   if (kBlockStep == 8) {
     // Catmull-Rom over grid columns a - 2 .. a + 1 and rows a - 2 .. a + 1.
@@ -68,15 +80,23 @@ void blocks() {
     bool one_colour = true;
     for (int r = 0; r < 4; ++r)
       for (int k = 0; k < 4; ++k) one_colour = one_colour && g[r][k] == g[1][1];
+    // A one-colour block whose pixels already hold that colour from the last frame (the
+    // background, where neither the data nor the exact region came or went) is not written again:
+    // the stores were most of this pass's time (docs/FOVEATED.md, session 11). The block's pixels
+    // in the exact region, if any, are that pass's, so such a block is not kept for the next frame.
+    const bool touches_exact = (lo.x < row_lo.y && hi.x >= row_lo.x) || (lo.x < row_hi.y && hi.x >= row_hi.x);
+    const uint packed = packUnorm4x8(g[1][1]);
+    const uvec2 last = block_colour[block];
+    const bool kept = one_colour && last.y != 0u && last.x == packed;
+    block_colour[block] = uvec2(packed, one_colour && !touches_exact ? 1u : 0u);
     const int cubic_rows = one_colour ? 0 : kBlockStep;
-    const int flat_rows = one_colour ? kBlockStep : 0;
-    vec4 flat_colour = clamp(g[1][1], 0.0, 1.0);
+    const int flat_rows = one_colour && !kept ? kBlockStep : 0;
+    vec4 flat_colour = g[1][1];
     for (int j = 0; j < flat_rows; ++j) {
       int y = p0.y + j;
-      ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
       for (int i = 0; i < kBlockStep; ++i) {
         int x = p0.x + i;
-        if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
+        if (!on_screen(x, y)) continue;
         imageStore(out_image, ivec2(x, y), flat_colour);
       }
     }
@@ -85,12 +105,11 @@ void blocks() {
       vec4 col[4];
       for (int k = 0; k < 4; ++k) col[k] = wy.x * g[0][k] + wy.y * g[1][k] + wy.z * g[2][k] + wy.w * g[3][k];
       int y = p0.y + j;
-      ivec2 row = (y >> 3) == (lo.y >> 3) ? row_lo : row_hi;
       for (int i = 0; i < kBlockStep; ++i) {
         int x = p0.x + i;
-        if (x < 0 || y < 0 || x >= pc.screen.x || y >= pc.screen.y || (x >= row.x && x < row.y)) continue;
+        if (!on_screen(x, y)) continue;
         vec4 wx = w[i];
-        imageStore(out_image, ivec2(x, y), clamp(wx.x * col[0] + wx.y * col[1] + wx.z * col[2] + wx.w * col[3], 0.0, 1.0));
+        imageStore(out_image, ivec2(x, y), wx.x * col[0] + wx.y * col[1] + wx.z * col[2] + wx.w * col[3]);
       }
     }
     return;

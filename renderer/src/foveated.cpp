@@ -73,7 +73,8 @@ enum Binding : std::uint32_t {
   kRingTexels = 19,
   kSumsTexels = 20,
   kTileHistoryTexels = 21,
-  kBindings = 22,
+  kBlockColours = 22,  // upsample.comp: per 8x8 block the one colour its pixels hold, if any
+  kBindings = 23,
 };
 
 // The reconstruction reads its per-pixel words and the ray colours through texel buffers, not
@@ -173,6 +174,11 @@ struct FoveatedRenderer::Impl {
   Buffer mask_pos, group_counts, out_pos, out_step, cast_index, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
   Buffer exact_rows;    // per row of 8x8 tiles, the exact region's pixels [x0, x1) (exact_rows_for)
+  // Per block of the 8-pixel upsample, the one colour its pixels kept from the last frame, if any
+  // (upsample.comp). Valid only while every frame since it was cleared wrote `out` through that
+  // pipeline and the exact region's passes; any other frame clears it before the next.
+  Buffer block_colours;
+  bool block_colours_valid = false;
   Buffer image_readback, count_readback;
   UniqueBufferView neighbour_view, neighbour_far_view, full_colour_view, exact_rows_view;
   UniqueBufferView ring_view, sums_view, tile_history_view;
@@ -465,6 +471,10 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   if (auto s = make(tile_history, tiles * 2 * 8ull, history_usage, MemoryUse::device);
       !s)
     return s;
+  if (auto s = make(block_colours, static_cast<std::size_t>(width / 8 + 1) * static_cast<std::size_t>(height / 8 + 1) * 8ull,
+                    storage | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device);
+      !s)
+    return s;
   if (auto s = make(exact_rows, static_cast<std::size_t>((height + 7) / 8) * 8ull,
                     VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::device);
       !s)
@@ -577,7 +587,7 @@ Status FoveatedRenderer::Impl::create_pipelines() {
   const Buffer* bufs[kBindings] = {&mask_pos, &group_counts, &out_pos, &out_step, &cast_index, &count,
                                    &step_table, &neighbours, &colours, nullptr, &ring, &sums, nullptr, &full_colours,
                                    &full_colours, &neighbours_far, nullptr, &tile_history, &exact_rows,
-                                   &ring, &sums, &tile_history};
+                                   &ring, &sums, &tile_history, &block_colours};
   auto make_view = [&](const Buffer& buf, VkFormat format, UniqueBufferView& view) -> Status {
     VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     vi.buffer = buf.get();
@@ -976,6 +986,18 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQCoarse);
   vkCmdPushConstants(c, pl, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(plan.pc), &plan.pc);
+  // The 8-pixel upsample skips the blocks that kept their one colour since the last frame; a frame
+  // that writes the image otherwise (no coarse grid, the 4-pixel or per-pixel path) forgets them.
+  const bool kept_blocks = coarse && plan.step == 8 && m.upsample_blocks(8);
+  if (kept_blocks && !m.block_colours_valid) {
+    vkCmdFillBuffer(c, m.block_colours.get(), 0, VK_WHOLE_SIZE, 0u);
+    VkMemoryBarrier cleared{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    cleared.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    cleared.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &cleared, 0,
+                         nullptr, 0, nullptr);
+  }
+  m.block_colours_valid = kept_blocks;
   if (coarse) {
     // The grid spread over the pixels outside the exact region (upsample.comp: step x step pixels
     // per invocation between two grid rows and columns, so one more block than grid points).
@@ -985,6 +1007,9 @@ void FoveatedRenderer::Impl::record_reconstruction(VkCommandBuffer c, const Fram
     const auto ux = static_cast<std::uint32_t>(blocks ? plan.grid[0] + 1 : m.width);
     const auto uy = static_cast<std::uint32_t>(blocks ? plan.grid[1] + 1 : m.height);
     vkCmdDispatch(c, (ux + 7) / 8, (uy + 7) / 8, 1);
+    // The blocks along the exact region's border write its pixels too (upsample.comp skips the
+    // per-pixel region test); the exact region's pass below overwrites them, after this barrier.
+    compute_barrier(c, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   }
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQUpsample);
   // 4. The exact region: reconstruction, or with temporal smoothing reconstruction and the mean

@@ -794,3 +794,69 @@ TEST(foveated_gpu, TilesJoiningTheExactRegionStartTheirHistoryAgain) {
   EXPECT_EQ(joined, 0) << "pixels that joined the region showed a stale history";
   EXPECT_GT(stayed, 0) << "the tiles that stayed were not averaged";
 }
+
+// The 8-pixel upsample leaves a one-colour block unwritten when its pixels already hold that
+// colour from the last frame (upsample.comp's block_colour). Frames that wrote the image
+// otherwise - every pixel exact, or the 4-pixel grid - and the exact region moving away must
+// not leave their pixels behind: with temporal smoothing off a frame depends only on its camera
+// and gaze, so the same frame rendered again after them is the same image, byte for byte.
+TEST(foveated_gpu, UpsampledBlocksKeptFromTheLastFrameAreRedrawnAfterOtherWrites) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  const int w = 128, h = 128;
+  auto scene = mandelbulb_scene(*ctx, w, h);
+  ASSERT_TRUE(scene);
+  auto& f = scene->fov;
+  const auto& far_cam = scene->camera;
+  // Close up, the data covers much of what the framed camera shows as background.
+  gr::Camera near_cam = far_cam;
+  near_cam.distance *= 0.35f;
+  gr::FoveatedOptions o;
+  o.readback = true;
+  o.temporal = false;
+  o.coarse_step = 8;
+  auto all_exact = o;
+  all_exact.coarse_periphery = false;
+  auto grid4 = o;
+  grid4.coarse_step = 4;
+  const gr::GazeInput gaze{64.0, 64.0, false}, away{24.0, 100.0, false};
+  auto first = f->render(far_cam, gaze, o);
+  ASSERT_TRUE(first);
+  const ImageRGBA8 want = first->image;
+  const auto rows = f->exact_rows(64, 64);
+  // Pixels outside the exact region where the close-up differs from the framed view: what a
+  // skipped block would keep if the upsample trusted a stale record.
+  auto changed_outside = [&](const ImageRGBA8& other) {
+    int n = 0;
+    for (int y = 0; y < h; ++y) {
+      const auto& row = rows[std::size_t(y / 8)];
+      for (int x = 0; x < w; ++x) {
+        if (x < row[0] || x >= row[1]) n += std::memcmp(other.at(x, y), want.at(x, y), 4) != 0;
+      }
+    }
+    return n;
+  };
+  struct Between {
+    const char* what;
+    gr::Camera cam;
+    gr::GazeInput gaze;
+    gr::FoveatedOptions options;
+  };
+  for (const Between& b : {Between{"every pixel exact", near_cam, gaze, all_exact},
+                           Between{"the 4-pixel grid", near_cam, gaze, grid4},
+                           Between{"the 8-pixel grid", near_cam, gaze, o},
+                           Between{"the exact region elsewhere", far_cam, away, o}}) {
+    SCOPED_TRACE(b.what);
+    ASSERT_TRUE(f->render(far_cam, gaze, o));  // the blocks' record valid again
+    auto between = f->render(b.cam, b.gaze, b.options);
+    ASSERT_TRUE(between);
+    if (b.cam.distance != far_cam.distance) {
+      EXPECT_GT(changed_outside(between->image), 500) << "the frames hardly differ";
+    }
+    auto again = f->render(far_cam, gaze, o);
+    ASSERT_TRUE(again);
+    const int differ = changed_outside(again->image);
+    EXPECT_EQ(differ, 0) << "pixels kept from the frame before";
+    EXPECT_EQ(max_channel_difference(again->image, want), 0);
+    if (differ) gr::testing::save_failure_images("foveated-kept-blocks", again->image, want);
+  }
+}
