@@ -71,7 +71,9 @@ struct AdaptBenchConfig {
   double margin_z = gr::AdaptConfig{}.margin_z;
   int margin_window = gr::AdaptConfig{}.margin_window;
   std::string evidence = "work";  // AdaptConfig::work_evidence: "work" or "step" (the rule before session 10)
-  double drop_margin = gr::AdaptConfig{}.drop_margin;  // AdaptConfig::drop_margin (1, the default: the damping holds)
+  double drop_margin = gr::AdaptConfig{}.drop_margin;  // AdaptConfig::drop_margin (1: the damping holds)
+  double start_aim = gr::AdaptConfig{}.start_aim;      // AdaptConfig::start_aim (0.85 before session 11)
+  double max_aim = gr::AdaptConfig{}.max_aim;          // AdaptConfig::max_aim (1 before session 11)
   std::string device = "auto";
   // --realtime: every mode (and the noise floor) under SCHED_FIFO at this priority, set before the
   // Vulkan device so that lavapipe's worker threads inherit it (renderer/realtime.hpp).
@@ -506,6 +508,8 @@ int run(const AdaptBenchConfig& cfg) {
     ao.config.margin_window = cfg.margin_window;
     ao.config.work_evidence = cfg.evidence == "work";
     ao.config.drop_margin = cfg.drop_margin;
+    ao.config.start_aim = cfg.start_aim;
+    ao.config.max_aim = cfg.max_aim;
     ao.predictor = predictor;
     ao.probes = cfg.probes;
     ao.count_samples = cfg.count_samples;
@@ -720,6 +724,8 @@ int run(const AdaptBenchConfig& cfg) {
       {"margin", {{"z", cfg.margin_z}, {"window", cfg.margin_window}}},
       {"evidence", cfg.evidence},
       {"drop_margin", cfg.drop_margin},
+      {"start_aim", cfg.start_aim},
+      {"max_aim", cfg.max_aim},
       {"prime_frames", prime_frames},
       {"scheduling", scheduling_json(cfg, breather)},
       {"fps", cfg.fps},
@@ -775,8 +781,13 @@ Body add_adapt(CLI::App& app) {
       ->capture_default_str()->check(CLI::IsMember({"work", "step"}));
   cmd->add_option("--drop-margin", cfg->drop_margin,
                   "predictive: when the work falls by > 1.5x, follow the model past the damping at aim / this (1: the "
-                  "damping holds, the default)")
+                  "damping holds)")
       ->capture_default_str()->check(CLI::Range(1.0, 4.0));
+  cmd->add_option("--start-aim", cfg->start_aim,
+                  "predictive: the aim (x T) until the margin has its first ratios (0.85 before session 11)")
+      ->capture_default_str()->check(CLI::Range(0.5, 1.0));
+  cmd->add_option("--max-aim", cfg->max_aim, "predictive: the margin's aim is at most this x T (1 before session 11)")
+      ->capture_default_str()->check(CLI::Range(0.6, 1.0));
   cmd->add_option("--tf", cfg->tf, "transfer function before the sequence's first switch")->capture_default_str();
   cmd->add_option("--max-step", cfg->max_step, "coarsest step factor the controller may use")->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));

@@ -233,7 +233,7 @@ double AdaptController::aim_ms() const {
   std::vector<double> dev;
   for (double l : logs) dev.push_back(std::fabs(l - m));
   const double sd = 1.4826 * percentile(dev, 50.0);
-  return std::clamp(t * std::exp(-(m + config_.margin_z * sd)), 0.6 * t, t);
+  return std::clamp(t * std::exp(-(m + config_.margin_z * sd)), 0.6 * t, std::max(0.6, std::min(config_.max_aim, 1.0)) * t);
 }
 
 // Equation 4.2: the step whose predicted time meets the aim, by linear extrapolation (time taken
@@ -316,11 +316,13 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       aim /= std::min(1.25, std::pow(r, 0.25));
       planned_jump_ = true;
     } else if (c.drop_margin > 1.0 && r < 1.0 / 1.5) {
-      // The mirror image (opt-in since session 10): the damping's 20% per frame left the switch
-      // frame at 0.25-0.45 T (the sequences' switch from haze back to default). Here the model
-      // decides, below the aim by drop_margin: on the 27 logged frames whose work fell this way
-      // the model was optimistic, measured / predicted 1.11 at the median and 1.41 at p90, so
-      // the margin eats most of the gain (docs/benchmarks/adapt.md "Session 10").
+      // The mirror image (opt-in in session 10, the default since session 11): the damping's 20%
+      // per frame, and at a resolution step up the hold, left the switch frame at 0.25-0.62 T (the
+      // sequences' switch from haze back to default, the largest single frame of every run).
+      // Here the model decides, below the aim by drop_margin: on the 83 logged dense frames whose
+      // work fell this way it was within 0.99x (median) and 1.13x (p90) of the measured time,
+      // on the 27 foveated ones 1.11x and 1.57x, those at 0.2-0.4 T where a few ms of fixed
+      // passes are a large share (docs/benchmarks/adapt.md "Session 10" and "Session 11").
       aim /= c.drop_margin;
       planned_jump_ = true;
       dropped = true;
@@ -372,11 +374,23 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
       if (was_late) damped = last_.step_factor;
       floor = std::max(floor, damped);
     } else if (!denser) {
-      // A lower resolution or sparser mask: the step may get finer by the damping (the last
-      // frame's time was measured with more rays, so it is no evidence here).
-      floor = std::max(floor, was_late ? last_.step_factor : c.finer_limit * last_.step_factor);
+      // A lower resolution or sparser mask: the step may get finer by the damping, or as far as
+      // the last frame's time scaled along the work with the fewer rays supports (since session
+      // 11; the model must agree too). By the damping alone the drift back from the 1.4 mask to
+      // the default cast the foveated run's frames at 0.52-0.55 T (0.8x the step on fewer rays).
+      double damped = c.finer_limit * last_.step_factor;
+      if (const double ev = c.work_evidence ? work_evidence_step(q) : -1.0; ev > 0) damped = std::min(damped, ev);
+      floor = std::max(floor, was_late ? last_.step_factor : damped);
+    } else if (was_late) {
+      floor = std::max(floor, last_.step_factor);
     } else {
-      floor = std::max(floor, last_.step_factor);  // a finer resolution or denser mask: hold the step
+      // A finer resolution or denser mask: more rays than the last frame measured, so not finer on
+      // the model's word alone - but as far as the last frame's time scaled along the work (which
+      // counts the new rays) supports; else hold the step. Holding it regardless left the
+      // foveated run's first frame (seeded on the default mask) and the frame after the switch
+      // back to the default function at 0.49 and 0.66 T on the 1.4 mask (session 11).
+      const double ev = c.work_evidence ? work_evidence_step(q) : -1.0;
+      floor = std::max(floor, ev > 0 ? std::min(ev, last_.step_factor) : last_.step_factor);
     }
     return floor;
   };

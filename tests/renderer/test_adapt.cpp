@@ -466,11 +466,12 @@ TEST(AdaptController, DampsSteppingToFinerSamplingButCoarsensAtOnce) {
   gr::FrameSituation s;
   s.levels = {{1.0, 65536.0, 40.0}};
   // Teach it a cost of about 10 ms per unit of 1/step (a trivially cheap frame at step 4). The
-  // last frame did twice this frame's work (the view changed): its time says nothing about this
-  // one, so the model alone decides - at most 20% finer per frame.
+  // last frame did 1.3x this frame's work (the view changed): its time says nothing about this
+  // one, so the model alone decides - at most 20% finer per frame. (Work that fell by more than
+  // 1.5x is a switch to something cheap: the drop margin's, TheFrameOfASwitchToCheapWork...)
   gr::Knobs k{4.0, 1.0, 0};
   pred.train(s, k, 20.0);
-  ctl.observe(k, 20.0, std::nullopt, 2.0 * gr::CostPredictor::work(s, k));
+  ctl.observe(k, 20.0, std::nullopt, 1.3 * gr::CostPredictor::work(s, k));
   gr::Knobs next = ctl.plan(gr::AdaptMode::predictive, s, pred);
   EXPECT_NEAR(next.step_factor, 0.8 * 4.0, 1e-9) << "at most 20% finer per frame";
   // A much heavier frame: coarser in one go, beyond 1.25x.
@@ -510,9 +511,9 @@ TEST(AdaptController, GoesFinerThanTheDampingOnlyAsFarAsTheLastMeasuredFrameSupp
 // samples and `jumps`), on a machine whose time is work-proportional (30 ns a unit), no noise.
 namespace {
 struct SwitchToCheap {
-  std::vector<double> ms, aim;
+  std::vector<double> ms, aim, step, res;
 };
-SwitchToCheap switch_to_cheap(bool work_evidence, double drop_margin, double jumps) {
+SwitchToCheap switch_to_cheap(bool work_evidence, double drop_margin, double jumps, double heavy_spr = 300.0) {
   gr::AdaptConfig cfg;
   cfg.target_ms = 100;
   cfg.work_evidence = work_evidence;
@@ -522,7 +523,7 @@ SwitchToCheap switch_to_cheap(bool work_evidence, double drop_margin, double jum
   SwitchToCheap out;
   for (int i = 0; i < 40; ++i) {
     gr::FrameSituation s;
-    s.levels = {i < 20 ? gr::CoverageLevel{1.0, 65536.0, 300.0, -1, 0.0} : gr::CoverageLevel{1.0, 65536.0, 20.0, -1, jumps}};
+    s.levels = {i < 20 ? gr::CoverageLevel{1.0, 65536.0, heavy_spr, -1, 0.0} : gr::CoverageLevel{1.0, 65536.0, 20.0, -1, jumps}};
     s.dense = true;
     s.box_depth = 1.2;
     s.hit_fraction = 0.8;
@@ -533,7 +534,9 @@ SwitchToCheap switch_to_cheap(bool work_evidence, double drop_margin, double jum
     ctl.observe(k, t, predicted, gr::CostPredictor::work(s, k));
     out.ms.push_back(t);
     out.aim.push_back(ctl.aim_ms());
-    if (std::getenv("ADAPT_DEBUG")) std::printf("%d %.1f ms step %.3f aim %.1f\n", i, t, k.step_factor, ctl.aim_ms());
+    out.step.push_back(k.step_factor);
+    out.res.push_back(k.resolution_scale);
+    if (std::getenv("ADAPT_DEBUG")) std::printf("%d %.1f ms step %.3f res %.3f aim %.1f\n", i, t, k.step_factor, k.resolution_scale, ctl.aim_ms());
   }
   return out;
 }
@@ -561,9 +564,9 @@ TEST(AdaptController, AfterASwitchToCheapWorkTheMeasuredWorkBringsTheStepBackQui
   EXPECT_GE(frames_below_after_switch(step), 3) << "1 / step (the rule before) takes several frames";
 }
 
-// Session 10, opt-in (AdaptConfig::drop_margin > 1): the frame of a switch to cheaper work
-// follows the model past the damping, at the aim / drop_margin; with the damping alone (drop
-// margin 1, the default) it is cast at 0.8x the last step into a frame far below T.
+// Session 10 (AdaptConfig::drop_margin > 1; the default since session 11): the frame of a switch
+// to cheaper work follows the model past the damping, at the aim / drop_margin; with the damping
+// alone (drop margin 1) it is cast at 0.8x the last step into a frame far below T.
 TEST(AdaptController, TheFrameOfASwitchToCheapWorkFollowsTheModelBelowTheAim) {
   // 10 jumps: the work at the last knobs falls to 0.3x.
   const SwitchToCheap follow = switch_to_cheap(true, 1.4, 10.0), damped = switch_to_cheap(true, 1.0, 10.0);
@@ -573,6 +576,104 @@ TEST(AdaptController, TheFrameOfASwitchToCheapWorkFollowsTheModelBelowTheAim) {
   EXPECT_LT(damped.ms[20], 0.75 * aim) << "the damping alone: 0.8x the last step, far below the aim";
   for (std::size_t i = 4; i < 40; ++i) EXPECT_LE(follow.ms[i], 100.0) << "frame " << i << " over T";
   EXPECT_LE(frames_below_after_switch(follow), 1);
+}
+
+// Session 11: the drop margin is the default (1.1), and it also lifts the hold of a resolution
+// step up. The Mandelbulb's switch from haze back to the default function (frame 50): the haze
+// section ran at the coarsest step and a reduced resolution; the switch frame raised the
+// resolution and, by "a finer resolution: hold the step", stayed at step 7.8 - 0.48 T while the
+// model, within 11% there, said ~0.9 T fitted at step ~2.
+TEST(AdaptController, ASwitchToCheapWorkAtAReducedResolutionFollowsTheModelByDefault) {
+  // 1200 samples per ray: over the aim at step 8 and full resolution, so the resolution drops (to
+  // its floor, 0.5, where the step can be finer than 8 again).
+  const SwitchToCheap r = switch_to_cheap(true, gr::AdaptConfig{}.drop_margin, 10.0, 1200.0);
+  ASSERT_LT(r.res[19], 1.0) << "the heavy section at a reduced resolution";
+  const double aim = r.aim[19];
+  EXPECT_EQ(r.res[20], 1.0) << "full resolution on the switch frame";
+  EXPECT_LT(r.step[20], 0.5 * r.step[19]) << "and a finer step: not held";
+  EXPECT_GE(r.ms[20], 0.9 * aim / gr::AdaptConfig{}.drop_margin) << "near the aim less the drop margin";
+  EXPECT_LE(r.ms[20], 1.02 * aim / gr::AdaptConfig{}.drop_margin);
+  for (std::size_t i = 4; i < 40; ++i) EXPECT_LE(r.ms[i], 100.0) << "frame " << i << " over T";
+  // With the damping (drop margin 1: session 10's default) the step is held: far below T.
+  const SwitchToCheap held = switch_to_cheap(true, 1.0, 10.0, 1200.0);
+  EXPECT_EQ(held.step[20], held.step[19]);
+  EXPECT_LT(held.ms[20], 0.5 * aim);
+}
+
+namespace {
+// A foveated frame with three masks (density 0.7 / 1 / 1.4: 20k / 30k / 45k rays, the default
+// the middle one) and a machine whose time is 30 ns a unit of the cost model's work.
+gr::FrameSituation three_masks(double spr) {
+  gr::FrameSituation s;
+  s.dense = false;
+  s.default_level = 1;
+  s.levels = {{0.7, 20000.0, spr, -1, 0.0}, {1.0, 30000.0, spr, -1, 0.0}, {1.4, 45000.0, spr, -1, 0.0}};
+  s.box_depth = 1.2;
+  s.hit_fraction = 0.8;
+  return s;
+}
+double masks_ms(const gr::FrameSituation& s, const gr::Knobs& k) { return 30e-6 * gr::CostPredictor::work(s, k); }
+}  // namespace
+
+// Session 11: a denser mask (or a finer resolution) gets a finer step as far as the last frame's
+// time, scaled along the work with the new rays, supports. Until then the step was held: the
+// foveated run's first frame, primed and seeded at step 1 on the default mask (0.33 T), moved to
+// the 1.4 mask at step 1 and was cast at 0.49 T.
+TEST(AdaptController, ADenserMaskSamplesFinerAsFarAsTheMeasuredWorkSupports) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  const gr::FrameSituation s = three_masks(40.0);
+  gr::CostPredictor pred(gr::PredictorKind::linear);
+  // Primed as AdaptiveRenderer::prime does: step 1 on the other masks, then steps 2, 0.5, 1 on the default.
+  const std::vector<gr::Knobs> prime{{1.0, 1.0, 0}, {1.0, 1.0, 2}, {2.0, 1.0, 1}, {0.5, 1.0, 1}, {1.0, 1.0, 1}};
+  gr::AdaptController ctl(cfg);
+  for (const gr::Knobs& k : prime) {
+    pred.train(s, k, masks_ms(s, k));
+    ctl.seed(k, masks_ms(s, k), gr::CostPredictor::work(s, k));
+  }
+  ASSERT_LT(masks_ms(s, prime.back()), 0.5 * cfg.target_ms);
+  const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_EQ(k.foveation_level, 2) << "the denser mask";
+  EXPECT_LT(k.step_factor, 0.8) << "finer than the seeded step, beyond the damping";
+  EXPECT_GE(masks_ms(s, k), 0.9 * ctl.aim_ms()) << "near the aim";
+  EXPECT_LE(masks_ms(s, k), ctl.aim_ms() * 1.0001);
+}
+
+// Session 11: a sparser mask (or a lower resolution) gets a finer step than the damping's as far
+// as the last frame's time, scaled along the work with the fewer rays, supports. By the damping
+// alone the drift back from the 1.4 mask to the default cast the foveated run's frame after the
+// switch to haze (frame 35) at 0.55 T: the 1.0 mask at 0.8x the 1.4 mask's step.
+TEST(AdaptController, TheDriftBackToTheDefaultMaskUsesTheBudget) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  const gr::FrameSituation s = three_masks(150.0);
+  gr::CostPredictor pred(gr::PredictorKind::linear);
+  gr::AdaptController ctl(cfg);
+  // Learnt on frames like it, the last one on the 1.4 mask at step 3 at 0.7 T.
+  for (const gr::Knobs& k : {gr::Knobs{2.0, 1.0, 1}, gr::Knobs{4.0, 1.0, 2}, gr::Knobs{3.0, 1.0, 2}}) {
+    pred.train(s, k, masks_ms(s, k));
+    ctl.seed(k, masks_ms(s, k), gr::CostPredictor::work(s, k));
+  }
+  const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
+  EXPECT_EQ(k.foveation_level, 1) << "back to the default mask (the step on the 1.4 mask is past 1)";
+  EXPECT_GE(masks_ms(s, k), 0.9 * ctl.aim_ms()) << "and uses the budget";
+  EXPECT_LE(masks_ms(s, k), ctl.aim_ms() * 1.0001);
+}
+
+// Session 11: the first frames (before the margin has 10 ratios) aim at 0.92 T, not 0.85 T, and
+// the margin's aim is at most 0.95 T. On a quiet machine (1% jitter) the first frames sat at
+// 0.85 T and the later ones within a percent or two of T, where a model miss of a few percent
+// goes over it (the box's 13% of frames over T on 0e46be4).
+TEST(AdaptController, TheFirstFramesAimNearTAndTheMarginStopsShortOfIt) {
+  const auto r = simulate(gr::AdaptMode::predictive, 100.0, 120, 1 << 30, 1 << 30, gr::PredictorKind::combined, {0.01, 0, 5});
+  std::vector<double> first(r.ms.begin() + 5, r.ms.begin() + 14), later(r.ms.begin() + 30, r.ms.end());
+  std::sort(first.begin(), first.end());
+  std::sort(later.begin(), later.end());
+  std::printf("first frames' median %.3f T, later median %.3f T, max %.3f T\n", first[first.size() / 2] / 100,
+              later[later.size() / 2] / 100, later.back() / 100);
+  EXPECT_GE(first[first.size() / 2], 90.0) << "the first frames near T";
+  EXPECT_LE(later[later.size() / 2], 95.5) << "the margin's aim stops short of T";
+  EXPECT_GE(later[later.size() / 2], 92.0);
 }
 
 TEST(AdaptController, AMeasuredFastFrameOverridesAPessimisticModel) {

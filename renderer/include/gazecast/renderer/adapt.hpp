@@ -145,11 +145,13 @@ struct AdaptConfig {
   // Beyond finer_limit, as far as the last frame's time scaled along the cost model's work
   // supports (true, since session 10) or scaled as 1 / step (false: the rule before).
   bool work_evidence = true;
-  // When the work at the last knobs falls by more than 1.5x, the step may follow the model past
-  // the damping, aiming this much lower; <= 1 (the default): the damping holds. Opt-in
-  // (gazecast-bench adapt --drop-margin): with 1.4, paired on lavapipe, the switch frame rose
-  // from 0.55 to 0.60 T and no run's RMSE clearly moved (docs/benchmarks/adapt.md "Session 10").
-  double drop_margin = 1.0;
+  // When the work at the last knobs falls by more than 1.5x (a switch to something cheap), the
+  // step follows the model past the damping and the resolution's hold, aiming this much lower;
+  // <= 1: the damping holds. Session 10's opt-in 1.4 put the switch frame at 0.66 T by its own
+  // margin; on the 83 logged dense frames of such a switch the model was within 0.99x at the
+  // median and 1.13x at p90 (measured / predicted), so 1.1 since session 11
+  // (docs/benchmarks/adapt.md "Session 11").
+  double drop_margin = 1.1;
   bool resolution_knob = true; // dense frames: below max_step, lower the resolution
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
@@ -167,7 +169,14 @@ struct AdaptConfig {
   double margin_z = 1.7;
   int margin_window = 40;
   int margin_learning_frames = 4;  // the first frames' errors are the regressor learning: not counted
-  double start_aim = 0.85;     // the aim (x T) until margin_window / 4 ratios are known
+  // The aim (x T) until margin_window / 4 ratios are known: the first 14 frames of a primed run.
+  // 0.85 until session 11, where those frames spent 0.34 of the 0.61 a run's 10% RMSE allows
+  // (squared error in units of T^2) on every published run; replayed on 38 logged runs 0.92 did
+  // not add frames over T (docs/benchmarks/adapt.md "Session 11").
+  double start_aim = 0.92;
+  // The margin's aim is at most this x T: with a narrow spread of recent errors (the box's 0.028
+  // robust sd) it sat at 0.96 T, where the model's 4-10% misses went over T on 13% of frames.
+  double max_aim = 0.95;
   double last_frame_aim = 0.9; // last-frame and two-pass aim at this x T
   double tolerance = 0.02;     // the step search stops within 2% of the aim
   int iterations = 8;
