@@ -157,6 +157,13 @@ bench_render_full() {
 # Each data set row's samples_by_eccentricity (session 10) is deterministic: the census in
 # docs/FOVEATED.md "Session 10: the rays" is the first line below with --frames 1 (the same cameras
 # and gazes; about 5 minutes at load 3-6, dev/foveated/s10-census-*.json).
+# Session 11's early termination beyond the fovea (docs/FOVEATED.md "Session 11: the rays"; the
+# session-2 line above runs with it off, --coarse-termination-alpha -1, as session 2 had none):
+# the pairs alternate A = off and B = on twice, `gazecast-bench render --resolution 1024x1024
+# --cameras 2 --gazes 2 --frames 3 --no-plots --coarse-termination-alpha -1` (A) / `0.95` (B),
+# about 35 s each at high priority, load 2.6-4.7 (dev/foveated/s11-coarse-term-{A,B}-{1,2}.json);
+# the quality of both over the 16 configurations: the issue's command with --frames 1 --no-plots
+# and the same two settings, about 85 s each (s11-quality16-{A,B}.json; deterministic).
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
@@ -165,7 +172,7 @@ bench_render() {
     --json "$OUT/render-1024-uniform.json" --out-dir "$SCRATCH/render-1024-uniform"
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
     --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --step-periphery-start-deg -1 \
-    --no-coarse-periphery --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
+    --coarse-termination-alpha -1 --no-coarse-periphery --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
   "$BIN/gazecast-bench" render --resolution 2048x2048 --volume synthetic:mandelbulb:256 --cameras 2 --gazes 2 \
     --frames 2 --json "$OUT/render-2048.json" --out-dir "$SCRATCH/render-2048"
 }
