@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Replay the predictive controller's start aim, margin and switch-to-cheap-work rules offline (issue 15).
 
-Reads the logged predictive runs (`*-frames.csv` with their JSON) that were planned with the
+Reads the logged predictive runs (the published 0e46be4 block's four and session 10's dev runs, data/dev/predict/S10-*,
+`*-frames.csv` with their JSON) that were planned with the
 session-9/10 margin (median + 1.7 robust deviations of the last 40 measured / predicted ratios,
 0.85 T until 10 ratios are known, the first 4 frames not counted) and asks, to first order, what
 another rule would have given. As in adapt_margin_replay.py, a frame's ratio r = m / p is taken as
@@ -26,7 +27,7 @@ SETUP = 2.0
 def load_runs(root):
     out = []
     pats = ["adapt-mandelbulb-frames.csv", "adapt-highfreq-frames.csv", "adapt-mri-frames.csv",
-            "adapt-mandelbulb-foveated-frames.csv", "dev/predict/S1[01]-*-frames.csv"]
+            "adapt-mandelbulb-foveated-frames.csv", "dev/predict/S10-*-frames.csv"]
     files = sorted(set(f for p in pats for f in glob.glob(os.path.join(root, p))))
     for f in files:
         j = f.replace("-frames.csv", ".json")

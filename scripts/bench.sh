@@ -305,7 +305,10 @@ bench_faults() {
 # of identical frames halves and the frames that lost a core to other processes disappear. ADAPT_FLAGS
 # replaces the flag (ADAPT_FLAGS= runs them under normal scheduling); the LP_NUM_THREADS=1 and
 # busy-loop noise floors stay under normal scheduling, the block's own comparison. 492 s for the
-# block so (0e46be4, 2026-12-18 13:14-13:22 UTC, load 2.4-6.0).
+# block so (0e46be4, 2026-12-18 13:14-13:22 UTC, load 2.4-6.0). Session 11: commands unchanged; the
+# controller's defaults changed (drop margin 1.1, start aim 0.92 T, the margin's aim at most 0.95 T,
+# the mask / resolution steps sample finer as far as the measured work supports; adapt.md "Session
+# 11"); the JSONs gain start_aim and max_aim; a run takes 40-50 s under --realtime.
 bench_adapt() {
   need gazecast-bench
   local s t
