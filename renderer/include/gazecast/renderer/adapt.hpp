@@ -156,7 +156,7 @@ struct AdaptConfig {
   double min_resolution = 0.5, resolution_quantum = 0.125;
   // Predictive: aim below the target by the spread of recent errors - at T / exp(m + z s), where
   // m is the median and s the robust deviation (1.4826 x the median absolute deviation) of the
-  // log of the last margin_window measured / predicted ratios (at most T, at least 0.6 T). Median
+  // log of the last margin_window measured / predicted ratios (at most max_aim x T, at least 0.6 T). Median
   // and MAD let one preempted frame widen the margin by little instead of for the whole window (a
   // quantile near the top of the window is its largest ratios: replayed, q95 over 40 frames had a
   // higher RMSE at more frames over T than this rule). z = 1.7 over 40 frames (session 9; before:
