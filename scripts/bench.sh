@@ -163,7 +163,9 @@ bench_render_full() {
 # --cameras 2 --gazes 2 --frames 3 --no-plots --coarse-termination-alpha -1` (A) / `0.95` (B),
 # about 35 s each at high priority, load 2.6-4.7 (dev/foveated/s11-coarse-term-{A,B}-{1,2}.json);
 # the quality of both over the 16 configurations: the command with --frames 1 --no-plots
-# and the same two settings, about 85 s each (s11-quality16-{A,B}.json; deterministic).
+# and the same two settings, about 85 s each (s11-quality16-{A,B}.json; deterministic). The
+# section's other session-11 figures (s11-setup-*, s11-mid-*) came from a throw-away build that is
+# not in the tree; their commands are in that section.
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
