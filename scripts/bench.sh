@@ -116,9 +116,9 @@ bench_foveation() {
 }
 
 # --- render-full-headline: the dense raycaster's headline only (docs/BENCHMARKS.md): both
-# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 20 s at high priority
-# (0e46be4, 2026-12-18, load 1.3-1.8; 20 s at 34a2669, load 1.6-2.1; 25 s on a quiet machine at 2ffc766; 1024^2 without either
-# acceleration: 1.9-2.4 s a frame).
+# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 17 s at high priority
+# (ec7fbf3, 2026-12-18, load 1.3-2.2; 20 s at 0e46be4, load 1.3-1.8; 20 s at 34a2669, load 1.6-2.1; 25 s on a quiet machine at 2ffc766; 1024^2 without either
+# acceleration: 1.7-2.4 s a frame).
 bench_render_full_headline() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 3 --bench-sizes 256,512,1024 \
@@ -128,8 +128,8 @@ bench_render_full_headline() {
 }
 
 # --- render-full: docs/benchmarks/render-full.md (dense raycaster, gazecast-render --bench).
-# 56 s at high priority (0e46be4, 2026-12-18, load 1.8-5.4; 57 s at 34a2669, load 2.1-4.0; 73 s on a quiet machine at 2ffc766;
-# 1024^2 with neither acceleration: 1.9-2.5 s a frame).
+# 52 s at high priority (ec7fbf3, 2026-12-18, load 2.2-3.9; 56 s at 0e46be4, load 1.8-5.4; 57 s at 34a2669, load 2.1-4.0; 73 s on a quiet machine at 2ffc766;
+# 1024^2 with neither acceleration: 1.7-2.5 s a frame).
 bench_render_full() {
   need gazecast-render
   "$BIN/gazecast-render" --volume synthetic:mandelbulb:256 --bench 10 --bench-all --bench-sizes 256,512 \
