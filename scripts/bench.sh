@@ -150,8 +150,8 @@ bench_render_full() {
 # from the fovea's edge) for the before/after comparison. Each 1024^2 run covers the three data
 # sets (16 regular frames and 48 foveated frames per data set). Then issue 18's scaling target,
 # short: 2048^2, Mandelbulb only, 4 configurations (building its mask, 4096^2 mask pixels and 186k
-# rays, adds about 50 s when it is not cached). The whole block: 193 s at high priority (0e46be4,
-# 2026-12-18, the benchmark's scheduler group at nice -19, load 2.7-5.3; 201 s on 34a2669, 217 s on 0f16645, 230 s on db95da0); on the slower
+# rays, adds about 50 s when it is not cached). The whole block: 181 s at high priority (ec7fbf3,
+# 2026-12-18, the benchmark's scheduler group at nice -19, load 3.4-4.7; 193 s on 0e46be4, load 2.7-5.3; 201 s on 34a2669, 217 s on 0f16645, 230 s on db95da0); on the slower
 # c187353 renderer the three 1024^2 runs alone took 410-413 s at load 10-14, 25-35 minutes at load
 # 15 without high priority.
 # Each data set row's samples_by_eccentricity (session 10) is deterministic: the census in
