@@ -310,7 +310,8 @@ bench_faults() {
 # block so (0e46be4, 2026-12-18 13:14-13:22 UTC, load 2.4-6.0). Session 11: commands unchanged; the
 # controller's defaults changed (drop margin 1.1, start aim 0.92 T, the margin's aim at most 0.95 T,
 # the mask / resolution steps sample finer as far as the measured work supports; adapt.md "Session
-# 11"); the JSONs gain start_aim and max_aim; a run takes 40-50 s under --realtime.
+# 11"); the JSONs gain start_aim and max_aim; a run takes 40-50 s under --realtime. 514 s for the block
+# (ec7fbf3, 2026-12-18 15:40-15:49 UTC, load 2.1-7.0; the four adapt runs 29-40 s each).
 bench_adapt() {
   need gazecast-bench
   local s t
