@@ -354,7 +354,7 @@ bench_adapt() {
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
 # engineer. gazecast dense and foveated beside VTK's fixed-point CPU and OpenGL (llvmpipe under
 # its own Xvfb) ray casters, 1024^2, 3 frames each after a warm-up, interleaved; needs
-# python3-vtk9. About 1.5 minutes for both volumes at high priority (64 s at 0e46be4, load 3.6-4.2; 70 s at 34a2669, load 3.6-4.4; 76 s at 0f16645, load 4.7-6.1; 75 s at db95da0, load 3.1-3.3; 70 s on a quiet machine at
+# python3-vtk9. About 1.5 minutes for both volumes at high priority (71 s at ec7fbf3, load 5.2-5.8; 64 s at 0e46be4, load 3.6-4.2; 70 s at 34a2669, load 3.6-4.4; 76 s at 0f16645, load 4.7-6.1; 75 s at db95da0, load 3.1-3.3; 70 s on a quiet machine at
 # baea51a, 78 s at 2ffc766, 84-91 s at load 4-14 on c187353's renderer; the scheduler group at nice
 # -19), 12-15 minutes each at load 16-17 without it (VTK's GPU mapper on llvmpipe is the slowest:
 # ~3.1-3.9 s a frame at high priority, 50-75 s at load 17).
