@@ -424,7 +424,7 @@ bench_wall_volume_pairs() {
 # rotated by r, so each mode leads as many rounds; --lead-in: an untimed session of the same mode
 # right before each timed one) and the latency pools the rounds: 3 x 30 frames per mode here
 # (p95 about the 5th largest of 90), 4 x 120 in the second command (the 24th largest of 480).
-# The block with both: 207 s at high priority (0e46be4, 2026-12-18, load 4.0 -> 3.1); 242 s (34a2669, load 3.2 -> 3.1).
+# The block with both: 249 s at high priority (ec7fbf3, 2026-12-18, load 5.6 -> 3.5); 207 s (0e46be4, load 4.0 -> 3.1); 242 s (34a2669, load 3.2 -> 3.1).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --rounds 3 --lead-in 5 --json "$OUT/remote-1024.json"
