@@ -1,6 +1,8 @@
 """Helpers shared by the adapt scripts (adapt_margin_replay.py, adapt_evidence_replay.py,
-adapt_error_breakdown.py), which read the adapt benchmark's logged runs offline."""
+adapt_error_breakdown.py, adapt_start_replay.py), which read the adapt benchmark's logged runs offline."""
+import json
 import math
+import os
 
 
 def pct(v, q):
@@ -12,3 +14,12 @@ def pct(v, q):
     f = math.floor(k)
     c = min(f + 1, len(v) - 1)
     return v[f] + (v[c] - v[f]) * (k - f)
+
+
+def write_json_atomic(path, doc):
+    """Writes doc as JSON to path through a temporary file renamed over it, so an interrupted
+    run never leaves a half-written file where a good one was."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(doc, fh, indent=1)
+    os.replace(tmp, path)

@@ -26,7 +26,7 @@ closed to what a log error of the noise floor's size needs.
 Default: the published adapt-{mandelbulb,highfreq,mri,mandelbulb-foveated}-frames.csv.
 """
 import argparse, csv, json, math, os, sys
-from adapt_common import pct
+from adapt_common import pct, write_json_atomic
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "benchmarks", "data")
 KINDS = ["first", "machine", "switch", "knob", "tail", "typical"]
@@ -201,10 +201,7 @@ def main():
                 if k[x]["frames"]:
                     print(f"   {x} frames: {k[x]['frames']}")
     if a.json:
-        tmp = a.json + ".tmp"
-        with open(tmp, "w") as fh:
-            json.dump({"script": "scripts/adapt_error_breakdown.py", "runs": out}, fh, indent=1)
-        os.replace(tmp, a.json)
+        write_json_atomic(a.json, {"script": "scripts/adapt_error_breakdown.py", "runs": out})
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ No GPU, no timing: the numbers do not depend on the machine's load.
   scripts/adapt_evidence_replay.py [--data DIR] [--json OUT]
 """
 import argparse, csv, glob, json, math, os, sys
-from adapt_common import pct
+from adapt_common import pct, write_json_atomic
 
 MIN_STEP, MAX_STEP, FINER, SETUP = 0.25, 8.0, 0.8, 2.0
 
@@ -231,10 +231,7 @@ def main():
               f" over T {row['over_old_pct']:.2f} -> {row['over_new_pct']:.2f}%, lower/higher in {row['runs_rmse_lower']}/{row['runs_rmse_higher']} runs,"
               f" {row['frames_changed']} frames replanned, mean step {row['mean_step_old']:.2f} -> {row['mean_step_new']:.2f}")
     if a.json:
-        tmp = a.json + ".tmp"
-        with open(tmp, "w") as fh:
-            json.dump({"benchmark": "adapt-evidence-replay", "pairs": ps, "summary": summary, "runs": runs}, fh, indent=1)
-        os.replace(tmp, a.json)
+        write_json_atomic(a.json, {"benchmark": "adapt-evidence-replay", "pairs": ps, "summary": summary, "runs": runs})
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ AdaptController::observe. No GPU, no timing: the numbers do not depend on the ma
   scripts/adapt_margin_replay.py [--data DIR] [--json OUT]
 """
 import argparse, csv, glob, json, math, os, sys
-from adapt_common import pct
+from adapt_common import pct, write_json_atomic
 
 
 def load_runs(root):
@@ -182,10 +182,7 @@ def main():
         doc = {"benchmark": "adapt-margin-replay", "runs": [r["file"] for r in R], "eligible_frames": len(logs),
                "log_error": {"sd": sd, "robust_sd": robust, "p95": pct(logs, 95), "p99": pct(logs, 99)},
                "model": __doc__.split("\n\n")[1].replace("\n", " "), "rules": table}
-        tmp = a.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(doc, f, indent=1)
-        os.replace(tmp, a.json)
+        write_json_atomic(a.json, doc)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ No GPU, no timing: the numbers do not depend on the machine's load.
   scripts/adapt_start_replay.py [--data DIR] [--json OUT]
 """
 import argparse, csv, glob, json, math, os, sys
-from adapt_common import pct
+from adapt_common import pct, write_json_atomic
 
 SETUP = 2.0
 
@@ -161,10 +161,7 @@ def main():
     if a.json:
         doc = {"benchmark": "adapt-start-replay", "runs": [r["file"] for r in R],
                "model": __doc__.split("\n\n")[1].replace("\n", " "), "rules": table}
-        tmp = a.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(doc, f, indent=1)
-        os.replace(tmp, a.json)
+        write_json_atomic(a.json, doc)
 
 
 if __name__ == "__main__":
