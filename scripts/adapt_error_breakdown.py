@@ -26,9 +26,9 @@ closed to what a log error of the noise floor's size needs.
 Default: the published adapt-{mandelbulb,highfreq,mri,mandelbulb-foveated}-frames.csv.
 """
 import argparse, csv, json, math, os, sys
-from adapt_common import pct, write_json_atomic
+from adapt_common import DATA_DIR, pct, write_json_atomic
 
-DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "benchmarks", "data")
+DATA = DATA_DIR
 KINDS = ["first", "machine", "switch", "knob", "tail", "typical"]
 
 

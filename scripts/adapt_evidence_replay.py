@@ -23,8 +23,8 @@ No GPU, no timing: the numbers do not depend on the machine's load.
 
   scripts/adapt_evidence_replay.py [--data DIR] [--json OUT]
 """
-import argparse, csv, glob, json, math, os, sys
-from adapt_common import pct, write_json_atomic
+import csv, glob, json, math, os, sys
+from adapt_common import pct, replay_arguments, write_json_atomic
 
 MIN_STEP, MAX_STEP, FINER, SETUP = 0.25, 8.0, 0.8, 2.0
 
@@ -174,10 +174,7 @@ def replay_run(T, R, rule):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "benchmarks", "data"))
-    ap.add_argument("--json")
-    a = ap.parse_args()
+    a = replay_arguments(__doc__)
     P = pairs(a.data)
     ps = pair_stats(P)
     print(f"{len(P)} consecutive-frame pairs (step changed > 15%, same resolution and mask, work at the last knobs 0.85-1.18x)")

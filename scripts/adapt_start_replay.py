@@ -18,8 +18,8 @@ No GPU, no timing: the numbers do not depend on the machine's load.
 
   scripts/adapt_start_replay.py [--data DIR] [--json OUT]
 """
-import argparse, csv, glob, json, math, os, sys
-from adapt_common import pct, write_json_atomic
+import csv, glob, json, math, os, sys
+from adapt_common import pct, replay_arguments, write_json_atomic
 
 SETUP = 2.0
 
@@ -135,10 +135,7 @@ def summary(per):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "benchmarks", "data"))
-    ap.add_argument("--json", help="write the table here")
-    a = ap.parse_args()
+    a = replay_arguments(__doc__)
     R = load_runs(a.data)
     if not R:
         sys.exit(f"adapt_start_replay: no predictive runs under {a.data}")
