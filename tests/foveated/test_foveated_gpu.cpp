@@ -77,6 +77,13 @@ std::unique_ptr<MandelbulbScene> mandelbulb_scene(const gr::VulkanContext& ctx, 
 
 const std::vector<std::pair<int, int>> kGazes = {{64, 64}, {0, 0}, {128, 0}, {0, 128}, {128, 128}, {17, 99}};
 
+// Whether pixel (x, y) lies in the exact region FoveatedRenderer::exact_rows gave: per row of
+// 8x8 tiles (row k: pixel rows 8k..8k+7) the pixels [x0, x1).
+bool in_exact_region(const std::vector<std::array<int, 2>>& rows, int x, int y) {
+  const auto& row = rows[std::size_t(y / 8)];
+  return x >= row[0] && x < row[1];
+}
+
 }  // namespace
 
 // Every pixel of a constant-colour scene reconstructs to exactly that colour (integer weights
@@ -593,8 +600,7 @@ TEST(foveated_gpu, CoarsePeripheryIsTheGridUpsampledAndExactAroundTheGaze) {
       std::size_t flat_pixels = 0, cubic_pixels = 0;
       for (int y = 0; y < h; ++y) {
         for (int x = 0; x < w; ++x) {
-          const auto& row = rows[std::size_t(y / 8)];
-          bool inside = x >= row[0] && x < row[1];
+          const bool inside = in_exact_region(rows, x, y);
           if (!inside && mask.view.eccentricity_deg(x + 0.5, y + 0.5, gx, gy) < f->coarse_from_deg()) ++near_outside;
           for (int c = 0; c < 4; ++c) {
             int got = coarse->image.at(x, y)[c];
@@ -739,11 +745,10 @@ TEST(foveated_gpu, CoarseStepChangeRestartsTheGridsHistory) {
   auto rows = f->exact_rows(64, 64);
   int coarse_differ = 0, coarse_pixels = 0, exact_differ = 0;
   for (int y = 0; y < h; ++y) {
-    const auto& row = rows[std::size_t(y / 8)];
     for (int x = 0; x < w; ++x) {
       int d = 0;
       for (int c = 0; c < 4; ++c) d = std::max(d, std::abs(int(fr->image.at(x, y)[c]) - int(now->image.at(x, y)[c])));
-      if (x >= row[0] && x < row[1]) {
+      if (in_exact_region(rows, x, y)) {
         exact_differ += d > 0;
       } else {
         ++coarse_pixels;
@@ -783,9 +788,8 @@ TEST(foveated_gpu, TilesJoiningTheExactRegionStartTheirHistoryAgain) {
   int joined = 0, stayed = 0;
   for (int y = after[1]; y < after[3]; ++y) {
     const auto& row = after_rows[std::size_t(y / 8)];
-    const auto& row_before = before_rows[std::size_t(y / 8)];
     for (int x = row[0]; x < row[1]; ++x) {
-      bool was_inside = x >= row_before[0] && x < row_before[1];
+      const bool was_inside = in_exact_region(before_rows, x, y);
       int d = 0;
       for (int c = 0; c < 4; ++c) d = std::max(d, std::abs(int(fr->image.at(x, y)[c]) - int(now->image.at(x, y)[c])));
       (was_inside ? stayed : joined) += d > 0;
@@ -827,12 +831,9 @@ TEST(foveated_gpu, UpsampledBlocksKeptFromTheLastFrameAreRedrawnAfterOtherWrites
   // skipped block would keep if the upsample trusted a stale record.
   auto changed_outside = [&](const ImageRGBA8& other) {
     int n = 0;
-    for (int y = 0; y < h; ++y) {
-      const auto& row = rows[std::size_t(y / 8)];
-      for (int x = 0; x < w; ++x) {
-        if (x < row[0] || x >= row[1]) n += std::memcmp(other.at(x, y), want.at(x, y), 4) != 0;
-      }
-    }
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        if (!in_exact_region(rows, x, y)) n += std::memcmp(other.at(x, y), want.at(x, y), 4) != 0;
     return n;
   };
   struct Between {
