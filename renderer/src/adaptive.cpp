@@ -22,6 +22,13 @@ long minor_faults_now() {
   return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_minflt : 0;
 }
 
+// The accumulated alpha at which the foveated renderer stops a ray of this step factor
+// (raycast.comp: rays coarser than the base step stop at the frame's coarse_termination_alpha),
+// for its probe; negative: the frame's termination_alpha. The renderer's band rules in one place.
+float foveated_probe_termination_alpha(const FoveatedOptions& o, float step_factor) {
+  return step_factor > 1.0f && o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha : -1.0f;
+}
+
 }  // namespace
 
 struct AdaptiveRenderer::Impl {
@@ -106,7 +113,8 @@ struct AdaptiveRenderer::Impl {
                                                         options.foveated.step_start_deg,
                                                         options.foveated.step_periphery_start_deg));
           }
-          lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f});
+          lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f,
+                               foveated_probe_termination_alpha(options.foveated, f)});
         }
       }
       const std::vector<ProbeRay>& probes = lp.probes;

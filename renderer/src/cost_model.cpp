@@ -84,7 +84,10 @@ CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int heig
   // cell_), each sampled at its middle.
   const double march = voxel;
   const int bs = ranges_.block_size;
-  const double stop_log = early_termination ? std::log(std::max(1e-30, 1.0 - double(termination_alpha))) : -1e300;
+  auto stop_log_of = [&](float alpha) {
+    return early_termination ? std::log(std::max(1e-30, 1.0 - double(alpha))) : -1e300;
+  };
+  const double frame_stop_log = stop_log_of(termination_alpha);
   const double inv_base = 1.0 / base_step_;
   double sum_samples = 0, sum_shaded = 0, sum_jumps = 0, sum_depth = 0;
   int hits = 0;
@@ -105,6 +108,7 @@ CostEstimate VolumeCostModel::estimate(const Camera& camera, int width, int heig
       t1 = std::min(t1, tb);
     }
     if (miss || t1 <= t0) continue;
+    const double stop_log = p.termination_alpha >= 0 ? stop_log_of(p.termination_alpha) : frame_stop_log;
     ++hits;
     sum_depth += t1 - t0;
     double log_trans = 0.0, occupied_len = 0, shaded_len = 0;

@@ -260,8 +260,9 @@ TEST(AdaptGpu, CostModelSamplesMatchWhatTheRendererTakes) {
 }
 
 // Foveated frames: the probes walk a stride of the rays the mask casts with the step factors
-// the renderer gives them (its step table: FoveatedOptions' start and periphery floor), so the
-// estimated samples per ray follow the renderer's count on every mask level.
+// the renderer gives them (its step table: FoveatedOptions' start and periphery floor) and the
+// alpha each stops at (coarse_termination_alpha beyond the fovea's edge), so the estimated
+// samples per ray follow the renderer's count on every mask level.
 TEST(AdaptGpu, FoveatedCostModelSamplesMatchWhatTheRendererTakes) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
@@ -286,9 +287,11 @@ TEST(AdaptGpu, FoveatedCostModelSamplesMatchWhatTheRendererTakes) {
       std::printf("foveated az %3.0f d %.1f: renderer %.2f samples/ray, model %.2f\n", az, dist,
                   f.measured_samples_per_ray, f.estimated_samples_per_ray);
       ASSERT_GT(f.measured_samples_per_ray, 0.0);
-      // Within 2% here; without the periphery floor in the probes (foveation::step_factor alone)
-      // the model counted 21-22% more than the renderer took.
-      EXPECT_NEAR(f.estimated_samples_per_ray / f.measured_samples_per_ray, 1.0, 0.08) << "az " << az << " d " << dist;
+      // Within 3% here (0.970-1.001 on these four views). Without the coarse rays' own
+      // termination alpha in the probes (every probe at 0.99) the model counted 4.0-6.8% more than
+      // the renderer took (the bound was 8% for that); without the periphery floor in the probes
+      // (foveation::step_factor alone) 21-22% more.
+      EXPECT_NEAR(f.estimated_samples_per_ray / f.measured_samples_per_ray, 1.0, 0.05) << "az " << az << " d " << dist;
     }
   }
 }

@@ -120,6 +120,37 @@ TEST(AdaptCostModel, ProbeSamplesFollowPathLengthThroughAUniformBox) {
   EXPECT_EQ(m.estimate(cam, 64, 64, corner).hit_fraction, 0.0);
 }
 
+// A probe's own termination alpha (the foveated renderer's coarse rays stop at 0.95, its fovea's
+// at the frame's 0.99): through a uniform box of alpha a per base step a ray stops after
+// log(1 - alpha) / log(1 - a) base steps, by its own alpha where it has one (>= 0), by the
+// estimate's otherwise, and not at all without early termination.
+TEST(AdaptCostModel, EachProbeStopsAtItsOwnTerminationAlpha) {
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 128, 128);
+  auto m = gr::VolumeCostModel::create(v);
+  const float a = 0.05f;
+  m.set_transfer_function(gr::constant_transfer_function({1, 1, 1, a}));
+  gr::Camera cam;
+  cam.azimuth_deg = 0;
+  cam.elevation_deg = 0;
+  cam.distance = 3;
+  auto steps_to = [&](double alpha) { return std::log(1.0 - alpha) / std::log(1.0 - a); };
+  auto samples = [&](float own_alpha, float frame_alpha, bool early = true) {
+    std::vector<gr::ProbeRay> p{{64.0f, 64.0f, 1.0f, own_alpha}};
+    return m.estimate(cam, 128, 128, p, early, frame_alpha).samples_per_ray;
+  };
+  // The model marches a voxel (two base steps) at a time: within one march of the analytic count.
+  EXPECT_NEAR(samples(-1.0f, 0.99f), steps_to(0.99), 2.0) << "no alpha of its own: the estimate's";
+  EXPECT_NEAR(samples(0.95f, 0.99f), steps_to(0.95), 2.0) << "its own, coarser than the frame's";
+  EXPECT_NEAR(samples(0.99f, 0.95f), steps_to(0.99), 2.0) << "its own, finer than the frame's";
+  EXPECT_LT(samples(0.95f, 0.99f), 0.75 * samples(-1.0f, 0.99f));
+  // Two probes, one of each: their mean.
+  std::vector<gr::ProbeRay> both{{64.0f, 64.0f, 1.0f, 0.95f}, {64.0f, 64.0f, 1.0f, -1.0f}};
+  EXPECT_NEAR(m.estimate(cam, 128, 128, both, true, 0.99f).samples_per_ray,
+              0.5 * (samples(0.95f, 0.99f) + samples(-1.0f, 0.99f)), 1e-9);
+  // Without early termination no probe stops: the whole chord (one world unit) for every alpha.
+  EXPECT_NEAR(samples(0.95f, 0.99f, false), 1.0 / m.base_step(), 0.5);
+}
+
 namespace {
 
 // A simulated renderer: the true cost per unit of work depends non-linearly on the step (a

@@ -26,11 +26,14 @@
 
 namespace gazecast::renderer {
 
-// One probe: a continuous pixel position and the ray's own step factor (1 for dense frames,
-// the foveated factor of its eccentricity otherwise).
+// One probe: a continuous pixel position, the ray's own step factor (1 for dense frames, the
+// foveated factor of its eccentricity otherwise) and the accumulated alpha it stops at (the
+// foveated renderer's rays beyond the fovea's edge stop earlier; negative: the estimate's
+// termination_alpha).
 struct ProbeRay {
   float x = 0, y = 0;
   float step_factor = 1;
+  float termination_alpha = -1;
 };
 
 struct CostEstimate {
@@ -50,6 +53,7 @@ class VolumeCostModel {
   // Cell transmittances and visible shares, block occupancy and the distance field (the
   // renderer's rules, renderer.cpp upload_transfer_function) under a transfer function.
   void set_transfer_function(const TransferFunction& tf);
+  // termination_alpha: where a probe without its own alpha stops (early_termination off: none stops).
   CostEstimate estimate(const Camera& camera, int width, int height, std::span<const ProbeRay> probes,
                         bool early_termination = true, float termination_alpha = 0.99f) const;
   double base_step() const { return base_step_; }
