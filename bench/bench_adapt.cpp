@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "benches.hpp"
+#include "build_commit.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/image_quality.hpp"
@@ -344,6 +345,8 @@ int noise_floor(const AdaptBenchConfig& cfg, NoiseSetup& ns, const fs::path& seq
   // holding <= 5% of frames over T puts the aim near exp(-1.75 s) T with an RMSE near 2 s T.
   nlohmann::json doc = {
       {"benchmark", "adapt-noise-floor"},
+      {"commit", build_commit()},
+      {"commit_dirty", build_commit_dirty()},
       {"sequence", seq_path.string()},
       {"volume", volume_spec},
       {"resolution", std::to_string(ns.w) + "x" + std::to_string(ns.h)},
@@ -710,6 +713,8 @@ int run(const AdaptBenchConfig& cfg) {
   }
   nlohmann::json doc = {
       {"benchmark", "adapt"},
+      {"commit", build_commit()},
+      {"commit_dirty", build_commit_dirty()},
       {"target_ms", target},
       {"target_chosen", cfg.target_ms <= 0},
       {"sequence", seq_path.string()},

@@ -26,6 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "benches.hpp"
+#include "build_commit.hpp"
 #include "gazecast/common/files.hpp"
 #include "gazecast/common/image.hpp"
 #include "gazecast/common/image_quality.hpp"
@@ -813,6 +814,8 @@ int run(const RenderBenchConfig& cfg) {
   for (const auto& s : sizes) cfg_json["resolutions"].push_back(std::to_string(s[0]) + "x" + std::to_string(s[1]));
   nlohmann::json doc = {
       {"benchmark", "render"},
+      {"commit", build_commit()},
+      {"commit_dirty", build_commit_dirty()},
       {"machine", to_json(describe_machine())},
       {"device", ctx.info().name},
       {"device_is_cpu", ctx.info().is_cpu()},

@@ -93,6 +93,10 @@ TEST(BenchInvariants, RenderSpeedupIsRegularOverFoveatedOfTheSameConfiguration) 
   json j = load(dir / "render.json");
   ASSERT_TRUE(j.contains("datasets")) << j.dump().substr(0, 400);
   ASSERT_EQ(j["datasets"].size(), 1u);
+  // The commit the binary was built from (bench/build_commit.hpp, shared with bench adapt).
+  ASSERT_TRUE(j["commit"].is_string());
+  EXPECT_TRUE(j["commit"].get<std::string>() == "unknown" || j["commit"].get<std::string>().size() == 40u) << j["commit"];
+  EXPECT_TRUE(j["commit_dirty"].is_boolean());
   // The early-termination settings the foveated rays ran with (the default: 0.95 beyond the fovea).
   EXPECT_EQ(j["config"]["termination_alpha"].get<double>(), 0.99);
   EXPECT_EQ(j["config"]["coarse_termination_alpha"].get<double>(), 0.95);

@@ -97,6 +97,16 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
   ASSERT_TRUE(doc["target_ms"].is_number());
   EXPECT_GT(doc["target_ms"].get<double>(), 0.0);
   EXPECT_EQ(doc["sequence"].get<std::string>(), (dir / "s.seq").string());
+  // The commit the binary was built from (bench/build_commit.cmake, at every build): one of this
+  // checkout's commits (HEAD may have moved on since the build), and whether the tree was dirty.
+  ASSERT_TRUE(doc["commit"].is_string()) << doc.dump().substr(0, 300);
+  ASSERT_TRUE(doc["commit_dirty"].is_boolean());
+  if (const std::string commit = doc["commit"].get<std::string>(); commit != "unknown") {
+    EXPECT_EQ(commit.size(), 40u) << commit;
+    EXPECT_EQ(commit.find_first_not_of("0123456789abcdef"), std::string::npos) << commit;
+    const std::string check = std::string("git -C ") + GAZECAST_SOURCE_DIR + " cat-file -e " + commit + "^{commit}";
+    EXPECT_EQ(std::system(check.c_str()), 0) << check;
+  }
   ASSERT_EQ(doc["modes"].size(), 4u);
   const char* names[] = {"none", "predictive", "last-frame", "two-pass"};
   for (std::size_t i = 0; i < 4; ++i) {
