@@ -45,11 +45,13 @@ inline constexpr int kTemporalFrames = 8;
 inline constexpr int kReconstructionSlots = 4;
 
 // The foveated renderer's tuned defaults (docs/FOVEATED.md, "What was tried"): steps coarsen
-// from 1 deg, and the masks it builds cap their density at 2.5 samples per minimum angle of
-// resolution (exact within about 1.6 deg) with a far-periphery floor of one ray per 128 pixels.
+// beyond the fovea's edge (at least as from 1 deg), and the masks it builds cap their density at
+// 2.4 samples per minimum angle of resolution (one ray per pixel within about 1.5 deg) with a
+// far-periphery floor of one ray per 128 pixels. 2.4 since session 12 (2.5 before): 4.4% fewer
+// rays, every guard of issue 18 kept (docs/FOVEATED.md, "Session 11: the rays").
 inline constexpr double kDefaultStepStartDeg = -1.0;
 inline constexpr double kDefaultStepPeripheryStartDeg = 1.0;
-inline constexpr double kDefaultMarSamples = 2.5;
+inline constexpr double kDefaultMarSamples = 2.4;
 inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
 // Pixels per coarse grid point in each axis (FoveatedOptions::coarse_step): 4 or 8. The coarse
 // periphery starts where the mask has one ray per 32 pixels or fewer (rays about 5.7 px apart)
