@@ -118,6 +118,7 @@ struct ModeRun {
   gr::AdaptMode mode;
   std::vector<FrameRecord> frames;
   double mean_step = 0, mean_res = 0, mean_fov = 0;
+  int prime_frames = 0;  // the warm start's frames (AdaptiveRenderer::prime: one more where the first plan moves mask)
 };
 
 std::vector<double> parse_scales(const std::string& text) {
@@ -528,7 +529,7 @@ int run(const AdaptBenchConfig& cfg) {
       prime_frames = adaptive.prime(path.camera_at(0), {centre.x_px, centre.y_px, true}).value();
       for (auto& f : fov) f.reset_history();
     }
-    ModeRun run{mode, {}, 0, 0, 0};
+    ModeRun run{mode, {}, 0, 0, 0, prime_frames};
     int tf_key = path.transfer_function_key_at(0);
     log::info("adapt bench: mode ", gr::to_string(mode), ", ", frames, " frames", target > 0 ? "" : " (choosing T)");
     for (int i = 0; i < frames; ++i) {
@@ -656,6 +657,7 @@ int run(const AdaptBenchConfig& cfg) {
         {"predictor_ms_distribution", dist_json(pred_ms)},
     };
     if (cfg.foveated) j["mean_foveation_scale"] = fovs / n;
+    j["prime_frames"] = run.prime_frames;
     {
       // Host work that varies per frame: page faults inside the timed passes are time the frame
       // pays and no feature predicts; the steady state (after the first 3 frames, not at a

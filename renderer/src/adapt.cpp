@@ -501,6 +501,14 @@ void AdaptController::seed(const Knobs& shown, double frame_ms, double work) {
   started_ = true;
 }
 
+std::optional<Knobs> AdaptController::prime_plan(AdaptMode mode, const FrameSituation& s, const CostPredictor& predictor) {
+  if (!started_) return std::nullopt;
+  const Knobs k = plan(mode, s, predictor);
+  planned_jump_ = false;  // not a frame the margin will see
+  if (k.foveation_level == last_.foveation_level && k.resolution_scale == last_.resolution_scale) return std::nullopt;
+  return k;
+}
+
 void AdaptController::observe(const Knobs& shown, double frame_ms, std::optional<double> predicted_ms, double work) {
   last_ = shown;
   last_ms_ = frame_ms;

@@ -277,12 +277,21 @@ std::vector<Knobs> AdaptiveRenderer::prime_knobs() const {
 Result<int> AdaptiveRenderer::prime(const Camera& camera, const GazeInput& gaze) {
   const FrameSituation s = impl_->situation(camera, gaze);
   int n = 0;
-  for (const Knobs& k : prime_knobs()) {
+  auto measure = [&](const Knobs& k) -> Status {
     auto r = impl_->pass(camera, gaze, k);
     if (!r) return r.error().wrap("adaptive: priming the predictor");
     impl_->train(s, k, r->ms);
     impl_->controller.seed(k, r->ms, CostPredictor::work(s, k));
     ++n;
+    return ok_status();
+  };
+  for (const Knobs& k : prime_knobs()) {
+    if (auto st = measure(k); !st) return st.error();
+  }
+  // Where the first plan moves to another mask or resolution, that frame too, so that the first
+  // frame shown has a measurement at its own mask to go by (AdaptController::prime_plan).
+  if (auto k = impl_->controller.prime_plan(impl_->options.mode, s, impl_->active)) {
+    if (auto st = measure(*k); !st) return st.error();
   }
   return n;
 }

@@ -119,6 +119,7 @@ TEST(adapt_cli, BenchWritesTheIssueJsonForFourModes) {
     EXPECT_TRUE(m["prediction_error"]["median"].is_number());
     EXPECT_TRUE(m["prediction_error"]["p95"].is_number());
     EXPECT_EQ(m["frames"].get<int>(), 13);
+    EXPECT_EQ(m["prime_frames"].get<int>(), 3) << names[i] << ": the dense warm start's three knobs, in every mode";
   }
   // The per-frame CSV has the scheduler's view of each frame: lavapipe renders on this
   // process's threads, so every frame ran CPU time; the wait and the machine's idle time are

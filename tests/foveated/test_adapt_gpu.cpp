@@ -79,6 +79,32 @@ struct SequenceScene {
   gr::Renderer renderer;
 };
 
+// Two foveation levels over a renderer: the small test mask at density scale 1 and at `other`,
+// in ascending density (`levels()`). Held by pointer and never moved: the foveated renderers keep
+// references to the masks.
+struct TwoMasks {
+  TwoMasks(const gr::VulkanContext& ctx, gr::Renderer& renderer, double other)
+      : scale_other(other),
+        mask1(gazecast::foveated_testing::build_mask(config(1.0))),
+        mask_other(gazecast::foveated_testing::build_mask(config(other))),
+        fov1(gr::FoveatedRenderer::create(ctx, renderer, mask1).value()),
+        fov_other(gr::FoveatedRenderer::create(ctx, renderer, mask_other).value()) {}
+  TwoMasks(const TwoMasks&) = delete;
+  TwoMasks& operator=(const TwoMasks&) = delete;
+  static gazecast::stippling::StippleConfig config(double scale) {
+    auto cfg = gazecast::foveated_testing::small_config(kSize, kSize);
+    cfg.acuity.user_scale = scale;
+    return cfg;
+  }
+  std::vector<gr::FoveationLevel> levels() {
+    gr::FoveationLevel a{&fov1, &mask1, 1.0}, b{&fov_other, &mask_other, scale_other};
+    return scale_other < 1.0 ? std::vector<gr::FoveationLevel>{b, a} : std::vector<gr::FoveationLevel>{a, b};
+  }
+  double scale_other;
+  gazecast::stippling::SamplingMask mask1, mask_other;
+  gr::FoveatedRenderer fov1, fov_other;
+};
+
 struct Replay {
   std::vector<double> ms, step, t, work, aim;
   std::vector<gr::AdaptiveFrame> frames;  // without images
@@ -398,20 +424,50 @@ TEST(AdaptGpu, PrimeTrainsThePredictorBeforeTheFirstFrame) {
   EXPECT_LT(w.knobs.step_factor, o.config.max_step);
 }
 
+// Foveated, with a budget that fits a denser mask: the first plan moves to it, so prime() renders
+// that plan as well (AdaptController::prime_plan) and the first frame shown is planned from a
+// measurement on its own mask. At 50x a frame the budget fits the denser mask whatever the
+// machine's load; in mode none the plan stays on the default mask and nothing more is rendered.
+TEST(AdaptGpu, PrimeMeasuresTheFirstPlanOnTheMaskItMovesTo) {
+  auto* ctx = gr::testing::shared_context();
+  ASSERT_NE(ctx, nullptr);
+  auto scene = std::make_unique<SequenceScene>(*ctx);
+  auto& [vol, tmp, path, renderer] = *scene;
+  auto masks = std::make_unique<TwoMasks>(*ctx, renderer, 1.4);
+  ASSERT_GT(masks->mask_other.ray_count(), masks->mask1.ray_count());
+  const std::vector<gr::FoveationLevel> levels = masks->levels();
+  const gr::GazeInput gaze{kSize / 2.0, kSize / 2.0, true};
+  const gr::Camera cam = path.camera_at(0);
+  auto frame = masks->fov1.render(cam, gaze, {}).value();  // warm-up
+  frame = masks->fov1.render(cam, gaze, {}).value();
+  gr::AdaptiveOptions o;
+  o.config.target_ms = 50.0 * std::max(frame.stats.cpu_ms, 1.0);
+  for (gr::AdaptMode mode : {gr::AdaptMode::predictive, gr::AdaptMode::none}) {
+    o.mode = mode;
+    auto a = gr::AdaptiveRenderer::create(*ctx, renderer, vol, kSize, kSize, levels, 0, o).value();
+    const std::size_t knobs = a.prime_knobs().size();
+    auto n = a.prime(cam, gaze);
+    ASSERT_TRUE(n.ok()) << n.error().message;
+    auto f = a.render(cam, gaze, false).value();
+    if (mode == gr::AdaptMode::predictive) {
+      EXPECT_EQ(static_cast<std::size_t>(*n), knobs + 1) << "the first plan's mask measured too";
+      EXPECT_EQ(f.knobs.foveation_level, 1) << "the first frame on the denser mask";
+    } else {
+      EXPECT_EQ(static_cast<std::size_t>(*n), knobs) << "none: the seed's mask";
+      EXPECT_EQ(f.knobs.foveation_level, 0);
+    }
+  }
+}
+
 TEST(AdaptGpu, FoveatedFramesAdaptStepAndLevel) {
   auto* ctx = gr::testing::shared_context();
   ASSERT_NE(ctx, nullptr);
   auto scene = std::make_unique<SequenceScene>(*ctx);
   auto& [vol, tmp, path, renderer] = *scene;
-  auto cfg = gazecast::foveated_testing::small_config(kSize, kSize);
-  auto mask1 = gazecast::foveated_testing::build_mask(cfg);
-  cfg.acuity.user_scale = 0.6;
-  auto mask0 = gazecast::foveated_testing::build_mask(cfg);
-  ASSERT_LT(mask0.ray_count(), mask1.ray_count());
-  auto fov0 = gr::FoveatedRenderer::create(*ctx, renderer, mask0).value();
-  auto fov1 = gr::FoveatedRenderer::create(*ctx, renderer, mask1).value();
-  std::vector<gr::FoveationLevel> levels{{&fov0, &mask0, 0.6}, {&fov1, &mask1, 1.0}};
-  (void)fov1.render(path.camera_at(0), {kSize / 2.0, kSize / 2.0, true}, {}).value();
+  auto masks = std::make_unique<TwoMasks>(*ctx, renderer, 0.6);
+  ASSERT_LT(masks->mask_other.ray_count(), masks->mask1.ray_count());
+  const std::vector<gr::FoveationLevel> levels = masks->levels();
+  (void)masks->fov1.render(path.camera_at(0), {kSize / 2.0, kSize / 2.0, true}, {}).value();
 
   gr::AdaptiveOptions o;
   o.mode = gr::AdaptMode::none;

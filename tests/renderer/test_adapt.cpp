@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -668,6 +669,54 @@ TEST(AdaptController, ADenserMaskSamplesFinerAsFarAsTheMeasuredWorkSupports) {
   EXPECT_LT(k.step_factor, 0.8) << "finer than the seeded step, beyond the damping";
   EXPECT_GE(masks_ms(s, k), 0.9 * ctl.aim_ms()) << "near the aim";
   EXPECT_LE(masks_ms(s, k), ctl.aim_ms() * 1.0001);
+}
+
+// Session 12: the warm start measures the first plan too where it moves to another mask
+// (AdaptController::prime_plan). A foveated frame has fixed passes the work does not count (here
+// 10 ms, at 512^2 about 9 of the default mask's 33 ms): the seeded default-mask frame's time scaled
+// along the work to the denser mask scales them too, so that evidence alone held the first frame
+// on the 1.4 mask well under the aim (the published foveated runs: 0.68-0.77 T); measured on the
+// mask itself, the first frame is planned near the aim.
+TEST(AdaptController, TheWarmStartMeasuresTheFirstPlanOnTheMaskItMovesTo) {
+  gr::AdaptConfig cfg;
+  cfg.target_ms = 100;
+  const gr::FrameSituation s = three_masks(20.0);  // the default mask at step 1: 0.3 T
+  auto frame_ms = [&](const gr::Knobs& k) { return 10.0 + masks_ms(s, k); };
+  const std::vector<gr::Knobs> prime{{1.0, 1.0, 0}, {1.0, 1.0, 2}, {2.0, 1.0, 1}, {0.5, 1.0, 1}, {1.0, 1.0, 1}};
+  auto first_frame = [&](bool prime_plan) {
+    gr::CostPredictor pred(gr::PredictorKind::combined);
+    gr::AdaptController ctl(cfg);
+    auto measure = [&](const gr::Knobs& k) {
+      pred.train(s, k, frame_ms(k));
+      ctl.seed(k, frame_ms(k), gr::CostPredictor::work(s, k));
+    };
+    for (const gr::Knobs& k : prime) measure(k);
+    std::optional<gr::Knobs> extra = ctl.prime_plan(gr::AdaptMode::predictive, s, pred);
+    EXPECT_TRUE(extra.has_value()) << "the first plan leaves the default mask";
+    if (extra && prime_plan) {
+      EXPECT_EQ(extra->foveation_level, 2);
+      measure(*extra);
+      EXPECT_FALSE(ctl.prime_plan(gr::AdaptMode::predictive, s, pred).has_value()) << "now on its own mask";
+    }
+    const gr::Knobs k = ctl.plan(gr::AdaptMode::predictive, s, pred);
+    EXPECT_EQ(k.foveation_level, 2);
+    std::printf("prime_plan %d: first frame at step %.3f, %.1f ms (aim %.1f)\n", prime_plan, k.step_factor,
+                frame_ms(k), ctl.aim_ms());
+    return frame_ms(k) / ctl.aim_ms();
+  };
+  const double without = first_frame(false), with = first_frame(true);
+  EXPECT_LT(without, 0.85) << "the scene has the problem: the seed's evidence holds the first frame back";
+  EXPECT_GE(with, 0.9) << "near the aim";
+  EXPECT_LE(with, 1.02);
+  // Dense frames, or a plan on the seed's own mask: nothing more to measure.
+  gr::CostPredictor pred;
+  gr::AdaptController ctl(cfg);
+  EXPECT_FALSE(ctl.prime_plan(gr::AdaptMode::predictive, s, pred).has_value()) << "nothing seeded";
+  for (const gr::Knobs& k : {gr::Knobs{2.0, 1.0, 1}, gr::Knobs{1.0, 1.0, 1}}) {
+    pred.train(s, k, 0.9 * cfg.target_ms * k.step_factor);
+    ctl.seed(k, 0.9 * cfg.target_ms * k.step_factor, gr::CostPredictor::work(s, k));
+  }
+  EXPECT_FALSE(ctl.prime_plan(gr::AdaptMode::none, s, pred).has_value()) << "none stays where it was seeded";
 }
 
 // Session 11: a sparser mask (or a lower resolution) gets a finer step than the damping's as far

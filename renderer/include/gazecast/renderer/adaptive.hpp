@@ -93,7 +93,10 @@ class AdaptiveRenderer {
   // A warm start, before the first frame is shown: renders this view at prime_knobs() (the
   // same knobs in every mode), trains the predictors on their measured times and gives the
   // controller the last of them (the first frame's knobs, step 1 at the default level) as the
-  // frame before, without a prediction to count in its margin. Returns the frames rendered.
+  // frame before, without a prediction to count in its margin; then, where the controller's
+  // first plan moves to another mask or resolution (AdaptController::prime_plan: the predictive
+  // foveated run's denser mask), renders that plan too and seeds it instead. Returns the frames
+  // rendered.
   // Foveated renderers keep these frames in their temporal history: reset it before a replay
   // that compares images.
   Result<int> prime(const Camera& camera, const GazeInput& gaze);
