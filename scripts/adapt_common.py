@@ -1,6 +1,6 @@
 """Helpers shared by the adapt scripts (adapt_margin_replay.py, adapt_evidence_replay.py,
-adapt_error_breakdown.py, adapt_start_replay.py, adapt_over_load.py), which read the adapt
-benchmark's logged runs offline."""
+adapt_error_breakdown.py, adapt_start_replay.py, adapt_over_load.py, adapt_switch_cost.py), which
+read the adapt benchmark's logged runs offline."""
 import argparse
 import json
 import math

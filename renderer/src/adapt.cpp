@@ -144,9 +144,14 @@ std::vector<double> linear_inputs(const FrameSituation& s, const Knobs& k) {
 
 CostPredictor::CostPredictor(PredictorKind kind, KrlsParams params) : kind_(kind), krls_(params), linear_(2, 0.95) {}
 
+double CostPredictor::sample_units(const FrameSituation& s, const Knobs& k) {
+  return s.dense ? std::pow(std::clamp(k.resolution_scale, 0.05, 1.0), -kResolutionSampleExponent) : 1.0;
+}
+
 double CostPredictor::work(const FrameSituation& s, const Knobs& k) {
   const CoverageLevel& l = level_of(s, k);
-  return rays_cast(s, k) * (l.samples_per_ray / std::max(k.step_factor, 1e-3) + l.jumps_per_ray + kRaySetupUnits);
+  return rays_cast(s, k) * (l.samples_per_ray * sample_units(s, k) / std::max(k.step_factor, 1e-3) + l.jumps_per_ray +
+                            kRaySetupUnits);
 }
 
 std::vector<double> CostPredictor::features(const FrameSituation& s, const Knobs& k) {
@@ -354,9 +359,10 @@ Knobs AdaptController::plan(AdaptMode mode, const FrameSituation& s, const CostP
     const CoverageLevel& l = level_of(s, q);
     const double rays = rays_cast(s, q);
     if (!(rays > 0) || !(l.samples_per_ray > 0)) return -1.0;
-    // rays x (spr / step + jumps + setup) = aim x last_work / last_ms, solved for the step.
+    // rays x (spr x units / step + jumps + setup) = aim x last_work / last_ms, solved for the step.
     const double per_ray = aim * last_work_ / last_ms_ / rays - l.jumps_per_ray - CostPredictor::kRaySetupUnits;
-    return per_ray > 0 ? l.samples_per_ray / per_ray : -1.0;  // <= 0: not even the coarsest step fits
+    // <= 0: not even the coarsest step fits
+    return per_ray > 0 ? l.samples_per_ray * CostPredictor::sample_units(s, q) / per_ray : -1.0;
   };
   auto finest_step = [&](const Knobs& q) {
     double floor = c.min_step;

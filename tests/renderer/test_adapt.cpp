@@ -393,6 +393,22 @@ TEST(AdaptPredictor, CombinedLeansOnTheRegressorThatHasBeenRight) {
   EXPECT_LT(err_combined, 0.8 * err_geometric);
 }
 
+namespace {
+
+// 40 frames at full resolution (steps 0.5-2.4, samples per ray 10-50) timed by `truth`: what a run
+// has learnt before its first frame below full resolution. Leaves the samples per ray at 40.
+template <class Truth>
+void train_at_full_resolution(gr::CostPredictor& p, gr::FrameSituation& s, const Truth& truth) {
+  for (int i = 0; i < 40; ++i) {
+    s.levels[0].samples_per_ray = 30.0 + 20.0 * std::sin(0.3 * i);
+    gr::Knobs k{0.5 + 0.1 * (i % 20), 1.0, 0};
+    p.train(s, k, truth(k));
+  }
+  s.levels[0].samples_per_ray = 40.0;
+}
+
+}  // namespace
+
 // Time = a x work + b x rays (a per-ray cost the work does not count). Trained at full
 // resolution only, the linear predictor must carry the per-ray part to a lower resolution: with
 // a constant term beside the rays term (the same column while the resolution stays put) it
@@ -405,15 +421,34 @@ TEST(AdaptPredictor, LinearCarriesAPerRayCostToAnotherResolution) {
     const double rays = 262144.0 * k.resolution_scale * k.resolution_scale;
     return 4e-6 * gr::CostPredictor::work(s, k) + 1.2e-4 * rays;
   };
-  for (int i = 0; i < 40; ++i) {
-    s.levels[0].samples_per_ray = 30.0 + 20.0 * std::sin(0.3 * i);
-    gr::Knobs k{0.5 + 0.1 * (i % 20), 1.0, 0};
-    p.train(s, k, truth(k));
-  }
-  s.levels[0].samples_per_ray = 40.0;
+  train_at_full_resolution(p, s, truth);
   for (double res : {0.75, 0.5}) {
     gr::Knobs k{2.0, res, 0};
     EXPECT_NEAR(p.predict_ms(s, k).value() / truth(k), 1.0, 0.03) << "resolution " << res;
+  }
+}
+
+// Session 12: a sample costs more at a lower resolution (its rays lie further apart), as
+// resolution^-0.14..-0.41 in the logged dense runs; the work counts it
+// (CostPredictor::kResolutionSampleExponent). A machine with that cost, learnt at full
+// resolution only at several steps: both regressors predict its first frames at 0.75 and 0.5
+// within 2%; with the samples counted alike at every resolution they were 7% and 16% low (what the
+// MRI's switch to haze at resolution 0.75 met, among the rest).
+TEST(AdaptPredictor, ALowerResolutionCostsMorePerSample) {
+  gr::FrameSituation s;
+  s.levels = {{1.0, 262144.0, 40.0, -1, 3.0}};
+  auto truth = [&](const gr::Knobs& k) {
+    const double rays = 262144.0 * k.resolution_scale * k.resolution_scale;
+    const double samples = s.levels[0].samples_per_ray / k.step_factor * std::pow(k.resolution_scale, -0.3);
+    return 4e-6 * rays * (samples + s.levels[0].jumps_per_ray + 2.0);
+  };
+  for (gr::PredictorKind kind : {gr::PredictorKind::linear, gr::PredictorKind::krls}) {
+    gr::CostPredictor p(kind);
+    train_at_full_resolution(p, s, truth);
+    for (double res : {0.75, 0.5}) {
+      gr::Knobs k{2.0, res, 0};
+      EXPECT_NEAR(p.predict_ms(s, k).value() / truth(k), 1.0, 0.02) << gr::to_string(kind) << " resolution " << res;
+    }
   }
 }
 

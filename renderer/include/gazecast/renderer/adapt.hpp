@@ -90,6 +90,18 @@ class CostPredictor {
   // and the lanes waiting on the bundle's longest ray dominate), a jump about the same, a ray's
   // setup about two samples.
   static constexpr double kRaySetupUnits = 2.0;
+  // A dense frame cast at a lower resolution pays more per sample: its rays lie further apart,
+  // so a bundle's lanes share fewer texture cache lines (a hypothesis; the cost is measured).
+  // Within a transfer function's stretch of the 84 logged dense runs (scripts/adapt_switch_cost.py)
+  // the cost per unit of work went as resolution^-0.42 (MRI) and ^-0.14 (Mandelbulb) where not
+  // everything was shaded, ^-0.17 and ^+0.01 under haze; no feature carried it into a run that had
+  // not yet cast below full resolution, as at the MRI's switch to haze (frame 42, 1.1-1.8x its
+  // prediction). The samples count resolution^-kResolutionSampleExponent each (replayed on the
+  // linear regressor: the switch frame's median 1.40 -> 1.29x, the log error sd 0.104 -> 0.099 on
+  // the MRI and 0.080 -> 0.078 on the Mandelbulb; docs/benchmarks/adapt.md "Session 12").
+  static constexpr double kResolutionSampleExponent = 0.3;
+  // What one sample of this frame counts in the work (1 at full resolution and on foveated frames).
+  static double sample_units(const FrameSituation& s, const Knobs& k);
   static double work(const FrameSituation& s, const Knobs& k);
   static constexpr int kCombineWindow = 8;
   static constexpr int kCombineMinFrames = 4;
