@@ -708,7 +708,7 @@ TEST(AdaptController, ADenserMaskSamplesFinerAsFarAsTheMeasuredWorkSupports) {
 
 // Session 12: the warm start measures the first plan too where it moves to another mask
 // (AdaptController::prime_plan). A foveated frame has fixed passes the work does not count (here
-// 10 ms, at 512^2 about 9 of the default mask's 33 ms): the seeded default-mask frame's time scaled
+// 10 ms, at 512^2 an estimated 9 of the default mask's 33 ms): the seeded default-mask frame's time scaled
 // along the work to the denser mask scales them too, so that evidence alone held the first frame
 // on the 1.4 mask well under the aim (the published foveated runs: 0.68-0.77 T); measured on the
 // mask itself, the first frame is planned near the aim.

@@ -213,9 +213,10 @@ class AdaptController {
   // and seeded): the knobs the first frame would be planned at, when they are another mask or
   // resolution than the seeded frame's, to be measured and seeded too; nullopt when they are not.
   // The seed is evidence for another mask only as its time scaled along the work, and that
-  // scales the foveated frame's fixed passes too (compaction, reconstruction: ~9 ms of a 33 ms
-  // default-mask frame at 512^2): the first frame, on the 1.4 mask, was held at 0.68-0.77 T by
-  // it where the model, trained on that mask in the prime, would have gone to the aim.
+  // scales the foveated frame's fixed passes too (compaction, reconstruction: an estimated 9 ms
+  // of a 33 ms default-mask frame at 512^2): the first frame, on the 1.4 mask, was held at
+  // 0.68-0.77 T by it where the model, trained on that mask in the prime, would have gone to the
+  // aim.
   std::optional<Knobs> prime_plan(AdaptMode mode, const FrameSituation& s, const CostPredictor& predictor);
   // The predictive mode's current aim (ms).
   double aim_ms() const;
