@@ -45,12 +45,12 @@ inline constexpr int kTemporalFrames = 8;
 inline constexpr int kReconstructionSlots = 4;
 
 // The foveated renderer's tuned defaults (docs/FOVEATED.md, "What was tried"): steps coarsen
-// beyond the fovea's edge (at least as from 1 deg), and the masks it builds cap their density at
+// beyond the fovea's edge (at least as from 0.5 deg; 1 deg before session 12), and the masks it builds cap their density at
 // 2.4 samples per minimum angle of resolution (one ray per pixel within about 1.5 deg) with a
 // far-periphery floor of one ray per 128 pixels. 2.4 since session 12 (2.5 before): 4.4% fewer
 // rays, every guard of issue 18 kept (docs/FOVEATED.md, "Session 11: the rays").
 inline constexpr double kDefaultStepStartDeg = -1.0;
-inline constexpr double kDefaultStepPeripheryStartDeg = 1.0;
+inline constexpr double kDefaultStepPeripheryStartDeg = 0.5;
 inline constexpr double kDefaultMarSamples = 2.4;
 inline constexpr double kDefaultDensityFloor = 1.0 / 128.0;
 // Pixels per coarse grid point in each axis (FoveatedOptions::coarse_step): 4 or 8. The coarse
@@ -95,9 +95,10 @@ struct FoveatedOptions {
   // the Mandelbulb; docs/FOVEATED.md).
   double step_start_deg = kDefaultStepStartDeg;
   // Beyond the fovea's edge the steps are at least what a start at this eccentricity gives
-  // there (negative: no such floor; only step_start_deg's). Default 1 deg: just outside the
-  // fovea 1.85x the base step, as a 1-deg start had, so the rays there cost what they did while
-  // the fovea's are exact.
+  // there (negative: no such floor; only step_start_deg's). Default 0.5 deg: just outside the
+  // fovea about 2.6x the base step (1.85x from 1 deg until session 12), a quarter fewer samples
+  // beyond 2.5 deg with every guard of issue 18 kept (docs/FOVEATED.md, "Session 12: the
+  // periphery's settings"), while the fovea's rays are exact.
   double step_periphery_start_deg = kDefaultStepPeripheryStartDeg;
 };
 
