@@ -75,6 +75,9 @@ struct RenderBenchConfig {
   double step_periphery_start_deg = gr::kDefaultStepPeripheryStartDeg;  // the floor beyond the fovea (< 0: none)
   // Early termination of the foveated rays beyond the fovea's edge (< 0: at 0.99 like the rest)
   float coarse_termination_alpha = gr::kDefaultCoarseTerminationAlpha;
+  // ... and of its factor-1 rays from mid_termination_from_deg to the fovea's edge (< 0: off)
+  float mid_termination_alpha = gr::kDefaultMidTerminationAlpha;
+  double mid_termination_from_deg = gr::kDefaultMidTerminationFromDeg;
   bool coarse_periphery = true;
   int coarse_step = gr::kDefaultCoarseStep;  // pixels per coarse grid point (4 or 8)
   bool temporal = true;
@@ -269,6 +272,12 @@ std::string short_name(const std::string& spec) {
   return s;
 }
 
+// A termination alpha for the JSON: null when off (negative), else rounded to the float's 6 digits
+// (0.95, not 0.949999988).
+nlohmann::json rounded_alpha_or_null(float alpha) {
+  return alpha >= 0 ? nlohmann::json(std::round(double(alpha) * 1e6) / 1e6) : nlohmann::json(nullptr);
+}
+
 std::string slug(std::string s) {
   for (char& c : s)
     if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
@@ -445,6 +454,8 @@ int run(const RenderBenchConfig& cfg) {
       fo.step_start_deg = cfg.step_start_deg;
       fo.step_periphery_start_deg = cfg.step_periphery_start_deg;
       fo.coarse_termination_alpha = cfg.coarse_termination_alpha;
+      fo.mid_termination_alpha = cfg.mid_termination_alpha;
+      fo.mid_termination_from_deg = cfg.mid_termination_from_deg;
       const float aspect = static_cast<float>(w) / static_cast<float>(h);
 
       // Cameras and gazes for this data set and resolution.
@@ -764,6 +775,7 @@ int run(const RenderBenchConfig& cfg) {
       log::warn("render bench: plots: ", s.error().message);
     }
   }
+  const bool mid_on = cfg.mid_termination_alpha >= 0 && cfg.mid_termination_from_deg >= 0;
   nlohmann::json cfg_json = {
       {"resolutions", nlohmann::json::array()},
       {"volumes", sets},
@@ -786,11 +798,11 @@ int run(const RenderBenchConfig& cfg) {
       {"step_start_deg", step_start_used},
       {"step_periphery_start_deg", cfg.step_periphery_start_deg},
       {"early_termination", true},
-      {"termination_alpha", std::round(double(gr::RenderOptions{}.termination_alpha) * 1e6) / 1e6},
-      // null: off; rounded to the float's 6 digits (0.95, not 0.949999988)
-      {"coarse_termination_alpha", cfg.coarse_termination_alpha >= 0
-                                       ? nlohmann::json(std::round(double(cfg.coarse_termination_alpha) * 1e6) / 1e6)
-                                       : nlohmann::json(nullptr)},
+      {"termination_alpha", rounded_alpha_or_null(gr::RenderOptions{}.termination_alpha)},
+      {"coarse_termination_alpha", rounded_alpha_or_null(cfg.coarse_termination_alpha)},
+      // The fovea's outer band (null: off, as when either option is negative).
+      {"mid_termination_alpha", mid_on ? rounded_alpha_or_null(cfg.mid_termination_alpha) : nlohmann::json(nullptr)},
+      {"mid_termination_from_deg", mid_on ? nlohmann::json(cfg.mid_termination_from_deg) : nlohmann::json(nullptr)},
       {"empty_space_skipping", true},
       {"shading", true},
       {"timing", "host wall time from submit to fence per frame (both modes), median of the frames of a configuration; "
@@ -885,6 +897,14 @@ Body add_render(CLI::App& app) {
                   "alpha instead of 0.99 (-1: off, every ray at 0.99)")
       ->capture_default_str()
       ->check(CLI::Range(-1.0f, 1.0f));
+  cmd->add_option("--mid-termination-alpha", cfg->mid_termination_alpha,
+                  "foveated rays with step factor 1 from --mid-termination-from-deg outwards (the fovea's outer "
+                  "band) stop at this accumulated alpha instead of 0.99 (-1: off)")
+      ->capture_default_str()
+      ->check(CLI::Range(-1.0f, 1.0f));
+  cmd->add_option("--mid-termination-from-deg", cfg->mid_termination_from_deg,
+                  "where --mid-termination-alpha starts (eccentricity, deg; -1: off)")
+      ->capture_default_str();
   cmd->add_flag("!--no-coarse-periphery", cfg->coarse_periphery,
                 "reconstruct every pixel exactly (no coarse grid in the far periphery)");
   cmd->add_option("--coarse-step", cfg->coarse_step, "pixels per coarse grid point in each axis (4 or 8)")

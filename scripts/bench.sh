@@ -165,7 +165,9 @@ bench_render_full() {
 # the quality of both over the 16 configurations: the issue's command with --frames 1 --no-plots
 # and the same two settings, about 85 s each (s11-quality16-{A,B}.json; deterministic). The
 # section's other session-11 figures (s11-setup-*, s11-mid-*) came from a throw-away build that is
-# not in the tree; their commands are in that section.
+# not in the tree; their commands are in that section. Session 12's early termination in the
+# fovea's outer band (1-2.5 deg, docs/FOVEATED.md "Session 12: the rays") is off in the session-2
+# line too (--mid-termination-alpha -1).
 bench_render() {
   need gazecast-bench
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
@@ -174,7 +176,8 @@ bench_render() {
     --json "$OUT/render-1024-uniform.json" --out-dir "$SCRATCH/render-1024-uniform"
   "$BIN/gazecast-bench" render --resolution 1024x1024 --cameras 4 --gazes 4 --frames 3 \
     --mar-samples 0 --density-floor 0.00392156862745098 --step-start-deg -1 --step-periphery-start-deg -1 \
-    --coarse-termination-alpha -1 --no-coarse-periphery --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
+    --coarse-termination-alpha -1 --mid-termination-alpha -1 --no-coarse-periphery \
+    --json "$OUT/render-1024-session2.json" --out-dir "$SCRATCH/render-1024-session2"
   "$BIN/gazecast-bench" render --resolution 2048x2048 --volume synthetic:mandelbulb:256 --cameras 2 --gazes 2 \
     --frames 2 --json "$OUT/render-2048.json" --out-dir "$SCRATCH/render-2048"
 }

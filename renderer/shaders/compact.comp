@@ -6,7 +6,10 @@
 // its mask ray (cast_index), so the raycaster writes every colour straight to its mask ray's
 // slot of full_colour, where the reconstruction reads its natural neighbours; a mask ray off
 // screen gets the not-cast colour here. The last block writes the indirect dispatch for the
-// raycaster (groups of 64 rays) and the ray count.
+// raycaster (groups of 64 rays) and the ray count. A ray of factor 1 at or beyond the eccentricity
+// in the step table's last entry gets the step value -1: the raycaster stops such marked rays at
+// RenderOptions::mid_termination_alpha (FoveatedOptions::mid_termination_from_deg; off: no
+// eccentricity reaches the entry).
 layout(local_size_x = 64) in;
 #include "fov_common.glsl"
 
@@ -39,12 +42,19 @@ void main() {
   vec2 size = vec2(pc.screen.xy);
   vec2 gaze = vec2(pc.screen.zw);
   bool steps = (pc.bits.y & kStepFactors) != 0u;
+  float mid_from = step_table[int(pc.geom2.w)];
   for (uint i = first; i < last; ++i) {
     vec2 p = mask_pos[i] + shift;
     if (p.x > 0.0 && p.y > 0.0 && p.x < size.x && p.y < size.y) {
       cast_index[place] = i;
       out_pos[place] = p;
-      out_step[place] = steps ? step_factor_at(eccentricity_deg(p, gaze)) : 1.0;
+      float step = 1.0;
+      if (steps) {
+        float e = eccentricity_deg(p, gaze);
+        step = step_factor_at(e);
+        if (step <= 1.0 && e >= mid_from) step = -step;
+      }
+      out_step[place] = step;
       ++place;
     } else {
       full_colour[i] = kNotCast;

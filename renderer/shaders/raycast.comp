@@ -22,7 +22,7 @@ const uint kColourIndex = 512u;  // ray list: write colours[colour_index[ray]] (
 const uint kNotCast = 0x00ff00ffu;  // the foveated renderer's colour of a mask ray not cast (fov_common.glsl)
 
 layout(std140, binding = 0) uniform Params {
-  vec4 eye;          // xyz
+  vec4 eye;          // xyz; w: termination alpha of marked rays (negative: their factor's rule)
   vec4 right;        // camera right * tan(fov/2) * aspect
   vec4 up;           // camera up * tan(fov/2)
   vec4 forward;      // view direction (unit on the axis; off-axis for a sub-frustum)
@@ -42,6 +42,8 @@ layout(std430, binding = 2) readonly buffer TransferTable { vec4 tf_table[]; };
 // makes visible; 0 = occupied.
 layout(std430, binding = 3) readonly buffer EmptyDistance { uint empty_distance[]; };
 layout(std430, binding = 4) readonly buffer RayPositions { vec2 ray_pos[]; };
+// Per ray its step factor f > 0, or -f for a *marked* ray of factor f, which stops at P.eye.w
+// (RenderOptions::mid_termination_alpha; the foveated fovea's outer band, 1-2.5 deg).
 layout(std430, binding = 5) readonly buffer RaySteps { float ray_step[]; };
 layout(std430, binding = 6) writeonly buffer RayColours { uint ray_colour[]; };
 layout(rgba8, binding = 7) uniform writeonly image2D out_image;
@@ -84,10 +86,13 @@ void main() {
     ppos = ray_pos[ray];
     pixel = ivec2(floor(ppos));
   }
-  float factor = (flags & kStepFactors) != 0u ? max(ray_step[ray], 1e-3) : 1.0;
+  float step_value = (flags & kStepFactors) != 0u ? ray_step[ray] : 1.0;
+  float factor = max(abs(step_value), 1e-3);
   // Coarse rays (the foveated periphery's) may stop earlier: the eye cannot see the last few
-  // percent of their opacity; factor-1 rays (every dense ray) keep value_map.z exactly.
+  // percent of their opacity; factor-1 rays (every dense ray) keep value_map.z exactly, unless
+  // the list marks them (a negative step value) and marked rays have their own threshold.
   float stop_alpha = factor > 1.0 ? P.background.w : P.value_map.z;
+  if (step_value < 0.0 && P.eye.w >= 0.0) stop_alpha = P.eye.w;
 
   vec2 ndc = vec2(2.0 * ppos.x / float(width) - 1.0, 1.0 - 2.0 * ppos.y / float(height));
   vec3 dir = normalize(P.forward.xyz + ndc.x * P.right.xyz + ndc.y * P.up.xyz);

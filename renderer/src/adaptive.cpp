@@ -22,11 +22,11 @@ long minor_faults_now() {
   return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_minflt : 0;
 }
 
-// The accumulated alpha at which the foveated renderer stops a ray of this step factor
-// (raycast.comp: rays coarser than the base step stop at the frame's coarse_termination_alpha),
-// for its probe; negative: the frame's termination_alpha. The renderer's band rules in one place.
-float foveated_probe_termination_alpha(const FoveatedOptions& o, float step_factor) {
-  return step_factor > 1.0f && o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha : -1.0f;
+// The accumulated alpha at which the foveated renderer stops a ray of this step factor at this
+// eccentricity, for its probe; negative: the frame's termination_alpha. The renderer's band rules
+// (beyond the fovea's edge, and its outer band from 1 deg) are foveated_termination_alpha's.
+float foveated_probe_termination_alpha(const FoveatedOptions& o, float step_factor, double eccentricity_deg) {
+  return foveated_termination_alpha(o, step_factor, eccentricity_deg);
 }
 
 }  // namespace
@@ -107,14 +107,14 @@ struct AdaptiveRenderer::Impl {
           if (i % stride != 0) continue;
           double x = m.ray_x[i] + ox, y = m.ray_y[i] + oy;
           float f = 1.0f;
+          const double ecc = m.view.eccentricity_deg(x, y, g[0], g[1]);
           if (options.foveated.step_factors) {
             // The renderer's own rule (its step table): the options' start and periphery floor.
-            f = static_cast<float>(foveated_step_factor(m.acuity, m.view.eccentricity_deg(x, y, g[0], g[1]),
-                                                        options.foveated.step_start_deg,
+            f = static_cast<float>(foveated_step_factor(m.acuity, ecc, options.foveated.step_start_deg,
                                                         options.foveated.step_periphery_start_deg));
           }
           lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f,
-                               foveated_probe_termination_alpha(options.foveated, f)});
+                               foveated_probe_termination_alpha(options.foveated, f, ecc)});
         }
       }
       const std::vector<ProbeRay>& probes = lp.probes;

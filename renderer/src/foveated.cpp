@@ -40,6 +40,15 @@ constexpr std::uint32_t kFlagSparse = 2;
 constexpr std::uint32_t kFlagTemporal = 8;
 constexpr std::uint32_t kScanBlock = 256;  // mask rays per compaction invocation (shaders' kBlock)
 constexpr int kStepTableSize = 1024;
+// The step table's last entry when no ray is marked (beyond any eccentricity; compact.comp).
+constexpr float kNoMarkedRays = 1e30f;
+
+// Where the compaction starts marking factor-1 rays for the mid termination (negative: it marks
+// none, the option being off).
+double mid_termination_from(const FoveatedOptions& o) {
+  return o.mid_termination_alpha >= 0 && o.mid_termination_from_deg >= 0 ? o.mid_termination_from_deg : -1.0;
+}
+
 // The coarse periphery starts where the mask's rays lie about 1.4 grid steps of 4 pixels apart;
 // the grid step itself is FoveatedOptions::coarse_step (4 or 8). Buffers are sized for 4.
 constexpr int kCoarseStartSpacing = 4;
@@ -170,6 +179,7 @@ struct FoveatedRenderer::Impl {
   float table_per_deg = 1;
   double table_start_deg = -1;  // step_start_deg the step table holds
   double table_periphery_deg = -1;  // and its step_periphery_start_deg
+  double table_mid_from_deg = -1;   // and where its marked rays start (negative: none)
 
   Buffer mask_pos, group_counts, out_pos, out_step, cast_index, count, step_table, neighbours, neighbours_far, colours, ring, sums, full_colours;
   Buffer tile_history;  // per 8x8 tile, two alternating (frame serial, frames of history) entries
@@ -279,12 +289,15 @@ struct FoveatedRenderer::Impl {
   Status submit_and_wait(const std::function<Status(VkCommandBuffer)>& record_fn, double* cpu_ms);
 
   // Step factor against eccentricity, the steps starting to grow at `start_deg`; beyond the
-  // fovea's edge at least what a start at `periphery_deg` gives (negative: no floor).
-  std::vector<float> step_table_for(double start_deg, double periphery_deg) const {
-    std::vector<float> t(kStepTableSize);
+  // fovea's edge at least what a start at `periphery_deg` gives (negative: no floor). One more
+  // entry after the kStepTableSize factors: the eccentricity from which the compaction marks the
+  // factor-1 rays for RenderOptions::mid_termination_alpha (`mid_from_deg`; negative: none).
+  std::vector<float> step_table_for(double start_deg, double periphery_deg, double mid_from_deg) const {
+    std::vector<float> t(kStepTableSize + 1);
     for (int i = 0; i < kStepTableSize; ++i)
       t[static_cast<std::size_t>(i)] = static_cast<float>(
           foveated_step_factor(acuity, i / static_cast<double>(table_per_deg), start_deg, periphery_deg));
+    t[kStepTableSize] = mid_from_deg >= 0 ? static_cast<float>(mid_from_deg) : kNoMarkedRays;
     return t;
   }
   // The exact region for the gaze: every pixel within coarse_from_deg of it, as whole 8x8 tiles
@@ -438,7 +451,8 @@ Status FoveatedRenderer::Impl::create(const stippling::SamplingMask& mask, int m
   table_per_deg = static_cast<float>((kStepTableSize - 1) / max_ecc);
   table_start_deg = acuity.step_start_deg;
   table_periphery_deg = -1;
-  std::vector<float> table = step_table_for(table_start_deg, table_periphery_deg);
+  table_mid_from_deg = -1;
+  std::vector<float> table = step_table_for(table_start_deg, table_periphery_deg, table_mid_from_deg);
   if (auto s = up(step_table, std::as_bytes(std::span<const float>(table))); !s) return s;
 
   std::uint32_t blocks = (rays + kScanBlock - 1) / kScanBlock;
@@ -850,11 +864,14 @@ Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& came
   Impl& m = *this;
   (void)plan;
   VkQueryPool q = m.queries.get();
-  if (options.step_start_deg != m.table_start_deg || options.step_periphery_start_deg != m.table_periphery_deg) {
+  const double mid_from = mid_termination_from(options);
+  if (options.step_start_deg != m.table_start_deg || options.step_periphery_start_deg != m.table_periphery_deg ||
+      mid_from != m.table_mid_from_deg) {
     // 4 KiB, within vkCmdUpdateBuffer's 64 KiB; the previous frame's compaction read it.
     m.table_start_deg = options.step_start_deg;
     m.table_periphery_deg = options.step_periphery_start_deg;
-    std::vector<float> table = m.step_table_for(m.table_start_deg, m.table_periphery_deg);
+    m.table_mid_from_deg = mid_from;
+    std::vector<float> table = m.step_table_for(m.table_start_deg, m.table_periphery_deg, m.table_mid_from_deg);
     vkCmdUpdateBuffer(c, m.step_table.get(), 0, table.size() * sizeof(float), table.data());
     VkMemoryBarrier tb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
     tb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
@@ -887,6 +904,7 @@ Status FoveatedRenderer::Impl::record_cast(VkCommandBuffer c, const Camera& came
   ro.readback = false;
   ro.timestamps = options.timestamps;
   ro.coarse_termination_alpha = options.coarse_termination_alpha;
+  ro.mid_termination_alpha = options.mid_termination_alpha;
   if (auto s = m.renderer->record_rays(c, camera, m.width, m.height, gr, ro); !s) return s;
   if (m.last_timed) vkCmdWriteTimestamp(c, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, q, kQRaycast);
   return ok_status();
@@ -1313,6 +1331,13 @@ double foveated_step_factor(const foveation::AcuityParams& acuity, double e, dou
     f = std::max(f, foveation::step_factor(a, e));
   }
   return f;
+}
+
+float foveated_termination_alpha(const FoveatedOptions& o, double step_factor, double e) {
+  if (!o.step_factors) return -1.0f;
+  if (step_factor > 1.0) return o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha : -1.0f;
+  const double mid_from = mid_termination_from(o);
+  return mid_from >= 0 && e >= mid_from ? o.mid_termination_alpha : -1.0f;
 }
 
 std::vector<std::uint32_t> mask_order_samples(const stippling::SamplingMask& mask, int gaze_x, int gaze_y,

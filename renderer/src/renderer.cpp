@@ -498,6 +498,8 @@ void Renderer::Impl::write_params(const Camera& camera, int w, int h, std::uint3
   p.value_map[2] = o.termination_alpha;
   // The coarse rays' threshold (raycast.comp reads it for step factors above 1 only).
   p.background[3] = o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha : o.termination_alpha;
+  // The marked rays' threshold (negative: the shader applies their factor's rule).
+  p.eye[3] = o.mid_termination_alpha >= 0 ? o.mid_termination_alpha : -1.0f;
   p.value_map[3] = gradient_zero;
   p.phong[0] = o.phong.ambient;
   p.phong[1] = o.phong.diffuse;

@@ -97,9 +97,12 @@ TEST(BenchInvariants, RenderSpeedupIsRegularOverFoveatedOfTheSameConfiguration) 
   ASSERT_TRUE(j["commit"].is_string());
   EXPECT_TRUE(j["commit"].get<std::string>() == "unknown" || j["commit"].get<std::string>().size() == 40u) << j["commit"];
   EXPECT_TRUE(j["commit_dirty"].is_boolean());
-  // The early-termination settings the foveated rays ran with (the default: 0.95 beyond the fovea).
+  // The early-termination settings the foveated rays ran with (the defaults: 0.95 beyond the fovea,
+  // 0.98 in its outer band from 1 deg).
   EXPECT_EQ(j["config"]["termination_alpha"].get<double>(), 0.99);
   EXPECT_EQ(j["config"]["coarse_termination_alpha"].get<double>(), 0.95);
+  EXPECT_EQ(j["config"]["mid_termination_alpha"].get<double>(), 0.98);  // factor-1 rays from 1 deg
+  EXPECT_EQ(j["config"]["mid_termination_from_deg"].get<double>(), 1.0);
   const json& d = j["datasets"][0];
   auto rows = read_csv(j["csv"].get<std::string>());
   ASSERT_EQ(rows.size(), static_cast<std::size_t>(cameras * gazes));

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -145,7 +146,14 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
   // pictures can equal the reference (99 dB, the metric's cap for identical pixels): then the
   // Y/Cb/Cr rounding alone sets the QP-0 rows' PSNR (about 55 dB for the 4:4:4 planes, 45 for
   // the 4:2:0 level picture), and 40 dB still fails a ray unpacked from another ray's slot.
-  const double bound = exact >= gazecast::quality::kPsnrCapDb ? 40.0 : exact - 1.0;
+  // Since session 12 the fovea's rays from 1 deg stop at 0.98 (FoveatedOptions::
+  // mid_termination_alpha), so the lossless pictures are not exact there (44.3 dB on this run):
+  // the QP-0 rows then carry the lossless pictures' error and the rounding's, which add as
+  // squared errors, so the bound is that error plus what 40 dB allows the rounding (38.6 dB
+  // here; the level picture gave 39.4), or exact - 1 where that is lower (rounding negligible
+  // beside a far lower lossless PSNR). At the cap it is 40 dB as before.
+  const double lossless_and_rounding = -10.0 * std::log10(std::pow(10.0, -exact / 10.0) + std::pow(10.0, -4.0));
+  const double bound = exact >= gazecast::quality::kPsnrCapDb ? 40.0 : std::min(exact - 1.0, lossless_and_rounding);
   // The level packing too (its foveal rays are in 1x1 cells; PSNR is luma's, which 4:2:0 keeps).
   for (int i : {3, 4, 7}) {
     const json& c = doc["coders"][i];

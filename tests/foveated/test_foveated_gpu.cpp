@@ -1,6 +1,7 @@
 // The foveated frame on the GPU (lavapipe here): compaction, reconstruction, temporal filter.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
@@ -36,6 +37,22 @@ gr::Camera close_camera() {
   c.azimuth_deg = 0;
   c.elevation_deg = 0;
   return c;
+}
+
+// The remote path's samples (cast order: the host's on-screen list) against the frame's pixels
+// for the gaze (64, 64) on a 128^2 one-ray-per-pixel mask: how many differ.
+int cast_colours_not_in_frame(const gs::SamplingMask& mask, const gr::CastSamples& cast, const ImageRGBA8& frame) {
+  const auto order = ft::on_screen_rays(mask, 64, 64);
+  if (cast.colours.size() != order.size()) return static_cast<int>(std::max(cast.colours.size(), order.size()));
+  int wrong = 0;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const int sx = static_cast<int>(mask.ray_x[order[k]]) + 64 - 128;
+    const int sy = static_cast<int>(mask.ray_y[order[k]]) + 64 - 128;
+    std::uint32_t px;
+    std::memcpy(&px, frame.at(sx, sy), 4);
+    wrong += cast.colours[k] != px;
+  }
+  return wrong;
 }
 
 gr::RenderOptions unshaded() {
@@ -192,6 +209,9 @@ TEST(foveated_gpu, OneRayPerPixelMaskReproducesTheRegularImage) {
   for (auto [gx, gy] : std::vector<std::pair<int, int>>{{64, 64}, {0, 128}}) {
     gr::FoveatedOptions o;
     o.readback = true;
+    // Every ray has factor 1 on this mask (max_step_factor 1), so the outer band's early
+    // termination would reach every ray from 1 deg out: off, the frame must be the regular one.
+    o.mid_termination_alpha = -1;
     auto frame = f->render(cam, {double(gx), double(gy), false}, o);
     ASSERT_TRUE(frame) << frame.error().message;
     EXPECT_EQ(frame->stats.rays_cast, 128u * 128u);
@@ -431,18 +451,72 @@ TEST(foveated_gpu, RaysBeyondTheFoveaStopAtTheCoarseTerminationAlpha) {
   EXPECT_EQ(changed_inside, 0);
   EXPECT_EQ(stopped_beyond, beyond);
   EXPECT_LT(on->stats.samples_per_ray, 0.95 * off->stats.samples_per_ray);
-  // The remote path's samples (cast order: the host's on-screen list) are the frame's rays.
-  const auto order = ft::on_screen_rays(mask, 64, 64);
-  ASSERT_EQ(cast->colours.size(), order.size());
-  int cast_wrong = 0;
-  for (std::size_t k = 0; k < order.size(); ++k) {
-    const int sx = static_cast<int>(mask.ray_x[order[k]]) + 64 - 128;
-    const int sy = static_cast<int>(mask.ray_y[order[k]]) + 64 - 128;
-    std::uint32_t px;
-    std::memcpy(&px, on->image.at(sx, sy), 4);
-    cast_wrong += cast->colours[k] != px;
-  }
-  EXPECT_EQ(cast_wrong, 0);
+  EXPECT_EQ(cast_colours_not_in_frame(mask, *cast, on->image), 0);
+}
+
+// FoveatedOptions::mid_termination_alpha (default 0.98 from mid_termination_from_deg, 1 deg):
+// the rays of step factor 1 from 1 deg to the fovea's edge stop once their alpha passes it;
+// within 1 deg and beyond the edge (the coarse rule's 0.95) every pixel is bit for bit as with
+// it off; cast_samples casts by the same rule; a new start takes effect in the next frame. The
+// screen and box of the test above (0.98 reached after 47 base steps, 0.99 after 56).
+TEST(foveated_gpu, RaysOfTheFoveasOuterBandStopAtTheMidTerminationAlpha) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto mask = ft::one_ray_per_pixel_mask(128, 128);
+  mask.acuity = {};
+  mask.acuity.fovea_radius_deg = 8.0;
+  const double edge = mask.acuity.fovea_radius_deg;
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto r = gr::Renderer::create(*ctx, v, gr::constant_transfer_function({0.9f, 0.6f, 0.3f, 0.08f}));
+  ASSERT_TRUE(r) << r.error().message;
+  const auto cam = close_camera();
+  auto f = gr::FoveatedRenderer::create(*ctx, *r, mask);
+  ASSERT_TRUE(f) << f.error().message;
+  gr::FoveatedOptions o;
+  ASSERT_EQ(o.mid_termination_alpha, gr::kDefaultMidTerminationAlpha);
+  ASSERT_EQ(gr::kDefaultMidTerminationAlpha, 0.98f);
+  ASSERT_EQ(o.mid_termination_from_deg, 1.0);
+  o.render = unshaded();
+  o.render.count_samples = true;
+  o.readback = true;
+  o.temporal = false;
+  o.coarse_periphery = false;  // every pixel is its own ray's colour
+  const gr::GazeInput gaze{64, 64, false};
+  auto on = f->render(cam, gaze, o);
+  ASSERT_TRUE(on) << on.error().message;
+  auto cast = f->cast_samples(cam, gaze, o);
+  auto o_off = o;
+  o_off.mid_termination_alpha = -1;
+  auto off = f->render(cam, gaze, o_off);
+  auto o_later = o;
+  o_later.mid_termination_from_deg = 3.0;
+  auto later = f->render(cam, gaze, o_later);
+  ASSERT_TRUE(off && cast && later);
+  int inner = 0, band = 0, beyond = 0, changed = 0, stopped_band = 0, later_wrong = 0;
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x) {
+      const double e = mask.view.eccentricity_deg(x + 0.5, y + 0.5, 64, 64);
+      const bool same = std::memcmp(on->image.at(x, y), off->image.at(x, y), 4) == 0;
+      const int a_on = on->image.at(x, y)[3], a_off = off->image.at(x, y)[3];
+      if (e < 1.0 - 0.05 || e > edge + 0.05) {
+        ++(e < 1.0 ? inner : beyond);
+        changed += !same;
+      } else if (e > 1.0 + 0.05 && e < edge - 0.05) {
+        ++band;
+        stopped_band += a_on >= 249 && a_on <= 251 && a_off >= 252;
+        // From 3 deg: the band's inner part as with the option off, the rest as from 1 deg.
+        const bool want_off = e < 3.0 - 0.05, want_on = e > 3.0 + 0.05;
+        if (want_off) later_wrong += std::memcmp(later->image.at(x, y), off->image.at(x, y), 4) != 0;
+        if (want_on) later_wrong += std::memcmp(later->image.at(x, y), on->image.at(x, y), 4) != 0;
+      }
+    }
+  ASSERT_GT(inner, 50);
+  ASSERT_GT(band, 1000);
+  ASSERT_GT(beyond, 1000);
+  EXPECT_EQ(changed, 0) << "within 1 deg and beyond the fovea nothing may change";
+  EXPECT_EQ(stopped_band, band);
+  EXPECT_EQ(later_wrong, 0);
+  EXPECT_LT(on->stats.samples_per_ray, 0.97 * off->stats.samples_per_ray);
+  EXPECT_EQ(cast_colours_not_in_frame(mask, *cast, on->image), 0);
 }
 
 // Temporal smoothing: the history grows to 8 frames while camera and transfer function stay;

@@ -56,6 +56,36 @@ TEST(foveated_unit, StepFactorsTakeThePeripheryFloorOnlyBeyondTheFoveasEdge) {
 
 // For gazes all over the screen (corners included) the rays within the fovea are (almost) one
 // per pixel and the density falls away from the gaze: the mask's dense centre follows the gaze.
+// foveated_termination_alpha, the renderer's early-termination rule that the cost model's probes
+// take: factor above 1 -> coarse_termination_alpha; factor 1 from mid_termination_from_deg on ->
+// mid_termination_alpha; otherwise (and with step factors off) the frame's termination_alpha (-1).
+TEST(foveated_unit, TerminationAlphaFollowsTheStepFactorAndTheOuterBand) {
+  gr::FoveatedOptions o;
+  ASSERT_EQ(o.coarse_termination_alpha, 0.95f);
+  ASSERT_EQ(o.mid_termination_alpha, 0.98f);
+  ASSERT_EQ(o.mid_termination_from_deg, 1.0);
+  EXPECT_EQ(gr::foveated_termination_alpha(o, 1.0, 0.5), -1.0f);
+  EXPECT_EQ(gr::foveated_termination_alpha(o, 1.0, 1.0), 0.98f);
+  EXPECT_EQ(gr::foveated_termination_alpha(o, 1.0, 2.4), 0.98f);
+  EXPECT_EQ(gr::foveated_termination_alpha(o, 1.85, 2.6), 0.95f);
+  EXPECT_EQ(gr::foveated_termination_alpha(o, 1.85, 0.5), 0.95f);  // the factor decides, not the angle
+  auto off = o;
+  off.mid_termination_alpha = -1;
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 1.0, 2.0), -1.0f);
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 2.0, 5.0), 0.95f);
+  off = o;
+  off.mid_termination_from_deg = -1;
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 1.0, 2.0), -1.0f);
+  off = o;
+  off.mid_termination_from_deg = 1.5;
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 1.0, 1.2), -1.0f);
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 1.0, 1.6), 0.98f);
+  off = o;
+  off.step_factors = false;  // no step buffer, so no marks and no factor above 1
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 1.0, 2.0), -1.0f);
+  EXPECT_EQ(gr::foveated_termination_alpha(off, 2.0, 5.0), -1.0f);
+}
+
 TEST(foveated_unit, DensestRaysSitUnderTheGazeAnywhere) {
   const int w = 128, h = 128;
   auto c = ft::small_config(w, h);

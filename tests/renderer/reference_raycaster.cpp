@@ -203,7 +203,10 @@ double path_length_in_box(const Volume& v, const Camera& cam, double px, double 
 }
 
 std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf, const Camera& cam, double px,
-                                    double py, int width, int height, const RenderOptions& o, double step_factor) {
+                                    double py, int width, int height, const RenderOptions& o, double step_value) {
+  // A ray list's step value: the factor, negated for a marked ray (RenderOptions::mid_termination_alpha).
+  const bool marked = step_value < 0;
+  const double step_factor = std::max(std::abs(step_value), 1e-3);
   auto table = tf.table();
   Sampler sample{v};
   D3 dir = direction(cam, px, py, width, height);
@@ -214,7 +217,8 @@ std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf,
     D3 e = eye_of(cam);
     double base = 0.5 * v.min_voxel_world();
     double step = base * o.step_scale * step_factor;
-    const double stop_alpha = step_factor > 1 && o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha
+    const double stop_alpha = marked && o.mid_termination_alpha >= 0                 ? o.mid_termination_alpha
+                              : step_factor > 1 && o.coarse_termination_alpha >= 0 ? o.coarse_termination_alpha
                                                                                   : o.termination_alpha;
     for (int k = 0;; ++k) {
       double t = tn + k * step;

@@ -6,7 +6,8 @@
 // quantized to unit vectors as the volume texture stores them, blended trilinearly), compositing). It
 // skips no space: it is the ground truth the GPU image is held to. It terminates a ray early only
 // when o.early_termination says so, by the shader's rule: once the accumulated alpha exceeds
-// o.termination_alpha, or o.coarse_termination_alpha (when not negative) for a step factor above 1.
+// o.termination_alpha, or o.coarse_termination_alpha (when not negative) for a step factor above 1,
+// or o.mid_termination_alpha (when not negative) for a marked ray (a negative step value -f: factor f).
 #include <array>
 
 #include "gazecast/common/image.hpp"
@@ -19,7 +20,7 @@ namespace gazecast::renderer::testing {
 
 // Colour over the background and accumulated opacity of one ray, in [0, 1].
 std::array<double, 4> reference_ray(const Volume& v, const TransferFunction& tf, const Camera& cam, double px,
-                                    double py, int width, int height, const RenderOptions& o, double step_factor = 1.0);
+                                    double py, int width, int height, const RenderOptions& o, double step_value = 1.0);
 
 ImageRGBA8 reference_image(const Volume& v, const TransferFunction& tf, const Camera& cam, int width, int height,
                            const RenderOptions& o);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -272,6 +273,83 @@ TEST(renderer_gpu, CoarseRaysStopAtTheCoarseTerminationAlpha) {
   auto d = plain();
   auto dense_off = r->render(cam, w, h, d);
   d.coarse_termination_alpha = 0.5f;
+  auto dense_on = r->render(cam, w, h, d);
+  ASSERT_TRUE(dense_off && dense_on);
+  EXPECT_TRUE(dense_off->image.pixels == dense_on->image.pixels);
+}
+
+// RenderOptions::mid_termination_alpha: rays a list marks (a negative step value -f: factor f;
+// the foveated frame's band from 1 deg to the fovea's edge) stop once their alpha exceeds it;
+// unmarked rays of factor 1 stop at termination_alpha and those above 1 at
+// coarse_termination_alpha, bit for bit as without it; with it off a marked ray is its unmarked
+// self. The uniform box of the test above: a factor-1 ray passes 0.98 after 47 base steps and
+// 0.99 after 56, so the opacities differ by 2 levels or more. Held to the CPU reference's rule.
+TEST(renderer_gpu, MarkedRaysStopAtTheMidTerminationAlpha) {
+  GAZECAST_REQUIRE_GPU(ctx);
+  auto v = gr::make_synthetic(gr::SyntheticKind::uniform, 32, 128);
+  auto tf = gr::constant_transfer_function({0.9f, 0.6f, 0.3f, 0.08f});
+  auto r = gr::Renderer::create(*ctx, v, tf);
+  ASSERT_TRUE(r) << r.error().message;
+  const auto cam = front_camera();
+  const int w = 128, h = 128;
+  auto rays = gr::RayList::dense(w, h);
+  rays.step_factor.resize(rays.size());
+  // Stripes 16 pixels wide: factor 1, marked factor 1 and factor 2 side by side in the box.
+  const float kinds[3] = {1.0f, -1.0f, 2.0f};
+  for (std::size_t i = 0; i < rays.size(); ++i) rays.step_factor[i] = kinds[(i % w) / 16 % 3];
+  auto unmarked = rays;
+  for (float& f : unmarked.step_factor) f = std::abs(f);
+
+  auto o = plain();
+  o.count_samples = true;
+  ASSERT_TRUE(o.early_termination);
+  ASSERT_LT(o.mid_termination_alpha, 0.0f) << "the raycaster's own default is off";
+  o.coarse_termination_alpha = 0.95f;
+  auto off = r->render_rays(cam, w, h, rays, o);  // marked rays, the option off
+  ASSERT_TRUE(off) << off.error().message;
+  auto off_samples = r->sample_counts(rays.size());
+  auto plain_list = r->render_rays(cam, w, h, unmarked, o);
+  ASSERT_TRUE(plain_list) << plain_list.error().message;
+  EXPECT_TRUE(off->ray_colours == plain_list->ray_colours) << "with the option off a mark changes nothing";
+  o.mid_termination_alpha = 0.98f;
+  auto on = r->render_rays(cam, w, h, rays, o);
+  ASSERT_TRUE(on) << on.error().message;
+  auto on_samples = r->sample_counts(rays.size());
+  ASSERT_EQ(on->ray_colours.size(), rays.size());
+
+  int unmarked_changed = 0, marked_stopped = 0, marked_rays = 0, worst_reference = 0, worst_reference_alpha = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * w + static_cast<std::size_t>(x);
+      const float f = rays.step_factor[i];
+      const std::uint32_t c = on->ray_colours[i];
+      if (f > 0) {
+        unmarked_changed += c != off->ray_colours[i] || on_samples[i] != off_samples[i];
+        continue;
+      }
+      auto want = reference_ray(v, tf, cam, x + 0.5, y + 0.5, w, h, o, f);
+      for (int ch = 0; ch < 4; ++ch)
+        worst_reference = std::max(worst_reference, std::abs(int((c >> (8 * ch)) & 255u) - int(std::lround(want[std::size_t(ch)] * 255.0))));
+      worst_reference_alpha = std::max(worst_reference_alpha, std::abs(int(c >> 24) - int(std::lround(want[3] * 255.0))));
+      // Long paths: stopped past 0.98, before 0.99, with fewer samples.
+      if (path_length_in_box(v, cam, x + 0.5, y + 0.5, w, h) > 0.95) {
+        ++marked_rays;
+        const double a = (c >> 24) / 255.0;
+        marked_stopped += a >= 0.98 - 0.5 / 255 && a <= 0.985 && on_samples[i] < off_samples[i] &&
+                          (off->ray_colours[i] >> 24) >= 252;
+      }
+    }
+  EXPECT_EQ(unmarked_changed, 0) << "unmarked rays (factor 1 and 2) must not change";
+  EXPECT_GT(marked_rays, 600);
+  EXPECT_EQ(marked_stopped, marked_rays);
+  EXPECT_LE(worst_reference, 3);  // float against double at the stopping sample
+  EXPECT_LE(worst_reference_alpha, 1) << "the reference stops the marked rays where the shader does";
+  std::printf("marked rays against the reference: colour %d, alpha %d levels at most\n", worst_reference, worst_reference_alpha);
+
+  // The dense frame has no marks: the option changes nothing, bit for bit.
+  auto d = plain();
+  auto dense_off = r->render(cam, w, h, d);
+  d.mid_termination_alpha = 0.5f;
   auto dense_on = r->render(cam, w, h, d);
   ASSERT_TRUE(dense_off && dense_on);
   EXPECT_TRUE(dense_off->image.pixels == dense_on->image.pixels);

@@ -65,6 +65,13 @@ inline constexpr int kDefaultCoarseStep = 8;
 // configurations of the render block: 2.8-10.8% fewer samples per frame, the fovea's rays
 // unchanged, every quality guard of issue 18 kept (docs/FOVEATED.md, "Session 11: the rays").
 inline constexpr float kDefaultCoarseTerminationAlpha = 0.95f;
+// Early termination of the fovea's outer band: the rays of step factor 1 (with the default steps
+// every ray within the fovea's edge) from kDefaultMidTerminationFromDeg outwards stop at this
+// alpha, where issue 18 guards only the 35 dB content PSNR within 2.5 deg (40 dB within 1 deg).
+// Session 12 measured it on the 16 configurations of the render block (docs/FOVEATED.md,
+// "Session 12: the rays").
+inline constexpr float kDefaultMidTerminationAlpha = 0.98f;
+inline constexpr double kDefaultMidTerminationFromDeg = 1.0;
 
 struct FoveatedOptions {
   // The raycaster's options (render.readback is ignored; render.coarse_termination_alpha is
@@ -75,6 +82,12 @@ struct FoveatedOptions {
   // step_factors off, or within the fovea, nothing changes. cast_samples() (the remote path)
   // casts with it too.
   float coarse_termination_alpha = kDefaultCoarseTerminationAlpha;
+  // RenderOptions::mid_termination_alpha for this frame's rays of step factor 1 at eccentricities
+  // of mid_termination_from_deg or more (either negative: off, those rays stop at
+  // render.termination_alpha). The compaction marks them (a negative step value), so with
+  // step_factors off nothing changes. cast_samples() casts with it too.
+  float mid_termination_alpha = kDefaultMidTerminationAlpha;
+  double mid_termination_from_deg = kDefaultMidTerminationFromDeg;
   bool step_factors = true;   // coarser steps with eccentricity (false: the base step everywhere)
   bool temporal = true;       // average the periphery over the last kTemporalFrames frames
   bool sparse_only = false;   // show the cast samples without reconstruction (thesis fig. 6.2h)
@@ -223,6 +236,13 @@ class FoveatedRenderer {
 // step_periphery_start_deg (when that is not negative). What the step table holds.
 double foveated_step_factor(const foveation::AcuityParams& acuity, double eccentricity_deg, double step_start_deg,
                             double step_periphery_start_deg);
+
+// The accumulated alpha at which the foveated frame stops a ray of this step factor at
+// eccentricity e (negative: at options.render.termination_alpha): with options.step_factors,
+// above factor 1 coarse_termination_alpha, at factor 1 from mid_termination_from_deg on
+// mid_termination_alpha (negative options: off). What the compaction's marks and raycast.comp do
+// (the cost model's probes follow it).
+float foveated_termination_alpha(const FoveatedOptions& options, double step_factor, double eccentricity_deg);
 
 // The integer gaze the mask is centred on: rounded and clamped onto the screen. The compaction
 // casts, in mask order, the rays whose origin pixel (mx, my) lands on screen pixel

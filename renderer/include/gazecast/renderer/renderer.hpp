@@ -52,6 +52,12 @@ struct RenderOptions {
   // Off here; FoveatedOptions::coarse_termination_alpha sets it for foveated frames
   // (docs/FOVEATED.md, "Session 11: the rays").
   float coarse_termination_alpha = -1.0f;
+  // Rays a list marks (a negative step value: see GpuRays::step_factors; the foveated frame's
+  // factor-1 rays from FoveatedOptions::mid_termination_from_deg to the fovea's edge) stop once
+  // their alpha exceeds this instead; negative: marked rays follow their factor's rule above.
+  // Unmarked rays, and so every dense frame, are untouched. Off here; FoveatedOptions::
+  // mid_termination_alpha sets it for foveated frames (docs/FOVEATED.md, "Session 12: the rays").
+  float mid_termination_alpha = -1.0f;
   bool empty_space_skipping = true; // skip 16^3 blocks the transfer function makes transparent
   bool shading = true;              // Phong from the per-voxel gradients of the volume texture (headlight)
   PhongParams phong;
@@ -82,7 +88,8 @@ struct Frame {
   std::vector<std::uint32_t> ray_colours; // rays + readback: RGBA8 per ray (R in the low byte)
 };
 
-// A ray list on the host, structure of arrays; step_factor empty means 1 for every ray.
+// A ray list on the host, structure of arrays; step_factor empty means 1 for every ray. A
+// negative step_factor -f marks a ray of factor f (RenderOptions::mid_termination_alpha).
 struct RayList {
   std::vector<float> x, y;
   std::vector<float> step_factor;
@@ -93,7 +100,8 @@ struct RayList {
 
 // A ray list on the GPU in buffers the caller owns (std430 layouts):
 //   positions:    vec2 per ray (pixel coordinates, 8 bytes each)
-//   step_factors: float per ray, or VK_NULL_HANDLE for factor 1
+//   step_factors: float per ray (f > 0; -f: factor f, the ray marked for
+//                 RenderOptions::mid_termination_alpha), or VK_NULL_HANDLE for factor 1
 //   colours:      uint per ray, written (packUnorm4x8: R in the low byte, A = opacity)
 //   count_buffer: optional. When set, the dispatch is indirect: it holds a
 //                 VkDispatchIndirectCommand (groups of kRaysPerGroup rays, y = z = 1) at offset
