@@ -116,8 +116,8 @@ bench_foveation() {
 }
 
 # --- render-full-headline: the dense raycaster's headline only (docs/BENCHMARKS.md): both
-# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 17 s at high priority
-# (ec7fbf3, 2026-12-18, load 1.3-2.2; 20 s at 0e46be4, load 1.3-1.8; 20 s at 34a2669, load 1.6-2.1; 25 s on a quiet machine at 2ffc766; 1024^2 without either
+# accelerations on, then both off, 3 frames at 256^2, 512^2 and 1024^2. 18 s at high priority
+# (333aa72, 2026-12-18, load 1.3-1.4; 17 s at ec7fbf3, load 1.3-2.2; 20 s at 0e46be4, load 1.3-1.8; 20 s at 34a2669, load 1.6-2.1; 25 s on a quiet machine at 2ffc766; 1024^2 without either
 # acceleration: 1.7-2.4 s a frame).
 bench_render_full_headline() {
   need gazecast-render
@@ -150,8 +150,8 @@ bench_render_full() {
 # from the fovea's edge) for the before/after comparison. Each 1024^2 run covers the three data
 # sets (16 regular frames and 48 foveated frames per data set). Then issue 18's scaling target,
 # short: 2048^2, Mandelbulb only, 4 configurations (building its mask, 4096^2 mask pixels and 186k
-# rays, adds about 50 s when it is not cached). The whole block: 181 s at high priority (ec7fbf3,
-# 2026-12-18, the benchmark's scheduler group at nice -19, load 3.4-4.7; 193 s on 0e46be4, load 2.7-5.3; 201 s on 34a2669, 217 s on 0f16645, 230 s on db95da0); on the slower
+# rays, adds about 50 s when it is not cached). The whole block: 178 s at high priority (333aa72,
+# 2026-12-18, the benchmark's scheduler group at nice -19, load 1.4-1.8, and 164 s in its repeat; 181 s on ec7fbf3, load 3.4-4.7; 193 s on 0e46be4, load 2.7-5.3; 201 s on 34a2669, 217 s on 0f16645, 230 s on db95da0); on the slower
 # c187353 renderer the three 1024^2 runs alone took 410-413 s at load 10-14, 25-35 minutes at load
 # 15 without high priority.
 # Each data set row's samples_by_eccentricity (session 10) is deterministic: the census in
@@ -313,8 +313,8 @@ bench_faults() {
 # block so (0e46be4, 2026-12-18 13:14-13:22 UTC, load 2.4-6.0). Session 11: commands unchanged; the
 # controller's defaults changed (drop margin 1.1, start aim 0.92 T, the margin's aim at most 0.95 T,
 # the mask / resolution steps sample finer as far as the measured work supports; adapt.md "Session
-# 11"); the JSONs gain start_aim and max_aim; a run takes 40-50 s under --realtime. 514 s for the block
-# (ec7fbf3, 2026-12-18 15:40-15:49 UTC, load 2.1-7.0; the four adapt runs 29-40 s each).
+# 11"); the JSONs gain start_aim and max_aim; a run takes 40-50 s under --realtime. 438 s for the block
+# (333aa72, 2026-12-18 18:07-18:15 UTC, load 1.8-2.4, and 439 s in its repeat; 514 s on ec7fbf3, load 2.1-7.0; the four adapt runs 29-40 s each).
 bench_adapt() {
   need gazecast-bench
   local s t
@@ -357,7 +357,7 @@ bench_adapt() {
 # --- peer: docs/benchmarks/peers.md (gazecast-bench peer, issue 19). Owner: the dense-raycaster
 # engineer. gazecast dense and foveated beside VTK's fixed-point CPU and OpenGL (llvmpipe under
 # its own Xvfb) ray casters, 1024^2, 3 frames each after a warm-up, interleaved; needs
-# python3-vtk9. About 1.5 minutes for both volumes at high priority (71 s at ec7fbf3, load 5.2-5.8; 64 s at 0e46be4, load 3.6-4.2; 70 s at 34a2669, load 3.6-4.4; 76 s at 0f16645, load 4.7-6.1; 75 s at db95da0, load 3.1-3.3; 70 s on a quiet machine at
+# python3-vtk9. About 1.5 minutes for both volumes at high priority (58 s at 333aa72, load 2.2-2.4; 71 s at ec7fbf3, load 5.2-5.8; 64 s at 0e46be4, load 3.6-4.2; 70 s at 34a2669, load 3.6-4.4; 76 s at 0f16645, load 4.7-6.1; 75 s at db95da0, load 3.1-3.3; 70 s on a quiet machine at
 # baea51a, 78 s at 2ffc766, 84-91 s at load 4-14 on c187353's renderer; the scheduler group at nice
 # -19), 12-15 minutes each at load 16-17 without it (VTK's GPU mapper on llvmpipe is the slowest:
 # ~3.1-3.9 s a frame at high priority, 50-75 s at load 17).
@@ -427,7 +427,7 @@ bench_wall_volume_pairs() {
 # rotated by r, so each mode leads as many rounds; --lead-in: an untimed session of the same mode
 # right before each timed one) and the latency pools the rounds: 3 x 30 frames per mode here
 # (p95 about the 5th largest of 90), 4 x 120 in the second command (the 24th largest of 480).
-# The block with both: 249 s at high priority (ec7fbf3, 2026-12-18, load 5.6 -> 3.5); 207 s (0e46be4, load 4.0 -> 3.1); 242 s (34a2669, load 3.2 -> 3.1).
+# The block with both: 180 s at high priority (333aa72, 2026-12-18, load 2.2 -> 2.3); 249 s (ec7fbf3, load 5.6 -> 3.5); 207 s (0e46be4, load 4.0 -> 3.1); 242 s (34a2669, load 3.2 -> 3.1).
 bench_remote() {
   need gazecast-bench
   "$BIN/gazecast-bench" remote --frames 30 --rounds 3 --lead-in 5 --json "$OUT/remote-1024.json"
