@@ -1088,6 +1088,10 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
       const double hold_deg = so.hold_deg;
       auto cast_fov = gr::FoveatedRenderer::create(*sh.server_ctx, *sh.renderer, *sh.mask).value();
       auto client = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
+      // The same casts reconstructed losslessly: what the coder's client should show, within
+      // the Y/Cb/Cr rounding (foveal_psnr_vs_lossless_db), whatever the casts lose against the
+      // dense reference.
+      auto lossless = gr::FoveatedRenderer::create_reconstructor(*sh.client_ctx, *sh.mask).value();
       std::optional<SlotCoder> slot_coder;
       std::optional<gc::LevelSamplesCoder> level_coder;
       if (so.levels) {
@@ -1105,7 +1109,7 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
       }
       GazeHold hold{hold_deg * ppd};
       std::vector<double> b, enc_ms, dec_ms, shared;
-      gr::QualitySum qf, qp;
+      gr::QualitySum qf, qp, q_lossless;
       int moves = 0, idr = 0;
       std::array<int, 2> last{-1, -1};
       for (int k = 0; k < cfg.frames; ++k) {
@@ -1125,9 +1129,12 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
                                    : slot_coder->decode(coded, cast.gaze_x, cast.gaze_y);
         dec_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         auto img = client.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, colours}, show).value().image;
+        auto cast_in_mask_order = gr::mask_order_samples(*sh.mask, cast.gaze_x, cast.gaze_y, cast.colours, {}, nullptr);
+        auto exact_img = lossless.reconstruct_samples({cast.gaze_x, cast.gaze_y, cast.restart_history, cast_in_mask_order}, show).value().image;
         if (auto it = dense_refs.find(k); it != dense_refs.end()) {
           const int tx = static_cast<int>(std::lround(g.x)), ty = static_cast<int>(std::lround(g.y));
           qf.add(foveal_content(img, it->second, sh.mask->view, tx, ty, false));
+          q_lossless.add(foveal_content(img, exact_img, sh.mask->view, tx, ty, false));
           qp.add(gr::compare_foveated(img, it->second, sh.mask->view, sh.mask->acuity, tx, ty).periphery);
         }
       }
@@ -1140,6 +1147,7 @@ nlohmann::json coder_table(const Shared& sh, const std::map<int, ImageRGBA8>& de
                                "QP per macroblock from the foveal ramp at its cast ray nearest the true gaze, chroma planes +" +
                                    std::to_string(so.chroma_qp_offset) + "; colour only");
       r["variant"] = spec;
+      r["foveal_psnr_vs_lossless_db"] = num(q_lossless.psnr_db());
       r["hold_deg"] = hold_deg;
       r["best_qp"] = so.best_qp;
       r["worst_qp"] = so.worst_qp;

@@ -159,6 +159,10 @@ TEST(BenchRemote, ContractKeysAndSaneNumbersAtASmallSize) {
     const json& c = doc["coders"][i];
     EXPECT_EQ(c["best_qp"], 0) << c.dump();
     EXPECT_GE(c["foveal_psnr_content_db"].get<double>(), bound) << c["coder"];
+    // Against the same casts reconstructed losslessly (whatever they lose against the dense
+    // reference): the rounding alone, so 40 dB as at exact pictures, which a ray unpacked from
+    // another ray's slot fails.
+    EXPECT_GE(c["foveal_psnr_vs_lossless_db"].get<double>(), 40.0) << c["coder"];
     EXPECT_EQ(c["idr_frames"], 1) << c["coder"] << ": P-frames after the first";
   }
   EXPECT_EQ(doc["coders"][3]["coder"].get<std::string>().rfind("x264-slots", 0), 0u);
