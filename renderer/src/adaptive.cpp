@@ -22,13 +22,6 @@ long minor_faults_now() {
   return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_minflt : 0;
 }
 
-// The accumulated alpha at which the foveated renderer stops a ray of this step factor at this
-// eccentricity, for its probe; negative: the frame's termination_alpha. The renderer's band rules
-// (beyond the fovea's edge, and its outer band from 1 deg) are foveated_termination_alpha's.
-float foveated_probe_termination_alpha(const FoveatedOptions& o, float step_factor, double eccentricity_deg) {
-  return foveated_termination_alpha(o, step_factor, eccentricity_deg);
-}
-
 }  // namespace
 
 struct AdaptiveRenderer::Impl {
@@ -114,7 +107,8 @@ struct AdaptiveRenderer::Impl {
                                                         options.foveated.step_periphery_start_deg));
           }
           lp.probes.push_back({static_cast<float>(x), static_cast<float>(y), f,
-                               foveated_probe_termination_alpha(options.foveated, f, ecc)});
+                               // The renderer's own rule for where each ray stops (its band rules).
+                               foveated_termination_alpha(options.foveated, f, ecc)});
         }
       }
       const std::vector<ProbeRay>& probes = lp.probes;
